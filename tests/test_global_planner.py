@@ -1,0 +1,118 @@
+"""A* global planner: collision-free load paths (checked independently with SAT), path queries."""
+
+import numpy as np
+import pytest
+
+from baselines.global_planner import (
+    GlobalPlanner,
+    NoPathError,
+    box_polygon,
+    convex_hull,
+    lookahead_point,
+    path_waypoints,
+    polygons_overlap,
+)
+from cabletow_env.params import LoadParams, PhysicalParams
+from cabletow_env.snapshot import BodyState, Snapshot
+
+
+def rect(x0, y0, x1, y1):
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+
+
+def make_snap(obstacles, start=(0.0, 0.0, 0.0), goal=(9.0, 0.0), bounds=(-2, -5, 12, 5), params=None):
+    return Snapshot(
+        time=0.0, step=0, load=BodyState(*start, 0.0, 0.0, 0.0), robots=(), cables=(),
+        obstacles=tuple(obstacles), goal=goal, goal_tolerance=0.3, bounds=bounds,
+        params=params or PhysicalParams(), scenario="test",
+    )
+
+
+def assert_collision_free(path, obstacles, params, bounds, samples_per_m=40):
+    lw, lh = params.load.width, params.load.height
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(2, int(np.linalg.norm(b[:2] - a[:2]) * samples_per_m))
+        dth = (b[2] - a[2] + np.pi) % (2 * np.pi) - np.pi
+        for f in np.linspace(0, 1, n):
+            x, y = a[:2] + f * (b[:2] - a[:2])
+            foot = box_polygon(x, y, a[2] + f * dth, lw, lh)
+            for o in obstacles:
+                assert not polygons_overlap(foot, o), f"load at ({x:.2f},{y:.2f}) overlaps obstacle {o.tolist()}"
+            assert foot[:, 0].min() >= bounds[0] - 1e-9 and foot[:, 0].max() <= bounds[2] + 1e-9
+            assert foot[:, 1].min() >= bounds[1] - 1e-9 and foot[:, 1].max() <= bounds[3] + 1e-9
+
+
+def test_polygon_helpers_hand_cases():
+    a = rect(0, 0, 1, 1)
+    assert polygons_overlap(a, rect(0.5, 0.5, 2, 2))
+    assert not polygons_overlap(a, rect(1.01, 0, 2, 1))
+    # a unit square rotated 45 deg at (1.6, 0.5): its left corner is at 1.6 - 0.707 = 0.893 < 1 -> overlaps
+    assert polygons_overlap(a, box_polygon(1.6, 0.5, np.pi / 4, 1, 1))
+    assert not polygons_overlap(a, box_polygon(1.75, 0.5, np.pi / 4, 1, 1))  # 1.75 - 0.707 = 1.043
+    hull = convex_hull(np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]]))
+    assert len(hull) == 4
+
+
+def test_detour_through_offset_gap_is_collision_free():
+    # a wall at x in [4, 5] with a 1.4 m gap at y in [2, 3.4]: the straight line is blocked
+    obstacles = [rect(4, -5, 5, 2.0), rect(4, 3.4, 5, 5)]
+    snap = make_snap(obstacles)
+    gp = GlobalPlanner(resolution=0.1, theta_bins=16, margin=0.3)
+    path = gp.plan(snap)
+    assert path.shape[1] == 3 and len(path) >= 3
+    np.testing.assert_allclose(path[0], [0, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(path[-1, :2], [9, 0], atol=1e-9)
+    assert_collision_free(path, obstacles, snap.params, snap.bounds)
+    # it must pass through the gap
+    crossing = [p for p in path if 4 <= p[0] <= 5]
+    seg_y = np.interp(4.5, path[:, 0], path[:, 1])
+    assert 2.0 + 0.25 <= seg_y <= 3.4 - 0.25, (seg_y, crossing)
+    # shortest possible ~ |(0,0)->(4.5,2.7)| + |(4.5,2.7)->(9,0)| = 2 * 5.25; pruned path is near that
+    length = np.sum(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1))
+    assert length < 2 * np.hypot(4.5, 2.7) + 1.0
+
+
+def test_rotated_obstacle_and_long_load_needs_heading():
+    # a 2 m x 0.3 m load cannot pass a 1.0 m gap sideways; heading bins let it go through lengthwise
+    params = PhysicalParams(load=LoadParams(width=2.0, height=0.3))
+    obstacles = [rect(4, -5, 4.4, -0.5), rect(4, 0.5, 4.4, 5)]
+    snap = make_snap(obstacles, start=(0.0, 0.0, np.pi / 2), params=params)
+    gp = GlobalPlanner(resolution=0.1, theta_bins=16, margin=0.0)
+    path = gp.plan(snap)
+    assert_collision_free(path, obstacles, params, snap.bounds)
+
+
+def test_no_path_raises_clear_error():
+    obstacles = [rect(4, -5, 5, 5)]  # a full wall
+    with pytest.raises(NoPathError, match="no collision-free path"):
+        GlobalPlanner().plan(make_snap(obstacles))
+
+
+def test_bad_arguments():
+    with pytest.raises(TypeError, match="unknown argument"):
+        GlobalPlanner(resolutoin=0.1)
+    with pytest.raises(ValueError, match="resolution"):
+        GlobalPlanner(resolution=0)
+    with pytest.raises(ValueError, match="obstacle 0"):
+        GlobalPlanner().plan(make_snap([np.zeros((2, 2))]))
+
+
+def test_cache_and_replan_on_new_obstacles():
+    gp = GlobalPlanner()
+    snap = make_snap([rect(4, -1, 5, 1)])
+    p1 = gp.plan(snap)
+    assert gp.plan(snap) is p1 and gp.last_info["cached"]
+    p2 = gp.plan(make_snap([rect(4, -5, 5, 2), rect(4, 3.4, 5, 5)]))
+    assert not gp.last_info["cached"] and p2 is not p1
+    assert np.interp(4.5, p2[:, 0], p2[:, 1]) > 2.0
+
+
+def test_lookahead_and_waypoints_hand_numbers():
+    path = np.array([[0, 0, 0], [1, 0, 0], [1, 1, np.pi / 2]], float)
+    # closest point to (0.5, 0.2) is (0.5, 0); 1 m further is (1, 0.5), heading half-way
+    np.testing.assert_allclose(lookahead_point(path, [0.5, 0.2], 1.0), [1, 0.5, np.pi / 4], atol=1e-12)
+    np.testing.assert_allclose(lookahead_point(path, [0.5, 0.2], 10.0), [1, 1, np.pi / 2], atol=1e-12)
+    wp = path_waypoints(path, [0.0, -0.3], k=4, spacing=0.75)
+    np.testing.assert_allclose(wp, [[0.75, 0], [1, 0.5], [1, 1], [1, 1]], atol=1e-12)
+    with pytest.raises(ValueError, match="spacing"):
+        path_waypoints(path, [0, 0], 3, 0.0)
