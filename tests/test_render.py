@@ -1,0 +1,216 @@
+"""Renderer tests on hand-placed snapshots: expected pixels come from the placed geometry."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from cabletow_env import render as R
+from cabletow_env.params import PhysicalParams
+from cabletow_env.snapshot import BodyState, CableState, Snapshot
+
+BOUNDS = (0.0, 0.0, 10.0, 7.0)
+
+
+def box(cx: float, cy: float, w: float, h: float) -> np.ndarray:
+    return np.array([[cx - w / 2, cy - h / 2], [cx + w / 2, cy - h / 2], [cx + w / 2, cy + h / 2], [cx - w / 2, cy + h / 2]])
+
+
+def make_snapshot(load=(2.0, 3.0, 0.0), lengths=(1.0, 1.0, 1.0), taut=(True, True, True), obstacles=None, bounds=BOUNDS):
+    """Three robots at distance lengths[i] from their attachments along the attachment's outward direction."""
+    p = PhysicalParams(n_robots=3)
+    lx, ly, lt = load
+    c, s = math.cos(lt), math.sin(lt)
+    rot = np.array([[c, -s], [s, c]])
+    robots, cables = [], []
+    for i, a in enumerate(p.attachments):
+        aw = rot @ np.array(a) + [lx, ly]
+        d = rot @ (np.array(a) / np.linalg.norm(a))
+        rpos = aw + lengths[i] * d
+        robots.append(BodyState(float(rpos[0]), float(rpos[1]), math.atan2(d[1], d[0]), 0.0, 0.0, 0.0))
+        cables.append(CableState(lengths[i], 0.0, 5.0 * taut[i], taut[i], tuple(a), (float(aw[0]), float(aw[1])), False))
+    if obstacles is None:
+        obstacles = (box(6.0, 1.0, 1.5, 2.0),)
+    return Snapshot(
+        time=0.0, step=0, load=BodyState(lx, ly, lt, 0.0, 0.0, 0.0), robots=tuple(robots), cables=tuple(cables),
+        obstacles=tuple(obstacles), goal=(8.5, 3.5), goal_tolerance=0.3, bounds=bounds, params=p, scenario="test",
+    )
+
+
+def pixel(img: np.ndarray, x: float, y: float, scale: float, bounds=BOUNDS) -> tuple[int, ...]:
+    """Colour of the pixel covering world point (x, y), computed from the bounds and scale alone."""
+    col = int(math.floor((x - bounds[0]) * scale))
+    row = int(math.floor((bounds[3] - y) * scale))
+    return tuple(int(v) for v in img[row, col])
+
+
+def test_shape_and_dtype_follow_bounds_and_cap():
+    snap = make_snapshot()
+    img = R.draw_to_array(snap, pixels_per_metre=60.0)
+    assert img.shape == (7 * 60, 10 * 60, 3) and img.dtype == np.uint8
+    # Capped: the longer side (10 m) gets max_size pixels -> 30 px/m.
+    img = R.draw_to_array(snap, pixels_per_metre=60.0, max_size=300)
+    assert img.shape == (210, 300, 3)
+
+
+def test_pixels_at_placed_objects_have_their_colours():
+    snap = make_snapshot()
+    img = R.draw_to_array(snap, pixels_per_metre=60.0)
+    for i, r in enumerate(snap.robots):
+        assert pixel(img, r.x, r.y, 60.0) == R.robot_colour(i)
+    assert len({R.robot_colour(i) for i in range(3)}) == 3
+    assert pixel(img, 6.0, 1.0, 60.0) == R.OBSTACLE  # obstacle centre
+    assert pixel(img, 2.0, 3.0, 60.0) == R.LOAD  # load centre
+    assert pixel(img, 8.5, 3.5, 60.0) == R.GOAL  # goal centre
+    assert pixel(img, 8.5, 5.5, 60.0) == R.BACKGROUND  # free spot, off the 1 m grid lines
+    assert pixel(img, 8.5, 5.0, 60.0) == R.GRID  # on the y = 5 m grid line
+
+
+def test_rotated_load_covers_its_corner_region():
+    # Load rotated 45 deg: the point 0.3 m to the right of the centre is inside
+    # (the rotated half-diagonal is 0.354 m) and the point 0.3 m along x and y is outside.
+    snap = make_snapshot(load=(5.0, 4.5, math.pi / 4))
+    img = R.draw_to_array(snap, pixels_per_metre=60.0, hud=False)
+    assert pixel(img, 5.3, 4.5, 60.0) == R.LOAD
+    assert pixel(img, 5.3, 4.8, 60.0) != R.LOAD
+
+
+def test_y_axis_points_up():
+    snap = make_snapshot(obstacles=(box(8.5, 6.0, 1.0, 1.0),))
+    img = R.draw_to_array(snap, pixels_per_metre=50.0, hud=False)
+    # World y = 6 is near the top of the image (row (7 - 6) * 50 = 50).
+    assert tuple(img[50, 425]) == R.OBSTACLE
+    assert tuple(img[7 * 50 - 50, 425]) != R.OBSTACLE
+
+
+def test_taut_and_slack_cables_are_drawn_differently():
+    lengths = (1.0, 0.6, 1.0)
+    snap = make_snapshot(lengths=lengths, taut=(True, False, True))
+    ppm = 60.0
+    img = R.draw_to_array(snap, pixels_per_metre=ppm, hud=False)
+    # Taut cable 0 (right side, pointing -y from (2.0, 2.75) to (2.0, 1.75)):
+    # solid along the straight segment between the load face and the robot's rear.
+    a0, r0 = np.array(snap.cables[0].attachment_world), snap.robots[0].position
+    for t in np.linspace(0.1, 0.7, 13):
+        x, y = a0 + t * (r0 - a0)
+        assert pixel(img, x, y, ppm) == R.TAUT_CABLE
+    # Slack cable 1 (front, chord 0.6 m): nothing on the straight chord (it sags aside) ...
+    a1, r1 = np.array(snap.cables[1].attachment_world), snap.robots[1].position
+    for t in np.linspace(0.2, 0.5, 7):
+        x, y = a1 + t * (r1 - a1)
+        assert pixel(img, x, y, ppm) in (R.BACKGROUND, R.GRID)
+    # ... but dashed along the sagging curve: some samples are cable-coloured, some are gaps.
+    curve = R.slack_cable_curve(a1, r1, snap.params.cable.length, n=200)
+    mid = curve[(curve[:, 0] > a1[0] + 0.05) & (curve[:, 0] < r1[0] - 0.3)]
+    colours = [pixel(img, x, y, ppm) for x, y in mid]
+    on = sum(c == R.SLACK_CABLE for c in colours)
+    assert on >= 0.25 * len(colours)
+    assert sum(c in (R.BACKGROUND, R.GRID) for c in colours) >= 0.15 * len(colours)
+    assert R.TAUT_CABLE not in colours
+
+
+def test_slack_curve_sag_and_length():
+    # Chord c = 0.6, cable L = 1.0: h = sqrt(3 * 0.6 * 0.4 / 8) = 0.3 (capped at c/2 = 0.3).
+    a, b = np.array([0.0, 0.0]), np.array([0.6, 0.0])
+    pts = R.slack_cable_curve(a, b, 1.0, n=201)
+    assert np.allclose(pts[0], a) and np.allclose(pts[-1], b)
+    assert pts[100, 1] == pytest.approx(0.3)  # sag to the left of a -> b (+y)
+    # Chord 0.9: h = sqrt(3 * 0.9 * 0.1 / 8) = 0.18371; arc length close to L = 1.0.
+    pts = R.slack_cable_curve(a, np.array([0.9, 0.0]), 1.0, n=2001)
+    assert pts[1000, 1] == pytest.approx(math.sqrt(3 * 0.9 * 0.1 / 8))
+    arc = np.hypot(*np.diff(pts, axis=0).T).sum()
+    assert arc == pytest.approx(1.0, abs=0.01)
+    # A cable at (or beyond) full length is a straight segment.
+    pts = R.slack_cable_curve(a, np.array([1.0, 0.0]), 1.0)
+    assert np.allclose(pts[:, 1], 0.0)
+
+
+def test_lidar_points_and_overlays_are_drawn():
+    snap = make_snapshot()
+    lidar = [np.array([[7.5, 5.5], [np.inf, np.inf]]), np.zeros((0, 2)), np.array([[np.nan, 1.0]])]
+    overlays = [
+        {"kind": "polyline", "points": np.array([[3.0, 6.0], [5.0, 6.0]]), "color": (128, 0, 128), "width": 3},
+        {"kind": "points", "points": np.array([[9.0, 1.0]]), "color": (0, 0, 255), "width": 4},
+    ]
+    img = R.draw_to_array(snap, lidar, overlays, pixels_per_metre=60.0, hud=False)
+    assert pixel(img, 7.5, 5.5, 60.0) == R.LIDAR
+    assert pixel(img, 4.0, 6.0, 60.0) == (128, 0, 128)
+    assert pixel(img, 9.0, 1.0, 60.0) == (0, 0, 255)
+
+
+def test_deterministic_output():
+    snap = make_snapshot(load=(3.0, 3.5, 0.4), lengths=(0.8, 1.0, 0.5), taut=(False, True, False))
+    r = R.Renderer("rgb_array", BOUNDS)
+    a = r.render(snap)
+    b = r.render(snap)
+    c = R.draw_to_array(snap)
+    r.close()
+    assert np.array_equal(a, b) and np.array_equal(a, c)
+
+
+def test_bad_input_raises_value_error():
+    with pytest.raises(ValueError, match="render_mode"):
+        R.Renderer("ascii", BOUNDS)
+    with pytest.raises(ValueError, match="bounds"):
+        R.Renderer("rgb_array", (0, 0, -1, 5))
+    with pytest.raises(ValueError, match="pixels_per_metre"):
+        R.Renderer("rgb_array", BOUNDS, pixels_per_metre=0)
+    with pytest.raises(ValueError, match="allowed"):
+        R.draw_to_array(make_snapshot(), overlays=[{"kind": "circle", "points": [[1, 1]]}])
+    with pytest.raises(ValueError, match="Snapshot"):
+        R.Renderer("rgb_array", BOUNDS).render({"load": None})
+
+
+def _run(code: str) -> str:
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy")
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, env=env, timeout=60)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_import_does_not_import_pygame_and_rgb_array_does_not_init_display():
+    out = _run(
+        """
+        import sys
+        import cabletow_env.render as R
+        print("imported", "pygame" in sys.modules)
+        from cabletow_env.params import PhysicalParams
+        from cabletow_env.snapshot import BodyState, CableState, Snapshot
+        b = BodyState(1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+        snap = Snapshot(0.0, 0, b, (BodyState(2.5, 1.0, 0.0, 0, 0, 0),),
+                        (CableState(1.0, 0.0, 0.0, True, (0.25, 0.0), (1.25, 1.0), False),),
+                        (), (3.0, 3.0), 0.3, (0.0, 0.0, 4.0, 4.0), PhysicalParams(n_robots=1), "t")
+        img = R.Renderer("rgb_array", snap.bounds).render(snap)
+        import pygame
+        print("shape", img.shape, "display", pygame.display.get_init())
+        """
+    )
+    assert "imported False" in out
+    assert "shape (240, 240, 3) display False" in out
+
+
+def test_human_mode_opens_a_window_and_returns_none():
+    out = _run(
+        """
+        import pygame
+        import cabletow_env.render as R
+        from cabletow_env.params import PhysicalParams
+        from cabletow_env.snapshot import BodyState, CableState, Snapshot
+        b = BodyState(1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+        snap = Snapshot(0.0, 0, b, (BodyState(2.5, 1.0, 0.0, 0, 0, 0),),
+                        (CableState(1.0, 0.0, 0.0, True, (0.25, 0.0), (1.25, 1.0), False),),
+                        (), (3.0, 3.0), 0.3, (0.0, 0.0, 4.0, 4.0), PhysicalParams(n_robots=1), "t")
+        r = R.Renderer("human", snap.bounds, fps=1000)
+        print("ret", r.render(snap), "display", pygame.display.get_init(), pygame.display.get_surface().get_size())
+        r.close()
+        print("after close", pygame.display.get_init())
+        """
+    )
+    assert "ret None display True (240, 240)" in out
+    assert "after close False" in out
