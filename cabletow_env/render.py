@@ -13,8 +13,10 @@ environment (or a hand-made snapshot in a test) says the world is:
   a cable whose straight segment crosses an obstacle is drawn red,
 * the goal (green disc and tolerance circle), optional LiDAR hit points
   (orange dots) and policy overlays (:data:`~cabletow_env.policy.Overlay`),
-* a small text panel (time, step, scenario, cable tensions) when pygame's font
-  module is available.
+* a small text panel (time, step, scenario, cable tensions in N, ``~`` marking
+  a slack cable) when pygame's font module is available (``hud=False`` omits it).
+
+In ``"human"`` mode the window's close button sets :attr:`Renderer.window_closed`.
 
 World y points up; screen rows grow downwards, so ``row = (ymax - y) * scale``.
 The pixel covering world point ``(x, y)`` is ``(floor((x - xmin) * scale),
@@ -235,7 +237,8 @@ class Renderer:
     ) -> np.ndarray | None:
         """Draw ``snap``; ``"rgb_array"`` returns an (H, W, 3) uint8 array, ``"human"`` returns None.
 
-        ``lidar_points``: one (k, 2) array of world hit points per robot (non-finite rows are skipped).
+        ``lidar_points``: one (k, 2) array of world hit points per robot, or a single (m, 2) array of
+        all hits (non-finite rows are skipped).
         ``overlays``: ``{"kind": "polyline" | "points", "points": (k, 2), "color": (r, g, b), "width": px}``.
         """
         if not isinstance(snap, Snapshot):

@@ -142,6 +142,9 @@ def test_lidar_points_and_overlays_are_drawn():
     assert pixel(img, 7.5, 5.5, 60.0) == R.LIDAR
     assert pixel(img, 4.0, 6.0, 60.0) == (128, 0, 128)
     assert pixel(img, 9.0, 1.0, 60.0) == (0, 0, 255)
+    # A single (m, 2) array of all hits works too.
+    img = R.draw_to_array(snap, np.array([[7.5, 5.5], [8.0, 6.0]]), pixels_per_metre=60.0, hud=False)
+    assert pixel(img, 7.5, 5.5, 60.0) == R.LIDAR and pixel(img, 8.0, 6.0 - 0.01, 60.0) == R.LIDAR
 
 
 def test_deterministic_output():
