@@ -8,7 +8,7 @@ environment (or a hand-made snapshot in a test) says the world is:
 * the load as a rotated brown box, robots as rotated rectangles in distinct
   colours (:data:`ROBOT_COLOURS`) with a white heading triangle at the nose,
 * cables from the attachment point to the robot centre: taut cables as thick
-  solid dark lines, slack cables as thinner dashed tan curves that sag sideways so
+  solid dark lines, slack cables as thinner dashed slate-grey curves that sag sideways so
   that the drawn curve is as long as the cable (:func:`slack_cable_curve`);
   a cable whose straight segment crosses an obstacle is drawn red,
 * the goal (green disc and tolerance circle), optional LiDAR hit points
@@ -69,7 +69,7 @@ OBSTACLE_EDGE = (95, 95, 95)
 LOAD = (176, 122, 72)
 LOAD_EDGE = (95, 60, 30)
 TAUT_CABLE = (35, 35, 35)
-SLACK_CABLE = (196, 160, 100)
+SLACK_CABLE = (100, 100, 125)
 CROSSING_CABLE = (215, 40, 40)
 GOAL = (46, 160, 67)
 LIDAR = (255, 140, 0)
