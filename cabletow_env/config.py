@@ -1,0 +1,126 @@
+"""Loading and validating configuration data from ``configs/``.
+
+The YAML files are installed with the package (as ``cabletow_configs``) and
+also read from a source checkout, so the same names work everywhere.  Every
+merge of user values into defaults is validated: an unknown key raises a
+``ValueError`` that names the key, where it was found and the allowed keys.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+__all__ = ["config_path", "load_yaml", "load_defaults", "merge_checked", "ConfigError"]
+
+
+class ConfigError(ValueError):
+    """A configuration value or key is not allowed."""
+
+
+def _config_root() -> Path:
+    try:
+        root = resources.files("cabletow_configs")
+        p = Path(str(root))
+        if (p / "defaults.yaml").exists():
+            return p
+    except (ModuleNotFoundError, TypeError):
+        pass
+    return Path(__file__).resolve().parent.parent / "configs"
+
+
+def config_path(*parts: str) -> Path:
+    """Path of a file under the configs directory (installed or checkout)."""
+    return _config_root().joinpath(*parts)
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML: {e}") from e
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: top level must be a mapping, got {type(data).__name__}")
+    return data
+
+
+_DEFAULTS: dict[str, Any] | None = None
+
+
+def load_defaults() -> dict[str, Any]:
+    """A fresh copy of ``configs/defaults.yaml``."""
+    global _DEFAULTS
+    if _DEFAULTS is None:
+        _DEFAULTS = load_yaml(config_path("defaults.yaml"))
+    return copy.deepcopy(_DEFAULTS)
+
+
+def _suggest(key: str, allowed: list[str]) -> str:
+    close = difflib.get_close_matches(key, allowed, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def merge_checked(base: dict[str, Any], override: Mapping[str, Any] | None, where: str = "config",
+                  open_keys: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Return ``base`` updated with ``override``, recursively.
+
+    Keys of ``override`` must exist in ``base`` (else :class:`ConfigError`
+    naming the key and the allowed ones).  Values replace defaults of the same
+    kind: mappings merge, numbers stay numbers, booleans stay booleans.
+    ``open_keys`` name sub-mappings whose keys are free (e.g. load presets).
+    """
+    out = copy.deepcopy(base)
+    if override is None:
+        return out
+    if not isinstance(override, Mapping):
+        raise ConfigError(f"{where}: expected a mapping, got {type(override).__name__}")
+    for key, value in override.items():
+        if key not in base:
+            allowed = sorted(base)
+            raise ConfigError(
+                f"{where}: unknown key {key!r}{_suggest(str(key), allowed)}; allowed keys: {', '.join(allowed)}"
+            )
+        default = base[key]
+        sub = f"{where}.{key}"
+        if isinstance(default, Mapping) and key not in open_keys:
+            out[key] = merge_checked(dict(default), value, sub, open_keys)
+        elif isinstance(default, Mapping):
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{sub}: expected a mapping, got {value!r}")
+            merged = copy.deepcopy(dict(default))
+            merged.update(copy.deepcopy(dict(value)))
+            out[key] = merged
+        else:
+            out[key] = _check_scalar(default, value, sub)
+    return out
+
+
+def _check_scalar(default: Any, value: Any, where: str) -> Any:
+    if default is None:
+        return value
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if isinstance(default, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if isinstance(default, int) and not isinstance(default, bool) and isinstance(value, float) and not value.is_integer():
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return type(default)(value) if isinstance(default, int) else float(value)
+    if isinstance(default, str) and not isinstance(value, str):
+        raise ConfigError(f"{where}: expected a string, got {value!r}")
+    if isinstance(default, list) and not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{where}: expected a list, got {value!r}")
+    return value

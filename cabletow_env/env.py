@@ -1,0 +1,425 @@
+"""The cable-towing PettingZoo parallel environment (see ``cabletow_v0`` for the documentation page)."""
+
+from __future__ import annotations
+
+import copy
+import functools
+import math
+from typing import Any, Mapping
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from .config import ConfigError, load_defaults, merge_checked
+from .geometry import Clearance
+from .lidar import Lidar, box_edges
+from .metrics import EpisodeMetrics
+from .observation import ObservationLayout, TENSION_MAX
+from .params import CableParams, LoadParams, PhysicalParams, RobotParams
+from .physics import COLLISION_KINDS, World
+from .scenarios import N_ROBOTS_RANGE, Scenario, formation_poses, load_scenario_spec
+from .snapshot import BodyState, CableState, Snapshot
+
+__all__ = ["CableTowEnv", "ENV_KWARGS"]
+
+ENV_KWARGS = ("scenario", "n_robots", "load", "max_cycles", "render_mode", "lidar", "physics", "lidar_config",
+              "observation", "cables", "reward", "termination")
+_SECTIONS = ("physics", "lidar", "observation", "cables", "reward", "termination")
+
+
+def _resolve_config(spec_overrides: Mapping[str, Any], kw_sections: Mapping[str, Any]) -> dict[str, Any]:
+    cfg = load_defaults()
+    cfg = merge_checked(cfg, spec_overrides, "scenario.overrides", open_keys=("load_presets",))
+    cfg = merge_checked(cfg, kw_sections, "env config", open_keys=("load_presets",))
+    return cfg
+
+
+def _params_from_config(phys: dict[str, Any], n: int, load: str) -> PhysicalParams:
+    presets = phys["load_presets"]
+    if load not in presets:
+        raise ConfigError(f"unknown load preset {load!r}; allowed: {', '.join(sorted(presets))}")
+    try:
+        lp = LoadParams(**{**phys["load"], **presets[load]})
+        rp = RobotParams(**phys["robot"])
+        cp = CableParams(**phys["cable"])
+    except TypeError as e:
+        raise ConfigError(f"physics: {e}") from e
+    for where, obj in (("physics.load", lp), ("physics.robot", rp), ("physics.cable", cp)):
+        for k, v in vars(obj).items():
+            if k in ("mu_tan", "mu_tor", "f_min_fraction"):
+                if v < 0:
+                    raise ConfigError(f"{where}.{k}: must be >= 0, got {v}")
+            elif v <= 0:
+                raise ConfigError(f"{where}.{k}: must be positive, got {v}")
+    if cp.min_length >= cp.length:
+        raise ConfigError(f"physics.cable.min_length ({cp.min_length}) must be below physics.cable.length ({cp.length})")
+    att = phys.get("attachments")
+    if att is not None:
+        if not isinstance(att, (list, tuple)) or len(att) != n:
+            raise ConfigError(f"physics.attachments: expected a list of {n} [x, y] points (one per robot), got {att!r}")
+        pts = []
+        for k, p in enumerate(att):
+            try:
+                x, y = float(p[0]), float(p[1])
+            except (TypeError, ValueError, IndexError) as e:
+                raise ConfigError(f"physics.attachments[{k}]: expected [x, y], got {p!r}") from e
+            if abs(abs(x) - lp.width / 2) > 1e-6 and abs(abs(y) - lp.height / 2) > 1e-6 or \
+                    abs(x) > lp.width / 2 + 1e-6 or abs(y) > lp.height / 2 + 1e-6:
+                raise ConfigError(f"physics.attachments[{k}]: ({x}, {y}) is not on the load's surface "
+                                  f"(|x| = {lp.width / 2} or |y| = {lp.height / 2})")
+            pts.append((x, y))
+        att = tuple(pts)
+    for k in ("policy_dt",):
+        if phys[k] <= 0:
+            raise ConfigError(f"physics.{k}: must be positive, got {phys[k]}")
+    for k in ("substeps", "solver_iterations"):
+        if phys[k] < 1:
+            raise ConfigError(f"physics.{k}: must be a positive integer, got {phys[k]}")
+    return PhysicalParams(load=lp, robot=rp, cable=cp, n_robots=n, attachments=att or (),
+                          policy_dt=phys["policy_dt"], substeps=int(phys["substeps"]),
+                          solver_iterations=int(phys["solver_iterations"]))
+
+
+class CableTowEnv(ParallelEnv):
+    """n robots towing one box with cables; see :mod:`cabletow_env.cabletow_v0`."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "name": "cabletow_v0", "is_parallelizable": True,
+                "render_fps": 20}
+
+    def __init__(self, scenario: Any = "open_field", n_robots: int | None = None, load: str | None = None,
+                 max_cycles: int | None = None, render_mode: str | None = None, lidar: bool | int | None = None,
+                 physics: Mapping[str, Any] | None = None, lidar_config: Mapping[str, Any] | None = None,
+                 observation: Mapping[str, Any] | None = None, cables: Mapping[str, Any] | None = None,
+                 reward: Mapping[str, Any] | None = None, termination: Mapping[str, Any] | None = None):
+        self._init_kwargs = dict(scenario=scenario, n_robots=n_robots, load=load, max_cycles=max_cycles,
+                                 render_mode=render_mode, lidar=lidar, physics=physics, lidar_config=lidar_config,
+                                 observation=observation, cables=cables, reward=reward, termination=termination)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r} is not supported; allowed: None, "
+                             + ", ".join(repr(m) for m in self.metadata["render_modes"]))
+        self.render_mode = render_mode
+        self.spec_ = load_scenario_spec(scenario)
+        n = self.spec_.n_robots if n_robots is None else n_robots
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not N_ROBOTS_RANGE[0] <= n <= N_ROBOTS_RANGE[1]:
+            raise ValueError(f"n_robots must be an integer from 1 to 12, got {n!r}")
+        self.n = int(n)
+        self.max_cycles = self.spec_.max_cycles if max_cycles is None else max_cycles
+        if isinstance(self.max_cycles, bool) or not isinstance(self.max_cycles, (int, np.integer)) or self.max_cycles < 1:
+            raise ValueError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+        sections = {k: v for k, v in dict(physics=physics, lidar=lidar_config, observation=observation,
+                                           cables=cables, reward=reward, termination=termination).items()
+                    if v is not None}
+        cfg = _resolve_config(self.spec_.overrides, sections)
+        if lidar is not None:
+            if isinstance(lidar, bool):
+                cfg["lidar"]["enabled"] = lidar
+            elif isinstance(lidar, (int, np.integer)) and lidar > 0:
+                cfg["lidar"]["enabled"], cfg["lidar"]["rays"] = True, int(lidar)
+            else:
+                raise ValueError(f"lidar must be True, False or a positive ray count, got {lidar!r}")
+        if cfg["lidar"]["rays"] < 1 or cfg["lidar"]["range"] <= 0:
+            raise ValueError("lidar.rays must be >= 1 and lidar.range > 0")
+        if not 0 < cfg["cables"]["slack_off"] <= cfg["cables"]["taut_on"] <= 1.0:
+            raise ValueError("cables: need 0 < slack_off <= taut_on <= 1")
+        if cfg["observation"]["teammates"] < 0:
+            raise ValueError("observation.teammates must be >= 0")
+        self.config = cfg
+        self.load_name = self.spec_.load if load is None else load
+        self.params = _params_from_config(cfg["physics"], self.n, self.load_name)
+        self.lidar_on = bool(cfg["lidar"]["enabled"])
+        self.layout = ObservationLayout(cfg["observation"]["teammates"], cfg["lidar"]["rays"] if self.lidar_on else 0)
+
+        self.possible_agents = [f"robot_{i}" for i in range(self.n)]
+        self.agents: list[str] = []
+        self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
+        obs_space = spaces.Box(self.layout.low, self.layout.high, dtype=np.float32)
+        act_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self.observation_spaces = {a: copy.deepcopy(obs_space) for a in self.possible_agents}
+        self.action_spaces = {a: copy.deepcopy(act_space) for a in self.possible_agents}
+        sdim = 7 + 7 * self.n + 4 * self.n + 2 + 1
+        big = np.full(sdim, 100.0, dtype=np.float32)
+        self.state_space = spaces.Box(-big, big, dtype=np.float32)
+        self._scale = np.array(self.params.robot.action_scale)
+        self._renderer = None
+        self.world: World | None = None
+        self.scenario: Scenario | None = None
+        self._np_random = np.random.default_rng()
+        self._last_obs = None
+
+    # ---------------------------------------------------------------- spaces
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self.observation_spaces[agent]
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> spaces.Box:
+        return self.action_spaces[agent]
+
+    # ---------------------------------------------------------------- reset
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self._np_random = np.random.default_rng(seed)
+            for i, a in enumerate(self.possible_agents):
+                self.action_spaces[a].seed(seed + i)
+                self.observation_spaces[a].seed(seed + i)
+        lp = self.params.load
+        self.scenario = self.spec_.build(self._np_random, 0.5 * math.hypot(lp.width, lp.height))
+        sc = self.scenario
+        robot_poses = formation_poses(sc.start, self.params.attachments, self.params.cable.length)
+        self.world = World(self.params, sc.bounds, sc.obstacles, sc.start, robot_poses)
+        bad = self.world.shapes_in_collision()
+        if bad:
+            raise ValueError(f"scenario {sc.name!r} with n_robots={self.n}: start pose in collision "
+                             f"({', '.join(bad)} overlap an obstacle or each other); move start or obstacles")
+        x0, y0, x1, y1 = sc.bounds
+        walls = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
+        rp = self.params.robot
+        self._lidar = Lidar(self.n, self.layout.lidar_rays, self.config["lidar"]["range"],
+                            list(sc.obstacles) + [walls], (rp.length / 2, rp.width / 2),
+                            (lp.width / 2, lp.height / 2)) if self.lidar_on else None
+        self._clearance = Clearance(list(sc.obstacles))
+        self._goal = np.array(sc.goal, dtype=float)
+        self.agents = list(self.possible_agents)
+        self._agent_set = set(self.agents)
+        self.metrics = EpisodeMetrics(self.n)
+        self._steps = 0
+        self._state = self.world.body_state()
+        att, length, angle = self.world.cable_geometry(self._state)
+        self._taut = length >= self.config["cables"]["taut_on"] * self.params.cable.length
+        self._crossing = self.world.cable_crossings(att, self._state[1:, :2])
+        self._dist = float(np.hypot(*(self._state[0, :2] - self._goal)))
+        self._geom = (att, length, angle)
+        self._lidar_ranges, self._lidar_hits = (self._lidar.scan(self._state) if self._lidar else (None, None))
+        self._last_events: list[tuple[str, int]] = []
+        self._update_clearance()
+        obs = self._observe()
+        infos = self._infos(np.zeros(self.n, dtype=bool))
+        if self.render_mode == "human":
+            self.render()
+        return obs, infos
+
+    # ---------------------------------------------------------------- step
+    def _check_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
+        if not isinstance(actions, Mapping):
+            raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+        if actions.keys() != self._agent_set:
+            unknown = sorted(set(actions) - self._agent_set)
+            missing = sorted(self._agent_set - set(actions))
+            msg = []
+            if unknown:
+                msg.append(f"unknown agent(s) {', '.join(map(repr, unknown))}")
+            if missing:
+                msg.append(f"missing action(s) for {', '.join(missing)}")
+            raise ValueError("; ".join(msg) + f"; expected one action for each of {', '.join(self.agents)}")
+        try:
+            a = np.array([actions[ag] for ag in self.agents], dtype=np.float64)
+        except (ValueError, TypeError):
+            a = None
+        if a is None or a.shape != (self.n, 3):
+            for ag in self.agents:
+                v = np.asarray(actions[ag])
+                if v.shape != (3,):
+                    raise ValueError(f"action for {ag} must have shape (3,) (sagittal, lateral, yaw rate), "
+                                     f"got shape {v.shape}")
+            raise ValueError("actions must be numbers")
+        if not np.isfinite(a).all():
+            bad = [ag for ag, row in zip(self.agents, a) if not np.isfinite(row).all()]
+            raise ValueError(f"action for {', '.join(bad)} contains NaN or inf; actions must be finite numbers in [-1, 1]")
+        return np.clip(a, -1.0, 1.0)
+
+    def step(self, actions: Mapping[str, Any]):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        a = self._check_actions(actions)
+        world, st = self.world, self._state
+        cmd = a * self._scale
+        c, s = np.cos(st[1:, 2]), np.sin(st[1:, 2])
+        v_world = np.column_stack((c * cmd[:, 0] - s * cmd[:, 1], s * cmd[:, 0] + c * cmd[:, 1]))
+        speeds = np.hypot(st[1:, 3], st[1:, 4])
+        world.command(v_world, cmd[:, 2], speeds)
+        world.step(self.params.substeps)
+        self._steps += 1
+        m = self.metrics
+        m.steps = self._steps
+        m.time = self._steps * self.params.policy_dt
+        prev_xy = st[0, :2]
+        st = self._state = world.body_state()
+        att, length, angle = self._geom = world.cable_geometry(st)
+        l0 = self.params.cable.length
+        cab = self.config["cables"]
+        taut = np.where(self._taut, length >= cab["slack_off"] * l0, length >= cab["taut_on"] * l0)
+        m.switches += int(np.count_nonzero(taut != self._taut))
+        self._taut = taut
+        crossing = world.cable_crossings(att, st[1:, :2])
+        m.cable_crossings += int(np.count_nonzero(crossing & ~self._crossing))
+        self._crossing = crossing
+        m.max_overstretch = max(m.max_overstretch, float(length.max()) - l0)
+        tension = world.tension
+        m.max_tension = max(m.max_tension, float(tension.max()))
+        m.path_length += float(math.hypot(st[0, 0] - prev_xy[0], st[0, 1] - prev_xy[1]))
+        m.effort += sum(d.impulse for d in world.drives) / world.dt * self.params.policy_dt
+        events = world.step_events
+        self._last_events = events
+        collided = np.zeros(self.n, dtype=bool)
+        for kind, idx in events:
+            m.collisions[kind] += 1
+            if idx >= 0:
+                collided[idx] = True
+        self._update_clearance()
+        if self._lidar is not None:
+            self._lidar_ranges, self._lidar_hits = self._lidar.scan(st)
+
+        # termination
+        term = self.config["termination"]
+        dist = float(math.hypot(st[0, 0] - self._goal[0], st[0, 1] - self._goal[1]))
+        blowup = None
+        if not np.isfinite(st).all():
+            blowup = "blowup: non-finite body state"
+        elif np.abs(st[:, 3:5]).max() > term["max_speed"]:
+            blowup = f"blowup: body speed above {term['max_speed']} m/s"
+        elif events or self._steps % 5 == 0:
+            pen = world.max_penetration()
+            if pen > term["max_penetration"]:
+                blowup = f"blowup: contact penetration {pen:.3f} m above {term['max_penetration']} m"
+        success = blowup is None and dist <= self.scenario.goal_tolerance
+        rw = self.config["reward"]
+        r = rw["progress"] * (self._dist - dist) if blowup is None else 0.0
+        self._dist = dist
+        r -= rw["effort"] * float(np.mean(a * a)) + rw["time"] + rw["collision"] * len(events)
+        if success:
+            r += rw["success"]
+        ended = True
+        if blowup is not None:
+            m.end_reason = blowup
+        elif success:
+            m.success, m.time_to_goal, m.end_reason = True, m.time, "success"
+        elif term["on_collision"] and events:
+            m.end_reason = "collision"
+        else:
+            ended = False
+        truncated = not ended and self._steps >= self.max_cycles
+        if truncated:
+            m.end_reason = "max_cycles"
+        obs = self._observe(sanitize=blowup is not None)
+        rewards = dict.fromkeys(self.agents, float(r))
+        terminations = dict.fromkeys(self.agents, ended)
+        truncations = dict.fromkeys(self.agents, truncated)
+        infos = self._infos(collided)
+        if ended or truncated:
+            ep = m.as_dict()
+            for a_ in self.agents:
+                infos[a_]["episode"] = ep
+                infos[a_]["end_reason"] = m.end_reason
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    # ---------------------------------------------------------------- helpers
+    def _update_clearance(self) -> None:
+        if self._clearance.empty:
+            return
+        st = self._state
+        rp, lp = self.params.robot, self.params.load
+        ra, re = box_edges(st[1:, :2], st[1:, 2], rp.length / 2, rp.width / 2)
+        la, le = box_edges(st[:1, :2], st[:1, 2], lp.width / 2, lp.height / 2)
+        d = self._clearance(np.concatenate([la, ra]), np.concatenate([le, re]))
+        if d < self.metrics.min_clearance:
+            self.metrics.min_clearance = d
+
+    def _observe(self, sanitize: bool = False) -> dict[str, np.ndarray]:
+        st = self._state
+        if sanitize:
+            st = np.nan_to_num(st, nan=0.0, posinf=0.0, neginf=0.0)
+        att, length, angle = self._geom
+        if sanitize:
+            att, length, angle = (np.nan_to_num(x) for x in (att, length, angle))
+        tension = np.nan_to_num(self.world.tension)
+        o = self.layout.build(st, att, length, angle, tension, self._taut.astype(float), self._goal,
+                              self.params.cable.length,
+                              None if self._lidar_ranges is None else np.nan_to_num(self._lidar_ranges),
+                              self.config["lidar"]["range"])
+        self._last_obs = o
+        return {a: o[i] for i, a in enumerate(self.possible_agents) if a in self._agent_set}
+
+    def _infos(self, collided: np.ndarray) -> dict[str, dict[str, Any]]:
+        att, length, angle = self._geom
+        t = self.world.tension
+        return {a: {"cable_length": float(length[i]), "cable_angle": float(angle[i]), "tension": float(t[i]),
+                    "taut": bool(self._taut[i]), "cable_crosses_obstacle": bool(self._crossing[i]),
+                    "collision": bool(collided[i])}
+                for i, a in enumerate(self.possible_agents) if a in self._agent_set}
+
+    # ---------------------------------------------------------------- extras
+    def state(self) -> np.ndarray:
+        """Global state: load (x, y, cos, sin, vx, vy, omega), each robot (same 7), each cable
+        (length/l0, angle, tension/200, taut), goal (x, y), elapsed fraction of max_cycles."""
+        if self.world is None:
+            raise RuntimeError("call reset() before state()")
+        st = np.nan_to_num(self._state)
+        rows = np.column_stack((st[:, 0], st[:, 1], np.cos(st[:, 2]), np.sin(st[:, 2]), st[:, 3], st[:, 4], st[:, 5]))
+        _, length, angle = self._geom
+        cab = np.column_stack((length / self.params.cable.length, angle,
+                               np.nan_to_num(self.world.tension) / TENSION_MAX, self._taut.astype(float)))
+        v = np.concatenate([rows.ravel(), cab.ravel(), self._goal, [self._steps / self.max_cycles]])
+        return np.clip(v, self.state_space.low, self.state_space.high).astype(np.float32)
+
+    def snapshot(self) -> Snapshot:
+        """A plain, read-only record of the world for planners (no pymunk objects)."""
+        if self.world is None:
+            raise RuntimeError("call reset() before snapshot()")
+        st = self._state
+        att, length, angle = self._geom
+        t = self.world.tension
+        bodies = [BodyState(*map(float, row)) for row in st]
+        cables = tuple(CableState(float(length[i]), float(angle[i]), float(max(t[i], 0.0)), bool(self._taut[i]),
+                                  tuple(map(float, self.params.attachments[i])), (float(att[i, 0]), float(att[i, 1])),
+                                  bool(self._crossing[i])) for i in range(self.n))
+        obstacles = []
+        for o in self.scenario.obstacles:
+            arr = np.array(o, dtype=float)
+            arr.setflags(write=False)
+            obstacles.append(arr)
+        sc = self.scenario
+        return Snapshot(time=self._steps * self.params.policy_dt, step=self._steps, load=bodies[0],
+                        robots=tuple(bodies[1:]), cables=cables, obstacles=tuple(obstacles),
+                        goal=(float(sc.goal[0]), float(sc.goal[1])), goal_tolerance=float(sc.goal_tolerance),
+                        bounds=tuple(map(float, sc.bounds)), params=self.params, scenario=sc.name)
+
+    def lidar_points(self) -> list[np.ndarray] | None:
+        """World-frame LiDAR hit points per robot from the last step (rays at max range excluded)."""
+        if self._lidar_hits is None:
+            return None
+        r = self.config["lidar"]["range"]
+        return [h[rng < r - 1e-9] for h, rng in zip(self._lidar_hits, self._lidar_ranges)]
+
+    def episode_metrics(self) -> dict[str, Any]:
+        return self.metrics.as_dict()
+
+    def render(self, overlays=()):
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self.world is None:
+            raise RuntimeError("call reset() before render()")
+        if self._renderer is None:
+            from .render import Renderer
+
+            self._renderer = Renderer(self.render_mode, self.scenario.bounds, fps=self.metadata["render_fps"])
+        return self._renderer.render(self.snapshot(), self.lidar_points(), overlays)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # pickling: rebuild from constructor arguments and replay nothing (the pymunk space pickles too,
+    # but callbacks bound to methods do not); a pickled env must be reset() before use.
+    def __getstate__(self):
+        return {"init_kwargs": self._init_kwargs}
+
+    def __setstate__(self, state):
+        self.__init__(**state["init_kwargs"])

@@ -1,0 +1,134 @@
+"""The per-agent observation: layout, bounds, and a vectorized builder.
+
+Layout (index: meaning; "robot frame" = x forward along the robot's heading,
+y to its left).  Every entry is clipped to the bounds given here.
+
+====  ==========================================  ==============
+idx   meaning                                     bounds
+====  ==========================================  ==============
+0-1   own position x, y (world, m)                +-50
+2-3   own heading cos(phi), sin(phi)              +-1
+4-5   own velocity vx, vy (robot frame, m/s)      +-5
+6     own yaw rate (rad/s)                        +-10
+7-8   load centre relative to robot (robot fr.)   +-20
+9-10  load heading rel. to robot cos, sin         +-1
+11-12 load velocity relative to robot (robot fr.) +-10
+13    load yaw rate (rad/s)                       +-10
+14    cable length l_i / l0                       0..3
+15    cable angle theta_i (rad)                   +-pi
+16    cable tension T_i (N)                       0..200
+17    cable taut flag (0/1, with hysteresis)      0..1
+18-19 goal relative to load (robot frame, m)      +-50
+20-21 attachment point rel. to robot (robot fr.)  +-20
+22..  k nearest teammates: dx, dy (robot frame,   +-50, mask 0..1
+      m) and a mask (1 = present), nearest first;
+      3 entries each, zero-padded when n-1 < k
+..end LiDAR ranges / range, ray j at heading      0..1
+      + 2*pi*j/rays (absent when lidar is off)
+====  ==========================================  ==============
+
+The teammate block has a fixed size k (``observation.teammates``), so a policy
+trained with one team size runs on another.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["ObservationLayout"]
+
+_BASE = [
+    ("x", 50), ("y", 50), ("cos_phi", 1), ("sin_phi", 1), ("vx", 5), ("vy", 5), ("omega", 10),
+    ("load_dx", 20), ("load_dy", 20), ("load_cos", 1), ("load_sin", 1), ("load_vx", 10), ("load_vy", 10),
+    ("load_omega", 10), ("cable_length", None), ("cable_angle", None), ("tension", None), ("taut", None),
+    ("goal_dx", 50), ("goal_dy", 50), ("attach_dx", 20), ("attach_dy", 20),
+]
+BASE_SIZE = len(_BASE)
+TENSION_MAX = 200.0
+
+
+class ObservationLayout:
+    """Sizes, names and bounds of the observation vector for given settings."""
+
+    def __init__(self, teammates: int, lidar_rays: int):
+        self.teammates, self.lidar_rays = int(teammates), int(lidar_rays)
+        names, lo, hi = [], [], []
+        for name, b in _BASE:
+            names.append(name)
+            if name == "cable_length":
+                lo.append(0.0), hi.append(3.0)
+            elif name == "cable_angle":
+                lo.append(-np.pi), hi.append(np.pi)
+            elif name == "tension":
+                lo.append(0.0), hi.append(TENSION_MAX)
+            elif name == "taut":
+                lo.append(0.0), hi.append(1.0)
+            else:
+                lo.append(-b), hi.append(b)
+        for j in range(self.teammates):
+            names += [f"mate{j}_dx", f"mate{j}_dy", f"mate{j}_mask"]
+            lo += [-50.0, -50.0, 0.0]
+            hi += [50.0, 50.0, 1.0]
+        for j in range(self.lidar_rays):
+            names.append(f"lidar{j}")
+            lo.append(0.0), hi.append(1.0)
+        self.names = names
+        self.low = np.array(lo, dtype=np.float32)
+        self.high = np.array(hi, dtype=np.float32)
+        self.size = len(names)
+        self.teammate_slice = slice(BASE_SIZE, BASE_SIZE + 3 * self.teammates)
+        self.lidar_slice = slice(BASE_SIZE + 3 * self.teammates, self.size)
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    def build(self, state: np.ndarray, att: np.ndarray, length: np.ndarray, angle: np.ndarray,
+              tension: np.ndarray, taut: np.ndarray, goal: np.ndarray, l0: float,
+              lidar_ranges: np.ndarray | None, lidar_range: float) -> np.ndarray:
+        """Observations (n, size) float32 for body state rows [load, robot_0, ...]."""
+        load, rob = state[0], state[1:]
+        n = len(rob)
+        c, s = np.cos(rob[:, 2]), np.sin(rob[:, 2])
+
+        def to_robot(dx, dy):  # world vectors (n,) -> robot frame
+            return c * dx + s * dy, -s * dx + c * dy
+
+        out = np.empty((n, self.size), dtype=np.float64)
+        out[:, 0] = rob[:, 0]
+        out[:, 1] = rob[:, 1]
+        out[:, 2] = c
+        out[:, 3] = s
+        out[:, 4], out[:, 5] = to_robot(rob[:, 3], rob[:, 4])
+        out[:, 6] = rob[:, 5]
+        out[:, 7], out[:, 8] = to_robot(load[0] - rob[:, 0], load[1] - rob[:, 1])
+        dth = load[2] - rob[:, 2]
+        out[:, 9] = np.cos(dth)
+        out[:, 10] = np.sin(dth)
+        out[:, 11], out[:, 12] = to_robot(load[3] - rob[:, 3], load[4] - rob[:, 4])
+        out[:, 13] = load[5]
+        out[:, 14] = length / l0
+        out[:, 15] = angle
+        out[:, 16] = tension
+        out[:, 17] = taut
+        out[:, 18], out[:, 19] = to_robot(goal[0] - load[0], goal[1] - load[1])
+        out[:, 20], out[:, 21] = to_robot(att[:, 0] - rob[:, 0], att[:, 1] - rob[:, 1])
+        k = self.teammates
+        if k:
+            block = np.zeros((n, k, 3))
+            if n > 1:
+                dx = rob[None, :, 0] - rob[:, None, 0]  # (i, j): j relative to i
+                dy = rob[None, :, 1] - rob[:, None, 1]
+                d2 = dx * dx + dy * dy
+                np.fill_diagonal(d2, np.inf)
+                m = min(k, n - 1)
+                order = np.argsort(d2, axis=1, kind="stable")[:, :m]
+                rows = np.arange(n)[:, None]
+                sx, sy = dx[rows, order], dy[rows, order]
+                block[:, :m, 0] = c[:, None] * sx + s[:, None] * sy
+                block[:, :m, 1] = -s[:, None] * sx + c[:, None] * sy
+                block[:, :m, 2] = 1.0
+            out[:, self.teammate_slice] = block.reshape(n, 3 * k)
+        if self.lidar_rays:
+            out[:, self.lidar_slice] = lidar_ranges / lidar_range
+        np.clip(out, self.low, self.high, out=out)
+        return out.astype(np.float32)

@@ -1,0 +1,241 @@
+"""The pymunk world: load, robots, cables, obstacles, and how they are driven.
+
+Modelling choices (top-down 2D, no gravity in the plane):
+
+* **Load**: a dynamic box.  Ground friction is a :class:`pymunk.PivotJoint`
+  and a :class:`pymunk.GearJoint` to the static body with ``max_bias = 0``:
+  velocity constraints whose force (torque) is capped at ``mu_tan * m * g``
+  (``mu_tor * m * g``), i.e. Coulomb friction solved inside Chipmunk (the
+  pattern of pymunk's top-down "tank" example).
+* **Robots**: dynamic boxes.  Each is driven through a kinematic control body
+  and a pivot + gear joint with ``max_bias = 0``: the joint makes the robot's
+  velocity track the control body's velocity with a force capped by the
+  traction limit and a torque capped by ``tau_max``.  Velocities are never
+  set directly, so a cable snapping taut gives a finite, force-limited jerk.
+  The traction cap follows the force-speed envelope of
+  :meth:`RobotParams.traction`, evaluated once per policy step.
+* **Cables**: :class:`pymunk.SlideJoint` with ``min = 0``, ``max = l0`` from
+  the attachment point to the robot's centre: inactive while slack, a
+  pulling-only distance constraint when taut (the complementarity (8)).
+  Tension = joint impulse / substep duration.  Cable shapes do not exist, so
+  cables pass through obstacles (the paper's model ignores wrapping).
+* **Contacts**: robots, load, obstacles and the walls at the bounds collide.
+
+The control loop runs inside Chipmunk: one policy step sets the control
+bodies' velocities and traction caps, then calls ``space.step`` ``substeps``
+times, with no Python between substeps.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+import pymunk
+import pymunk.batch as batch
+
+from .params import PhysicalParams
+
+__all__ = ["World", "CT_LOAD", "CT_ROBOT", "CT_OBSTACLE"]
+
+CT_LOAD, CT_ROBOT, CT_OBSTACLE = 1, 2, 3
+CAT_LOAD, CAT_ROBOT, CAT_OBSTACLE = 0b001, 0b010, 0b100
+
+# Collision kinds reported in infos and metrics.
+KIND_ROBOT_OBSTACLE = "robot_obstacle"
+KIND_LOAD_OBSTACLE = "load_obstacle"
+KIND_ROBOT_LOAD = "robot_load"
+KIND_ROBOT_ROBOT = "robot_robot"
+COLLISION_KINDS = (KIND_ROBOT_OBSTACLE, KIND_LOAD_OBSTACLE, KIND_ROBOT_LOAD, KIND_ROBOT_ROBOT)
+
+_FIELDS = (batch.BodyFields.BODY_ID | batch.BodyFields.POSITION | batch.BodyFields.ANGLE
+           | batch.BodyFields.VELOCITY | batch.BodyFields.ANGULAR_VELOCITY)
+
+
+class World:
+    """One pymunk space holding the team, the load and the obstacles."""
+
+    def __init__(self, params: PhysicalParams, bounds: Sequence[float], obstacles: Sequence[np.ndarray],
+                 load_pose: Sequence[float], robot_poses: np.ndarray):
+        self.params = params
+        self.n = params.n_robots
+        self.dt = params.physics_dt
+        lp, rp, cp = params.load, params.robot, params.cable
+        space = pymunk.Space()
+        space.iterations = params.solver_iterations
+        space.gravity = (0.0, 0.0)
+        self.space = space
+
+        # obstacles and walls (static)
+        self.obstacle_shapes = []
+        obs_filter = pymunk.ShapeFilter(categories=CAT_OBSTACLE)
+        for poly in obstacles:
+            s = pymunk.Poly(space.static_body, [tuple(map(float, v)) for v in poly])
+            s.collision_type, s.filter, s.friction, s.elasticity = CT_OBSTACLE, obs_filter, 0.5, 0.0
+            self.obstacle_shapes.append(s)
+        x0, y0, x1, y1 = map(float, bounds)
+        corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        self.wall_shapes = []
+        for a, b in zip(corners, corners[1:] + corners[:1]):
+            s = pymunk.Segment(space.static_body, a, b, 0.05)
+            s.collision_type, s.filter, s.friction, s.elasticity = CT_OBSTACLE, obs_filter, 0.5, 0.0
+            self.wall_shapes.append(s)
+        space.add(*self.obstacle_shapes, *self.wall_shapes)
+
+        # load with Coulomb ground friction
+        load = pymunk.Body(lp.mass, lp.moment)
+        load.position = (float(load_pose[0]), float(load_pose[1]))
+        load.angle = float(load_pose[2])
+        ls = pymunk.Poly.create_box(load, (lp.width, lp.height))
+        ls.collision_type, ls.friction, ls.elasticity = CT_LOAD, 0.5, 0.0
+        ls.filter = pymunk.ShapeFilter(categories=CAT_LOAD)
+        self.load_friction = pymunk.PivotJoint(space.static_body, load, (0, 0), (0, 0))
+        self.load_friction.max_bias = 0.0
+        self.load_friction.max_force = lp.friction_force
+        self.load_torsion = pymunk.GearJoint(space.static_body, load, 0.0, 1.0)
+        self.load_torsion.max_bias = 0.0
+        self.load_torsion.max_force = lp.friction_torque
+        space.add(load, ls, self.load_friction, self.load_torsion)
+        self.load, self.load_shape = load, ls
+
+        # robots, their control bodies and drives, and the cables
+        self.robots, self.robot_shapes, self.controls, self.drives, self.steers, self.cables = [], [], [], [], [], []
+        robot_filter = pymunk.ShapeFilter(categories=CAT_ROBOT)
+        for i in range(self.n):
+            b = pymunk.Body(rp.mass, rp.moment)
+            b.position = (float(robot_poses[i, 0]), float(robot_poses[i, 1]))
+            b.angle = float(robot_poses[i, 2])
+            s = pymunk.Poly.create_box(b, (rp.length, rp.width))
+            s.collision_type, s.friction, s.elasticity, s.filter = CT_ROBOT, 0.5, 0.0, robot_filter
+            ctrl = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            ctrl.position = b.position
+            ctrl.angle = b.angle
+            drive = pymunk.PivotJoint(ctrl, b, (0, 0), (0, 0))
+            drive.max_bias, drive.max_force = 0.0, rp.f_stall
+            steer = pymunk.GearJoint(ctrl, b, 0.0, 1.0)
+            steer.max_bias, steer.max_force = 0.0, rp.tau_max
+            att = tuple(map(float, params.attachments[i]))
+            cable = pymunk.SlideJoint(load, b, att, (0, 0), 0.0, cp.length)
+            cable.collide_bodies = True
+            space.add(b, s, ctrl, drive, steer, cable)
+            self.robots.append(b)
+            self.robot_shapes.append(s)
+            self.controls.append(ctrl)
+            self.drives.append(drive)
+            self.steers.append(steer)
+            self.cables.append(cable)
+
+        self.attachments = np.array(params.attachments, dtype=float).reshape(self.n, 2)
+        self._att_alpha = np.arctan2(self.attachments[:, 1], self.attachments[:, 0])
+
+        # collision bookkeeping: events (contact begins) during the current policy step
+        self._body_index = {load: -1}
+        for i, b in enumerate(self.robots):
+            self._body_index[b] = i
+        self.step_events: list[tuple[str, int]] = []
+        space.on_collision(CT_ROBOT, CT_OBSTACLE, begin=self._begin_robot_obstacle)
+        space.on_collision(CT_LOAD, CT_OBSTACLE, begin=self._begin_load_obstacle)
+        space.on_collision(CT_ROBOT, CT_LOAD, begin=self._begin_robot_load)
+        space.on_collision(CT_ROBOT, CT_ROBOT, begin=self._begin_robot_robot)
+
+        # batch read of body state: rows in space order, mapped to [load, robot_0..n-1]
+        self._buf = batch.Buffer()
+        batch.get_space_bodies(space, _FIELDS, self._buf)
+        ids = np.frombuffer(self._buf.int_buf(), dtype=np.uintp).copy()
+        self._layout = batch.get_body_layout(_FIELDS)
+        want = [load.id] + [b.id for b in self.robots]
+        pos = {int(v): k for k, v in enumerate(ids)}
+        self._rows = np.array([pos[w] for w in want])
+        self._stride = self._layout.float_stride
+        self._cols = {f: self._layout[f][0] for f in (batch.BodyFields.POSITION, batch.BodyFields.ANGLE,
+                                                       batch.BodyFields.VELOCITY,
+                                                       batch.BodyFields.ANGULAR_VELOCITY)}
+        self.tension = np.zeros(self.n)
+
+    # --- collision callbacks (called by Chipmunk only when a contact begins) ---
+    def _begin_robot_obstacle(self, arbiter, space, data):
+        self.step_events.append((KIND_ROBOT_OBSTACLE, self._body_index[arbiter.bodies[0]]))
+
+    def _begin_load_obstacle(self, arbiter, space, data):
+        self.step_events.append((KIND_LOAD_OBSTACLE, -1))
+
+    def _begin_robot_load(self, arbiter, space, data):
+        self.step_events.append((KIND_ROBOT_LOAD, self._body_index[arbiter.bodies[0]]))
+
+    def _begin_robot_robot(self, arbiter, space, data):
+        a, b = arbiter.bodies
+        self.step_events.append((KIND_ROBOT_ROBOT, self._body_index[a]))
+        self.step_events.append((KIND_ROBOT_ROBOT, self._body_index[b]))
+
+    # --- stepping ---
+    def command(self, v_world: np.ndarray, yaw_rate: np.ndarray, speeds: np.ndarray) -> None:
+        """Set each robot's velocity target (world frame) and its traction cap for this policy step."""
+        rp = self.params.robot
+        frac = np.maximum(rp.f_min_fraction, 1.0 - np.abs(speeds) / rp.v_free)
+        caps = rp.f_stall * frac
+        for i in range(self.n):
+            c = self.controls[i]
+            c.velocity = (float(v_world[i, 0]), float(v_world[i, 1]))
+            c.angular_velocity = float(yaw_rate[i])
+            self.drives[i].max_force = float(caps[i])
+
+    def step(self, substeps: int) -> None:
+        """Advance ``substeps`` physics steps; cable tensions are read from the last one."""
+        self.step_events = []
+        step, dt = self.space.step, self.dt
+        for _ in range(substeps):
+            step(dt)
+        inv = 1.0 / dt
+        self.tension = np.array([c.impulse * inv for c in self.cables])
+
+    def body_state(self) -> np.ndarray:
+        """State rows (n+1, 6): [x, y, theta, vx, vy, omega] of the load, then each robot."""
+        buf = self._buf
+        buf.clear()
+        batch.get_space_bodies(self.space, _FIELDS, buf)
+        f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, self._stride)[self._rows]
+        c = self._cols
+        p = c[batch.BodyFields.POSITION]
+        v = c[batch.BodyFields.VELOCITY]
+        return np.column_stack((f[:, p], f[:, p + 1], f[:, c[batch.BodyFields.ANGLE]], f[:, v], f[:, v + 1],
+                                f[:, c[batch.BodyFields.ANGULAR_VELOCITY]]))
+
+    def max_penetration(self) -> float:
+        """Deepest contact penetration (m) in the last physics substep (0 if none)."""
+        buf = self._buf
+        buf.clear()
+        fields = batch.ArbiterFields.DISTANCE_1 | batch.ArbiterFields.DISTANCE_2 | batch.ArbiterFields.CONTACT_COUNT
+        batch.get_space_arbiters(self.space, fields, buf)
+        d = np.frombuffer(buf.float_buf(), dtype=np.float64)
+        return float(max(0.0, -d.min())) if d.size else 0.0
+
+    def cable_geometry(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Attachment points in the world (n, 2), cable lengths l_i (n,), cable angles theta_i (n,)."""
+        lx, ly, lth = state[0, 0], state[0, 1], state[0, 2]
+        c, s = math.cos(lth), math.sin(lth)
+        a = self.attachments
+        att = np.column_stack((lx + c * a[:, 0] - s * a[:, 1], ly + s * a[:, 0] + c * a[:, 1]))
+        d = state[1:, :2] - att
+        length = np.hypot(d[:, 0], d[:, 1])
+        ang = np.arctan2(d[:, 1], d[:, 0]) - lth - self._att_alpha
+        ang = (ang + np.pi) % (2 * np.pi) - np.pi
+        return att, length, ang
+
+    def shapes_in_collision(self) -> list[str]:
+        """Names of team shapes that overlap an obstacle or each other right now (used to reject start poses)."""
+        bad = []
+        team = [("load", self.load_shape)] + [(f"robot_{i}", s) for i, s in enumerate(self.robot_shapes)]
+        for name, shape in team:
+            for hit in self.space.shape_query(shape):
+                if hit.shape is not shape and hit.shape.body is not shape.body:
+                    bad.append(name)
+                    break
+        return bad
+
+    def cable_crossings(self, attach_world: np.ndarray, robot_xy: np.ndarray) -> np.ndarray:
+        """Which cables' straight segments cross an obstacle (pymunk segment queries against obstacles only)."""
+        filt = pymunk.ShapeFilter(mask=CAT_OBSTACLE)
+        q = self.space.segment_query_first
+        return np.array([q(tuple(attach_world[i]), tuple(robot_xy[i]), 0.0, filt) is not None
+                         for i in range(self.n)], dtype=bool)
