@@ -1,0 +1,341 @@
+"""The expert's decentralized planner: one small trajectory optimization per robot per step.
+
+Paper, Sec. "Decentralized Planner for Each Robot": each robot follows its
+centralized trajectory towards a goal a short distance (0.3 m) ahead on it,
+modelled as a double integrator in (x, y, phi) with trapezoidal collocation,
+the current state as an initial-condition constraint, a cost on the final
+node's distance to the goal, velocity limits, and duality-based avoidance
+(eq. 11) of the robot's bounding box against the obstacles, the load and the
+other robots.  The first planned velocity, in the robot's frame, is the
+command for the locomotion controller (here: the env action after dividing
+by ``params.robot.action_scale``).
+
+Formulation (``N`` intervals of ``dt``; node 0 is the current state)
+
+* state ``X_k = (x, y, phi, vx, vy, omega)`` (world frame), input ``U_k = (ax, ay, alpha)``;
+* ``X_0 = x_init``; ``p_{k+1} = p_k + dt/2 (v_k + v_{k+1})``, ``v_{k+1} = v_k + dt/2 (a_k + a_{k+1})``;
+* ``|v . e_phi| <= v_sagittal_max``, ``|v . e_phi_perp| <= v_lateral_max`` (robot frame;
+  node 1, whose velocity is the command, also in the current heading's frame),
+  ``|omega| <= yaw_rate_max`` for k >= 1 (all from ``params.robot``); input boxes
+  ``|a| <= accel_max``, ``|alpha| <= alpha_max``;
+* cost ``w_goal |p_N - g|^2 + w_heading (1 - cos(phi_N - phi_g)) + w_v sum |v_k|^2
+  + w_u sum |U_k|^2 + K sum eps^2``;
+* avoidance in the *vertex form* of :mod:`baselines.duality` with the obstacle
+  as the vertex set and the robot's box as the half-plane set:
+  ``(A(phi) o_j - b(phi, p))^T lam >= d - eps`` for every obstacle vertex ``o_j``,
+  ``||A^T lam|| <= 1``, ``lam, eps >= 0`` (so a polygon is padded to a fixed
+  vertex count by repeating a vertex, which changes nothing).
+
+The NLP is built once with CasADi SX and ``nlpsol('ipopt')``; everything that
+changes per step (initial state, goal, obstacle vertices) is a parameter, and
+each solve is warm-started from the previous solution.  Unused obstacle slots
+hold a far-away dummy box.  A failed solve never raises: the previous command,
+decayed by ``fallback_decay``, is returned and counted.
+
+``python -m baselines.decentralized`` prints the per-solve time (median/max).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, fields
+from typing import Any, Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from baselines.duality import polygon_distance, separation_vertices
+from baselines.perception import bounding_box
+
+__all__ = ["DecentralizedConfig", "DecentralizedPlanner", "DecentralizedResult", "select_obstacles", "benchmark"]
+
+
+@dataclass(frozen=True)
+class DecentralizedConfig:
+    horizon: int = 6  # intervals
+    dt: float = 0.1  # s per interval
+    lookahead: float = 0.3  # m: the goal's distance ahead of the robot on its centralized path
+    w_goal: float = 20.0
+    w_heading: float = 1.0
+    w_velocity: float = 0.05
+    w_input: float = 0.02
+    slack_penalty: float = 1.0e4
+    safety_distance: float = 0.05  # m, between the robot's box and obstacles / other robots
+    load_distance: float = 0.03  # m, between the robot's box and the load
+    accel_max: float = 2.0  # m/s^2 (planning bound; the controller's traction limit acts in the sim)
+    alpha_max: float = 10.0  # rad/s^2
+    n_obstacles: int = 3  # environment obstacle slots (nearest)
+    n_robots: int = 2  # other-robot slots (nearest)
+    max_vertices: int = 8  # vertex slots per obstacle; larger polygons use their bounding box
+    obstacle_radius: float = 3.0  # m: obstacles farther than this from the robot are left out
+    fallback_decay: float = 0.5
+    max_iter: int = 60
+    tol: float = 1.0e-4
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any] | None) -> "DecentralizedConfig":
+        d = dict(d or {})
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted(set(d) - set(allowed))
+        if unknown:
+            raise ValueError(f"unknown decentralized planner key(s) {unknown}; allowed: {', '.join(allowed)}")
+        cfg = cls(**d)
+        if cfg.horizon < 2 or cfg.dt <= 0 or cfg.lookahead <= 0:
+            raise ValueError("decentralized: horizon must be >= 2, dt > 0 and lookahead > 0")
+        if cfg.n_obstacles < 0 or cfg.n_robots < 0 or cfg.max_vertices < 3:
+            raise ValueError("decentralized: n_obstacles, n_robots >= 0 and max_vertices >= 3 required")
+        return cfg
+
+
+@dataclass
+class DecentralizedResult:
+    """One solve: the env action, the world-frame plan, and how it went."""
+
+    action: np.ndarray  # (3,) float32 in [-1, 1]
+    command: np.ndarray  # (3,) sagittal, lateral (m/s), yaw rate (rad/s)
+    positions: np.ndarray  # (N+1, 2) planned robot positions
+    success: bool
+    status: str
+    solve_time: float
+
+
+def _dummy_box(center: np.ndarray, size: float = 0.2) -> np.ndarray:
+    h = size / 2
+    return np.asarray(center, float) + np.array([[h, -h], [h, h], [-h, h], [-h, -h]])
+
+
+def _pad_vertices(poly: np.ndarray, k: int) -> np.ndarray:
+    p = np.asarray(poly, dtype=float)
+    if len(p) > k:
+        p = bounding_box(p)
+    if len(p) < k:
+        p = np.vstack([p, np.repeat(p[-1:], k - len(p), axis=0)])
+    return p
+
+
+def select_obstacles(position: np.ndarray, polygons: Sequence[np.ndarray], n: int, radius: float) -> list[np.ndarray]:
+    """The ``n`` polygons nearest to ``position`` (exact point-polygon distance) within ``radius``."""
+    if n <= 0 or not polygons:
+        return []
+    p = np.asarray(position, float).reshape(1, 2)
+    d = [polygon_distance(p, np.asarray(q, float)) for q in polygons]
+    order = [i for i in np.argsort(d) if d[i] <= radius][:n]
+    return [np.asarray(polygons[i], float) for i in order]
+
+
+class DecentralizedPlanner:
+    """One robot's planner (build one per robot; each keeps its own warm start)."""
+
+    def __init__(self, params: Any, config: DecentralizedConfig | Mapping[str, Any] | None = None) -> None:
+        self.params = params
+        self.cfg = config if isinstance(config, DecentralizedConfig) else DecentralizedConfig.from_dict(config)
+        rp = params.robot
+        self.scale = np.array(rp.action_scale, dtype=float)
+        self.n_slots = self.cfg.n_obstacles + 1 + self.cfg.n_robots  # env obstacles, load, robots
+        self._build()
+        self.reset()
+
+    # ------------------------------------------------------------ building
+
+    def _build(self) -> None:
+        cfg, rp = self.cfg, self.params.robot
+        N, dt, K, P = cfg.horizon, cfg.dt, cfg.max_vertices, self.n_slots
+        X = ca.SX.sym("X", 6, N + 1)
+        U = ca.SX.sym("U", 3, N + 1)
+        LAM = ca.SX.sym("lam", 4, P * N)
+        EPS = ca.SX.sym("eps", P * N)
+        x0 = ca.SX.sym("x0", 6)
+        goal = ca.SX.sym("goal", 3)
+        OB = ca.SX.sym("ob", 2 * K, P)  # column j: slot j's vertices (x1, y1, x2, y2, ...)
+        w = ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(LAM), EPS)
+        p = ca.vertcat(x0, goal, ca.vec(OB))
+        g, lbg, ubg = [], [], []
+
+        def add(expr, lo, hi):
+            g.append(expr)
+            n = expr.shape[0]
+            lbg.extend([lo] * n)
+            ubg.extend([hi] * n)
+
+        add(X[:, 0] - x0, 0.0, 0.0)
+        for k in range(N):
+            pk, vk, ak = X[:3, k], X[3:, k], U[:, k]
+            pk1, vk1, ak1 = X[:3, k + 1], X[3:, k + 1], U[:, k + 1]
+            add(pk1 - pk - dt / 2 * (vk + vk1), 0.0, 0.0)
+            add(vk1 - vk - dt / 2 * (ak + ak1), 0.0, 0.0)
+        half = np.array([rp.length / 2, rp.width / 2, rp.length / 2, rp.width / 2])
+        cost = 0
+        for k in range(1, N + 1):
+            phi = X[2, k]
+            c, s = ca.cos(phi), ca.sin(phi)
+            vx, vy = X[3, k], X[4, k]
+            add(c * vx + s * vy, -rp.v_sagittal_max, rp.v_sagittal_max)
+            add(-s * vx + c * vy, -rp.v_lateral_max, rp.v_lateral_max)
+            if k == 1:  # the command is executed in the current heading's frame: limit it there too
+                c0, s0 = ca.cos(x0[2]), ca.sin(x0[2])
+                add(c0 * vx + s0 * vy, -rp.v_sagittal_max, rp.v_sagittal_max)
+                add(-s0 * vx + c0 * vy, -rp.v_lateral_max, rp.v_lateral_max)
+            # robot box as half-planes: unit outward normals (world) and offsets
+            A = ca.vertcat(ca.horzcat(c, s), ca.horzcat(-s, c), ca.horzcat(-c, -s), ca.horzcat(s, -c))
+            b = ca.DM(half) + ca.mtimes(A, X[:2, k])
+            for j in range(P):
+                V = ca.reshape(OB[:, j], 2, K).T  # (K, 2)
+                col = (k - 1) * P + j
+                d = cfg.load_distance if j == cfg.n_obstacles else cfg.safety_distance
+                for expr, lo, hi in separation_vertices(V, A, b, LAM[:, col], EPS[col], d):
+                    add(expr, lo, hi)
+            cost += cfg.w_velocity * ca.sumsqr(X[3:5, k]) + cfg.w_velocity * X[5, k] ** 2
+        cost += cfg.w_input * ca.sumsqr(U)
+        cost += cfg.w_goal * ca.sumsqr(X[:2, N] - goal[:2])
+        cost += cfg.w_heading * (1 - ca.cos(X[2, N] - goal[2]))
+        cost += cfg.slack_penalty * ca.sumsqr(EPS)
+        nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
+        opts = {
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            "ipopt.max_iter": cfg.max_iter,
+            "ipopt.tol": cfg.tol,
+            "ipopt.acceptable_tol": 1e-3,
+            "ipopt.acceptable_iter": 3,
+            "ipopt.warm_start_init_point": "yes",
+            "ipopt.warm_start_bound_push": 1e-6,
+            "ipopt.warm_start_mult_bound_push": 1e-6,
+            "ipopt.mu_init": 1e-2,
+        }
+        self.solver = ca.nlpsol("decentralized", "ipopt", nlp, opts)
+        self.lbg, self.ubg = np.array(lbg), np.array(ubg)
+        nx = w.shape[0]
+        lbx, ubx = -np.inf * np.ones(nx), np.inf * np.ones(nx)
+        nX, nU, nL = 6 * (N + 1), 3 * (N + 1), 4 * P * N
+        self._iX, self._iU, self._iL = 0, nX, nX + nU
+        self._iE = nX + nU + nL
+        # yaw rate bound (nodes >= 1), input bounds, lam >= 0, eps >= 0
+        for k in range(1, N + 1):
+            lbx[6 * k + 5], ubx[6 * k + 5] = -rp.yaw_rate_max, rp.yaw_rate_max
+        for k in range(N + 1):
+            base = nX + 3 * k
+            lbx[base:base + 2], ubx[base:base + 2] = -cfg.accel_max, cfg.accel_max
+            lbx[base + 2], ubx[base + 2] = -cfg.alpha_max, cfg.alpha_max
+        lbx[self._iL:] = 0.0
+        self.lbx, self.ubx = lbx, ubx
+        self.nx, self.ng = nx, len(lbg)
+        self.N, self.K, self.P = N, K, P
+
+    # ------------------------------------------------------------ solving
+
+    def reset(self) -> None:
+        self._x = None
+        self._lam_x = None
+        self._lam_g = None
+        self.last_action = np.zeros(3, dtype=np.float32)
+        self.n_solves = 0
+        self.n_failed = 0
+        self.solve_times: list[float] = []
+
+    def _initial_guess(self, x0: np.ndarray) -> np.ndarray:
+        w = np.zeros(self.nx)
+        N = self.N
+        for k in range(N + 1):
+            st = x0.copy()
+            st[:3] = x0[:3] + k * self.cfg.dt * x0[3:]
+            w[6 * k:6 * k + 6] = st
+        w[self._iL:self._iE] = 0.5
+        return w
+
+    def slot_polygons(self, robot_xy: np.ndarray, obstacles: Sequence[np.ndarray], load_poly: np.ndarray | None,
+                      other_robots: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """The P polygons (env obstacles, the load, other robots; dummies where missing) in slot order."""
+        cfg = self.cfg
+        far = np.asarray(robot_xy, float) + np.array([100.0, 100.0])
+        env = select_obstacles(robot_xy, obstacles, cfg.n_obstacles, cfg.obstacle_radius)
+        rob = select_obstacles(robot_xy, other_robots, cfg.n_robots, cfg.obstacle_radius)
+        slots = env + [_dummy_box(far)] * (cfg.n_obstacles - len(env))
+        slots.append(np.asarray(load_poly, float) if load_poly is not None else _dummy_box(far))
+        slots += rob + [_dummy_box(far)] * (cfg.n_robots - len(rob))
+        return slots
+
+    def solve(self, state: np.ndarray, goal: np.ndarray, obstacles: Sequence[np.ndarray] = (),
+              load_poly: np.ndarray | None = None, other_robots: Sequence[np.ndarray] = ()) -> DecentralizedResult:
+        """Plan from ``state`` (x, y, phi, vx, vy, omega; world) to ``goal`` (x, y, phi). Never raises on solver failure."""
+        x0 = np.asarray(state, dtype=float).reshape(6)
+        goal = np.asarray(goal, dtype=float).reshape(3)
+        slots = self.slot_polygons(x0[:2], obstacles, load_poly, other_robots)
+        ob = np.stack([_pad_vertices(q, self.K).reshape(-1) for q in slots], axis=1)
+        p = np.concatenate([x0, goal, ob.reshape(-1, order="F")])
+        if self._x is None:
+            x_init, lam_x, lam_g = self._initial_guess(x0), np.zeros(self.nx), np.zeros(self.ng)
+        else:
+            x_init, lam_x, lam_g = self._x.copy(), self._lam_x, self._lam_g
+            x_init[:6] = x0
+        t0 = time.perf_counter()
+        status, ok = "exception", False
+        try:
+            sol = self.solver(x0=x_init, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg,
+                              lam_x0=lam_x, lam_g0=lam_g)
+            stats = self.solver.stats()
+            status = str(stats.get("return_status", ""))
+            w = np.asarray(sol["x"]).ravel()
+            ok = bool(stats.get("success", False)) or status in ("Solved_To_Acceptable_Level",)
+            ok = ok and bool(np.all(np.isfinite(w)))
+        except RuntimeError as e:  # CasADi raises on evaluation errors
+            status = f"error: {e}"
+        dt_solve = time.perf_counter() - t0
+        self.solve_times.append(dt_solve)
+        self.n_solves += 1
+        if not ok:
+            self.n_failed += 1
+            self._x = None
+            action = (self.last_action * self.cfg.fallback_decay).astype(np.float32)
+            self.last_action = action
+            return DecentralizedResult(action, action * self.scale, np.repeat(x0[None, :2], self.N + 1, axis=0),
+                                       False, status, dt_solve)
+        self._x = w
+        self._lam_x = np.asarray(sol["lam_x"]).ravel()
+        self._lam_g = np.asarray(sol["lam_g"]).ravel()
+        X = w[:6 * (self.N + 1)].reshape(self.N + 1, 6)
+        v1, om1 = X[1, 3:5], X[1, 5]
+        c, s = math.cos(x0[2]), math.sin(x0[2])
+        cmd = np.array([c * v1[0] + s * v1[1], -s * v1[0] + c * v1[1], om1])
+        action = np.clip(cmd / self.scale, -1.0, 1.0).astype(np.float32)
+        self.last_action = action
+        return DecentralizedResult(action, cmd, X[:, :2].copy(), True, status, dt_solve)
+
+    def planned_states(self) -> np.ndarray | None:
+        """The last successful plan's states (N+1, 6), or None."""
+        if self._x is None:
+            return None
+        return self._x[:6 * (self.N + 1)].reshape(self.N + 1, 6).copy()
+
+
+def benchmark(steps: int = 200, seed: int = 0) -> dict[str, float]:
+    """Closed-loop timing: a robot (kinematic tracker) follows a line past two boxes, the load and a robot."""
+    from cabletow_env.params import PhysicalParams
+
+    params = PhysicalParams()
+    planner = DecentralizedPlanner(params)
+    rng = np.random.default_rng(seed)
+    state = np.zeros(6)
+    obstacles = [_dummy_box(np.array([2.0, 0.35]), 0.6), _dummy_box(np.array([4.0, -0.4]), 0.6),
+                 _dummy_box(np.array([6.0, 1.5]), 1.0)]
+    dt = params.policy_dt
+    for _ in range(steps):
+        goal = np.array([state[0] + planner.cfg.lookahead, 0.0, 0.0])
+        load = _dummy_box(state[:2] + np.array([-1.25, 0.0]), 0.5)
+        other = [_dummy_box(state[:2] + np.array([-1.25, 1.25]) + rng.normal(0, 0.05, 2), 0.4)]
+        res = planner.solve(state, goal, obstacles, load, other)
+        cmd = res.command
+        c, s = math.cos(state[2]), math.sin(state[2])
+        v = np.array([c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]])
+        state = np.array([state[0] + dt * v[0], state[1] + dt * v[1], state[2] + dt * cmd[2], v[0], v[1], cmd[2]])
+    t = np.array(planner.solve_times)
+    return {"median_ms": 1e3 * float(np.median(t)), "max_ms": 1e3 * float(t.max()),
+            "p90_ms": 1e3 * float(np.percentile(t, 90)), "failures": planner.n_failed, "solves": planner.n_solves,
+            "final_x": float(state[0])}
+
+
+if __name__ == "__main__":  # pragma: no cover
+    r = benchmark()
+    print(f"decentralized planner: {r['solves']} solves, median {r['median_ms']:.2f} ms, "
+          f"p90 {r['p90_ms']:.2f} ms, max {r['max_ms']:.2f} ms, failures {r['failures']}, final x {r['final_x']:.2f} m")

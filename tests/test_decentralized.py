@@ -1,0 +1,93 @@
+"""Decentralized planner: avoids a box on its path (closed loop, kinematic robot), limits, safe fallback."""
+
+import math
+
+import numpy as np
+import pytest
+
+from baselines.decentralized import DecentralizedConfig, DecentralizedPlanner, select_obstacles
+from baselines.duality import polygon_distance
+from baselines.global_planner import box_polygon, lookahead_point
+from cabletow_env.params import PhysicalParams
+
+
+def rect(x0, y0, x1, y1):
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+
+
+def step_kinematic(state, cmd, dt):
+    """A perfect velocity tracker: the command (robot frame) becomes the world velocity."""
+    c, s = math.cos(state[2]), math.sin(state[2])
+    v = np.array([c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]])
+    return np.array([state[0] + dt * v[0], state[1] + dt * v[1], state[2] + dt * cmd[2], v[0], v[1], cmd[2]])
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return DecentralizedPlanner(PhysicalParams())
+
+
+def test_avoids_box_on_its_path_and_gets_past(planner):
+    """The path (as a centralized plan for a point robot would) passes 0.1 m below a box, but the
+    robot's 0.3 m wide body following it exactly would clip the box: the planner must keep clear."""
+    params = PhysicalParams()
+    planner.reset()
+    box = rect(1.4, -0.2, 2.2, 0.6)
+    path = np.array([[0, 0, 0], [1.3, -0.3, 0], [2.3, -0.3, 0], [3.6, 0, 0]], float)
+    other = [box_polygon(-0.5, 1.0, 0.0, 0.5, 0.3)]  # another robot, off to the side
+    state = np.zeros(6)
+    min_d, clip_on_path = np.inf, np.inf
+    for _ in range(200):
+        goal = lookahead_point(path, state[:2], planner.cfg.lookahead)
+        res = planner.solve(state, goal, [box], None, other)
+        assert np.all(np.abs(res.action) <= 1.0) and res.action.dtype == np.float32
+        state = step_kinematic(state, res.command, params.policy_dt)
+        foot = box_polygon(state[0], state[1], state[2], params.robot.length, params.robot.width)
+        min_d = min(min_d, polygon_distance(foot, box))
+        if state[0] > 3.4:
+            break
+    # sanity: a robot centred on the path with heading 0 would overlap the box
+    assert polygon_distance(box_polygon(1.8, -0.3, 0.0, 0.5, 0.3), box) == 0.0
+    assert state[0] > 3.4, f"robot stuck at {state[:3]}"
+    assert min_d > planner.cfg.safety_distance - 0.02, f"min distance to the box {min_d:.3f} m"
+    assert planner.n_failed == 0
+
+
+def test_velocity_limits_in_robot_frame(planner):
+    planner.reset()
+    rp = PhysicalParams().robot
+    # far goal straight ahead: sagittal speed capped at 1 m/s; goal far to the side, heading kept: lateral <= 0.5
+    state = np.array([0, 0, 0.4, math.cos(0.4) * 0.9, math.sin(0.4) * 0.9, 0.0])
+    for goal in (np.array([20 * math.cos(0.4), 20 * math.sin(0.4), 0.4]), np.array([-10 * math.sin(0.4), 10 * math.cos(0.4), 0.4])):
+        planner.reset()
+        res = planner.solve(state, goal)
+        assert res.success
+        assert abs(res.command[0]) <= rp.v_sagittal_max + 1e-6
+        assert abs(res.command[1]) <= rp.v_lateral_max + 1e-6
+        assert abs(res.command[2]) <= rp.yaw_rate_max + 1e-6
+        np.testing.assert_allclose(res.action, np.clip(res.command / np.array(rp.action_scale), -1, 1), atol=1e-6)
+    assert res.command[1] > 0.05  # it does move sideways towards the goal
+
+
+def test_failure_returns_decayed_previous_command(planner):
+    planner.reset()
+    ok = planner.solve(np.zeros(6), np.array([0.3, 0.0, 0.0]))
+    assert ok.success and ok.action[0] > 0
+    bad = planner.solve(np.array([np.nan, 0, 0, 0, 0, 0]), np.array([0.3, 0.0, 0.0]))
+    assert not bad.success
+    np.testing.assert_allclose(bad.action, ok.action * planner.cfg.fallback_decay, atol=1e-7)
+    assert planner.n_failed == 1
+    again = planner.solve(np.zeros(6), np.array([0.3, 0.0, 0.0]))  # recovers
+    assert again.success
+
+
+def test_select_obstacles_nearest_within_radius():
+    polys = [rect(5, 0, 6, 1), rect(1, 0, 2, 1), rect(2.5, 0, 3, 1), rect(20, 0, 21, 1)]
+    got = select_obstacles(np.array([0.0, 0.5]), polys, n=2, radius=10.0)
+    assert [g[0, 0] for g in got] == [1, 2.5]
+    assert len(select_obstacles(np.array([0.0, 0.5]), polys, n=5, radius=10.0)) == 3
+
+
+def test_config_rejects_unknown_key():
+    with pytest.raises(ValueError, match="unknown decentralized planner key.*horizn.*allowed: horizon"):
+        DecentralizedConfig.from_dict({"horizn": 5})
