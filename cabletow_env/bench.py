@@ -1,0 +1,92 @@
+"""``cabletow bench env``: env steps per second against the bare pymunk stepping they perform.
+
+For each team size and LiDAR setting, two identical worlds are built: one is
+stepped through ``env.step`` (commands, physics, observations, reward,
+metrics, infos), the other by calling ``space.step(dt)`` ``substeps`` times per
+step with the same constant commands set once.  The two are timed in
+alternating rounds in one process and the medians of the rounds are reported,
+with their ratio (env step time / bare physics time).
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["add_arguments", "run", "bench_env"]
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--n", type=int, nargs="+", default=[1, 3, 6, 12], help="team sizes")
+    p.add_argument("--scenario", default="open_field")
+    p.add_argument("--steps", type=int, default=500, help="env steps per round")
+    p.add_argument("--rounds", type=int, default=7)
+    p.add_argument("--json", default=None)
+
+
+def _make(scenario: str, n: int, lidar: bool):
+    from . import cabletow_v0
+
+    env = cabletow_v0.parallel_env(scenario=scenario, n_robots=n, lidar=lidar, max_cycles=10**9)
+    env.reset(seed=0)
+    return env
+
+
+def bench_env(scenario: str, n: int, lidar: bool, steps: int, rounds: int) -> dict:
+    env = _make(scenario, n, lidar)
+    bare = _make(scenario, n, lidar)
+    act = {a: np.array([0.3, 0.0, 0.1], dtype=np.float32) for a in env.agents}
+    # the bare world gets the same constant command once (what env.step sets each step)
+    w = bare.world
+    st = w.body_state()
+    cmd = np.array([0.3, 0.0, 0.1]) * np.array(bare.params.robot.action_scale)
+    c, s = np.cos(st[1:, 2]), np.sin(st[1:, 2])
+    w.command(np.column_stack((c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1])), np.full(n, cmd[2]),
+              np.zeros(n))
+    space, dt, k = w.space, w.dt, bare.params.substeps
+    env_t, bare_t = [], []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step(act)
+        env_t.append((time.perf_counter() - t0) / steps)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            for _ in range(k):
+                space.step(dt)
+        bare_t.append((time.perf_counter() - t0) / steps)
+    e, b = statistics.median(env_t), statistics.median(bare_t)
+    ratios = [x / y for x, y in zip(env_t, bare_t)]
+    return {"n_robots": n, "lidar": lidar, "substeps": k, "env_step_us": 1e6 * e, "bare_physics_us": 1e6 * b,
+            "env_steps_per_s": 1.0 / e, "bare_steps_per_s": 1.0 / b, "ratio_median": statistics.median(ratios)}
+
+
+def run(args) -> int:
+    from tqdm.auto import tqdm
+
+    rows = []
+    combos = [(n, lid) for n in args.n for lid in (False, True)]
+    for n, lid in tqdm(combos, desc="bench env", unit="config"):
+        rows.append(bench_env(args.scenario, n, lid, args.steps, args.rounds))
+    by = {(r["n_robots"], r["lidar"]): r for r in rows}
+    print(f"scenario {args.scenario}, {args.rounds} rounds x {args.steps} steps, medians; one process, "
+          f"{platform.processor() or platform.machine()}")
+    print("| n | lidar | env steps/s | env step (us) | bare physics (us) | ratio env/bare | lidar cost (us) |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        extra = ""
+        if r["lidar"] and (r["n_robots"], False) in by:
+            extra = f"{r['env_step_us'] - by[(r['n_robots'], False)]['env_step_us']:.0f}"
+        print(f"| {r['n_robots']} | {'on' if r['lidar'] else 'off'} | {r['env_steps_per_s']:.0f} | "
+              f"{r['env_step_us']:.0f} | {r['bare_physics_us']:.0f} | {r['ratio_median']:.2f} | {extra} |")
+    if args.json:
+        p = Path(args.json)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps({"scenario": args.scenario, "rows": rows}, indent=2))
+        print(f"wrote {p}")
+    return 0

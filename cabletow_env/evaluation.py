@@ -1,0 +1,156 @@
+"""One evaluation path for every policy: same seeds, same metrics.
+
+``run_episode`` plays one seeded episode of any :class:`~cabletow_env.policy.Policy`
+and returns the environment's episode metrics, the policy's own figures
+(replan times ...) and the policy's compute time per step.  ``evaluate``
+repeats it over seeds ``seed, seed + 1, ...`` with a progress bar and
+summarizes; ``markdown_table`` renders summaries.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from .policy import Policy, make_policy
+
+__all__ = ["EpisodeResult", "run_episode", "evaluate", "summarize", "markdown_table", "make_env"]
+
+
+def make_env(scenario: str, n_robots: int | None = None, load: str | None = None, render_mode: str | None = None,
+             max_cycles: int | None = None, **kwargs: Any):
+    from . import cabletow_v0
+
+    return cabletow_v0.parallel_env(scenario=scenario, n_robots=n_robots, load=load, render_mode=render_mode,
+                                    max_cycles=max_cycles, **kwargs)
+
+
+@dataclass
+class EpisodeResult:
+    metrics: dict[str, Any]
+    snapshots: list = field(default_factory=list)
+    frames: list = field(default_factory=list)
+    total_reward: float = 0.0
+
+
+def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bool = False,
+                on_step: Callable[[int], None] | None = None) -> EpisodeResult:
+    """Play one episode; ``record`` keeps a snapshot per step, ``render`` keeps rgb frames."""
+    obs, infos = env.reset(seed=seed)
+    policy.reset(env, seed=seed)
+    base = env.unwrapped
+    snaps = [base.snapshot()] if record else []
+    frames = []
+    if render:
+        frames.append(base.render(overlays=policy.overlay()))
+    act_times = []
+    total = 0.0
+    info_end: dict[str, Any] = {}
+    while env.agents:
+        t0 = time.perf_counter()
+        actions = policy.act(obs)
+        act_times.append(time.perf_counter() - t0)
+        obs, rewards, terms, truncs, infos = env.step(actions)
+        total += float(next(iter(rewards.values()))) if rewards else 0.0
+        if record:
+            snaps.append(base.snapshot())
+        if render:
+            frames.append(base.render(overlays=policy.overlay()))
+        if on_step is not None:
+            on_step(len(act_times))
+        if infos:
+            info_end = next(iter(infos.values()))
+    metrics = dict(info_end.get("episode") or base.episode_metrics())
+    metrics["seed"] = seed
+    metrics["policy"] = policy.name
+    metrics["scenario"] = base.scenario.name
+    metrics["n_robots"] = base.n
+    metrics["load"] = base.load_name
+    metrics["total_reward"] = total
+    metrics["act_time_s_median"] = statistics.median(act_times) if act_times else None
+    metrics["act_time_s_max"] = max(act_times) if act_times else None
+    metrics.update(policy.metrics())
+    return EpisodeResult(metrics, snaps, frames, total)
+
+
+def evaluate(policy: str | Policy, scenario: str, episodes: int, seed: int = 0, n_robots: int | None = None,
+             load: str | None = None, progress: bool = True, env_kwargs: dict | None = None,
+             policy_kwargs: dict | None = None) -> dict[str, Any]:
+    """Run ``episodes`` seeded episodes; returns {"episodes": [...], "summary": {...}}."""
+    if not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    pol = make_policy(policy, **(policy_kwargs or {})) if isinstance(policy, str) else policy
+    env = make_env(scenario, n_robots=n_robots, load=load, **(env_kwargs or {}))
+    rows = []
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=episodes, desc=f"{pol.name} on {scenario}", unit="ep", leave=False)
+    try:
+        for k in range(episodes):
+            rows.append(run_episode(env, pol, seed + k).metrics)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(success=f"{np.mean([r['success'] for r in rows]):.2f}")
+    finally:
+        if bar is not None:
+            bar.close()
+        pol.close()
+        env.close()
+    return {"episodes": rows, "summary": summarize(rows)}
+
+
+def _mean(xs: Iterable[Any]) -> float | None:
+    v = [float(x) for x in xs if x is not None]
+    return float(np.mean(v)) if v else None
+
+
+def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Aggregate per-episode metrics: rates, means (over successes for time to goal) and medians."""
+    if not rows:
+        raise ValueError("no episodes to summarize")
+    first = rows[0]
+    s = {
+        "policy": first["policy"], "scenario": first["scenario"], "n_robots": first["n_robots"],
+        "load": first["load"], "episodes": len(rows),
+        "success_rate": float(np.mean([r["success"] for r in rows])),
+        "time_to_goal_mean_s": _mean(r["time_to_goal_s"] for r in rows),
+        "collisions_mean": _mean(r["collisions"] for r in rows),
+        "collision_free_rate": float(np.mean([r["collisions"] == 0 for r in rows])),
+        "min_clearance_m": min((r["min_clearance_m"] for r in rows if r["min_clearance_m"] is not None), default=None),
+        "slack_taut_switches_mean": _mean(r["slack_taut_switches"] for r in rows),
+        "effort_ns_mean": _mean(r["effort_ns"] for r in rows),
+        "act_time_s_median": statistics.median([r["act_time_s_median"] for r in rows if r["act_time_s_median"] is not None] or [0.0]),
+        "blowups": int(sum(str(r["end_reason"]).startswith("blowup") for r in rows)),
+    }
+    return s
+
+
+_COLUMNS = [("policy", "policy", "{}"), ("scenario", "scenario", "{}"), ("n_robots", "n", "{}"),
+            ("episodes", "episodes", "{}"), ("success_rate", "success", "{:.0%}"),
+            ("time_to_goal_mean_s", "time to goal (s)", "{:.1f}"), ("collisions_mean", "collisions/ep", "{:.2f}"),
+            ("min_clearance_m", "min clearance (m)", "{:.2f}"), ("slack_taut_switches_mean", "switches/ep", "{:.1f}"),
+            ("effort_ns_mean", "effort (N s)", "{:.0f}"), ("act_time_s_median", "compute/step (ms)", "ms")]
+
+
+def markdown_table(summaries: Sequence[dict[str, Any]]) -> str:
+    head = "| " + " | ".join(c[1] for c in _COLUMNS) + " |"
+    sep = "|" + "|".join("---" for _ in _COLUMNS) + "|"
+    lines = [head, sep]
+    for s in summaries:
+        cells = []
+        for key, _, fmt in _COLUMNS:
+            v = s.get(key)
+            if v is None:
+                cells.append("-")
+            elif fmt == "ms":
+                cells.append(f"{1000 * v:.2f}")
+            else:
+                cells.append(fmt.format(v))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
