@@ -15,6 +15,7 @@ rectangle E_l as blue outlines.
 from __future__ import annotations
 
 import math
+import numbers
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -69,7 +70,7 @@ def team_polygon(snap: Snapshot) -> np.ndarray:
 
 def snapshot_indices_every(times: Sequence[float], every: float) -> list[int]:
     """Indices of the first sample at or after t0, t0 + every, t0 + 2 every, ..., plus the last sample."""
-    if not (isinstance(every, (int, float)) and every > 0 and math.isfinite(every)):
+    if not (isinstance(every, numbers.Real) and every > 0 and math.isfinite(every)):
         raise ValueError(f"every must be a positive number of seconds, got {every!r}")
     idx: list[int] = []
     if len(times) == 0:
@@ -215,7 +216,7 @@ def plot_eval_bars(rows: Sequence[Mapping[str, Any]], path: str | Path, title: s
         if missing:
             raise ValueError(f"row {k} lacks {missing}; each row needs {list(_REQUIRED_ROW_KEYS)} (+ time_to_goal_mean)")
         sr = row["success_rate"]
-        if not (isinstance(sr, (int, float)) and 0.0 <= sr <= 1.0):
+        if not (isinstance(sr, numbers.Real) and not isinstance(sr, bool) and 0.0 <= sr <= 1.0):
             raise ValueError(f"row {k}: success_rate must be a number in [0, 1], got {sr!r}")
         key = (str(row["policy"]), str(row["scenario"]))
         if key in table:
