@@ -35,6 +35,8 @@ __all__ = [
     "NoPathError",
     "lookahead_point",
     "path_waypoints",
+    "project_onto_path",
+    "point_at_arclength",
     "convex_hull",
     "polygon_halfplanes",
     "polygons_overlap",
@@ -446,6 +448,16 @@ def _point_at(path: np.ndarray, s: float) -> np.ndarray:
     xy = p[k, :2] + f * (p[k + 1, :2] - p[k, :2])
     dth = float(_wrap(p[k + 1, 2] - p[k, 2]))
     return np.array([xy[0], xy[1], float(_wrap(p[k, 2] + f * dth))])
+
+
+def project_onto_path(path: np.ndarray, position: np.ndarray) -> tuple[float, float]:
+    """(arc length of the point of ``path`` closest to ``position``, distance to it)."""
+    return _project(path, position)
+
+
+def point_at_arclength(path: np.ndarray, s: float) -> np.ndarray:
+    """The point (x, y, theta) at arc length ``s`` along ``path`` (clamped to its ends)."""
+    return _point_at(path, s)
 
 
 def lookahead_point(path: np.ndarray, position: np.ndarray, distance: float) -> np.ndarray:

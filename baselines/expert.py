@@ -1,0 +1,316 @@
+"""The expert: the paper's cascaded planner as a :class:`~cabletow_env.policy.Policy`.
+
+Cascade (paper Fig. 2 and Algorithm 1):
+
+1. **Global planner** (:mod:`baselines.global_planner`): A* for the load from
+   its pose to the goal, at reset and again at each replan when the obstacle
+   set has changed or the load left the path.
+2. **Centralized planner** (:mod:`baselines.centralized`, Algorithm 1): every
+   ``replan_period`` seconds of *simulated* time, a local goal
+   ``local_goal_distance`` ahead of the load on the global path, and one
+   hybrid-mode trajectory optimization for the whole team.  The simulation
+   waits for the solve (it is synchronous), so the replan wall-clock times
+   are reported in :meth:`ExpertPolicy.metrics` rather than hidden.
+3. **Decentralized planners** (:mod:`baselines.decentralized`), one per robot,
+   every env step (20 Hz): toward a point ``decentralized.lookahead`` (0.3 m)
+   ahead of the robot on its centralized trajectory, or the plan's own
+   position for the end of the decentralized horizon when that is farther
+   along (so a robot that lags behind the schedule catches up).
+
+Robustness: a failed centralized solve keeps the previous plan (which is
+indexed by time, i.e. shifted), and with no previous plan the team is
+commanded to stop; a failed decentralized solve returns that robot's
+previous command decayed.  All are counted in :meth:`metrics`.
+
+Perception (``perception: ground_truth | lidar``, :mod:`baselines.perception`):
+with ``lidar`` the planners see obstacles clustered from the robots' LiDAR
+hits and a Kalman-filtered noisy load pose instead of the truth.
+
+Configuration: ``configs/expert.yaml`` (``ExpertPolicy(config=None | path |
+mapping, **overrides)``; unknown keys raise ``ValueError`` naming the key and
+the allowed ones).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from baselines.duality import polygon_distance
+from baselines.decentralized import DecentralizedConfig, DecentralizedPlanner
+from baselines.global_planner import (
+    GlobalPlanner,
+    NoPathError,
+    lookahead_point,
+    point_at_arclength,
+    project_onto_path,
+)
+from baselines.perception import PERCEPTION_MODES, Perception
+from cabletow_env.config import load_yaml, merge_checked
+from cabletow_env.policy import Overlay, Policy
+from cabletow_env.snapshot import BodyState, Snapshot
+
+__all__ = ["ExpertPolicy", "load_expert_config", "wall_boxes"]
+
+
+def _default_config_path() -> Path:
+    try:
+        p = Path(str(resources.files("cabletow_configs") / "expert.yaml"))
+        if p.exists():
+            return p
+    except (ModuleNotFoundError, TypeError):
+        pass
+    return Path(__file__).resolve().parent.parent / "configs" / "expert.yaml"
+
+
+def load_expert_config(config: str | Path | Mapping[str, Any] | None = None, **overrides: Any) -> dict[str, Any]:
+    """The defaults of ``configs/expert.yaml`` updated with ``config`` (a path or mapping) and ``overrides``."""
+    base = load_yaml(_default_config_path())
+    if config is not None:
+        user = load_yaml(config) if isinstance(config, (str, Path)) else dict(config)
+        base = merge_checked(base, user, "expert config", open_keys=("centralized",))
+    if overrides:
+        base = merge_checked(base, overrides, "expert config", open_keys=("centralized",))
+    if base["perception"] not in PERCEPTION_MODES:
+        raise ValueError(f"expert config.perception: {base['perception']!r} not allowed; "
+                         f"allowed: {', '.join(PERCEPTION_MODES)}")
+    for key in ("replan_period", "local_goal_distance", "obstacle_radius"):
+        if not base[key] > 0:
+            raise ValueError(f"expert config.{key}: must be > 0, got {base[key]!r}")
+    DecentralizedConfig.from_dict(base["decentralized"])  # validate early
+    return base
+
+
+def wall_boxes(bounds: tuple[float, float, float, float], thickness: float = 0.5) -> list[np.ndarray]:
+    """The world's walls as four boxes just outside ``bounds`` (for the robots' avoidance)."""
+    xmin, ymin, xmax, ymax = bounds
+    t = thickness
+
+    def r(x0, y0, x1, y1):
+        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+
+    return [r(xmin - t, ymin - t, xmax + t, ymin), r(xmin - t, ymax, xmax + t, ymax + t),
+            r(xmin - t, ymin, xmin, ymax), r(xmax, ymin, xmax + t, ymax)]
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+class ExpertPolicy(Policy):
+    """Global A* -> centralized hybrid-mode trajectory optimization -> per-robot decentralized planners."""
+
+    name = "expert"
+
+    def __init__(self, config: str | Path | Mapping[str, Any] | None = None, seed: int = 0, **overrides: Any) -> None:
+        self.cfg = load_expert_config(config, **overrides)
+        self.seed = int(seed)
+        self.global_planner = GlobalPlanner(**self.cfg["global_planner"])
+        self.dec_cfg = DecentralizedConfig.from_dict(self.cfg["decentralized"])
+        self.centralized: Any = None
+        self._central_key: Any = None
+        self.decentralized: list[DecentralizedPlanner] = []
+        self.perception = Perception(self.cfg["perception"], seed=self.seed, **self.cfg["lidar"])
+        self._reset_state()
+
+    # ------------------------------------------------------------------ episode
+
+    def _reset_state(self) -> None:
+        self.plan: Any = None
+        self.global_path: np.ndarray | None = None
+        self.local_goal: np.ndarray | None = None
+        self.robot_goals: np.ndarray | None = None
+        self._next_replan = -math.inf
+        self._last_mode: tuple[int, ...] | None = None
+        self._stopped_at_goal = False
+        self.m: dict[str, Any] = {
+            "replan_time_s": [], "mode_switches": 0, "solver_failures": 0, "centralized_mode_failures": 0,
+            "fallbacks": 0, "stop_commands": 0, "global_failures": 0, "global_replans": 0,
+            "decentralized_time_s": [], "decentralized_failures": 0, "modes": [],
+        }
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        super().reset(env, seed)
+        if seed is not None:
+            self.seed = int(seed)
+        self._reset_state()
+        self.perception.reset(self.seed)
+        snap = env.unwrapped.snapshot()
+        params = snap.params
+        key = (params, snap.n_robots)
+        if self.centralized is None or key != self._central_key:
+            self.close()
+            from baselines.centralized import CentralizedConfig, CentralizedPlanner
+
+            self.centralized = CentralizedPlanner(params, CentralizedConfig.from_dict(self.cfg["centralized"]),
+                                                  seed=self.seed)
+            self._central_key = key
+            self.decentralized = [DecentralizedPlanner(params, self.dec_cfg) for _ in range(snap.n_robots)]
+        for d in self.decentralized:
+            d.reset()
+        perceived = self._perceive(snap)
+        self._update_global_path(perceived, force=True)
+
+    # ------------------------------------------------------------------ perception
+
+    def _perceive(self, snap: Snapshot) -> Snapshot:
+        """The snapshot the planners see: the truth, or LiDAR obstacles and the filtered load."""
+        if self.perception.mode == "ground_truth":
+            return snap
+        hits = self.env.unwrapped.lidar_points()
+        if hits is None:
+            raise ValueError("expert perception 'lidar' needs an env with lidar enabled (parallel_env(lidar=True))")
+        pts = np.concatenate([h for h in hits if len(h)] or [np.zeros((0, 2))])
+        out = self.perception.update(snap, pts)
+        load = BodyState(*map(float, out.load))
+        return dataclasses.replace(snap, load=load, obstacles=tuple(out.obstacles))
+
+    def _update_global_path(self, snap: Snapshot, force: bool = False) -> None:
+        try:
+            before = self.global_planner._path
+            path = self.global_planner.plan(snap)
+            if path is not before:
+                self.m["global_replans"] += 1
+        except NoPathError:
+            self.m["global_failures"] += 1
+            path = np.array([[snap.load.x, snap.load.y, snap.load.theta], [*snap.goal, snap.load.theta]])
+        self.global_path = path
+
+    # ------------------------------------------------------------------ acting
+
+    def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        snap_true = self.env.unwrapped.snapshot()
+        snap = self._perceive(snap_true)
+        n = snap.n_robots
+        agents = [f"robot_{i}" for i in range(n)]
+        zero = {a: np.zeros(3, dtype=np.float32) for a in agents if a in observations}
+        gx, gy = snap.goal
+        if math.hypot(snap.load.x - gx, snap.load.y - gy) < self.cfg["goal_stop_fraction"] * snap.goal_tolerance:
+            self._stopped_at_goal = True
+            return zero
+        if snap.time >= self._next_replan - 1e-9:
+            self._replan(snap)
+            self._next_replan = snap.time + self.cfg["replan_period"]
+        if self.plan is None:
+            self.m["stop_commands"] += 1
+            return zero
+        obstacles = list(snap.obstacles) + wall_boxes(snap.bounds)
+        load_poly = snap.load_corners()
+        robots_poly = [snap.robot_corners(j) for j in range(n)]
+        tau_now = snap.time - self.plan.start_time
+        horizon = self.dec_cfg.horizon * self.dec_cfg.dt
+        actions: dict[str, np.ndarray] = {}
+        goals = np.zeros((n, 3))
+        for i in range(n):
+            r = snap.robots[i]
+            goal = self._robot_goal(i, np.array([r.x, r.y, r.theta]), tau_now, horizon)
+            goals[i] = goal
+            others = [robots_poly[j] for j in range(n) if j != i]
+            res = self.decentralized[i].solve(r.as_array(), goal, obstacles, load_poly, others)
+            self.m["decentralized_time_s"].append(res.solve_time)
+            if not res.success:
+                self.m["decentralized_failures"] += 1
+            if agents[i] in observations:
+                actions[agents[i]] = res.action
+        self.robot_goals = goals
+        return actions
+
+    def _robot_goal(self, i: int, pose: np.ndarray, tau_now: float, horizon: float) -> np.ndarray:
+        """Goal (x, y, phi) for robot i: ``lookahead`` ahead on its path, or the plan's point at now + horizon."""
+        path = self.plan.robot_path(i)
+        path3 = np.hstack([path, np.zeros((len(path), 1))])
+        s_close, _ = project_onto_path(path3, pose[:2])
+        sched = self.plan.sample(tau_now + horizon, self.plan.robots)[i]
+        s_sched, _ = project_onto_path(path3, sched)
+        s_goal = max(s_close + self.dec_cfg.lookahead, s_sched)
+        g = point_at_arclength(path3, s_goal)
+        # heading: along the planned motion when it moves, else keep the current heading
+        vel = None
+        if getattr(self.plan, "robot_vel", None) is not None:
+            vel = self.plan.sample(tau_now + horizon, self.plan.robot_vel)[i]
+        if vel is not None and float(np.hypot(*vel)) > self.cfg["heading_speed_min"]:
+            phi = math.atan2(vel[1], vel[0])
+        else:
+            phi = pose[2]
+        return np.array([g[0], g[1], pose[2] + _wrap(phi - pose[2])])
+
+    def _replan(self, snap: Snapshot) -> None:
+        self._update_global_path(snap)
+        assert self.global_path is not None
+        goal = lookahead_point(self.global_path, np.array([snap.load.x, snap.load.y]), self.cfg["local_goal_distance"])
+        self.local_goal = goal
+        radius = self.cfg["obstacle_radius"]
+        lp = np.array([snap.load.x, snap.load.y])
+        obstacles = [o for o in snap.obstacles if polygon_distance(lp[None, :], np.asarray(o, float)) <= radius]
+        t0 = time.perf_counter()
+        plan = self.centralized.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan)
+        self.m["replan_time_s"].append(time.perf_counter() - t0)
+        self.m["centralized_mode_failures"] += int(getattr(plan, "n_failed", 0))
+        if plan.success:
+            mode = tuple(int(v) for v in plan.mode)
+            if self._last_mode is not None and mode != self._last_mode:
+                self.m["mode_switches"] += 1
+            self._last_mode = mode
+            self.m["modes"].append(mode)
+            self.plan = plan
+        else:
+            self.m["solver_failures"] += 1
+            if self.plan is not None:
+                self.m["fallbacks"] += 1  # keep the previous plan: it is indexed by time, i.e. shifted
+            else:
+                self.m["fallbacks"] += 1  # nothing to fall back on: act() commands stop
+
+    # ------------------------------------------------------------------ reporting
+
+    def metrics(self) -> dict[str, Any]:
+        m = self.m
+        rt = np.array(m["replan_time_s"], float)
+        dt = np.array(m["decentralized_time_s"], float)
+        return {
+            "replan_time_s": list(map(float, rt)),
+            "replan_time_median_s": float(np.median(rt)) if len(rt) else float("nan"),
+            "replan_time_max_s": float(rt.max()) if len(rt) else float("nan"),
+            "n_replans": int(len(rt)),
+            "mode_switches": int(m["mode_switches"]),
+            "modes": [list(x) for x in m["modes"]],
+            "solver_failures": int(m["solver_failures"]),
+            "centralized_mode_failures": int(m["centralized_mode_failures"]),
+            "fallbacks": int(m["fallbacks"]),
+            "stop_commands": int(m["stop_commands"]),
+            "global_failures": int(m["global_failures"]),
+            "global_replans": int(m["global_replans"]),
+            "decentralized_time_median_s": float(np.median(dt)) if len(dt) else float("nan"),
+            "decentralized_time_max_s": float(dt.max()) if len(dt) else float("nan"),
+            "decentralized_failures": int(m["decentralized_failures"]),
+            "perception": self.perception.mode,
+        }
+
+    def overlay(self) -> list[Overlay]:
+        out: list[Overlay] = []
+        if self.global_path is not None:
+            out.append({"kind": "polyline", "points": self.global_path[:, :2].copy(), "color": (40, 170, 60), "width": 2})
+        if self.plan is not None:
+            out.append({"kind": "polyline", "points": np.asarray(self.plan.load)[:, :2].copy(),
+                        "color": (230, 180, 20), "width": 2})
+            for i in range(self.plan.n_robots):
+                out.append({"kind": "polyline", "points": self.plan.robot_path(i), "color": (60, 110, 230), "width": 1})
+        if self.local_goal is not None:
+            out.append({"kind": "points", "points": self.local_goal[None, :2].copy(), "color": (150, 60, 200), "width": 6})
+        if self.robot_goals is not None:
+            out.append({"kind": "points", "points": self.robot_goals[:, :2].copy(), "color": (40, 80, 220), "width": 4})
+        return out
+
+    def close(self) -> None:
+        if self.centralized is not None:
+            try:
+                self.centralized.close()
+            finally:
+                self.centralized = None
+                self._central_key = None
+

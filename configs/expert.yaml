@@ -1,0 +1,49 @@
+# The expert (the paper's cascaded planner): ExpertPolicy(config=None | path | dict, **overrides).
+# Unknown keys raise ValueError naming the key and the allowed ones.
+perception: ground_truth     # ground_truth | lidar
+replan_period: 1.0           # s of sim time between centralized replans (Algorithm 1)
+local_goal_distance: 2.0     # m ahead of the load on the global path (paper Fig. 8: 2 m)
+goal_stop_fraction: 0.5      # stop commanding once the load is within this fraction of the goal tolerance
+obstacle_radius: 6.0         # m: obstacles farther than this from the load are not passed to the centralized planner
+heading_speed_min: 0.1       # m/s: below this planned speed a robot keeps its heading, above it faces its motion
+global_planner:              # baselines.global_planner.GlobalPlanner
+  resolution: 0.1
+  theta_bins: 16
+  margin: 0.3
+  margin_cost: 4.0
+  theta_weight: 0.3
+  replan_distance: 1.0
+  prune: true
+centralized: {}              # baselines.centralized.CentralizedConfig fields (validated there)
+decentralized:               # baselines.decentralized.DecentralizedConfig
+  horizon: 6
+  dt: 0.1
+  lookahead: 0.3             # m ahead of the robot on its centralized trajectory (paper: 0.3 m)
+  w_goal: 20.0
+  w_heading: 1.0
+  w_velocity: 0.05
+  w_input: 0.02
+  slack_penalty: 10000.0
+  safety_distance: 0.05
+  load_distance: 0.03
+  accel_max: 2.0
+  alpha_max: 10.0
+  n_obstacles: 3
+  n_robots: 2
+  max_vertices: 8
+  obstacle_radius: 3.0
+  fallback_decay: 0.5
+  max_iter: 60
+  tol: 0.0001
+lidar:                        # baselines.perception.Perception (used when perception: lidar)
+  obstacle_rate_hz: 5.0
+  cluster_tolerance: 0.3
+  min_cluster_points: 3
+  box_padding: 0.05
+  voxel: 0.05
+  self_margin: 0.1
+  wall_margin: 0.15
+  load_noise_xy: 0.05
+  load_noise_theta: 0.05
+  kf_accel_std: 1.0
+  kf_alpha_std: 2.0
