@@ -1,0 +1,149 @@
+"""Solving the centralized NLP for several modes: one solve, and a forked process pool.
+
+Measured on the 2-core development machine: IPOPT/MUMPS is not thread-parallel
+and CasADi ``map`` with threads gave ~1.2x on 2 cores, a forked process pool
+~1.7x; so the modes are spread over processes FORKED AFTER the solver is built
+(the children inherit the built ``nlpsol``; nothing is pickled but numbers).
+Workers are stopped by :meth:`SolverPool.close`, and the pool is rebuilt when a
+worker dies or a batch times out (the affected solves are reported as failed).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["SolveTask", "solve_task", "SolverPool", "CONVERGED"]
+
+#: IPOPT return statuses counted as converged.
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass
+class SolveTask:
+    """One NLP solve: starting point (primal, optional duals), parameters and bounds."""
+
+    mode: tuple[int, ...] | None
+    w0: np.ndarray
+    lam_x0: np.ndarray | None
+    lam_g0: np.ndarray | None
+    p: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    warm: bool = False
+
+
+def solve_task(nlp: Any, task: SolveTask) -> dict[str, Any]:
+    """Solve one task with ``nlp``'s warm or cold solver; never raises because IPOPT failed."""
+    t0 = time.perf_counter()
+    warm = task.warm and task.lam_x0 is not None and task.lam_g0 is not None
+    solver = nlp.solver_warm if warm else nlp.solver_cold
+    args = dict(x0=task.w0, p=task.p, lbx=task.lbx, ubx=task.ubx, lbg=task.lbg, ubg=task.ubg)
+    if warm:
+        args.update(lam_x0=task.lam_x0, lam_g0=task.lam_g0)
+    try:
+        sol = solver(**args)
+        stats = solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        iters = int(stats.get("iter_count", -1))
+        x = np.asarray(sol["x"]).ravel()
+        lam_x = np.asarray(sol["lam_x"]).ravel()
+        lam_g = np.asarray(sol["lam_g"]).ravel()
+        converged = status in CONVERGED
+    except Exception as exc:  # a CasADi/IPOPT error is a failed solve, not a crash of the planner
+        status, iters, converged = f"exception: {exc}", 0, False
+        x, lam_x, lam_g = np.asarray(task.w0, float), np.zeros_like(task.w0), np.zeros_like(task.lbg)
+    if not np.all(np.isfinite(x)):
+        x, converged, status = np.asarray(task.w0, float), False, status + " (non-finite solution)"
+    viol, cost, metric = nlp.violation(x, task.p, task.lbx, task.ubx, task.lbg, task.ubg)
+    return {"x": x, "lam_x": lam_x, "lam_g": lam_g, "status": status, "iters": iters, "converged": converged,
+            "violation": viol, "cost": cost, "metric": metric, "time": time.perf_counter() - t0, "warm": warm}
+
+
+# The NLPs the forked children inherit, by key.
+_NLPS: dict[int, Any] = {}
+
+
+def _worker(key: int, task: SolveTask) -> dict[str, Any]:
+    return solve_task(_NLPS[key], task)
+
+
+def _noop() -> int:
+    return 0
+
+
+class SolverPool:
+    """A pool of processes forked after ``nlp`` (a ``CentralNLP``) was built."""
+
+    def __init__(self, nlp: Any, workers: int, batch_timeout: float | None = None):
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.nlp, self.workers = nlp, workers
+        self.key = id(nlp)
+        self.batch_timeout = batch_timeout
+        _NLPS[self.key] = nlp
+        self._ex: cf.ProcessPoolExecutor | None = None
+        self._start()
+
+    def _start(self) -> None:
+        self._ex = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("fork"))
+        # fork every worker now, while the built solver is in memory
+        for f in [self._ex.submit(_noop) for _ in range(self.workers)]:
+            f.result()
+
+    def _kill(self) -> None:
+        ex, self._ex = self._ex, None
+        if ex is None:
+            return
+        procs = list(getattr(ex, "_processes", {}).values())
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(timeout=5)
+
+    def map(self, tasks: list[SolveTask]) -> list[dict[str, Any]]:
+        """Solve the tasks in the workers, in order; a broken or timed-out batch reports failures."""
+        if self._ex is None:
+            self._start()
+        cpu = float(self.nlp.cfg.max_cpu_time)
+        timeout = self.batch_timeout or (cpu * (len(tasks) / self.workers + 1) * 3 + 30.0)
+        futs = [self._ex.submit(_worker, self.key, t) for t in tasks]
+        out: list[dict[str, Any]] = []
+        deadline = time.perf_counter() + timeout
+        broken = False
+        for t, f in zip(tasks, futs):
+            try:
+                out.append(f.result(timeout=max(0.0, deadline - time.perf_counter())))
+            except Exception as exc:
+                broken = True
+                out.append(_failed(self.nlp, t, f"worker error: {type(exc).__name__}: {exc}"))
+        if broken:
+            self._kill()
+            self._start()
+        return out
+
+    def close(self) -> None:
+        self._kill()
+        _NLPS.pop(self.key, None)
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def _failed(nlp: Any, task: SolveTask, status: str) -> dict[str, Any]:
+    x = np.asarray(task.w0, float)
+    viol, cost, metric = nlp.violation(x, task.p, task.lbx, task.ubx, task.lbg, task.ubg)
+    return {"x": x, "lam_x": np.zeros_like(x), "lam_g": np.zeros_like(task.lbg), "status": status, "iters": 0,
+            "converged": False, "violation": viol, "cost": cost, "metric": metric, "time": 0.0, "warm": False}
