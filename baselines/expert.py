@@ -146,16 +146,19 @@ class ExpertPolicy(Policy):
         key = (params, snap.n_robots)
         if self.centralized is None or key != self._central_key:
             self.close()
-            from baselines.centralized import CentralizedConfig, CentralizedPlanner
-
-            self.centralized = CentralizedPlanner(params, CentralizedConfig.from_dict(self.cfg["centralized"]),
-                                                  seed=self.seed)
+            self.centralized = self._make_centralized(params)
             self._central_key = key
             self.decentralized = [DecentralizedPlanner(params, self.dec_cfg) for _ in range(snap.n_robots)]
         for d in self.decentralized:
             d.reset()
         perceived = self._perceive(snap)
         self._update_global_path(perceived, force=True)
+
+    def _make_centralized(self, params: Any) -> Any:
+        """The centralized planner (E1's :class:`baselines.centralized.CentralizedPlanner`)."""
+        from baselines.centralized import CentralizedConfig, CentralizedPlanner
+
+        return CentralizedPlanner(params, CentralizedConfig.from_dict(self.cfg["centralized"]), seed=self.seed)
 
     # ------------------------------------------------------------------ perception
 
@@ -314,3 +317,54 @@ class ExpertPolicy(Policy):
                 self.centralized = None
                 self._central_key = None
 
+
+
+def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - CLI entry point
+    """Measured expert episodes: ``python -m baselines.expert --scenario narrow_gap --load heavy --episodes 1``."""
+    import argparse
+    import json
+
+    from tqdm.auto import tqdm
+
+    from cabletow_env.evaluation import make_env, run_episode, summarize
+
+    ap = argparse.ArgumentParser(description=_main.__doc__)
+    ap.add_argument("--scenario", default="narrow_gap")
+    ap.add_argument("--n-robots", type=int, default=None)
+    ap.add_argument("--load", default=None)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episodes", type=int, default=1)
+    ap.add_argument("--perception", default=None, choices=PERCEPTION_MODES)
+    ap.add_argument("--json", default=None, help="write the per-episode metrics here")
+    args = ap.parse_args(argv)
+    overrides = {"perception": args.perception} if args.perception else {}
+    env = make_env(args.scenario, n_robots=args.n_robots, load=args.load)
+    pol = ExpertPolicy(**overrides)
+    rows = []
+    keys = ("success", "end_reason", "time_to_goal_s", "steps", "collisions", "min_clearance_m",
+            "slack_taut_switches", "n_replans", "replan_time_median_s", "replan_time_max_s", "mode_switches",
+            "solver_failures", "fallbacks", "decentralized_time_median_s", "decentralized_time_max_s",
+            "decentralized_failures")
+    try:
+        for k in range(args.episodes):
+            bar = tqdm(desc=f"expert {args.scenario} seed {args.seed + k}", unit="step", leave=False)
+            t0 = time.perf_counter()
+            res = run_episode(env, pol, args.seed + k, on_step=lambda _: bar.update(1))
+            bar.close()
+            m = res.metrics
+            m["wall_time_s"] = time.perf_counter() - t0
+            rows.append(m)
+            print(json.dumps({k2: m.get(k2) for k2 in ("seed", "n_robots", "load", *keys, "wall_time_s")}), flush=True)
+    finally:
+        pol.close()
+        env.close()
+    if len(rows) > 1:
+        print(json.dumps(summarize(rows)))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        with open(args.json, "w") as f:
+            json.dump(rows, f, indent=1, default=str)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    _main()

@@ -1,0 +1,210 @@
+"""ExpertPolicy: configuration, the cascade's plumbing and fallbacks (fast, with a stand-in centralized
+planner defined here), and full expert episodes on the paper's scenarios (slow)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from baselines.expert import ExpertPolicy, load_expert_config, wall_boxes
+from cabletow_env import cabletow_v0
+from cabletow_env.policy import make_policy
+
+
+# --------------------------------------------------------------------------- configuration
+
+
+def test_config_defaults_and_overrides():
+    cfg = load_expert_config()
+    assert cfg["perception"] == "ground_truth" and cfg["decentralized"]["lookahead"] == 0.3
+    cfg = load_expert_config({"replan_period": 0.5}, decentralized={"horizon": 5})
+    assert cfg["replan_period"] == 0.5 and cfg["decentralized"]["horizon"] == 5
+    assert cfg["decentralized"]["dt"] == 0.1  # untouched neighbours are kept
+
+
+@pytest.mark.parametrize("bad, match", [
+    ({"replan_perod": 1.0}, "unknown key 'replan_perod'.*allowed keys:.*replan_period"),
+    ({"decentralized": {"horizn": 4}}, "decentralized: unknown key 'horizn'.*allowed keys:.*horizon"),
+    ({"perception": "camera"}, "allowed: ground_truth, lidar"),
+    ({"replan_period": 0.0}, "replan_period: must be > 0"),
+])
+def test_config_rejects_bad_values(bad, match):
+    with pytest.raises(ValueError, match=match):
+        ExpertPolicy(**bad)
+
+
+def test_registry_builds_expert():
+    pol = make_policy("expert", replan_period=2.0)
+    assert isinstance(pol, ExpertPolicy) and pol.cfg["replan_period"] == 2.0
+
+
+def test_wall_boxes_surround_bounds():
+    walls = wall_boxes((0, 0, 4, 2), thickness=0.5)
+    assert len(walls) == 4
+    lo = np.min([w.min(axis=0) for w in walls], axis=0)
+    hi = np.max([w.max(axis=0) for w in walls], axis=0)
+    np.testing.assert_allclose(lo, [-0.5, -0.5]) and np.testing.assert_allclose(hi, [4.5, 2.5])
+
+
+# --------------------------------------------------------------------------- plumbing with a stand-in
+
+
+class _Plan:
+    """Minimal stand-in with the fields of a CentralPlan that the expert reads."""
+
+    def __init__(self, t, load, robots, robot_vel, success, start_time, mode):
+        self.t, self.load, self.robots, self.robot_vel = t, load, robots, robot_vel
+        self.success, self.start_time, self.mode, self.n_failed = success, start_time, mode, 0 if success else 1
+
+    @property
+    def n_robots(self):
+        return self.robots.shape[1]
+
+    def robot_path(self, i):
+        return self.robots[:, i, :].copy()
+
+    def sample(self, tau, arr):
+        tau = np.clip(tau, self.t[0], self.t[-1])
+        flat = arr.reshape(len(self.t), -1)
+        return np.array([np.interp(tau, self.t, flat[:, j]) for j in range(flat.shape[1])]).reshape(arr.shape[1:])
+
+
+class _TranslatingPlanner:
+    """Test-only stand-in for the centralized planner: the whole formation slides to the local goal at
+    ``speed``; ``fail`` (a set of call indices) makes those calls report failure."""
+
+    def __init__(self, speed=0.3, fail=()):
+        self.speed, self.fail, self.calls, self.closed = speed, set(fail), 0, False
+
+    def plan(self, snap, local_goal, obstacles, prev=None):
+        k = self.calls
+        self.calls += 1
+        t = np.arange(16) * 0.25
+        d = np.asarray(local_goal[:2]) - snap.load.position
+        dist = float(np.linalg.norm(d))
+        u = d / dist if dist > 1e-9 else np.zeros(2)
+        shift = np.minimum(self.speed * t, dist)[:, None] * u  # (N, 2)
+        load = np.column_stack([snap.load.position + shift, np.full(len(t), snap.load.theta)])
+        robots = snap.robot_positions()[None, :, :] + shift[:, None, :]
+        vel = np.repeat((self.speed * u)[None, None, :], len(t), axis=0).repeat(snap.n_robots, axis=1)
+        return _Plan(t, load, robots, vel, k not in self.fail, snap.time, (1,) * snap.n_robots)
+
+    def close(self):
+        self.closed = True
+
+
+class _StubExpert(ExpertPolicy):
+    def __init__(self, planner, **kw):
+        self._stub = planner
+        super().__init__(**kw)
+
+    def _make_centralized(self, params):
+        return self._stub
+
+
+def _run(policy, steps, scenario="open_field", n=3):
+    env = cabletow_v0.parallel_env(scenario=scenario, n_robots=n, max_cycles=steps + 5)
+    obs, _ = env.reset(seed=0)
+    policy.reset(env, seed=0)
+    start = env.unwrapped.snapshot().load.position
+    acts = []
+    for _ in range(steps):
+        a = policy.act(obs)
+        acts.append(a)
+        obs, *_ = env.step(a)
+    end = env.unwrapped.snapshot()
+    env.close()
+    return start, end, acts
+
+
+def test_expert_cascade_moves_the_load_with_a_stand_in_planner():
+    planner = _TranslatingPlanner(speed=0.3)
+    pol = _StubExpert(planner, replan_period=1.0)
+    start, end, acts = _run(pol, 80)  # 4 s of sim time
+    assert planner.calls == 4  # replans at t = 0, 1, 2, 3 s
+    for a in acts:
+        assert set(a) == {"robot_0", "robot_1", "robot_2"}
+        for v in a.values():
+            assert v.shape == (3,) and v.dtype == np.float32 and np.all(np.abs(v) <= 1)
+    goal = np.array(end.goal)
+    assert np.linalg.norm(goal - start) - np.linalg.norm(goal - end.load.position) > 0.3
+    m = pol.metrics()
+    assert m["n_replans"] == 4 and len(m["replan_time_s"]) == 4
+    assert m["solver_failures"] == 0 and m["fallbacks"] == 0 and m["mode_switches"] == 0
+    assert m["decentralized_time_median_s"] > 0 and m["decentralized_failures"] == 0
+    kinds = [o["kind"] for o in pol.overlay()]
+    assert kinds.count("polyline") == 1 + 1 + 3 and kinds.count("points") == 2
+    for o in pol.overlay():
+        assert o["points"].ndim == 2 and o["points"].shape[1] == 2
+    pol.close()
+    assert planner.closed
+
+
+def test_failed_first_plan_commands_stop():
+    pol = _StubExpert(_TranslatingPlanner(fail={0}), replan_period=1.0)
+    _, _, acts = _run(pol, 10)
+    assert all(np.all(v == 0) for a in acts for v in a.values())
+    m = pol.metrics()
+    assert m["solver_failures"] == 1 and m["fallbacks"] == 1 and m["stop_commands"] == 10
+
+
+def test_failed_replan_keeps_previous_plan():
+    planner = _TranslatingPlanner(fail={1})
+    pol = _StubExpert(planner, replan_period=0.5)
+    _run(pol, 25)  # replans at t = 0, 0.5 (fails), 1.0
+    m = pol.metrics()
+    assert planner.calls == 3 and m["solver_failures"] == 1 and m["fallbacks"] == 1 and m["stop_commands"] == 0
+    assert pol.plan is not None and pol.plan.success
+
+
+def test_lidar_perception_needs_lidar():
+    pol = _StubExpert(_TranslatingPlanner(), perception="lidar")
+    env = cabletow_v0.parallel_env(scenario="narrow_gap", n_robots=3, lidar=False)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="lidar enabled"):
+        pol.reset(env, seed=0)
+    env.close()
+
+
+def test_lidar_perception_sees_the_gap_wall():
+    pol = _StubExpert(_TranslatingPlanner(), perception="lidar")
+    env = cabletow_v0.parallel_env(scenario="narrow_gap", n_robots=3, lidar=True)
+    env.reset(seed=0)
+    pol.reset(env, seed=0)
+    snap = pol._perceive(env.unwrapped.snapshot())
+    # both wall segments at x = 4 are seen as boxes near x = 3.8 (their faces towards the team)
+    xs = sorted(float(np.mean(o[:, 0])) for o in snap.obstacles)
+    assert len(xs) >= 2 and all(3.6 < x < 4.3 for x in xs), xs
+    env.close()
+
+
+# --------------------------------------------------------------------------- full episodes (slow)
+
+
+def _episode(scenario, n, load, seed=0, **overrides):
+    from cabletow_env.evaluation import make_env, run_episode
+
+    env = make_env(scenario, n_robots=n, load=load)
+    pol = ExpertPolicy(**overrides)
+    try:
+        res = run_episode(env, pol, seed, record=True)
+    finally:
+        pol.close()
+        env.close()
+    return res
+
+
+@pytest.mark.slow
+def test_narrow_gap_heavy_three_robots():
+    res = _episode("narrow_gap", 3, "heavy")
+    m = res.metrics
+    assert m["success"], m
+    assert m["collisions"] == 0, m["collisions_by_kind"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["diagonal_gap", "cluttered"])
+def test_gap_scenarios_nominal(scenario):
+    m = _episode(scenario, 3, "nominal").metrics
+    assert m["success"], m
+    assert m["collisions"] == 0, m["collisions_by_kind"]
