@@ -25,7 +25,7 @@ def _wrap(a):
 class ScriptedPolicy(Policy):
     name = "scripted"
 
-    def __init__(self, gain: float = 2.0, yaw_gain: float = 2.0, pull_margin: float = 0.3, slow_radius: float = 1.0):
+    def __init__(self, gain: float = 2.0, yaw_gain: float = 2.0, pull_margin: float = 0.5, slow_radius: float = 1.0):
         for k, v in dict(gain=gain, yaw_gain=yaw_gain, pull_margin=pull_margin, slow_radius=slow_radius).items():
             if not np.isfinite(v) or v <= 0:
                 raise ValueError(f"ScriptedPolicy: {k} must be a positive number, got {v!r}")

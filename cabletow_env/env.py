@@ -17,7 +17,7 @@ from .lidar import Lidar, box_edges
 from .metrics import EpisodeMetrics
 from .observation import ObservationLayout, TENSION_MAX
 from .params import CableParams, LoadParams, PhysicalParams, RobotParams
-from .physics import COLLISION_KINDS, World
+from .physics import WALL_RADIUS, World
 from .scenarios import N_ROBOTS_RANGE, Scenario, formation_poses, load_scenario_spec
 from .snapshot import BodyState, CableState, Snapshot
 
@@ -172,8 +172,10 @@ class CableTowEnv(ParallelEnv):
         if bad:
             raise ValueError(f"scenario {sc.name!r} with n_robots={self.n}: start pose in collision "
                              f"({', '.join(bad)} overlap an obstacle or each other); move start or obstacles")
+        # the walls' inner surfaces (the wall segments have a radius) as seen by the LiDAR
         x0, y0, x1, y1 = sc.bounds
-        walls = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
+        r = WALL_RADIUS
+        walls = np.array([[x0 + r, y0 + r], [x1 - r, y0 + r], [x1 - r, y1 - r], [x0 + r, y1 - r]], dtype=float)
         rp = self.params.robot
         self._lidar = Lidar(self.n, self.layout.lidar_rays, self.config["lidar"]["range"],
                             list(sc.obstacles) + [walls], (rp.length / 2, rp.width / 2),

@@ -40,6 +40,7 @@ from .params import PhysicalParams
 __all__ = ["World", "CT_LOAD", "CT_ROBOT", "CT_OBSTACLE"]
 
 CT_LOAD, CT_ROBOT, CT_OBSTACLE = 1, 2, 3
+WALL_RADIUS = 0.05  # m, radius of the wall segments at the world bounds
 CAT_LOAD, CAT_ROBOT, CAT_OBSTACLE = 0b001, 0b010, 0b100
 
 # Collision kinds reported in infos and metrics.
@@ -78,7 +79,7 @@ class World:
         corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
         self.wall_shapes = []
         for a, b in zip(corners, corners[1:] + corners[:1]):
-            s = pymunk.Segment(space.static_body, a, b, 0.05)
+            s = pymunk.Segment(space.static_body, a, b, WALL_RADIUS)
             s.collision_type, s.filter, s.friction, s.elasticity = CT_OBSTACLE, obs_filter, 0.5, 0.0
             self.wall_shapes.append(s)
         space.add(*self.obstacle_shapes, *self.wall_shapes)

@@ -1,0 +1,138 @@
+"""PettingZoo, Gymnasium and SB3 API conformance for every scenario and team size."""
+
+import pickle
+import types
+import warnings
+from functools import partial
+
+import numpy as np
+import pytest
+from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, render_test, seed_test, state_test
+
+from cabletow_env import cabletow_v0
+from cabletow_env.scenarios import scenario_names
+
+SCENARIOS = scenario_names()
+SIZES = [1, 2, 3, 6, 12]
+CASES = [(s, n) for s in SCENARIOS for n in SIZES]
+
+
+def test_scenarios_are_the_documented_six():
+    assert set(SCENARIOS) == {"open_field", "narrow_gap", "diagonal_gap", "cluttered", "scaling_gap", "random"}
+
+
+@pytest.mark.parametrize("scenario,n", CASES)
+def test_pettingzoo_api(scenario, n):
+    kw = dict(scenario=scenario, n_robots=n, max_cycles=40)
+    parallel_api_test(cabletow_v0.parallel_env(**kw), num_cycles=40)
+    api_test(cabletow_v0.env(**kw), num_cycles=40)
+    seed_test(partial(cabletow_v0.env, **kw), num_cycles=20)
+    state_test(cabletow_v0.env(**kw), cabletow_v0.parallel_env(**kw))
+
+
+@pytest.mark.parametrize("scenario,n", CASES)
+def test_max_cycles(scenario, n):
+    mod = types.SimpleNamespace(parallel_env=partial(cabletow_v0.parallel_env, scenario=scenario, n_robots=n),
+                                env=partial(cabletow_v0.env, scenario=scenario, n_robots=n))
+    max_cycles_test(mod)
+
+
+@pytest.mark.parametrize("scenario,n", [(s, n) for s in SCENARIOS for n in (1, 3, 12)])
+def test_render(scenario, n):
+    render_test(partial(cabletow_v0.env, scenario=scenario, n_robots=n, max_cycles=10))
+
+
+@pytest.mark.parametrize("scenario,n", CASES)
+def test_gymnasium_and_sb3_check_env_on_centralized_view(scenario, n):
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    from cabletow_env.centralized import CentralizedCableTowEnv
+
+    env = CentralizedCableTowEnv(scenario=scenario, n_robots=n, max_cycles=30)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gym_check(env, skip_render_check=True)
+        sb3_check(env, warn=False)
+
+
+def test_gymnasium_registry_id():
+    import gymnasium
+
+    import cabletow_env  # noqa: F401
+
+    env = gymnasium.make("cabletow/CableTowCentralized-v0", scenario="open_field", n_robots=2)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == env.observation_space.shape and obs.dtype == np.float32
+
+
+def test_pettingzoo_registry_id():
+    import pettingzoo
+
+    import cabletow_env  # noqa: F401
+
+    env = pettingzoo.make("parallel", "cabletow/CableTow-v0", scenario="cluttered", n_robots=3)
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == {"robot_0", "robot_1", "robot_2"}
+
+
+@pytest.mark.parametrize("scenario,n", CASES)
+def test_pickle_round_trip(scenario, n):
+    env = cabletow_v0.parallel_env(scenario=scenario, n_robots=n, max_cycles=50)
+    env.reset(seed=1)
+    clone = pickle.loads(pickle.dumps(env))
+    o1, _ = env.reset(seed=5)
+    o2, _ = clone.reset(seed=5)
+    for a in env.agents:
+        np.testing.assert_array_equal(o1[a], o2[a])
+    act = {a: np.array([0.5, -0.2, 0.3], dtype=np.float32) for a in env.agents}
+    for _ in range(5):
+        o1, *_ = env.step(act)
+        o2, *_ = clone.step(act)
+    for a in env.agents:
+        np.testing.assert_array_equal(o1[a], o2[a])
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_spaces_exact_and_observations_inside(scenario):
+    env = cabletow_v0.parallel_env(scenario=scenario, n_robots=3, max_cycles=100)
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        for a, o in obs.items():
+            sp = env.observation_space(a)
+            assert sp.dtype == np.float32 and np.all(np.isfinite(sp.low)) and np.all(np.isfinite(sp.high))
+            assert o.dtype == np.float32 and sp.contains(o), (a, o)
+        if not env.agents:
+            break
+        obs, *_ = env.step({a: rng.uniform(-1, 1, 3).astype(np.float32) for a in env.agents})
+    assert env.observation_space("robot_0") is env.observation_space("robot_0")  # cached per agent
+    st = env.state()
+    assert env.state_space.contains(st)
+
+
+def test_no_pygame_without_render_mode():
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np\n"
+            "from cabletow_env import cabletow_v0\n"
+            "e = cabletow_v0.parallel_env(scenario='cluttered')\n"
+            "e.reset(seed=0)\n"
+            "e.step({a: np.zeros(3, np.float32) for a in e.agents})\n"
+            "print('pygame' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_rgb_array_frame():
+    env = cabletow_v0.parallel_env(scenario="narrow_gap", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+
+
+def test_teammate_block_independent_of_team_size():
+    sizes = {cabletow_v0.parallel_env(scenario="open_field", n_robots=n).observation_space("robot_0").shape
+             for n in (1, 2, 3, 6, 12)}
+    assert len(sizes) == 1

@@ -1,0 +1,129 @@
+"""Physics against numbers derived by hand (see cabletow_env/params.py for the arithmetic)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cabletow_env import cabletow_v0
+from cabletow_env.params import G, PhysicalParams, LoadParams
+from cabletow_env.physics import World
+from baselines.scripted import ScriptedPolicy
+
+
+def _load_only_world(mass: float) -> World:
+    params = PhysicalParams(load=LoadParams(mass=mass), n_robots=1)
+    w = World(params, (-20, -20, 20, 20), [], (0.0, 0.0, 0.0), np.array([[5.0, 0.0, 0.0]]))
+    w.space.remove(w.cables[0])  # the load alone on the ground
+    return w
+
+
+@pytest.mark.parametrize("mass", [1.0, 5.0])
+def test_tangential_friction_threshold(mass):
+    mu = LoadParams().mu_tan
+    f_slide = mu * mass * G
+    for factor, moves in ((0.9, False), (1.2, True)):
+        w = _load_only_world(mass)
+        t_end = 1.0
+        steps = int(round(t_end / w.dt))
+        for _ in range(steps):
+            w.load.apply_force_at_local_point((factor * f_slide, 0.0), (0.0, 0.0))
+            w.space.step(w.dt)
+        x = w.load.position.x
+        if not moves:
+            assert abs(x) < 1e-6
+        else:
+            a = (factor * f_slide - f_slide) / mass  # Newton with kinetic friction mu m g
+            assert x == pytest.approx(0.5 * a * t_end**2, rel=0.03)
+
+
+def test_torsional_friction_threshold():
+    lp = LoadParams(mass=5.0)
+    tau = lp.mu_tor * lp.mass * G
+    for factor, spins in ((0.9, False), (1.5, True)):
+        w = _load_only_world(5.0)
+        for _ in range(200):
+            w.load.torque = factor * tau
+            w.space.step(w.dt)
+        ang = w.load.angle
+        if not spins:
+            assert abs(ang) < 1e-6
+        else:
+            alpha = (factor - 1.0) * tau / lp.moment
+            assert ang == pytest.approx(0.5 * alpha * (200 * w.dt) ** 2, rel=0.03)
+
+
+def _run(env, policy_or_action, steps):
+    obs, _ = env.reset(seed=0)
+    if hasattr(policy_or_action, "act"):
+        policy_or_action.reset(env, 0)
+    for _ in range(steps):
+        if hasattr(policy_or_action, "act"):
+            a = policy_or_action.act(obs)
+        else:
+            a = {ag: np.asarray(policy_or_action, dtype=np.float32) for ag in env.agents}
+        obs, *_ = env.step(a)
+    return env.snapshot()
+
+
+def test_stall_tension_equals_traction_limit():
+    # One robot pulls the heavy load, which cannot move (10 N < 24.5 N): the robot stalls and the
+    # cable carries exactly the stall traction f_stall = 10 N.
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=1, load="heavy", lidar=False)
+    snap = _run(env, [1.0, 0.0, 0.0], 60)
+    assert snap.cables[0].taut
+    assert snap.cables[0].tension == pytest.approx(snap.params.robot.f_stall, rel=0.01)
+    assert abs(snap.load.x) < 0.01
+
+
+def test_zero_tension_when_slack():
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, lidar=False)
+    snap = _run(env, [0.0, 0.0, 0.0], 20)  # robots start at 0.98 l0 and stand still
+    for c in snap.cables:
+        assert not c.taut
+        assert c.tension == 0.0
+        assert c.length == pytest.approx(0.98 * snap.params.cable.length, abs=1e-6)
+
+
+def test_premise_one_robot_cannot_move_heavy_load():
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=1, load="heavy", lidar=False)
+    snap = _run(env, ScriptedPolicy(), 200)  # 10 s
+    assert math.hypot(snap.load.x, snap.load.y) < 0.01
+
+
+def test_premise_three_robots_move_heavy_load_at_derived_speed():
+    # 3 * 10 * (1 - v/1.5) = 0.5 * 5 * 9.81  ->  v = 0.274 m/s, each cable carrying 24.525/3 = 8.18 N
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, load="heavy", lidar=False, max_cycles=1000)
+    snap = _run(env, ScriptedPolicy(), 200)
+    assert snap.load.x > 1.0
+    assert snap.load.vx == pytest.approx(0.274, rel=0.12)
+    total = sum(c.tension for c in snap.cables)
+    assert total == pytest.approx(0.5 * 5 * G, rel=0.1)
+
+
+def test_premise_one_robot_moves_nominal_load_slowly():
+    # 10 * (1 - v/1.5) = 0.5 * 1 * 9.81  ->  v = 0.764 m/s, below the 1 m/s command and below the
+    # three-robot team, which tows the nominal load at the full commanded speed
+    one = cabletow_v0.parallel_env(scenario="open_field", n_robots=1, load="nominal", lidar=False)
+    # the approach is exponential with time constant (12 + 1) kg * 1.5 m/s / 10 N = 1.95 s: after 8 s
+    # the speed is within 2% of its steady value
+    s1 = _run(one, [1.0, 0.0, 0.0], 160)
+    assert s1.load.vx == pytest.approx(0.764, rel=0.04)
+    three = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, load="nominal", lidar=False)
+    s3 = _run(three, ScriptedPolicy(pull_margin=1.0, slow_radius=1e-3), 100)
+    assert s3.load.vx > 0.9
+
+
+def test_cable_never_overstretched_under_random_and_snapping_motion():
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, load="heavy", lidar=False, max_cycles=400)
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    while env.agents:
+        # full-speed reversals snap the cables taut again and again
+        a = {ag: (np.sign(rng.uniform(-1, 1, 3)) * 1.0).astype(np.float32) for ag in env.agents}
+        obs, r, te, tr, infos = env.step(a)
+        worst = max(worst, max(i["cable_length"] for i in infos.values()) - 1.0)
+    tol = env.params.cable.overstretch_tolerance
+    assert worst <= tol
+    assert env.episode_metrics()["max_overstretch_m"] <= tol
