@@ -68,6 +68,7 @@ class DecentralizedConfig:
     n_obstacles: int = 3  # environment obstacle slots (nearest)
     n_robots: int = 2  # other-robot slots (nearest)
     max_vertices: int = 8  # vertex slots per obstacle; larger polygons use their bounding box
+    shared_duals: bool = True  # one (lam, eps) per obstacle for the whole horizon (see module docs)
     obstacle_radius: float = 3.0  # m: obstacles farther than this from the robot are left out
     fallback_decay: float = 0.5
     max_iter: int = 60
@@ -83,8 +84,8 @@ class DecentralizedConfig:
         cfg = cls(**d)
         if cfg.horizon < 2 or cfg.dt <= 0 or cfg.lookahead <= 0:
             raise ValueError("decentralized: horizon must be >= 2, dt > 0 and lookahead > 0")
-        if cfg.n_obstacles < 0 or cfg.n_robots < 0 or cfg.max_vertices < 3:
-            raise ValueError("decentralized: n_obstacles, n_robots >= 0 and max_vertices >= 3 required")
+        if cfg.n_obstacles < 0 or cfg.n_robots < 0 or cfg.max_vertices < 4:
+            raise ValueError("decentralized: n_obstacles, n_robots >= 0 and max_vertices >= 4 required")
         return cfg
 
 
@@ -133,18 +134,34 @@ class DecentralizedPlanner:
         rp = params.robot
         self.scale = np.array(rp.action_scale, dtype=float)
         self.n_slots = self.cfg.n_obstacles + 1 + self.cfg.n_robots  # env obstacles, load, robots
-        self._build()
+        # Two NLPs: 4 vertex slots (boxes: the load, robots, perceived and most scenario obstacles)
+        # and max_vertices slots; padding a box to 8 slots duplicates constraint rows and costs
+        # about 1.5x the solve time, so the smaller one is used whenever every slot is a box.
+        self._built: dict[int, dict[str, Any]] = {}
+        self._use(4)
         self.reset()
 
     # ------------------------------------------------------------ building
 
-    def _build(self) -> None:
+    _BUILT = ("solver", "lbg", "ubg", "lbx", "ubx", "nx", "ng", "N", "K", "P", "_iX", "_iU", "_iL", "_iE")
+
+    def _use(self, K: int) -> None:
+        """Switch to the NLP with K vertex slots per obstacle (built on first use)."""
+        if getattr(self, "K", None) == K:
+            return
+        if K not in self._built:
+            self._build(K)
+            self._built[K] = {a: getattr(self, a) for a in self._BUILT}
+        self.__dict__.update(self._built[K])
+
+    def _build(self, K: int) -> None:
         cfg, rp = self.cfg, self.params.robot
-        N, dt, K, P = cfg.horizon, cfg.dt, cfg.max_vertices, self.n_slots
+        N, dt, P = cfg.horizon, cfg.dt, self.n_slots
         X = ca.SX.sym("X", 6, N + 1)
         U = ca.SX.sym("U", 3, N + 1)
-        LAM = ca.SX.sym("lam", 4, P * N)
-        EPS = ca.SX.sym("eps", P * N)
+        n_dual = P if cfg.shared_duals else P * N
+        LAM = ca.SX.sym("lam", 4, n_dual)
+        EPS = ca.SX.sym("eps", n_dual)
         x0 = ca.SX.sym("x0", 6)
         goal = ca.SX.sym("goal", 3)
         OB = ca.SX.sym("ob", 2 * K, P)  # column j: slot j's vertices (x1, y1, x2, y2, ...)
@@ -181,9 +198,14 @@ class DecentralizedPlanner:
             b = ca.DM(half) + ca.mtimes(A, X[:2, k])
             for j in range(P):
                 V = ca.reshape(OB[:, j], 2, K).T  # (K, 2)
-                col = (k - 1) * P + j
+                col = j if cfg.shared_duals else (k - 1) * P + j
                 d = cfg.load_distance if j == cfg.n_obstacles else cfg.safety_distance
-                for expr, lo, hi in separation_vertices(V, A, b, LAM[:, col], EPS[col], d):
+                rows = separation_vertices(V, A, b, LAM[:, col], EPS[col], d)
+                if cfg.shared_duals and k > 1:
+                    # ||A(phi)^T lam|| does not depend on phi (A's rows are a rotated orthonormal
+                    # frame), so the norm row is the same at every node: keep the margins only
+                    rows = rows[:1]
+                for expr, lo, hi in rows:
                     add(expr, lo, hi)
             cost += cfg.w_velocity * ca.sumsqr(X[3:5, k]) + cfg.w_velocity * X[5, k] ** 2
         cost += cfg.w_input * ca.sumsqr(U)
@@ -208,7 +230,7 @@ class DecentralizedPlanner:
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
         nx = w.shape[0]
         lbx, ubx = -np.inf * np.ones(nx), np.inf * np.ones(nx)
-        nX, nU, nL = 6 * (N + 1), 3 * (N + 1), 4 * P * N
+        nX, nU, nL = 6 * (N + 1), 3 * (N + 1), 4 * n_dual
         self._iX, self._iU, self._iL = 0, nX, nX + nU
         self._iE = nX + nU + nL
         # yaw rate bound (nodes >= 1), input bounds, lam >= 0, eps >= 0
@@ -262,6 +284,10 @@ class DecentralizedPlanner:
         x0 = np.asarray(state, dtype=float).reshape(6)
         goal = np.asarray(goal, dtype=float).reshape(3)
         slots = self.slot_polygons(x0[:2], obstacles, load_poly, other_robots)
+        K = 4 if all(len(q) <= 4 for q in slots) else self.cfg.max_vertices
+        if K != self.K:
+            self._use(K)
+            self._x = None  # the warm start belongs to the other NLP
         ob = np.stack([_pad_vertices(q, self.K).reshape(-1) for q in slots], axis=1)
         p = np.concatenate([x0, goal, ob.reshape(-1, order="F")])
         if self._x is None:
