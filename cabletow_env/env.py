@@ -13,7 +13,7 @@ from pettingzoo import ParallelEnv
 
 from .config import ConfigError, load_defaults, merge_checked
 from .geometry import Clearance
-from .lidar import Lidar, box_edges
+from .lidar import Lidar
 from .metrics import EpisodeMetrics
 from .observation import ObservationLayout, TENSION_MAX
 from .params import CableParams, LoadParams, PhysicalParams, RobotParams
@@ -180,7 +180,10 @@ class CableTowEnv(ParallelEnv):
         self._lidar = Lidar(self.n, self.layout.lidar_rays, self.config["lidar"]["range"],
                             list(sc.obstacles) + [walls], (rp.length / 2, rp.width / 2),
                             (lp.width / 2, lp.height / 2)) if self.lidar_on else None
-        self._clearance = Clearance(list(sc.obstacles))
+        self._clearance = Clearance(list(sc.obstacles), [(lp.width / 2, lp.height / 2)]
+                                    + [(rp.length / 2, rp.width / 2)] * self.n)
+        self._body_radius = np.array([0.5 * math.hypot(lp.width, lp.height)]
+                                     + [0.5 * math.hypot(rp.length, rp.width)] * self.n)
         self._goal = np.array(sc.goal, dtype=float)
         self.agents = list(self.possible_agents)
         self._agent_set = set(self.agents)
@@ -253,7 +256,15 @@ class CableTowEnv(ParallelEnv):
         taut = np.where(self._taut, length >= cab["slack_off"] * l0, length >= cab["taut_on"] * l0)
         m.switches += int(np.count_nonzero(taut != self._taut))
         self._taut = taut
-        crossing = world.cable_crossings(att, st[1:, :2])
+        if self._clearance.empty:
+            crossing = self._crossing
+        else:
+            # obstacles whose circumscribed circle is farther than a cable from a robot are skipped
+            gaps = self._clearance.centre_gaps(st[:, :2])
+            near = gaps.min(axis=1)
+            crossing = world.cable_crossings(att, st[1:, :2], near[1:] < l0 + 1e-6)
+            if (near - self._body_radius).min() < m.min_clearance:
+                self._update_clearance()
         m.cable_crossings += int(np.count_nonzero(crossing & ~self._crossing))
         self._crossing = crossing
         m.max_overstretch = max(m.max_overstretch, float(length.max()) - l0)
@@ -268,7 +279,6 @@ class CableTowEnv(ParallelEnv):
             m.collisions[kind] += 1
             if idx >= 0:
                 collided[idx] = True
-        self._update_clearance()
         if self._lidar is not None:
             self._lidar_ranges, self._lidar_hits = self._lidar.scan(st)
 
@@ -288,7 +298,7 @@ class CableTowEnv(ParallelEnv):
         rw = self.config["reward"]
         r = rw["progress"] * (self._dist - dist) if blowup is None else 0.0
         self._dist = dist
-        r -= rw["effort"] * float(np.mean(a * a)) + rw["time"] + rw["collision"] * len(events)
+        r -= rw["effort"] * float((a * a).sum()) / a.size + rw["time"] + rw["collision"] * len(events)
         if success:
             r += rw["success"]
         ended = True
@@ -322,11 +332,7 @@ class CableTowEnv(ParallelEnv):
     def _update_clearance(self) -> None:
         if self._clearance.empty:
             return
-        st = self._state
-        rp, lp = self.params.robot, self.params.load
-        ra, re = box_edges(st[1:, :2], st[1:, 2], rp.length / 2, rp.width / 2)
-        la, le = box_edges(st[:1, :2], st[:1, 2], lp.width / 2, lp.height / 2)
-        d = self._clearance(np.concatenate([la, ra]), np.concatenate([le, re]))
+        d = self._clearance.team(self._state)
         if d < self.metrics.min_clearance:
             self.metrics.min_clearance = d
 
@@ -337,10 +343,11 @@ class CableTowEnv(ParallelEnv):
         att, length, angle = self._geom
         if sanitize:
             att, length, angle = (np.nan_to_num(x) for x in (att, length, angle))
-        tension = np.nan_to_num(self.world.tension)
+        tension = np.nan_to_num(self.world.tension) if sanitize else self.world.tension
         o = self.layout.build(st, att, length, angle, tension, self._taut.astype(float), self._goal,
                               self.params.cable.length,
-                              None if self._lidar_ranges is None else np.nan_to_num(self._lidar_ranges),
+                              None if self._lidar_ranges is None else
+                              (np.nan_to_num(self._lidar_ranges) if sanitize else self._lidar_ranges),
                               self.config["lidar"]["range"])
         self._last_obs = o
         return {a: o[i] for i, a in enumerate(self.possible_agents) if a in self._agent_set}

@@ -2,11 +2,11 @@
 
 The rays of all robots are intersected with all segments (obstacle and wall
 edges, the load's edges, the other robots' edges) in one vectorized numpy
-computation per policy step.  Measured on this machine for 3 robots x 64 rays
-in ``narrow_gap``, this costs about a third of the equivalent
-``Space.segment_query_first`` loop (192 calls through cffi per step), which is
-why pymunk's query is not used here; ``tests/test_lidar.py`` checks that both
-give the same ranges.
+computation per policy step.  Measured on this machine (3 robots x 64 rays in
+``narrow_gap``, medians of 7 rounds, machine shared with other jobs): 215 us
+per scan here against 899 us for the equivalent loop of 192
+``Space.segment_query_first`` calls, which is why pymunk's query is not used
+here; ``tests/test_lidar.py`` checks that both give the same ranges.
 """
 
 from __future__ import annotations

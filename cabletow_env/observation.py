@@ -44,6 +44,9 @@ _BASE = [
     ("goal_dx", 50), ("goal_dy", 50), ("attach_dx", 20), ("attach_dy", 20),
 ]
 BASE_SIZE = len(_BASE)
+# observation columns of the x and y components of the rotated vectors (see build)
+_ROT_X = [4, 7, 11, 18, 20]
+_ROT_Y = [5, 8, 12, 19, 21]
 TENSION_MAX = 200.0
 
 
@@ -89,29 +92,31 @@ class ObservationLayout:
         load, rob = state[0], state[1:]
         n = len(rob)
         c, s = np.cos(rob[:, 2]), np.sin(rob[:, 2])
-
-        def to_robot(dx, dy):  # world vectors (n,) -> robot frame
-            return c * dx + s * dy, -s * dx + c * dy
-
         out = np.empty((n, self.size), dtype=np.float64)
-        out[:, 0] = rob[:, 0]
-        out[:, 1] = rob[:, 1]
+        # the world-frame vectors that are observed in the robot frame, rotated in one go:
+        # own velocity, load - robot, load velocity - robot velocity, goal - load, attachment - robot
+        vec = np.empty((n, 5, 2))
+        vec[:, 0] = rob[:, 3:5]
+        vec[:, 1] = load[:2] - rob[:, :2]
+        vec[:, 2] = load[3:5] - rob[:, 3:5]
+        vec[:, 3] = goal - load[:2]
+        vec[:, 4] = att - rob[:, :2]
+        rx = c[:, None] * vec[..., 0] + s[:, None] * vec[..., 1]
+        ry = c[:, None] * vec[..., 1] - s[:, None] * vec[..., 0]
+        out[:, :2] = rob[:, :2]
         out[:, 2] = c
         out[:, 3] = s
-        out[:, 4], out[:, 5] = to_robot(rob[:, 3], rob[:, 4])
+        out[:, _ROT_X] = rx
+        out[:, _ROT_Y] = ry
         out[:, 6] = rob[:, 5]
-        out[:, 7], out[:, 8] = to_robot(load[0] - rob[:, 0], load[1] - rob[:, 1])
         dth = load[2] - rob[:, 2]
         out[:, 9] = np.cos(dth)
         out[:, 10] = np.sin(dth)
-        out[:, 11], out[:, 12] = to_robot(load[3] - rob[:, 3], load[4] - rob[:, 4])
         out[:, 13] = load[5]
         out[:, 14] = length / l0
         out[:, 15] = angle
         out[:, 16] = tension
         out[:, 17] = taut
-        out[:, 18], out[:, 19] = to_robot(goal[0] - load[0], goal[1] - load[1])
-        out[:, 20], out[:, 21] = to_robot(att[:, 0] - rob[:, 0], att[:, 1] - rob[:, 1])
         k = self.teammates
         if k:
             block = np.zeros((n, k, 3))

@@ -41,7 +41,7 @@ __all__ = ["World", "CT_LOAD", "CT_ROBOT", "CT_OBSTACLE"]
 
 CT_LOAD, CT_ROBOT, CT_OBSTACLE = 1, 2, 3
 WALL_RADIUS = 0.05  # m, radius of the wall segments at the world bounds
-CAT_LOAD, CAT_ROBOT, CAT_OBSTACLE = 0b001, 0b010, 0b100
+CAT_LOAD, CAT_ROBOT, CAT_OBSTACLE, CAT_WALL = 0b0001, 0b0010, 0b0100, 0b1000
 
 # Collision kinds reported in infos and metrics.
 KIND_ROBOT_OBSTACLE = "robot_obstacle"
@@ -78,9 +78,10 @@ class World:
         x0, y0, x1, y1 = map(float, bounds)
         corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
         self.wall_shapes = []
+        wall_filter = pymunk.ShapeFilter(categories=CAT_WALL)
         for a, b in zip(corners, corners[1:] + corners[:1]):
             s = pymunk.Segment(space.static_body, a, b, WALL_RADIUS)
-            s.collision_type, s.filter, s.friction, s.elasticity = CT_OBSTACLE, obs_filter, 0.5, 0.0
+            s.collision_type, s.filter, s.friction, s.elasticity = CT_OBSTACLE, wall_filter, 0.5, 0.0
             self.wall_shapes.append(s)
         space.add(*self.obstacle_shapes, *self.wall_shapes)
 
@@ -153,6 +154,7 @@ class World:
                                                        batch.BodyFields.VELOCITY,
                                                        batch.BodyFields.ANGULAR_VELOCITY)}
         self.tension = np.zeros(self.n)
+        self._obstacle_query_filter = pymunk.ShapeFilter(mask=CAT_OBSTACLE)
 
     # --- collision callbacks (called by Chipmunk only when a contact begins) ---
     def _begin_robot_obstacle(self, arbiter, space, data):
@@ -234,9 +236,13 @@ class World:
                     break
         return bad
 
-    def cable_crossings(self, attach_world: np.ndarray, robot_xy: np.ndarray) -> np.ndarray:
-        """Which cables' straight segments cross an obstacle (pymunk segment queries against obstacles only)."""
-        filt = pymunk.ShapeFilter(mask=CAT_OBSTACLE)
+    def cable_crossings(self, attach_world: np.ndarray, robot_xy: np.ndarray, candidates=None) -> np.ndarray:
+        """Which cables' straight segments cross an obstacle (pymunk segment queries against obstacles only,
+        walls excluded); ``candidates`` (bool per robot) restricts the queries to cables that can reach one."""
         q = self.space.segment_query_first
-        return np.array([q(tuple(attach_world[i]), tuple(robot_xy[i]), 0.0, filt) is not None
-                         for i in range(self.n)], dtype=bool)
+        filt = self._obstacle_query_filter
+        out = np.zeros(self.n, dtype=bool)
+        for i in range(self.n):
+            if candidates is None or candidates[i]:
+                out[i] = q(tuple(attach_world[i]), tuple(robot_xy[i]), 0.0, filt) is not None
+        return out

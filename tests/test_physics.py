@@ -127,3 +127,16 @@ def test_cable_never_overstretched_under_random_and_snapping_motion():
     tol = env.params.cable.overstretch_tolerance
     assert worst <= tol
     assert env.episode_metrics()["max_overstretch_m"] <= tol
+
+
+def test_clearance_against_hand_geometry():
+    from cabletow_env.geometry import Clearance
+
+    box = np.array([[3.0, -1.0], [4.0, -1.0], [4.0, 1.0], [3.0, 1.0]])
+    cl = Clearance([box], [(0.25, 0.25)])
+    # an axis-aligned 0.5 m box centred at x = 2: its right face at 2.25 is 0.75 m from the obstacle
+    assert cl.team(np.array([[2.0, 0.0, 0.0]])) == pytest.approx(0.75)
+    # rotated 45 degrees: its corner reaches 2 + 0.25*sqrt(2)
+    assert cl.team(np.array([[2.0, 0.0, np.pi / 4]])) == pytest.approx(1.0 - 0.25 * np.sqrt(2))
+    # diagonal to the obstacle's corner (3, 1) from the box corner (2.25, 1.75 - ...) : pure corner-corner
+    assert cl.team(np.array([[2.0, 2.0, 0.0]])) == pytest.approx(np.hypot(0.75, 0.75))
