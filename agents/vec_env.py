@@ -27,9 +27,11 @@ all at once (the cable-tow env never removes a robot mid-episode); a copy
 that breaks this raises ``RuntimeError``.
 
 At the end of an episode each slot's info also carries SB3's Monitor-style
-``"episode": {"r", "l", "t"}`` (that agent's return and the episode length),
-and ``"is_success"`` when the env reports ``"success"`` in its info, so
-SB3's ``rollout/ep_rew_mean`` and ``rollout/success_rate`` are logged.
+``"episode": {"r", "l", "t"}`` (that agent's return and the episode length;
+an env's own ``"episode"`` metrics dict moves to ``"env_episode"``), and
+``"is_success"`` when the env reports ``"success"`` (in the info or in its
+episode metrics), so SB3's ``rollout/ep_rew_mean`` and
+``rollout/success_rate`` are logged.
 """
 
 from __future__ import annotations
@@ -130,9 +132,13 @@ class _CopyGroup:
                 for k, info in enumerate(slot_infos):
                     info["terminal_observation"] = o[k]
                     info["TimeLimit.truncated"] = bool(tr[k] and not t[k])
+                    env_episode = info.pop("episode", None)
+                    if isinstance(env_episode, dict):
+                        info["env_episode"] = env_episode
+                    success = info.get("success", (env_episode or {}).get("success"))
+                    if success is not None:
+                        info["is_success"] = bool(success)
                     info["episode"] = {"r": float(self._ret[c, k]), "l": int(self._len[c]), "t": round(elapsed, 6)}
-                    if "success" in info:
-                        info["is_success"] = bool(info["success"])
                 o, rinfo = self._reset_copy(c, None, None)
                 reset_infos.extend(rinfo)
             else:

@@ -1,0 +1,139 @@
+"""Run a PPO checkpoint written by ``cabletow train`` as a decentralized team policy.
+
+Every robot runs the same network on its own observation (parameter
+sharing, decentralized execution).  A checkpoint is one SB3 ``.zip``; the
+training code stores what is needed to rebuild the observation in the model
+as ``cabletow_meta`` (saved inside the zip):
+
+* ``obs_dim``: the network's input size;
+* ``waypoints``: the :class:`agents.observation.WaypointFeatures` settings
+  (the next-k A* waypoints appended to the env observation);
+* ``normalize``: VecNormalize's observation mean / variance / clip, or None.
+
+The policy accepts either the plain env observation (it then appends the
+waypoints itself from ``env.unwrapped.snapshot()``, with the same code the
+training wrapper uses) or an observation already carrying them (an env wrapped
+in :class:`agents.observation.WaypointObservation`).  Any other size raises a
+``ValueError`` naming both sizes.  The env's teammate part of the observation
+does not depend on the team size, so a policy trained with 3 robots runs on
+other team sizes.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from cabletow_env.policy import Policy
+
+from .observation import WaypointFeatures, robot_index
+
+__all__ = ["PPOPolicy", "META_KEY"]
+
+META_KEY = "cabletow_meta"
+DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0}
+
+
+class PPOPolicy(Policy):
+    """Deterministic shared-network policy from a PPO model (see module docs)."""
+
+    name = "ppo"
+
+    def __init__(self, model: Any, meta: Mapping[str, Any] | None = None, path: str | None = None):
+        self.model = model
+        meta = dict(meta or {})
+        self.path = path
+        space = model.observation_space
+        self.obs_dim = int(meta.get("obs_dim", space.shape[0]))
+        if self.obs_dim != int(space.shape[0]):
+            raise ValueError(f"{path}: checkpoint metadata says obs_dim {self.obs_dim}, network takes {space.shape[0]}")
+        self.waypoint_cfg = {**DEFAULT_WAYPOINTS, **dict(meta.get("waypoints") or {})}
+        norm = meta.get("normalize")
+        if norm:
+            self._mean = np.asarray(norm["mean"], dtype=np.float64)
+            self._std = np.sqrt(np.asarray(norm["var"], dtype=np.float64) + float(norm.get("epsilon", 1e-8)))
+            self._clip = float(norm.get("clip_obs", 10.0))
+            if self._mean.shape != (self.obs_dim,):
+                raise ValueError(f"{path}: normalization stats have size {self._mean.shape[0]}, network takes {self.obs_dim}")
+        else:
+            self._mean = None
+        self.meta = meta
+        self.features: WaypointFeatures | None = None
+        self.env: Any = None
+        self._augment = True
+
+    @classmethod
+    def load(cls, path: str | Path, device: str = "cpu", **kwargs: Any) -> "PPOPolicy":
+        """Load a checkpoint ``.zip``; clear ``ValueError`` when it is missing or unreadable."""
+        if kwargs:
+            raise ValueError(f"PPOPolicy.load got unknown argument(s) {sorted(kwargs)}; allowed: device")
+        p = Path(path)
+        if not p.exists() and p.suffix != ".zip" and p.with_suffix(".zip").exists():
+            p = p.with_suffix(".zip")
+        if not p.is_file():
+            raise ValueError(f"PPO checkpoint not found: {str(path)!r} (expected a .zip written by 'cabletow train')")
+        if not zipfile.is_zipfile(p):
+            raise ValueError(f"PPO checkpoint {str(p)!r} is corrupt or not a checkpoint: not a zip archive")
+        from stable_baselines3 import PPO
+
+        try:
+            model = PPO.load(str(p), device=device)
+        except Exception as e:  # SB3 raises many kinds for a damaged archive
+            raise ValueError(f"PPO checkpoint {str(p)!r} is corrupt or not an SB3 PPO model: {type(e).__name__}: {e}") from e
+        return cls(model, getattr(model, META_KEY, None), path=str(p))
+
+    # -- Policy API -----------------------------------------------------------
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        self.env = env
+        wp = self.waypoint_cfg
+        self.features = WaypointFeatures(k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
+                                         replan_distance=wp["replan_distance"])
+        agent = env.possible_agents[0]
+        size = int(np.prod(env.observation_space(agent).shape))
+        if size == self.obs_dim:
+            self._augment = False
+        elif size + self.features.size == self.obs_dim:
+            self._augment = True
+            self.features.reset(env.unwrapped.snapshot())
+        else:
+            raise ValueError(
+                f"observation size mismatch: the env gives {size} values per agent "
+                f"({size + self.features.size} with {wp['k']} waypoints appended) but checkpoint "
+                f"{self.path!r} expects {self.obs_dim}"
+            )
+
+    def observation_batch(self, observations: Mapping[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
+        """The network's (normalized) inputs for ``observations``, one row per agent."""
+        agents = list(observations)
+        obs = np.stack([np.asarray(observations[a], dtype=np.float32).reshape(-1) for a in agents])
+        if self._augment:
+            if self.env is None or self.features is None:
+                raise RuntimeError("PPOPolicy.reset(env) must be called before act()")
+            feats = self.features(self.env.unwrapped.snapshot())
+            obs = np.concatenate([obs, feats[[robot_index(a) for a in agents]]], axis=1)
+        if obs.shape[1] != self.obs_dim:
+            raise ValueError(f"observation size mismatch: got {obs.shape[1]} values per agent, checkpoint expects {self.obs_dim}")
+        if self._mean is not None:
+            obs = np.clip((obs - self._mean) / self._std, -self._clip, self._clip)
+        return agents, obs.astype(np.float32)
+
+    def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        if not observations:
+            return {}
+        agents, batch = self.observation_batch(observations)
+        actions, _ = self.model.predict(batch, deterministic=True)
+        actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
+        return {a: actions[k] for k, a in enumerate(agents)}
+
+    def metrics(self) -> dict[str, Any]:
+        if self.features is None:
+            return {}
+        return {"global_plans": self.features.n_plans, "global_plan_time_s": self.features.plan_time_s}
+
+    def overlay(self) -> list[dict[str, Any]]:
+        if self.features is None or self.features.path is None:
+            return []
+        return [{"kind": "polyline", "points": np.asarray(self.features.path)[:, :2], "color": (90, 160, 255), "width": 2}]

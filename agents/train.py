@@ -1,0 +1,555 @@
+"""``cabletow train``: PPO with parameter sharing on the cable-tow env.
+
+    cabletow train --config configs/train/open_field.yaml [--set ppo.learning_rate=1e-4 ...]
+    cabletow train --resume runs/train/open_field
+
+Every robot of every env copy is one slot of the SB3 VecEnv
+(:mod:`agents.vec_env`), so one network is trained on all robots'
+transitions and runs on each robot's own observation at execution time.
+SB3 counts *agent* steps: ``train.total_timesteps`` and the ``*_every``
+intervals are agent steps (env steps x team size).
+
+The run directory (``--run-dir``, default ``runs/train/<config name>``) holds
+
+* ``config.yaml``: the resolved config (defaults + file + ``--set``);
+* ``checkpoints/step_<N>.zip`` (+ ``.vecnormalize.pkl``) every
+  ``train.checkpoint_every`` steps and ``checkpoints/latest.json``
+  (step count, curriculum stage, file names), written atomically; the two most
+  recent checkpoints are kept, so an interrupted run loses at most one interval;
+* ``tb/``: TensorBoard logs (SB3's losses, ``rollout/*``, and ``eval/*``);
+* ``eval.jsonl``: one line per periodic evaluation (success rate, steps, ...),
+  run through the shared evaluation harness with the deployable
+  :class:`agents.ppo_policy.PPOPolicy`;
+* ``final.zip`` and ``best.zip``: deployable policies
+  (``cabletow run --policy ppo:RUN_DIR/final.zip``).
+
+``--resume RUN_DIR`` continues from ``latest.json`` with the same step count and
+config; a config given with ``--config`` / ``--set`` that differs from the stored
+one is refused with the differing keys named.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import re
+import sys
+import time
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import yaml
+
+from stable_baselines3.common.callbacks import BaseCallback
+
+from cabletow_env.config import ConfigError, load_yaml, merge_checked
+
+__all__ = ["DEFAULTS", "add_arguments", "run", "resolve_config", "train", "config_diff", "evaluate_policy"]
+
+DEFAULTS: dict[str, Any] = {
+    "name": "",
+    "env": {
+        "scenario": "open_field",
+        "n_robots": 3,
+        "load": "nominal",
+        "max_cycles": 0,  # 0: the scenario's own episode length
+        "lidar": True,
+        "overrides": {},  # passed to cabletow_v0.parallel_env as keyword arguments (e.g. reward: {...})
+    },
+    "observation": {"waypoints": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0},
+    # Curriculum: list of stages {scenario, until_step (agent steps) and/or until_success (eval success rate)}.
+    # The last stage runs to the end. Empty list: train on env.scenario throughout.
+    "curriculum": [],
+    # Domain randomization: [low, high] uniform ranges, [] = off.
+    "randomize": {"load_mass": [], "mu_tan": [], "cable_length": []},
+    "ppo": {
+        "learning_rate": 3.0e-4,
+        "n_steps": 256,  # per slot per rollout
+        "batch_size": 1024,
+        "n_epochs": 5,
+        "gamma": 0.99,
+        "gae_lambda": 0.95,
+        "clip_range": 0.2,
+        "ent_coef": 0.0,
+        "vf_coef": 0.5,
+        "max_grad_norm": 0.5,
+        "net_arch": [128, 128],
+        "log_std_init": -0.5,
+    },
+    "train": {
+        "total_timesteps": 1_000_000,
+        "n_copies": 4,
+        "n_processes": 1,
+        "start_method": "forkserver",
+        "seed": 0,
+        "checkpoint_every": 50_000,
+        "eval_every": 100_000,
+        "eval_episodes": 5,
+        "eval_seed": 10_000,
+        "normalize_obs": True,
+        "normalize_reward": True,
+        "torch_threads": 1,
+    },
+}
+
+_OPEN_KEYS = ("overrides",)
+_STAGE_KEYS = {"scenario", "until_step", "until_success"}
+
+
+# ---------------------------------------------------------------------------- config
+
+
+def _set_to_mapping(item: str) -> dict[str, Any]:
+    if "=" not in item:
+        raise ConfigError(f"--set expects key=value (dotted key, YAML value), got {item!r}")
+    key, raw = item.split("=", 1)
+    key = key.strip()
+    if not key or any(not p for p in key.split(".")):
+        raise ConfigError(f"--set: bad key {key!r} in {item!r}")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"--set {key}: value {raw!r} is not valid YAML: {e}") from e
+    value = _numbers(value)
+    out: dict[str, Any] = {}
+    cur = out
+    parts = key.split(".")
+    for p in parts[:-1]:
+        cur = cur.setdefault(p, {})
+    cur[parts[-1]] = value
+    return out
+
+
+_FLOAT_RE = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+
+
+def _numbers(value: Any) -> Any:
+    """YAML 1.1 reads ``1e-4`` (no dot) as a string: read such strings as floats, recursively."""
+    if isinstance(value, str) and _FLOAT_RE.match(value.strip()):
+        return float(value)
+    if isinstance(value, Mapping):
+        return {k: _numbers(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_numbers(v) for v in value]
+    return value
+
+
+def resolve_config(path: str | Path | None = None, sets: Sequence[str] = (),
+                   data: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Defaults <- YAML file (or ``data``) <- ``--set`` items, validated. Unknown keys raise ConfigError."""
+    cfg = copy.deepcopy(DEFAULTS)
+    if path is not None:
+        file_data = _numbers(load_yaml(path))
+        cfg = merge_checked(cfg, file_data, where=str(path), open_keys=_OPEN_KEYS)
+        if not cfg["name"]:
+            cfg["name"] = Path(path).stem
+    if data is not None:
+        cfg = merge_checked(cfg, data, where="config", open_keys=_OPEN_KEYS)
+    for item in sets:
+        cfg = merge_checked(cfg, _set_to_mapping(item), where="--set", open_keys=_OPEN_KEYS)
+    _validate(cfg)
+    if not cfg["name"]:
+        cfg["name"] = cfg["env"]["scenario"]
+    return cfg
+
+
+def _validate(cfg: dict[str, Any]) -> None:
+    t, p, o = cfg["train"], cfg["ppo"], cfg["observation"]
+
+    def need(ok: bool, msg: str) -> None:
+        if not ok:
+            raise ConfigError(msg)
+
+    for key in ("total_timesteps", "n_copies", "n_processes", "checkpoint_every", "eval_every", "torch_threads"):
+        need(isinstance(t[key], int) and t[key] >= (0 if key == "eval_every" else 1),
+             f"train.{key} must be a positive integer, got {t[key]!r}")
+    need(t["n_processes"] <= t["n_copies"], f"train.n_processes ({t['n_processes']}) must be <= train.n_copies ({t['n_copies']})")
+    need(t["eval_episodes"] >= 1, f"train.eval_episodes must be >= 1, got {t['eval_episodes']!r}")
+    need(t["start_method"] in ("forkserver", "fork", "spawn"),
+         f"train.start_method must be forkserver, fork or spawn, got {t['start_method']!r}")
+    need(isinstance(p["net_arch"], list) and p["net_arch"] and all(isinstance(h, int) and h > 0 for h in p["net_arch"]),
+         f"ppo.net_arch must be a list of positive layer widths, got {p['net_arch']!r}")
+    need(p["n_steps"] >= 2, f"ppo.n_steps must be >= 2, got {p['n_steps']!r}")
+    need(o["waypoints"] >= 1, f"observation.waypoints must be >= 1, got {o['waypoints']!r}")
+    for name, rng in cfg["randomize"].items():
+        need(isinstance(rng, (list, tuple)) and (len(rng) == 0 or (len(rng) == 2 and all(isinstance(v, (int, float)) for v in rng)
+                                                              and 0 < rng[0] <= rng[1])),
+             f"randomize.{name} must be [] or [low, high] with 0 < low <= high, got {rng!r}")
+    stages = cfg["curriculum"]
+    need(isinstance(stages, list), f"curriculum must be a list of stages, got {stages!r}")
+    for k, st in enumerate(stages):
+        need(isinstance(st, Mapping) and "scenario" in st,
+             f"curriculum[{k}] must be a mapping with a 'scenario' key, got {st!r}")
+        unknown = sorted(set(st) - _STAGE_KEYS)
+        need(not unknown, f"curriculum[{k}]: unknown key(s) {unknown}; allowed: {', '.join(sorted(_STAGE_KEYS))}")
+        if k < len(stages) - 1:
+            need("until_step" in st or "until_success" in st,
+                 f"curriculum[{k}] needs until_step and/or until_success (only the last stage runs to the end)")
+
+
+def config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two configs."""
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        out = []
+        for k in sorted(set(a) | set(b), key=str):
+            key = f"{prefix}.{k}" if prefix else str(k)
+            if k not in a or k not in b:
+                out.append(key)
+            else:
+                out += config_diff(a[k], b[k], key)
+        return out
+    return [] if a == b else [prefix or "<root>"]
+
+
+# ---------------------------------------------------------------------------- env / model
+
+
+def _stage_scenario(cfg: Mapping[str, Any], stage: int) -> str:
+    stages = cfg["curriculum"]
+    return stages[stage]["scenario"] if stages else cfg["env"]["scenario"]
+
+
+class _EnvFactory:
+    """Picklable factory of one TrainingEnv copy (for worker processes)."""
+
+    def __init__(self, cfg: Mapping[str, Any], scenario: str):
+        self.cfg, self.scenario = dict(cfg), scenario
+
+    def __call__(self) -> Any:
+        from .training_env import TrainingEnv
+
+        return TrainingEnv(self.cfg["env"], self.cfg["observation"], self.cfg["randomize"], scenario=self.scenario)
+
+
+def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = None):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from .vec_env import ParallelVecEnv
+
+    t = cfg["train"]
+    fns = [_EnvFactory(cfg, _stage_scenario(cfg, stage)) for _ in range(t["n_copies"])]
+    venv = ParallelVecEnv(fns, n_processes=t["n_processes"], start_method=t["start_method"])
+    venv = VecNormalize(venv, norm_obs=t["normalize_obs"], norm_reward=t["normalize_reward"],
+                        gamma=cfg["ppo"]["gamma"], clip_obs=10.0)
+    if seed is not None:
+        venv.seed(seed)
+    return venv
+
+
+def policy_meta(cfg: Mapping[str, Any], venv: Any, obs_dim: int) -> dict[str, Any]:
+    """What :class:`agents.ppo_policy.PPOPolicy` needs besides the network (stored inside the zip)."""
+    o = cfg["observation"]
+    meta: dict[str, Any] = {
+        "obs_dim": int(obs_dim),
+        "waypoints": {"k": o["waypoints"], "spacing": o["spacing"], "clip": o["clip"],
+                      "replan_distance": o["replan_distance"]},
+        "normalize": None,
+        "trained_on": {"scenario": cfg["env"]["scenario"], "n_robots": cfg["env"]["n_robots"],
+                       "load": cfg["env"]["load"], "curriculum": [s["scenario"] for s in cfg["curriculum"]]},
+    }
+    if getattr(venv, "norm_obs", False):
+        meta["normalize"] = {"mean": venv.obs_rms.mean.tolist(), "var": venv.obs_rms.var.tolist(),
+                             "clip_obs": float(venv.clip_obs), "epsilon": float(venv.epsilon)}
+    return meta
+
+
+def _make_model(cfg: Mapping[str, Any], venv: Any, tb_dir: Path):
+    import torch
+    from stable_baselines3 import PPO
+
+    p = cfg["ppo"]
+    return PPO(
+        "MlpPolicy", venv, learning_rate=p["learning_rate"], n_steps=p["n_steps"], batch_size=p["batch_size"],
+        n_epochs=p["n_epochs"], gamma=p["gamma"], gae_lambda=p["gae_lambda"], clip_range=p["clip_range"],
+        ent_coef=p["ent_coef"], vf_coef=p["vf_coef"], max_grad_norm=p["max_grad_norm"],
+        policy_kwargs={"net_arch": dict(pi=list(p["net_arch"]), vf=list(p["net_arch"])),
+                       "log_std_init": p["log_std_init"], "activation_fn": torch.nn.Tanh},
+        tensorboard_log=str(tb_dir), seed=cfg["train"]["seed"], device="cpu", verbose=0,
+    )
+
+
+# ---------------------------------------------------------------------------- evaluation
+
+
+def _run_episode_fallback(env: Any, policy: Any, seed: int) -> dict[str, Any]:
+    obs, _ = env.reset(seed=seed)
+    policy.reset(env, seed=seed)
+    while env.agents:
+        obs, _, _, _, infos = env.step(policy.act(obs))
+    return dict(env.unwrapped.episode_metrics())
+
+
+def _run_episode():
+    try:
+        from cabletow_env.evaluation import run_episode
+    except ImportError:  # the shared harness is not there: same loop, same metrics
+        return _run_episode_fallback
+    return run_episode
+
+
+def evaluate_policy(policy: Any, env_cfg: Mapping[str, Any], scenario: str, seeds: Sequence[int]) -> dict[str, Any]:
+    """Success rate and mean figures of ``policy`` over ``seeds`` on ``scenario``."""
+    from .training_env import make_cabletow
+
+    run_episode = _run_episode()
+    env = make_cabletow(env_cfg, scenario=scenario)
+    try:
+        eps = []
+        for s in seeds:
+            res = run_episode(env, policy, seed=int(s))
+            eps.append(res.metrics if hasattr(res, "metrics") else res)  # EpisodeResult or a metrics dict
+    finally:
+        env.close()
+    succ = [bool(e["success"]) for e in eps]
+    ok_steps = [e["steps"] for e in eps if e["success"]]
+    return {
+        "scenario": scenario,
+        "episodes": len(eps),
+        "success_rate": float(np.mean(succ)),
+        "mean_steps_success": float(np.mean(ok_steps)) if ok_steps else None,
+        "mean_collisions": float(np.mean([e.get("collisions", 0) for e in eps])),
+        "end_reasons": [e.get("end_reason") for e in eps],
+    }
+
+
+# ---------------------------------------------------------------------------- callbacks
+
+
+def _atomic_json(path: Path, data: Any) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+class TrainingCallback(BaseCallback):
+    """Progress bar, checkpoints, periodic evaluation and the curriculum, in one callback."""
+
+    def __init__(self, cfg: dict[str, Any], run_dir: Path, stage: int, total: int, progress: bool,
+                 best_success: float = -1.0):
+        super().__init__()
+        self.cfg, self.run_dir, self.stage, self.total = cfg, run_dir, stage, total
+        self.progress, self.pbar = progress, None
+        t = cfg["train"]
+        self.ckpt_every, self.eval_every = t["checkpoint_every"], t["eval_every"]
+        self.best_success = best_success
+        self.ckpt_dir = run_dir / "checkpoints"
+        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
+        self._last_ckpt = self._last_eval = self._last_bar = 0
+        self._t0 = time.time()
+        self._steps0 = 0
+
+    def _on_training_start(self) -> None:
+        n = self.model.num_timesteps
+        self._last_ckpt = self._last_eval = self._last_bar = self._steps0 = n
+        if self.progress:
+            from tqdm import tqdm
+
+            self.pbar = tqdm(total=self.total, initial=n, unit="step", desc=f"train {self.cfg['name']}",
+                             dynamic_ncols=True, smoothing=0.1)
+
+    def _on_step(self) -> bool:
+        n = self.model.num_timesteps
+        if self.pbar is not None:
+            self.pbar.update(n - self._last_bar)
+            self._last_bar = n
+        if n - self._last_ckpt >= self.ckpt_every:
+            self.save_checkpoint()
+        if self.eval_every and n - self._last_eval >= self.eval_every:
+            self._last_eval = n
+            self.evaluate()
+        stages = self.cfg["curriculum"]
+        if self.stage < len(stages) - 1 and "until_step" in stages[self.stage] \
+                and n >= int(stages[self.stage]["until_step"]):
+            self.advance_stage(f"step {n} >= {stages[self.stage]['until_step']}")
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.pbar is not None:
+            self.pbar.close()
+
+    # -- pieces -------------------------------------------------------
+    def policy(self):
+        from .ppo_policy import PPOPolicy
+
+        venv = self.model.get_env()
+        return PPOPolicy(self.model, policy_meta(self.cfg, venv, self.model.observation_space.shape[0]),
+                         path="<training>")
+
+    def save_policy(self, path: Path) -> None:
+        from .ppo_policy import META_KEY
+
+        venv = self.model.get_env()
+        setattr(self.model, META_KEY, policy_meta(self.cfg, venv, self.model.observation_space.shape[0]))
+        tmp = path.with_name(path.stem + ".tmp.zip")
+        self.model.save(str(tmp))
+        os.replace(tmp, path)
+
+    def save_checkpoint(self) -> None:
+        n = self.model.num_timesteps
+        self._last_ckpt = n
+        zip_path = self.ckpt_dir / f"step_{n}.zip"
+        norm_path = self.ckpt_dir / f"step_{n}.vecnormalize.pkl"
+        self.save_policy(zip_path)
+        venv = self.model.get_env()
+        tmp = norm_path.with_suffix(".tmp")
+        venv.save(str(tmp))
+        os.replace(tmp, norm_path)
+        state = {"num_timesteps": n, "stage": self.stage, "model": zip_path.name,
+                 "vecnormalize": norm_path.name, "best_success": self.best_success, "time": time.time()}
+        _atomic_json(self.ckpt_dir / "latest.json", state)
+        keep = sorted(self.ckpt_dir.glob("step_*.zip"), key=lambda p: int(p.stem.split("_")[1]))[:-2]
+        for old in keep:
+            old.unlink(missing_ok=True)
+            (self.ckpt_dir / f"{old.stem}.vecnormalize.pkl").unlink(missing_ok=True)
+
+    def evaluate(self) -> dict[str, Any]:
+        t = self.cfg["train"]
+        seeds = range(t["eval_seed"], t["eval_seed"] + t["eval_episodes"])
+        scen = _stage_scenario(self.cfg, self.stage)
+        targets = [scen] if scen == self.cfg["env"]["scenario"] else [scen, self.cfg["env"]["scenario"]]
+        pol = self.policy()
+        row: dict[str, Any] = {"step": int(self.model.num_timesteps), "stage": self.stage,
+                               "wall_s": round(time.time() - self._t0, 1)}
+        for sc in targets:
+            res = evaluate_policy(pol, self.cfg["env"], sc, seeds)
+            row[sc] = res
+            self.logger.record(f"eval/{sc}/success_rate", res["success_rate"])
+            if res["mean_steps_success"] is not None:
+                self.logger.record(f"eval/{sc}/mean_steps_success", res["mean_steps_success"])
+            self.logger.record(f"eval/{sc}/mean_collisions", res["mean_collisions"])
+        with open(self.run_dir / "eval.jsonl", "a") as f:
+            f.write(json.dumps(row) + "\n")
+        target = row[self.cfg["env"]["scenario"]]["success_rate"]
+        if target > self.best_success or (target == self.best_success and self.best_success >= 0):
+            self.best_success = target
+            self.save_policy(self.run_dir / "best.zip")
+        if self.pbar is not None:
+            self.pbar.set_postfix({f"{sc}": f"{row[sc]['success_rate']:.2f}" for sc in targets})
+        stages = self.cfg["curriculum"]
+        if self.stage < len(stages) - 1 and "until_success" in stages[self.stage] \
+                and row[scen]["success_rate"] >= float(stages[self.stage]["until_success"]):
+            self.advance_stage(f"eval success {row[scen]['success_rate']:.2f} on {scen}")
+        return row
+
+    def advance_stage(self, why: str) -> None:
+        self.stage += 1
+        scen = _stage_scenario(self.cfg, self.stage)
+        self.model.get_env().env_method("set_scenario", scen)
+        with open(self.run_dir / "curriculum.log", "a") as f:
+            f.write(f"step {self.model.num_timesteps}: stage {self.stage} ({scen}) because {why}\n")
+
+
+
+# ---------------------------------------------------------------------------- train
+
+
+def train(cfg: dict[str, Any], run_dir: str | Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
+    """Train (or resume) a run in ``run_dir``; returns a summary dict."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    run_dir = Path(run_dir)
+    t = cfg["train"]
+    torch.set_num_threads(t["torch_threads"])
+    stage, best = 0, -1.0
+    if resume:
+        state = json.loads((run_dir / "checkpoints" / "latest.json").read_text())
+        stage, best = int(state["stage"]), float(state.get("best_success", -1.0))
+        venv = build_vec_env(cfg, stage=stage)
+        raw = venv.venv
+        venv = VecNormalize.load(str(run_dir / "checkpoints" / state["vecnormalize"]), raw)
+        venv.training = True
+        model = PPO.load(str(run_dir / "checkpoints" / state["model"]), env=venv, device="cpu")
+        # new episodes after a resume: seed from the step count so they differ from the first ones
+        venv.seed(t["seed"] + int(state["num_timesteps"]))
+        model._last_obs = None  # force SB3 to reset the (new) VecEnv
+    else:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+        venv = build_vec_env(cfg, stage=0)
+        model = _make_model(cfg, venv, run_dir / "tb")
+    model.tensorboard_log = str(run_dir / "tb")
+    cb = TrainingCallback(cfg, run_dir, stage, t["total_timesteps"], progress, best_success=best)
+    remaining = t["total_timesteps"] - model.num_timesteps
+    t0 = time.time()
+    steps0 = model.num_timesteps
+    try:
+        if remaining > 0:
+            try:
+                model.learn(remaining, callback=cb, reset_num_timesteps=not resume, tb_log_name="ppo",
+                            progress_bar=False)
+            except KeyboardInterrupt:  # Ctrl-C: keep everything learnt so far, then stop
+                cb.save_checkpoint()
+                raise
+        cb.save_checkpoint()
+        final = cb.evaluate() if t["eval_every"] else None
+        cb.save_policy(run_dir / "final.zip")
+    finally:
+        venv.close()
+    wall = time.time() - t0
+    return {"run_dir": str(run_dir), "resumed_from": int(steps0) if resume else None,
+            "num_timesteps": int(model.num_timesteps),
+            "agent_steps_per_s": (model.num_timesteps - steps0) / max(wall, 1e-9),
+            "wall_s": wall, "final_eval": final, "stage": cb.stage}
+
+
+# ---------------------------------------------------------------------------- CLI
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", help="training config YAML (configs/train/*.yaml)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config value, dotted key, YAML value (repeatable)")
+    parser.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
+    parser.add_argument("--run-dir", help="where to write the run (default runs/train/<name>)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        if args.resume:
+            run_dir = Path(args.resume)
+            stored_path = run_dir / "config.yaml"
+            if not (run_dir / "checkpoints" / "latest.json").is_file() or not stored_path.is_file():
+                print(f"error: {run_dir} is not a resumable run (needs config.yaml and checkpoints/latest.json)",
+                      file=sys.stderr)
+                return 2
+            stored = resolve_config(data=load_yaml(stored_path))
+            if args.config or args.set:
+                given = resolve_config(args.config, args.set)
+                diff = config_diff(stored, given)
+                if diff:
+                    print(f"error: refusing to resume {run_dir}: the config differs from the stored one in "
+                          f"{', '.join(diff)}", file=sys.stderr)
+                    return 2
+            cfg = stored
+        else:
+            if not args.config:
+                print("error: cabletow train needs --config FILE (or --resume RUN_DIR)", file=sys.stderr)
+                return 2
+            cfg = resolve_config(args.config, args.set)
+            run_dir = Path(args.run_dir or Path("runs") / "train" / cfg["name"])
+            if (run_dir / "checkpoints" / "latest.json").exists():
+                print(f"error: {run_dir} already holds a run; use --resume {run_dir} or another --run-dir",
+                      file=sys.stderr)
+                return 2
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    summary = train(cfg, run_dir, resume=bool(args.resume), progress=not args.no_progress)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - `python -m agents.train`
+    parser = argparse.ArgumentParser(prog="cabletow train", description=__doc__.split("\n")[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,146 @@
+"""The env one training slot-group steps: cabletow_v0 + waypoints, with curriculum and domain randomization.
+
+:class:`TrainingEnv` is a PettingZoo ParallelEnv that owns an inner
+``cabletow_v0.parallel_env`` wrapped in
+:class:`agents.observation.WaypointObservation`.  At every reset it
+
+* switches to the scenario set by :meth:`set_scenario` (the curriculum; the
+  switch waits for the next reset, so an episode never changes world midway);
+* draws the randomized physical parameters (load mass, load-ground friction,
+  cable length) uniformly from their ranges and passes them to the env as
+  ``physics`` overrides (the env's documented configuration route);
+* rebuilds the inner env only when the scenario or the physics changed, and
+  resets it with a seed drawn from its own generator (seeded by ``reset(seed)``),
+  so a run is reproducible from the VecEnv's seed.
+
+The observation and action spaces are those of the wrapped env; they do not
+depend on the scenario, so one VecEnv can mix curriculum stages.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any, Mapping
+
+import numpy as np
+from pettingzoo import ParallelEnv
+
+from .observation import WaypointObservation
+
+__all__ = ["TrainingEnv", "RANDOMIZABLE", "physics_overrides", "make_cabletow"]
+
+#: Randomizable quantity -> where it goes in the env's ``physics`` overrides.
+RANDOMIZABLE = {
+    "load_mass": ("load_presets", None, "mass"),
+    "mu_tan": ("load", "mu_tan"),
+    "cable_length": ("cable", "length"),
+}
+
+
+def physics_overrides(values: Mapping[str, float], load_preset: str) -> dict[str, Any]:
+    """Nested ``physics`` overrides for sampled values (``load_mass`` sets the used preset's mass)."""
+    out: dict[str, Any] = {}
+    for name, v in values.items():
+        if name not in RANDOMIZABLE:
+            raise ValueError(f"cannot randomize {name!r}; allowed: {', '.join(RANDOMIZABLE)}")
+        if name == "load_mass":
+            out.setdefault("load_presets", {})[load_preset] = {"mass": float(v)}
+        else:
+            group, key = RANDOMIZABLE[name]
+            out.setdefault(group, {})[key] = float(v)
+    return out
+
+
+def _deep_merge(a: dict[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(a)
+    for k, v in b.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = _deep_merge(dict(out[k]), v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def make_cabletow(env_cfg: Mapping[str, Any], scenario: str | None = None,
+                  physics: Mapping[str, Any] | None = None, render_mode: str | None = None) -> Any:
+    """A raw ``cabletow_v0.parallel_env`` from the training config's ``env`` section."""
+    from cabletow_env import cabletow_v0
+
+    kwargs: dict[str, Any] = copy.deepcopy(dict(env_cfg.get("overrides") or {}))
+    if physics:
+        kwargs["physics"] = _deep_merge(dict(kwargs.get("physics") or {}), physics)
+    max_cycles = env_cfg.get("max_cycles") or None
+    return cabletow_v0.parallel_env(
+        scenario=scenario or env_cfg["scenario"], n_robots=int(env_cfg["n_robots"]), load=env_cfg["load"],
+        max_cycles=max_cycles, render_mode=render_mode, lidar=bool(env_cfg["lidar"]), **kwargs,
+    )
+
+
+class TrainingEnv(ParallelEnv):
+    """See module docs. ``randomize`` maps names of :data:`RANDOMIZABLE` to ``[low, high]`` ranges."""
+
+    metadata = {"name": "cabletow_training", "render_modes": []}
+
+    def __init__(self, env_cfg: Mapping[str, Any], obs_cfg: Mapping[str, Any],
+                 randomize: Mapping[str, Any] | None = None, scenario: str | None = None):
+        self.env_cfg = dict(env_cfg)
+        self.obs_cfg = dict(obs_cfg)
+        self.randomize = {k: tuple(map(float, v)) for k, v in (randomize or {}).items() if v}
+        physics_overrides({k: lo for k, (lo, _) in self.randomize.items()}, self.env_cfg["load"])  # validates names
+        self.scenario = scenario or self.env_cfg["scenario"]
+        self._pending_scenario = self.scenario
+        self.render_mode = None
+        self.rng = np.random.default_rng()
+        self._physics: dict[str, Any] = {}
+        self._inner = self._build(self.scenario, {})
+        self.possible_agents = list(self._inner.possible_agents)
+        self.agents: list[str] = []
+
+    def _build(self, scenario: str, physics: Mapping[str, Any]) -> WaypointObservation:
+        raw = make_cabletow(self.env_cfg, scenario=scenario, physics=physics)
+        o = self.obs_cfg
+        return WaypointObservation(raw, k=o["waypoints"], spacing=o["spacing"], clip=o["clip"],
+                                   replan_distance=o["replan_distance"])
+
+    # -- curriculum ---------------------------------------------------------------
+    def set_scenario(self, scenario: str) -> None:
+        """Use ``scenario`` from the next reset on."""
+        self._pending_scenario = str(scenario)
+
+    @property
+    def inner(self) -> WaypointObservation:
+        return self._inner
+
+    @property
+    def unwrapped(self) -> Any:
+        return self._inner.unwrapped
+
+    def observation_space(self, agent: str):
+        return self._inner.observation_space(agent)
+
+    def action_space(self, agent: str):
+        return self._inner.action_space(agent)
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        sampled = {k: float(self.rng.uniform(lo, hi)) for k, (lo, hi) in self.randomize.items()}
+        physics = physics_overrides(sampled, self.env_cfg["load"]) if sampled else {}
+        if self._pending_scenario != self.scenario or physics != self._physics:
+            self._inner.close()
+            self.scenario = self._pending_scenario
+            self._physics = physics
+            self._inner = self._build(self.scenario, physics)
+            if list(self._inner.possible_agents) != self.possible_agents:
+                raise RuntimeError("the team changed between curriculum stages; n_robots must stay fixed")
+        obs, infos = self._inner.reset(seed=int(self.rng.integers(2**31 - 1)), options=options)
+        self.agents = list(self._inner.agents)
+        return obs, infos
+
+    def step(self, actions):
+        out = self._inner.step(actions)
+        self.agents = list(self._inner.agents)
+        return out
+
+    def close(self) -> None:
+        self._inner.close()

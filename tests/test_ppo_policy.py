@@ -1,0 +1,177 @@
+"""PPOPolicy: loading, bad checkpoints, observation sizes, team-size transfer, and a learning check."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+import yaml
+
+from agents import train as T
+from agents.observation import WaypointFeatures, WaypointObservation
+from agents.ppo_policy import PPOPolicy
+from cabletow_env import cabletow_v0
+from cabletow_env.policy import make_policy
+
+TINY = {
+    "env": {"scenario": "open_field", "max_cycles": 30},
+    "ppo": {"n_steps": 32, "batch_size": 96, "n_epochs": 1, "net_arch": [16, 16]},
+    "train": {"total_timesteps": 192, "n_copies": 1, "checkpoint_every": 10_000, "eval_every": 0},
+}
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("ppo") / "run"
+    T.train(T.resolve_config(data=TINY), run_dir, progress=False)
+    return run_dir / "final.zip"
+
+
+# ---------------------------------------------------------------- bad input
+
+
+def test_missing_checkpoint(tmp_path):
+    with pytest.raises(ValueError, match="not found"):
+        PPOPolicy.load(tmp_path / "nope.zip")
+    with pytest.raises(ValueError, match="not found"):
+        make_policy(f"ppo:{tmp_path / 'nope.zip'}")
+
+
+def test_corrupt_checkpoints(tmp_path, checkpoint):
+    junk = tmp_path / "junk.zip"
+    junk.write_bytes(b"this is not a zip archive at all")
+    with pytest.raises(ValueError, match="corrupt"):
+        PPOPolicy.load(junk)
+    # a real zip that lacks SB3's content
+    other = tmp_path / "other.zip"
+    with zipfile.ZipFile(other, "w") as z:
+        z.writestr("hello.txt", "hi")
+    with pytest.raises(ValueError, match="corrupt or not an SB3 PPO model"):
+        PPOPolicy.load(other)
+    # a truncated copy of a good checkpoint
+    cut = tmp_path / "cut.zip"
+    data = checkpoint.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="corrupt"):
+        PPOPolicy.load(cut)
+
+
+def test_policy_names():
+    with pytest.raises(ValueError, match="unknown policy 'ppo_best'"):
+        make_policy("ppo_best")
+    with pytest.raises(ValueError, match="needs a checkpoint path"):
+        make_policy("ppo:")
+
+
+def test_observation_size_mismatch_names_both_sizes(checkpoint):
+    pol = PPOPolicy.load(checkpoint)
+    env = cabletow_v0.parallel_env(scenario="open_field", lidar=False)  # 34 values instead of 98
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"env gives 34 values.*expects 106"):
+        pol.reset(env)
+
+
+# ---------------------------------------------------------------- running
+
+
+def test_acts_on_plain_and_wrapped_env_identically(checkpoint):
+    pol = PPOPolicy.load(checkpoint)
+    assert pol.meta["normalize"] is not None and pol.obs_dim == 106
+    plain = cabletow_v0.parallel_env(scenario="cluttered")
+    wrapped = WaypointObservation(cabletow_v0.parallel_env(scenario="cluttered"), **{
+        "k": pol.waypoint_cfg["k"], "spacing": pol.waypoint_cfg["spacing"], "clip": pol.waypoint_cfg["clip"]})
+    o1, _ = plain.reset(seed=3)
+    o2, _ = wrapped.reset(seed=3)
+    pol.reset(plain)
+    a1 = pol.act(o1)
+    pol2 = PPOPolicy.load(checkpoint)
+    pol2.reset(wrapped)
+    a2 = pol2.act(o2)
+    assert set(a1) == {"robot_0", "robot_1", "robot_2"}
+    for a in a1:
+        assert a1[a].dtype == np.float32 and a1[a].shape == (3,)
+        assert np.all(np.abs(a1[a]) <= 1.0)
+        np.testing.assert_allclose(a1[a], a2[a], atol=1e-6)
+    # deterministic
+    pol.reset(plain)
+    a3 = pol.act(o1)
+    for a in a1:
+        np.testing.assert_array_equal(a1[a], a3[a])
+
+
+@pytest.mark.parametrize("n", [1, 2, 5])
+def test_trained_with_three_runs_on_other_team_sizes(checkpoint, n):
+    pol = make_policy(f"ppo:{checkpoint}")
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=n, max_cycles=20)
+    obs, _ = env.reset(seed=0)
+    pol.reset(env, seed=0)
+    steps = 0
+    while env.agents:
+        obs, *_ = env.step(pol.act(obs))
+        steps += 1
+    assert steps == 20
+    assert pol.metrics()["global_plans"] >= 1
+
+
+def test_waypoints_are_relative_to_the_robot():
+    """Hand check: open field, load at the origin, path along +x; robot 1 (front) faces +x at x = 1.25."""
+    env = cabletow_v0.parallel_env(scenario="open_field")
+    env.reset(seed=0)
+    snap = env.unwrapped.snapshot()
+    f = WaypointFeatures(k=2, spacing=1.0, clip=6.0)
+    feats = f(snap).reshape(3, 2, 2)
+    front = snap.robots[1]
+    assert front.theta == pytest.approx(0.0, abs=1e-6)
+    # waypoints at x = 1, 2 on the load's path; the front robot sits near x = 0.25 + 0.98 * 1.0
+    np.testing.assert_allclose(feats[1, :, 0], [1.0 - front.x, 2.0 - front.x], atol=0.05)
+    np.testing.assert_allclose(feats[1, :, 1], [0.0, 0.0], atol=0.05)
+    # the right robot (robot 0) faces -y: a point ahead in +x is on its left (+y in its frame)
+    right = snap.robots[0]
+    assert right.theta == pytest.approx(-np.pi / 2, abs=1e-6)
+    np.testing.assert_allclose(feats[0, :, 1], [1.0 - right.x, 2.0 - right.x], atol=0.05)
+    np.testing.assert_allclose(feats[0, :, 0], [right.y, right.y], atol=0.05)
+    with pytest.raises(ValueError, match="spacing"):
+        WaypointFeatures(spacing=0)
+
+
+def test_wrapper_space_is_exact_float32():
+    env = WaypointObservation(cabletow_v0.parallel_env(scenario="narrow_gap"), k=3)
+    space = env.observation_space("robot_0")
+    assert space.dtype == np.float32 and space.shape == (98 + 6,)
+    obs, _ = env.reset(seed=1)
+    for _ in range(5):
+        for a, o in obs.items():
+            assert o.dtype == np.float32 and space.contains(o), a
+        obs, *_ = env.step({a: np.array([1.0, 0.3, 0.0], np.float32) for a in env.agents})
+
+
+# ---------------------------------------------------------------- learning
+
+
+EASY_SCENARIO = {
+    "name": "easy", "description": "open field, goal 1 m ahead", "n_robots": 3, "load": "nominal",
+    "max_cycles": 100, "bounds": [-3.0, -4.0, 6.0, 4.0], "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+    "goal": {"x": 1.0, "y": 0.0, "tolerance": 0.3}, "obstacles": [],
+}
+
+
+@pytest.mark.slow
+def test_brief_ppo_beats_random_on_an_easy_setting(tmp_path):
+    from baselines.scripted import RandomPolicy
+
+    scen = tmp_path / "easy.yaml"
+    scen.write_text(yaml.safe_dump(EASY_SCENARIO))
+    cfg = T.resolve_config(data={
+        "env": {"scenario": str(scen), "lidar": False},
+        "ppo": {"n_steps": 128, "batch_size": 384, "n_epochs": 5, "net_arch": [64, 64], "learning_rate": 1e-3},
+        "train": {"total_timesteps": 30_000, "n_copies": 2, "checkpoint_every": 10**7, "eval_every": 0},
+    })
+    T.train(cfg, tmp_path / "run", progress=False)
+    pol = PPOPolicy.load(tmp_path / "run" / "final.zip")
+    seeds = range(10)
+    ppo = T.evaluate_policy(pol, cfg["env"], str(scen), seeds)
+    rnd = T.evaluate_policy(RandomPolicy(), cfg["env"], str(scen), seeds)
+    assert ppo["success_rate"] > rnd["success_rate"], json.dumps({"ppo": ppo, "random": rnd})
+    assert ppo["success_rate"] >= 0.5

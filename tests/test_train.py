@@ -1,0 +1,189 @@
+"""cabletow train: config resolution, a short run, checkpoints, resume, curriculum, domain randomization."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from agents import train as T
+from agents.ppo_policy import PPOPolicy
+from agents.training_env import TrainingEnv
+from cabletow_env.config import ConfigError
+
+SHORT = {
+    "env": {"scenario": "open_field", "max_cycles": 40},
+    "ppo": {"n_steps": 64, "batch_size": 192, "n_epochs": 1, "net_arch": [32, 32]},
+    "train": {"total_timesteps": 2304, "n_copies": 2, "checkpoint_every": 768, "eval_every": 0,
+              "eval_episodes": 1},
+}
+
+
+def _args(**kw):
+    ns = argparse.ArgumentParser()
+    T.add_arguments(ns)
+    a = ns.parse_args([])
+    for k, v in kw.items():
+        setattr(a, k, v)
+    return a
+
+
+def _write(tmp_path, data, name="cfg.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+# ---------------------------------------------------------------- config
+
+
+def test_defaults_file_and_set_merge():
+    cfg = T.resolve_config(data={"env": {"scenario": "cluttered"}}, sets=["ppo.learning_rate=1e-4", "train.seed=5"])
+    assert cfg["env"]["scenario"] == "cluttered"
+    assert cfg["ppo"]["learning_rate"] == pytest.approx(1e-4)
+    assert cfg["train"]["seed"] == 5
+    assert cfg["ppo"]["gamma"] == T.DEFAULTS["ppo"]["gamma"]
+    assert cfg["name"] == "cluttered"
+
+
+def test_unknown_keys_are_named(tmp_path):
+    with pytest.raises(ConfigError, match="lerning_rate"):
+        T.resolve_config(_write(tmp_path, {"ppo": {"lerning_rate": 1e-3}}))
+    with pytest.raises(ConfigError, match="bogus"):
+        T.resolve_config(data={"bogus": 1})
+    with pytest.raises(ConfigError, match="nsteps"):
+        T.resolve_config(sets=["ppo.nsteps=8"])
+    with pytest.raises(ConfigError, match="key=value"):
+        T.resolve_config(sets=["ppo.n_steps"])
+
+
+def test_bad_values_are_rejected():
+    with pytest.raises(ConfigError, match="n_processes"):
+        T.resolve_config(sets=["train.n_processes=3", "train.n_copies=2"])
+    with pytest.raises(ConfigError, match="randomize.load_mass"):
+        T.resolve_config(sets=["randomize.load_mass=[2.0, 1.0]"])
+    with pytest.raises(ConfigError, match="until_step"):
+        T.resolve_config(data={"curriculum": [{"scenario": "open_field"}, {"scenario": "cluttered"}]})
+    with pytest.raises(ConfigError, match="untill_step"):
+        T.resolve_config(data={"curriculum": [{"scenario": "open_field", "untill_step": 5}]})
+    with pytest.raises(ConfigError, match="expected a number"):
+        T.resolve_config(sets=["ppo.gamma=high"])
+
+
+def test_config_diff_names_keys():
+    a = T.resolve_config()
+    b = T.resolve_config(sets=["ppo.gamma=0.9", "train.seed=3"])
+    assert T.config_diff(a, b) == ["ppo.gamma", "train.seed"]
+    assert T.config_diff(a, a) == []
+
+
+# ---------------------------------------------------------------- training run
+
+
+class _Crash(Exception):
+    pass
+
+
+def test_short_run_checkpoints_resumes_and_loads(tmp_path, monkeypatch):
+    cfg_path = _write(tmp_path, SHORT)
+    run_dir = tmp_path / "run"
+    # 1) a run that dies right after its first checkpoint (a crash, not Ctrl-C: nothing saved on the way out)
+    original = T.TrainingCallback.save_checkpoint
+
+    def crashing(self):
+        original(self)
+        raise _Crash()
+
+    monkeypatch.setattr(T.TrainingCallback, "save_checkpoint", crashing)
+    with pytest.raises(_Crash):
+        T.run(_args(config=str(cfg_path), run_dir=str(run_dir), no_progress=True))
+    monkeypatch.setattr(T.TrainingCallback, "save_checkpoint", original)
+    state = json.loads((run_dir / "checkpoints" / "latest.json").read_text())
+    first = state["num_timesteps"]
+    assert 768 <= first < 2304
+    assert (run_dir / "checkpoints" / state["model"]).is_file()
+    assert (run_dir / "checkpoints" / state["vecnormalize"]).is_file()
+    stored = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert stored["train"]["total_timesteps"] == 2304 and stored["env"]["max_cycles"] == 40
+
+    # 2) a fresh start into the same directory is refused; a changed config on resume is refused
+    assert T.run(_args(config=str(cfg_path), run_dir=str(run_dir), no_progress=True)) == 2
+    assert T.run(_args(resume=str(run_dir), config=str(cfg_path), set=["ppo.gamma=0.9"], no_progress=True)) == 2
+
+    # 3) resume: continues from the checkpoint's step count to the total
+    summary = T.train(T.resolve_config(data=stored), run_dir, resume=True, progress=False)
+    assert summary["resumed_from"] == first
+    assert summary["num_timesteps"] >= 2304
+    state = json.loads((run_dir / "checkpoints" / "latest.json").read_text())
+    assert state["num_timesteps"] == summary["num_timesteps"]
+    assert len(list((run_dir / "checkpoints").glob("step_*.zip"))) <= 2
+    assert any((run_dir / "tb").iterdir())
+
+    # 4) the result loads as a deployable policy and plays an episode through the shared harness
+    pol = PPOPolicy.load(run_dir / "final.zip")
+    assert pol.obs_dim == 98 + 8
+    res = T.evaluate_policy(pol, stored["env"], "open_field", seeds=[0])
+    assert res["episodes"] == 1 and res["end_reasons"][0] in ("max_cycles", "success")
+
+
+def test_run_with_curriculum_and_evaluation(tmp_path):
+    data = json.loads(json.dumps(SHORT))
+    data["curriculum"] = [{"scenario": "open_field", "until_step": 700}, {"scenario": "narrow_gap"}]
+    data["train"].update({"total_timesteps": 1536, "eval_every": 768})
+    data["randomize"] = {"load_mass": [0.8, 1.2]}
+    cfg = T.resolve_config(data=data)
+    summary = T.train(cfg, tmp_path / "run", progress=False)
+    assert summary["stage"] == 1
+    log = (tmp_path / "run" / "curriculum.log").read_text()
+    assert "stage 1 (narrow_gap)" in log
+    rows = [json.loads(line) for line in (tmp_path / "run" / "eval.jsonl").read_text().splitlines()]
+    assert rows and "narrow_gap" in rows[-1] and "open_field" in rows[0]
+    assert 0.0 <= rows[-1]["narrow_gap"]["success_rate"] <= 1.0
+    assert (tmp_path / "run" / "best.zip").is_file()
+
+
+# ---------------------------------------------------------------- training env
+
+
+def test_training_env_randomizes_physics_reproducibly():
+    cfg = T.resolve_config(data={"randomize": {"load_mass": [0.5, 2.0], "cable_length": [0.9, 1.1],
+                                               "mu_tan": [0.3, 0.6]}})
+
+    def draws(seed):
+        env = TrainingEnv(cfg["env"], cfg["observation"], cfg["randomize"])
+        out = []
+        env.reset(seed=seed)
+        for _ in range(3):
+            p = env.unwrapped.snapshot().params
+            out.append((p.load.mass, p.cable.length, p.load.mu_tan))
+            env.reset()
+        return np.array(out)
+
+    a, b = draws(1), draws(1)
+    np.testing.assert_array_equal(a, b)
+    assert np.all((a[:, 0] >= 0.5) & (a[:, 0] <= 2.0))
+    assert np.all((a[:, 1] >= 0.9) & (a[:, 1] <= 1.1))
+    assert np.all((a[:, 2] >= 0.3) & (a[:, 2] <= 0.6))
+    assert len(set(a[:, 0])) == 3  # a new draw each episode
+
+
+def test_training_env_switches_scenario_at_next_reset():
+    cfg = T.resolve_config()
+    env = TrainingEnv(cfg["env"], cfg["observation"], cfg["randomize"])
+    env.reset(seed=0)
+    assert env.unwrapped.snapshot().scenario == "open_field"
+    env.set_scenario("cluttered")
+    assert env.unwrapped.snapshot().scenario == "open_field"
+    obs, _ = env.reset()
+    assert env.unwrapped.snapshot().scenario == "cluttered"
+    assert obs["robot_0"].shape == env.observation_space("robot_0").shape
+    assert env.observation_space("robot_0").contains(obs["robot_0"])
+
+
+def test_training_env_rejects_unknown_randomized_quantity():
+    cfg = T.resolve_config()
+    with pytest.raises(ValueError, match="cannot randomize 'gravity'"):
+        TrainingEnv(cfg["env"], cfg["observation"], {"gravity": [1.0, 2.0]})
