@@ -311,6 +311,22 @@ def _corridor_exists(obs: list[np.ndarray], spec: ScenarioSpec, clearance: float
     s, g = cell(spec.start), cell(spec.goal)
     if not grid[s] or not grid[g]:
         return False
+    # flood fill by repeated 4-neighbour dilation inside the free cells (vectorized numpy: a random
+    # reset, which may draw several candidate worlds, takes about 70 ms on this machine)
+    reach = np.zeros_like(grid)
+    reach[s] = True
+    while True:
+        grown = reach.copy()
+        grown[1:] |= reach[:-1]
+        grown[:-1] |= reach[1:]
+        grown[:, 1:] |= reach[:, :-1]
+        grown[:, :-1] |= reach[:, 1:]
+        grown &= grid
+        if grown[g]:
+            return True
+        if np.array_equal(grown, reach):
+            return False
+        reach = grown
     seen = np.zeros_like(grid)
     seen[s] = True
     frontier = [s]

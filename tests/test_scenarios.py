@@ -1,0 +1,58 @@
+"""Scenario geometry: the documented gaps, the random generator's guarantees."""
+
+import numpy as np
+import pytest
+
+from cabletow_env import cabletow_v0
+from cabletow_env.scenarios import _corridor_exists, load_scenario_spec
+
+
+def test_narrow_gap_is_2_2_m_and_narrower_than_the_taut_team():
+    spec = load_scenario_spec("narrow_gap")
+    upper, lower = spec.obstacles
+    gap = upper[:, 1].min() - lower[:, 1].max()
+    assert gap == pytest.approx(2.2)
+    env = cabletow_v0.parallel_env(scenario="narrow_gap")
+    env.reset(seed=0)
+    p = env.params
+    # taut team with side cables normal to the load: 2 * (half load + l0 + half robot length)
+    width = 2 * (p.load.height / 2 + p.cable.length + p.robot.length / 2)
+    assert width == pytest.approx(3.0) and width > gap
+
+
+def test_scaling_gap_works_for_every_team_size():
+    for n in range(1, 13):
+        env = cabletow_v0.parallel_env(scenario="scaling_gap", n_robots=n)
+        obs, _ = env.reset(seed=0)
+        assert len(obs) == n
+
+
+def _spec_with(obstacles):
+    spec = load_scenario_spec({"name": "t", "bounds": [-2, -3, 8, 3], "start": {"x": 0, "y": 0},
+                               "goal": {"x": 6, "y": 0}})
+    return spec
+
+
+def test_corridor_check_blocks_a_closed_wall_and_passes_a_load_wide_gap():
+    spec = _spec_with([])
+    wall = [np.array([[3.0, -3.0], [3.4, -3.0], [3.4, 3.0], [3.0, 3.0]])]
+    assert not _corridor_exists(wall, spec, clearance=0.3)
+    # a gap of 1.0 m between y = -0.5 and 0.5: a disc of radius 0.3 passes, one of 0.6 does not
+    gap = [np.array([[3.0, -3.0], [3.4, -3.0], [3.4, -0.5], [3.0, -0.5]]),
+           np.array([[3.0, 0.5], [3.4, 0.5], [3.4, 3.0], [3.0, 3.0]])]
+    assert _corridor_exists(gap, spec, clearance=0.3)
+    assert not _corridor_exists(gap, spec, clearance=0.6)
+
+
+def test_random_scenario_obstacles_are_convex_and_keep_start_and_goal_free():
+    from cabletow_env.scenarios import convex_polygon
+
+    env = cabletow_v0.parallel_env(scenario="random")
+    for seed in range(10):
+        env.reset(seed=seed)  # reset itself rejects a start pose in collision
+        snap = env.snapshot()
+        assert 4 <= len(snap.obstacles) <= 7
+        for o in snap.obstacles:
+            np.testing.assert_allclose(convex_polygon(o), o)  # already convex and anticlockwise
+        spec = env.spec_
+        assert _corridor_exists(list(snap.obstacles), spec, clearance=0.5 * np.hypot(0.5, 0.5))
