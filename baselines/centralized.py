@@ -114,7 +114,9 @@ class CentralizedConfig:
 
     horizon: knots N.  dt: seconds between knots.
     max_obstacles: obstacle slots M (nearest to the load-goal segment).  obstacle_radius: m, ignore farther ones.
-    max_obstacle_edges: faces per obstacle slot.
+    max_obstacle_edges: faces per obstacle slot (obstacles with more are replaced by an enclosing rectangle).
+    team_polygon: "fan" (n > 3: fan triangulation, Remark 1) or "hull" (one convex hull of the load centre and
+        all robots: conservative, one dual set per obstacle instead of one per triangle; faster for large n).
     modes: "enumerate" (Alg. 1: one NLP per fixed mode) or "complementarity" (one NLP, Scholtes relaxation).
     enumerate_max_n: enumerate all 2^n modes up to this n; above it use mode_budget modes (Remark 3).
     mode_budget: modes per replan for n > enumerate_max_n (incl. previous best, all-taut, previous best with one flip).
@@ -133,13 +135,15 @@ class CentralizedConfig:
     feasibility_tol: the independent constraint check's tolerance.
     scholtes: relaxation sequence s for modes="complementarity".  complementarity_max_time: cap (s) of that sequence.
     warm_start: reuse the previous solution of the same mode.
+    warm_mu_init, warm_bound_push: IPOPT's mu_init and warm_start_*_bound_push for warm-started solves.
     """
 
     horizon: int = 15
     dt: float = 0.25
     max_obstacles: int = 3
     obstacle_radius: float = 4.0
-    max_obstacle_edges: int = 6
+    max_obstacle_edges: int = 4
+    team_polygon: str = "fan"
     modes: str = "enumerate"
     enumerate_max_n: int = 3
     mode_budget: int = 4
@@ -173,6 +177,8 @@ class CentralizedConfig:
     scholtes: tuple[float, ...] = (1e-1, 1e-2, 1e-3)
     complementarity_max_time: float = 60.0
     warm_start: bool = True
+    warm_mu_init: float = 1e-2
+    warm_bound_push: float = 1e-3
 
     def __post_init__(self) -> None:
         self.scholtes = tuple(float(s) for s in self.scholtes)
@@ -182,6 +188,7 @@ class CentralizedConfig:
             ("max_obstacles", self.max_obstacles >= 1, "an integer >= 1"),
             ("max_obstacle_edges", self.max_obstacle_edges >= 3, "an integer >= 3"),
             ("modes", self.modes in ("enumerate", "complementarity"), "'enumerate' or 'complementarity'"),
+            ("team_polygon", self.team_polygon in ("fan", "hull"), "'fan' or 'hull'"),
             ("mode_budget", self.mode_budget >= 1, "an integer >= 1"),
             ("workers", self.workers >= 1, "an integer >= 1"),
             ("max_iter", self.max_iter >= 1, "an integer >= 1"),
@@ -269,10 +276,16 @@ class CentralPlan:
 # ----------------------------------------------------------------------------- geometry helpers
 
 
-def team_shapes(attachments: np.ndarray) -> list[tuple[int, ...]]:
-    """Vertex index lists of the robot-team polygon pieces; index -1 is the load centre, i >= 0 robot i."""
+def team_shapes(attachments: np.ndarray, kind: str = "fan") -> list[tuple[int, ...]]:
+    """Vertex index lists of the robot-team polygon pieces; index -1 is the load centre, i >= 0 robot i.
+
+    ``kind="hull"`` gives one piece, the convex hull of the load centre and every robot
+    (the vertex form needs no ordering), for any n.
+    """
     att = np.asarray(attachments, float)
     n = len(att)
+    if kind == "hull" and n > 3:
+        return [(-1, *range(n))]
     if n == 1:
         return [(-1, 0)]
     if n == 2:
@@ -345,7 +358,7 @@ class CentralNLP:
         self.nx = 6 + 4 * n
         self.att = np.asarray(params.attachments, float)
         self.alpha = np.arctan2(self.att[:, 1], self.att[:, 0])
-        self.shapes = team_shapes(self.att)
+        self.shapes = team_shapes(self.att, cfg.team_polygon)
         S = len(self.shapes)
         self.n_dual_obs = (E + 4 + 1) + S * (E + 1)
         self.nk = self.nx + 3 * n + M * self.n_dual_obs
@@ -521,8 +534,9 @@ class CentralNLP:
             "print_level": 0, "sb": "yes", "max_iter": int(cfg.max_iter), "max_cpu_time": float(cfg.max_cpu_time),
             "tol": float(cfg.tol), "acceptable_tol": float(cfg.acceptable_tol), "acceptable_iter": 5,
         }
-        warm = dict(base, warm_start_init_point="yes", warm_start_bound_push=1e-6, warm_start_slack_bound_push=1e-6,
-                    warm_start_mult_bound_push=1e-6, mu_init=1e-4)
+        push = float(cfg.warm_bound_push)
+        warm = dict(base, warm_start_init_point="yes", warm_start_bound_push=push, warm_start_slack_bound_push=push,
+                    warm_start_mult_bound_push=push, mu_init=float(cfg.warm_mu_init))
         opts = {"print_time": False, "error_on_fail": False}
         self.solver_cold = ca.nlpsol("central_cold", "ipopt", nlp, dict(opts, ipopt=base))
         self.solver_warm = ca.nlpsol("central_warm", "ipopt", nlp, dict(opts, ipopt=warm))
@@ -554,12 +568,16 @@ class CentralNLP:
         return np.concatenate([x_init, goal, [w_theta], A.reshape(-1, order="F"), b.ravel(), [s]])
 
     # --- shifting for warm starts ---------------------------------------------------------------
-    def shift_primal(self, w: np.ndarray, k: int) -> np.ndarray:
-        W = w.reshape(self.N, self.nk)
-        idx = np.minimum(np.arange(self.N) + k, self.N - 1)
-        out = W[idx].copy()
-        if k > 0:  # hold the end state at rest-ish: zero the velocities of the repeated knots
-            pass
+    def shift_primal(self, w: np.ndarray, k: int, extrapolate: bool = True) -> np.ndarray:
+        """Knot blocks shifted k knots earlier; the new tail repeats the last knot, moved on at its velocity."""
+        W = np.asarray(w, float).reshape(self.N, self.nk)
+        src = np.arange(self.N) + k
+        out = W[np.minimum(src, self.N - 1)].copy()
+        if extrapolate and k > 0:
+            extra = np.maximum(src - (self.N - 1), 0) * self.cfg.dt
+            pos = [0, 1, 2] + [c for i in range(self.n) for c in (6 + 4 * i, 7 + 4 * i)]
+            vel = [3, 4, 5] + [c for i in range(self.n) for c in (8 + 4 * i, 9 + 4 * i)]
+            out[:, pos] += extra[:, None] * out[:, vel]
         return out.ravel()
 
     def shift_dual_g(self, lam_g: np.ndarray, k: int) -> np.ndarray:
@@ -748,7 +766,26 @@ class CentralizedPlanner:
     # --- planning -------------------------------------------------------------------------------
     def plan(self, snap: Snapshot, local_goal: np.ndarray, obstacles: Sequence[np.ndarray],
              prev: CentralPlan | None = None) -> CentralPlan:
-        """Plan from ``snap`` to the load pose ``local_goal`` ((x, y) or (x, y, theta)) around ``obstacles``."""
+        """Plan from ``snap`` to the load pose ``local_goal`` ((x, y) or (x, y, theta)) around ``obstacles``.
+
+        Solves every candidate mode (``modes.candidate_modes``), or the
+        complementarity problem, and returns the plan chosen by metric (12).
+        ``prev`` (the caller's previous plan) sets the mode the switching
+        penalty refers to; warm starts come from the planner's own memory.
+        """
+        return self._run(snap, local_goal, obstacles, prev, None)
+
+    def solve_mode(self, snap: Snapshot, local_goal: np.ndarray, obstacles: Sequence[np.ndarray],
+                   mode: Sequence[int]) -> CentralPlan:
+        """Solve problem (9) for ONE fixed mode (0 slack / 1 taut per cable); same record as :meth:`plan`."""
+        if self.cfg.modes != "enumerate":
+            raise ValueError("solve_mode needs modes='enumerate' (the complementarity planner has no fixed modes)")
+        m = tuple(int(v) for v in mode)
+        if len(m) != self.n or any(v not in (0, 1) for v in m):
+            raise ValueError(f"mode must be {self.n} values each 0 (slack) or 1 (taut), got {tuple(mode)!r}")
+        return self._run(snap, local_goal, obstacles, None, [m])
+
+    def _run(self, snap, local_goal, obstacles, prev, fixed_modes) -> CentralPlan:
         t_start = time.perf_counter()
         if snap.n_robots != self.n:
             raise ValueError(f"snapshot has {snap.n_robots} robots, this planner was built for n_robots={self.n}")
@@ -770,7 +807,8 @@ class CentralizedPlanner:
         if cfg.modes == "complementarity":
             results = self._solve_complementarity(snap, goal, w_th, x_init, A, b)
         else:
-            mode_list = modes_mod.candidate_modes(self.n, prev_mode, cfg.enumerate_max_n, cfg.mode_budget, self.rng)
+            mode_list = fixed_modes or modes_mod.candidate_modes(self.n, prev_mode, cfg.enumerate_max_n,
+                                                                  cfg.mode_budget, self.rng)
             p = nlp.params_vector(x_init, goal, w_th, A, b)
             tasks = [self._task(snap, goal, m, p, A, b) for m in mode_list]
             if self._pool is not None and len(tasks) > 1:
@@ -817,7 +855,7 @@ class CentralizedPlanner:
             k = int(round((snap.time - t_prev) / cfg.dt))
             if 0 <= k < nlp.N - 1:
                 w = nlp.shift_primal(w, k)
-                lam_x = nlp.shift_primal(lam_x, k)
+                lam_x = nlp.shift_primal(lam_x, k, extrapolate=False)
                 lam_g = nlp.shift_dual_g(lam_g, k)
                 return w, lam_x, lam_g, True
         return self._cold_guess(snap, goal, mode, A, b), None, None, False

@@ -1,0 +1,225 @@
+"""Centralized trajectory optimization (problem 9): constraints checked independently of the solver."""
+
+import math
+import multiprocessing as mp
+
+import numpy as np
+import pytest
+
+from baselines.centralized import CentralizedConfig, CentralizedPlanner, CentralPlan, team_shapes
+from baselines.duality import polygon_distance
+from baselines.modes import all_modes, candidate_modes, select_best, switch_cost
+from cabletow_env.params import LoadParams, PhysicalParams
+from cabletow_env.snapshot import BodyState, CableState, Snapshot
+
+OBSTACLE = np.array([[2.6, 1.9], [1.6, 1.9], [1.6, 0.9], [2.6, 0.9]])  # 1 m box up and to the left of the path
+
+
+def make_snap(n=3, mass=1.0, l_start=0.95, obstacles=()):
+    prm = PhysicalParams(n_robots=n, load=LoadParams(mass=mass))
+    robots, cables = [], []
+    for a in prm.attachments:
+        al = math.atan2(a[1], a[0])
+        pos = np.array(a) + l_start * np.array([math.cos(al), math.sin(al)])
+        robots.append(BodyState(pos[0], pos[1], al, 0.0, 0.0, 0.0))
+        cables.append(CableState(l_start, 0.0, 0.0, False, tuple(a), tuple(a), False))
+    return Snapshot(0.0, 0, BodyState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), tuple(robots), tuple(cables),
+                    tuple(obstacles), (6.0, 0.0), 0.3, (-10.0, -10.0, 10.0, 10.0), prm, "test")
+
+
+def numpy_dynamics(prm, cfg, load, load_vel, robots, robot_vel, force, tension):
+    """Eqs. (1)-(3) with the documented smoothing, written again in numpy: d/dt of the state at one knot."""
+    lp, rp = prm.load, prm.robot
+    att = np.asarray(prm.attachments)
+    c, s = math.cos(load[2]), math.sin(load[2])
+    R = np.array([[c, -s], [s, c]])
+    F, tau = np.zeros(2), 0.0
+    racc = []
+    for i in range(len(att)):
+        arm = R @ att[i]
+        d = robots[i] - (load[:2] + arm)
+        e = d / np.linalg.norm(d)
+        F += tension[i] * e
+        tau += tension[i] * (arm[0] * e[1] - arm[1] * e[0])
+        racc.append((force[i] - tension[i] * e) / rp.mass)
+    v = load_vel[:2]
+    fric = lp.mu_tan * lp.mass * prm.g * v / math.sqrt(v @ v + cfg.friction_eps_v**2)
+    a_l = (F - fric) / lp.mass
+    alpha = (tau - lp.mu_tor * lp.mass * prm.g * math.tanh(load_vel[2] / cfg.friction_eps_w)) / lp.moment
+    return np.concatenate([load_vel, a_l, [alpha], robot_vel.ravel(), np.ravel(racc)])
+
+
+@pytest.fixture(scope="module")
+def planner3():
+    cfg = CentralizedConfig(parallel=False, horizon=12, dt=0.3, max_obstacles=2)
+    pl = CentralizedPlanner(PhysicalParams(n_robots=3), cfg)
+    yield pl
+    pl.close()
+
+
+def check_plan(plan: CentralPlan, prm: PhysicalParams, cfg: CentralizedConfig, obstacles, tol=2e-3):
+    N, n = plan.robots.shape[:2]
+    l0 = prm.cable.length
+    # trapezoidal collocation residual (9d), recomputed
+    # [pose, vel, robot positions, robot velocities], the order numpy_dynamics returns derivatives in
+    X = np.concatenate([plan.load, plan.load_vel,
+                        np.stack([plan.robots[:, :, 0], plan.robots[:, :, 1]], -1).reshape(N, -1),
+                        plan.robot_vel.reshape(N, -1)], 1)
+    f = np.array([numpy_dynamics(prm, cfg, plan.load[k], plan.load_vel[k], plan.robots[k], plan.robot_vel[k],
+                                 plan.force[k], plan.tension[k]) for k in range(N)])
+    res = X[1:] - X[:-1] - cfg.dt / 2 * (f[1:] + f[:-1])
+    assert np.abs(res).max() < tol, f"dynamics residual {np.abs(res).max():.2e}"
+    # cable modes (9e)
+    for i, taut in enumerate(plan.mode):
+        if taut:
+            np.testing.assert_allclose(plan.cable_length[:, i], l0, atol=tol)
+            assert plan.tension[:, i].min() >= -tol
+        else:
+            assert plan.cable_length[:, i].max() <= l0 + tol
+            np.testing.assert_allclose(plan.tension[:, i], 0.0, atol=tol)
+    assert plan.cable_length.min() >= prm.cable.min_length - tol
+    # state and input limits (9b, 9c)
+    assert np.abs(plan.cable_angle).max() <= math.pi / 2 + tol
+    assert np.linalg.norm(plan.robot_vel, axis=-1).max() <= prm.robot.v_sagittal_max + tol
+    assert np.linalg.norm(plan.force, axis=-1).max() <= prm.robot.f_stall + tol
+    # collision avoidance (9f), by vertex/edge geometry
+    lw, lh = prm.load.width / 2, prm.load.height / 2
+    box = np.array([[lw, lh], [-lw, lh], [-lw, -lh], [lw, -lh]])
+    shapes = team_shapes(np.asarray(prm.attachments), cfg.team_polygon)
+    slack = 0.02  # the penalised slack eps may eat a little of d
+    for k in range(N):
+        c, s = math.cos(plan.load[k, 2]), math.sin(plan.load[k, 2])
+        corners = box @ np.array([[c, -s], [s, c]]).T + plan.load[k, :2]
+        verts = {-1: plan.load[k, :2], **{i: plan.robots[k, i] for i in range(n)}}
+        for obs in obstacles:
+            assert polygon_distance(corners, obs) >= cfg.d_load - slack
+            for sh in shapes:
+                assert polygon_distance(np.array([verts[j] for j in sh]), obs) >= cfg.d_team - slack
+
+
+def test_config_unknown_key_names_it():
+    with pytest.raises(ValueError, match="horizn") as e:
+        CentralizedConfig.from_dict({"horizn": 10})
+    assert "horizon" in str(e.value)  # the allowed keys are listed
+    with pytest.raises(ValueError, match="modes"):
+        CentralizedConfig(modes="magic")
+    assert CentralizedConfig.from_dict({"horizon": 10}).horizon == 10
+
+
+def test_team_shapes_hand_cases():
+    assert team_shapes(np.array([[0.25, 0.0]])) == [(-1, 0)]
+    assert team_shapes(PhysicalParams(n_robots=2).attachments) == [(-1, 0, 1)]
+    assert team_shapes(PhysicalParams(n_robots=3).attachments) == [(0, 1, 2)]
+    # 4 robots over the front half: 3 fan triangles, no closing one (gap of 180 deg at the back)
+    assert team_shapes(PhysicalParams(n_robots=4).attachments) == [(-1, 0, 1), (-1, 1, 2), (-1, 2, 3)]
+    # 6 robots all round: 6 triangles incl. the closing one
+    sh6 = team_shapes(PhysicalParams(n_robots=6).attachments)
+    assert len(sh6) == 6 and all(t[0] == -1 for t in sh6)
+    assert team_shapes(PhysicalParams(n_robots=6).attachments, "hull") == [(-1, 0, 1, 2, 3, 4, 5)]
+
+
+def test_modes_enumeration_and_budget():
+    assert len(all_modes(3)) == 8 and len(set(all_modes(3))) == 8
+    rng = np.random.default_rng(0)
+    assert candidate_modes(3, None, 3, 4, rng) == all_modes(3)
+    prev = (1, 0, 1, 0, 1, 0)
+    c = candidate_modes(6, prev, 3, 5, rng)
+    assert len(c) == 5 and len(set(c)) == 5
+    assert c[0] == prev and (1,) * 6 in c
+    assert any(switch_cost(m, prev) == 1 for m in c)  # the one-flip neighbour
+    assert switch_cost((1, 1, 0), (0, 1, 1)) == 2 and switch_cost((1, 1), None) == 0
+    recs = [{"success": False, "violation": 0.0, "metric": 0.0}, {"success": True, "violation": 1e-6, "metric": 5.0}]
+    assert select_best(recs) is recs[1]
+
+
+def test_fixed_mode_solve_satisfies_constraints(planner3):
+    """Mode (1, 0, 1): robots 0 and 2 taut, robot 1 slack; obstacle near the path."""
+    snap = make_snap(3, obstacles=(OBSTACLE,))
+    plan = planner3.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [OBSTACLE], (1, 0, 1))
+    assert plan.success, plan.status
+    assert plan.mode == (1, 0, 1) and plan.n_solves == 1
+    check_plan(plan, planner3.params, planner3.cfg, [OBSTACLE])
+    # it went somewhere: the load moved towards the goal
+    assert plan.load[-1, 0] > 0.1
+    # taut cables pull (some tension), slack ones do not
+    assert plan.tension[:, [0, 2]].max() > 0.1
+
+
+def test_plan_selects_among_all_modes_and_warm_starts(planner3):
+    snap = make_snap(3)
+    plan = planner3.plan(snap, np.array([2.0, 0.5]), [])
+    assert plan.n_solves == 8 and len(plan.per_mode) == 8
+    assert plan.success, plan.status
+    ok = [r for r in plan.per_mode if r["success"]]
+    assert plan.metric == pytest.approx(min(r["metric"] for r in ok))
+    check_plan(plan, planner3.params, planner3.cfg, [])
+    # the same problem again: every mode starts warm (primal + dual) and needs far fewer iterations
+    again = planner3.plan(snap, np.array([2.0, 0.5]), [], prev=plan)
+    assert again.success
+    assert sum(r["iters"] for r in again.per_mode) < sum(r["iters"] for r in plan.per_mode) / 3
+
+
+def test_failing_solve_reports_instead_of_raising():
+    cfg = CentralizedConfig(parallel=False, horizon=8, max_iter=1)
+    with CentralizedPlanner(PhysicalParams(n_robots=2), cfg) as pl:
+        plan = pl.plan(make_snap(2), np.array([3.0, 0.0, 0.0]), [])
+        assert not plan.success
+        assert plan.n_failed == plan.n_solves == 4
+        assert "failed" in plan.status
+        assert plan.robots.shape == (8, 2, 2)  # a record is still returned
+
+
+def test_bad_inputs_raise_clear_errors(planner3):
+    with pytest.raises(ValueError, match="n_robots=3"):
+        planner3.plan(make_snap(2), np.array([1.0, 0.0]), [])
+    with pytest.raises(ValueError, match="local_goal"):
+        planner3.plan(make_snap(3), np.array([1.0]), [])
+    with pytest.raises(ValueError, match="mode"):
+        planner3.solve_mode(make_snap(3), np.array([1.0, 0.0]), [], (1, 2, 0))
+
+
+def test_shifted_plan_hand_numbers():
+    N = 4
+    t = np.arange(N) * 0.5
+    load = np.stack([t, np.zeros(N), np.zeros(N)], 1)  # moving at 2 m/s... x = t
+    robots = np.zeros((N, 1, 2))
+    robots[:, 0, 0] = 2 * t
+    z = np.zeros((N, 1))
+    p = CentralPlan(t, load, robots, z, z + 1, z, (1,), 0.0, 0.0, 0.0, True, "ok", 1, 0)
+    q = p.shifted(0.25)
+    np.testing.assert_allclose(q.load[:, 0], [0.25, 0.75, 1.25, 1.5])  # held at the end
+    np.testing.assert_allclose(q.robot_path(0)[:, 0], [0.5, 1.5, 2.5, 3.0])
+    assert q.start_time == 0.25
+    with pytest.raises(ValueError):
+        p.robot_path(1)
+
+
+def test_parallel_pool_matches_sequential_and_cleans_up():
+    prm = PhysicalParams(n_robots=1)
+    snap = make_snap(1)
+    goal = np.array([1.5, 0.3, 0.0])
+    kw = dict(horizon=8, dt=0.3, max_obstacles=1)
+    with CentralizedPlanner(prm, CentralizedConfig(parallel=False, **kw)) as seq:
+        a = seq.plan(snap, goal, [])
+    par = CentralizedPlanner(prm, CentralizedConfig(parallel=True, workers=2, **kw))
+    procs = list(par._pool._ex._processes.values())
+    assert len(procs) == 2 and all(p.is_alive() for p in procs)
+    b = par.plan(snap, goal, [])
+    par.close()
+    assert all(not p.is_alive() for p in procs)
+    assert a.success and b.success and a.mode == b.mode
+    assert a.metric == pytest.approx(b.metric, rel=1e-6, abs=1e-6)
+    np.testing.assert_allclose(a.load, b.load, atol=1e-6)
+    assert not mp.active_children() or all(p not in mp.active_children() for p in procs)
+
+
+def test_complementarity_baseline_small():
+    cfg = CentralizedConfig(parallel=False, horizon=8, dt=0.3, max_obstacles=1, modes="complementarity",
+                            scholtes=(1e-1, 1e-3))
+    with CentralizedPlanner(PhysicalParams(n_robots=1), cfg) as pl:
+        plan = pl.plan(make_snap(1), np.array([1.5, 0.0, 0.0]), [])
+    assert plan.n_solves == 1
+    # relaxed complementarity T (l0 - l) <= s_final, checked on the returned trajectory
+    comp = plan.tension * (1.0 - plan.cable_length)
+    assert comp.max() <= 1e-3 + 2e-3
+    assert plan.mode == tuple(int(v) for v in (plan.tension.max(0) > 1e-2))
