@@ -167,3 +167,27 @@ def test_step_after_end_and_state_before_reset():
     env.step({a: np.zeros(3, np.float32) for a in env.agents})
     with pytest.raises(RuntimeError, match="reset"):
         env.step({})
+
+
+def test_physics_blowup_ends_episode_with_reason():
+    env = cabletow_v0.parallel_env(scenario="open_field")
+    env.reset(seed=0)
+    env.world.load.velocity = (float("nan"), 0.0)  # a broken simulation state
+    obs, r, term, trunc, infos = env.step({a: np.zeros(3, np.float32) for a in env.agents})
+    assert all(term.values())
+    assert infos["robot_0"]["end_reason"].startswith("blowup: non-finite")
+    assert all(np.all(np.isfinite(o)) for o in obs.values())
+    assert env.agents == []
+
+
+def test_deep_penetration_is_a_blowup():
+    env = cabletow_v0.parallel_env(scenario="cluttered")
+    env.reset(seed=0)
+    # teleport robot 0 deep into the first obstacle (centre (3, -1.6), 0.8 m box)
+    env.world.robots[0].position = (3.0, -1.55)
+    infos = {}
+    for _ in range(3):
+        if not env.agents:
+            break
+        _, _, term, _, infos = env.step({a: np.zeros(3, np.float32) for a in env.agents})
+    assert "blowup: contact penetration" in infos["robot_0"]["end_reason"]
