@@ -163,6 +163,7 @@ class CableTowEnv(ParallelEnv):
             for i, a in enumerate(self.possible_agents):
                 self.action_spaces[a].seed(seed + i)
                 self.observation_spaces[a].seed(seed + i)
+        self._replay = {"rng_state": copy.deepcopy(self._np_random.bit_generator.state), "actions": []}
         lp = self.params.load
         self.scenario = self.spec_.build(self._np_random, 0.5 * math.hypot(lp.width, lp.height))
         sc = self.scenario
@@ -237,6 +238,7 @@ class CableTowEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         a = self._check_actions(actions)
+        self._replay["actions"].append(a)
         world, st = self.world, self._state
         cmd = a * self._scale
         c, s = np.cos(st[1:, 2]), np.sin(st[1:, 2])
@@ -425,10 +427,27 @@ class CableTowEnv(ParallelEnv):
             self._renderer.close()
             self._renderer = None
 
-    # pickling: rebuild from constructor arguments and replay nothing (the pymunk space pickles too,
-    # but callbacks bound to methods do not); a pickled env must be reset() before use.
+    # Pickling.  pymunk cannot pickle a space with collision callbacks, so a pickled env carries its
+    # constructor arguments and, mid-episode, the generator state at reset and the (clipped) actions
+    # taken since; unpickling rebuilds the world and replays them.  The simulation is deterministic,
+    # so the copy continues bit for bit where the original was (tests/test_env_api.py checks it).
     def __getstate__(self):
-        return {"init_kwargs": self._init_kwargs}
+        state = {"init_kwargs": self._init_kwargs}
+        if self.world is not None:
+            state["replay"] = {"rng_state": self._replay["rng_state"],
+                               "actions": [x.copy() for x in self._replay["actions"]],
+                               "agents": list(self.agents)}
+        return state
 
     def __setstate__(self, state):
         self.__init__(**state["init_kwargs"])
+        rep = state.get("replay")
+        if rep is None:
+            return
+        self._np_random.bit_generator.state = copy.deepcopy(rep["rng_state"])
+        self.reset()
+        self._replay["rng_state"] = copy.deepcopy(rep["rng_state"])
+        for a in rep["actions"]:
+            self.step({ag: a[i] for i, ag in enumerate(self.possible_agents)})
+        self.agents = list(rep["agents"])
+        self._agent_set = set(self.agents)

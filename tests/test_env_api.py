@@ -79,18 +79,22 @@ def test_pettingzoo_registry_id():
 @pytest.mark.parametrize("scenario,n", CASES)
 def test_pickle_round_trip(scenario, n):
     env = cabletow_v0.parallel_env(scenario=scenario, n_robots=n, max_cycles=50)
+    fresh = pickle.loads(pickle.dumps(env))  # before reset: same configuration
+    assert fresh.possible_agents == env.possible_agents and fresh.world is None
     env.reset(seed=1)
-    clone = pickle.loads(pickle.dumps(env))
-    o1, _ = env.reset(seed=5)
-    o2, _ = clone.reset(seed=5)
-    for a in env.agents:
-        np.testing.assert_array_equal(o1[a], o2[a])
-    act = {a: np.array([0.5, -0.2, 0.3], dtype=np.float32) for a in env.agents}
+    rng = np.random.default_rng(0)
+    for _ in range(7):
+        env.step({a: rng.uniform(-1.5, 1.5, 3).astype(np.float32) for a in env.agents})
+    clone = pickle.loads(pickle.dumps(env))  # mid-episode: the copy continues where the original is
+    np.testing.assert_array_equal(clone.state(), env.state())
+    assert clone.episode_metrics() == env.episode_metrics()
     for _ in range(5):
-        o1, *_ = env.step(act)
-        o2, *_ = clone.step(act)
-    for a in env.agents:
-        np.testing.assert_array_equal(o1[a], o2[a])
+        act = {a: rng.uniform(-1, 1, 3).astype(np.float32) for a in env.agents}
+        o1, r1, *_ = env.step(act)
+        o2, r2, *_ = clone.step(act)
+        assert r1 == r2
+        for a in env.agents:
+            np.testing.assert_array_equal(o1[a], o2[a])
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
