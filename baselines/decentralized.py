@@ -24,7 +24,13 @@ Formulation (``N`` intervals of ``dt``; node 0 is the current state)
   as the vertex set and the robot's box as the half-plane set:
   ``(A(phi) o_j - b(phi, p))^T lam >= d - eps`` for every obstacle vertex ``o_j``,
   ``||A^T lam|| <= 1``, ``lam, eps >= 0`` (so a polygon is padded to a fixed
-  vertex count by repeating a vertex, which changes nothing).
+  vertex count by repeating a vertex, which changes nothing).  With
+  ``shared_duals`` (default) one ``(lam, eps)`` per obstacle serves every node:
+  the separating direction ``A(phi_k)^T lam`` still turns with the robot, and a
+  feasible point certifies the clearance at every node (a sufficient
+  condition, slightly conservative over the 0.6 s horizon), with a quarter of
+  the dual variables; ``||A^T lam||`` does not depend on ``phi`` (A's rows are a
+  rotated orthonormal frame), so its row is added once.
 
 The NLP is built once with CasADi SX and ``nlpsol('ipopt')``; everything that
 changes per step (initial state, goal, obstacle vertices) is a parameter, and

@@ -176,9 +176,8 @@ class ExpertPolicy(Policy):
 
     def _update_global_path(self, snap: Snapshot, force: bool = False) -> None:
         try:
-            before = self.global_planner._path
             path = self.global_planner.plan(snap)
-            if path is not before:
+            if not self.global_planner.last_info.get("cached", False):
                 self.m["global_replans"] += 1
         except NoPathError:
             self.m["global_failures"] += 1

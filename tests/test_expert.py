@@ -200,6 +200,21 @@ def test_narrow_gap_heavy_three_robots():
     m = res.metrics
     assert m["success"], m
     assert m["collisions"] == 0, m["collisions_by_kind"]
+    assert m["solver_failures"] <= 2 and m["decentralized_failures"] <= 10
+    # the load really went through the 2.2 m gap in the wall at x = 4 (y from -0.9 to 1.3)
+    at_wall = [s for s in res.snapshots if 3.8 <= s.load.x <= 4.2]
+    assert at_wall and all(-0.9 + 0.25 < s.load.y < 1.3 - 0.25 for s in at_wall)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason=(
+    "with the project's physics (params.py) two robots pull at most 2 x 10 N < 24.5 N, the heavy load's "
+    "friction, so a slack cable stops the heavy load; the centralized planner passes the gap with all three "
+    "cables taut, swinging the side cables forward (measured: 0 of ~200 gap steps with a slack cable)"))
+def test_narrow_gap_heavy_uses_a_slack_cable_in_the_gap():
+    res = _episode("narrow_gap", 3, "heavy")
+    in_gap = [s for s in res.snapshots if 3.0 <= s.load.x <= 5.0 or any(3.6 <= r.x <= 4.4 for r in s.robots)]
+    assert any(not c.taut for s in in_gap for c in s.cables)
 
 
 @pytest.mark.slow
@@ -208,3 +223,10 @@ def test_gap_scenarios_nominal(scenario):
     m = _episode(scenario, 3, "nominal").metrics
     assert m["success"], m
     assert m["collisions"] == 0, m["collisions_by_kind"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n", list(range(1, 13)))
+def test_scaling_gap_reaches_goal(n):
+    m = _episode("scaling_gap", n, "nominal").metrics
+    assert m["success"], m
