@@ -273,7 +273,7 @@ class CableTowEnv(ParallelEnv):
         tension = world.tension
         m.max_tension = max(m.max_tension, float(tension.max()))
         m.path_length += float(math.hypot(st[0, 0] - prev_xy[0], st[0, 1] - prev_xy[1]))
-        m.effort += sum(d.impulse for d in world.drives) / world.dt * self.params.policy_dt
+        m.effort += world.drive_impulse_sum() / world.dt * self.params.policy_dt
         events = world.step_events
         self._last_events = events
         collided = np.zeros(self.n, dtype=bool)

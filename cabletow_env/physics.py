@@ -155,6 +155,19 @@ class World:
                                                        batch.BodyFields.ANGULAR_VELOCITY)}
         self.tension = np.zeros(self.n)
         self._obstacle_query_filter = pymunk.ShapeFilter(mask=CAT_OBSTACLE)
+        # Direct Chipmunk calls for the per-step setters and getters: pymunk's property setters cost
+        # 0.8-1.3 us each against 0.2-0.3 us for the C call (measured here), which adds up at 12 robots.
+        # pymunk's cffi handles are private, so fall back to the public API if they are not there.
+        try:
+            from pymunk._chipmunk import lib as _cp
+
+            self._cp_controls = [c._body for c in self.controls]
+            self._cp_drives = [d._constraint for d in self.drives]
+            self._cp_cables = [c._constraint for c in self.cables]
+            self._cp_space = space._space
+            self._cp = _cp
+        except (ImportError, AttributeError):
+            self._cp = None
 
     # --- collision callbacks (called by Chipmunk only when a contact begins) ---
     def _begin_robot_obstacle(self, arbiter, space, data):
@@ -176,21 +189,56 @@ class World:
         """Set each robot's velocity target (world frame) and its traction cap for this policy step."""
         rp = self.params.robot
         frac = np.maximum(rp.f_min_fraction, 1.0 - np.abs(speeds) / rp.v_free)
-        caps = rp.f_stall * frac
+        caps = (rp.f_stall * frac).tolist()
+        vx, vy, w = v_world[:, 0].tolist(), v_world[:, 1].tolist(), np.asarray(yaw_rate, dtype=float).tolist()
+        if self._cp is not None:
+            set_v, set_w, set_f = self._cp.cpBodySetVelocity, self._cp.cpBodySetAngularVelocity, \
+                self._cp.cpConstraintSetMaxForce
+            for i in range(self.n):
+                body = self._cp_controls[i]
+                set_v(body, (vx[i], vy[i]))
+                set_w(body, w[i])
+                set_f(self._cp_drives[i], caps[i])
+            return
         for i in range(self.n):
             c = self.controls[i]
-            c.velocity = (float(v_world[i, 0]), float(v_world[i, 1]))
-            c.angular_velocity = float(yaw_rate[i])
-            self.drives[i].max_force = float(caps[i])
+            c.velocity = (vx[i], vy[i])
+            c.angular_velocity = w[i]
+            self.drives[i].max_force = caps[i]
 
     def step(self, substeps: int) -> None:
         """Advance ``substeps`` physics steps; cable tensions are read from the last one."""
         self.step_events = []
-        step, dt = self.space.step, self.dt
-        for _ in range(substeps):
-            step(dt)
+        dt = self.dt
+        # The first substep goes through Space.step (its bookkeeping: mass checks, deferred adds and
+        # removals, post-step callbacks); the world never adds or removes anything while stepping, so the
+        # others call Chipmunk directly, which saves about 1.2 us of wrapper per substep (5.7 -> 4.5 us
+        # measured for 3 robots). Collision callbacks still fire: they are registered in Chipmunk.
+        self.space.step(dt)
+        if self._cp is not None:
+            cp_step, sp = self._cp.cpSpaceStep, self._cp_space
+            self.space._locked = True
+            try:
+                for _ in range(substeps - 1):
+                    cp_step(sp, dt)
+            finally:
+                self.space._locked = False
+        else:
+            for _ in range(substeps - 1):
+                self.space.step(dt)
         inv = 1.0 / dt
-        self.tension = np.array([c.impulse * inv for c in self.cables])
+        if self._cp is not None:
+            get = self._cp.cpConstraintGetImpulse
+            self.tension = np.array([get(c) * inv for c in self._cp_cables])
+        else:
+            self.tension = np.array([c.impulse * inv for c in self.cables])
+
+    def drive_impulse_sum(self) -> float:
+        """Sum of the drive joints' impulse magnitudes in the last substep (N s)."""
+        if self._cp is not None:
+            get = self._cp.cpConstraintGetImpulse
+            return float(sum(get(d) for d in self._cp_drives))
+        return float(sum(d.impulse for d in self.drives))
 
     def body_state(self) -> np.ndarray:
         """State rows (n+1, 6): [x, y, theta, vx, vy, omega] of the load, then each robot."""
