@@ -79,6 +79,7 @@ class DecentralizedConfig:
     fallback_decay: float = 0.5
     max_iter: int = 60
     tol: float = 1.0e-4
+    feasibility_tol: float = 1.0e-3  # a max-iterations iterate this feasible is used
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any] | None) -> "DecentralizedConfig":
@@ -260,6 +261,7 @@ class DecentralizedPlanner:
         self.last_action = np.zeros(3, dtype=np.float32)
         self.n_solves = 0
         self.n_failed = 0
+        self.n_cold_retries = 0
         self.solve_times: list[float] = []
 
     def _initial_guess(self, x0: np.ndarray) -> np.ndarray:
@@ -296,23 +298,12 @@ class DecentralizedPlanner:
             self._x = None  # the warm start belongs to the other NLP
         ob = np.stack([_pad_vertices(q, self.K).reshape(-1) for q in slots], axis=1)
         p = np.concatenate([x0, goal, ob.reshape(-1, order="F")])
-        if self._x is None:
-            x_init, lam_x, lam_g = self._initial_guess(x0), np.zeros(self.nx), np.zeros(self.ng)
-        else:
-            x_init, lam_x, lam_g = self._x.copy(), self._lam_x, self._lam_g
-            x_init[:6] = x0
+        warm = self._x is not None
         t0 = time.perf_counter()
-        status, ok = "exception", False
-        try:
-            sol = self.solver(x0=x_init, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg,
-                              lam_x0=lam_x, lam_g0=lam_g)
-            stats = self.solver.stats()
-            status = str(stats.get("return_status", ""))
-            w = np.asarray(sol["x"]).ravel()
-            ok = bool(stats.get("success", False)) or status in ("Solved_To_Acceptable_Level",)
-            ok = ok and bool(np.all(np.isfinite(w)))
-        except RuntimeError as e:  # CasADi raises on evaluation errors
-            status = f"error: {e}"
+        ok, status, sol, w = self._run(x0, p, warm)
+        if not ok and warm:  # a warm start can stall; one retry from the cold guess
+            self.n_cold_retries += 1
+            ok, status, sol, w = self._run(x0, p, False)
         dt_solve = time.perf_counter() - t0
         self.solve_times.append(dt_solve)
         self.n_solves += 1
@@ -333,6 +324,30 @@ class DecentralizedPlanner:
         action = np.clip(cmd / self.scale, -1.0, 1.0).astype(np.float32)
         self.last_action = action
         return DecentralizedResult(action, cmd, X[:, :2].copy(), True, status, dt_solve)
+
+    def _run(self, x0: np.ndarray, p: np.ndarray, warm: bool) -> tuple[bool, str, Any, np.ndarray | None]:
+        """One IPOPT call; (ok, status, solution, primal vector)."""
+        if warm:
+            x_init, lam_x, lam_g = self._x.copy(), self._lam_x, self._lam_g
+            x_init[:6] = x0
+        else:
+            x_init, lam_x, lam_g = self._initial_guess(x0), np.zeros(self.nx), np.zeros(self.ng)
+        try:
+            sol = self.solver(x0=x_init, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg,
+                              lam_x0=lam_x, lam_g0=lam_g)
+        except RuntimeError as e:  # CasADi raises on evaluation errors
+            return False, f"error: {e}", None, None
+        stats = self.solver.stats()
+        status = str(stats.get("return_status", ""))
+        w = np.asarray(sol["x"]).ravel()
+        ok = bool(stats.get("success", False)) or status in ("Solved_To_Acceptable_Level",)
+        if not ok and status == "Maximum_Iterations_Exceeded":
+            # an iterate that satisfies every constraint is a safe plan, if not the optimal one
+            gv = np.asarray(sol["g"]).ravel()
+            viol = max(float(np.max(self.lbg - gv, initial=0.0)), float(np.max(gv - self.ubg, initial=0.0)))
+            ok = viol <= self.cfg.feasibility_tol
+        ok = ok and bool(np.all(np.isfinite(w)))
+        return ok, status, sol, w
 
     def planned_states(self) -> np.ndarray | None:
         """The last successful plan's states (N+1, 6), or None."""

@@ -132,7 +132,8 @@ class ExpertPolicy(Policy):
         self.m: dict[str, Any] = {
             "replan_time_s": [], "mode_switches": 0, "solver_failures": 0, "centralized_mode_failures": 0,
             "fallbacks": 0, "stop_commands": 0, "global_failures": 0, "global_replans": 0,
-            "decentralized_time_s": [], "decentralized_failures": 0, "modes": [],
+            "decentralized_time_s": [], "decentralized_failures": 0, "decentralized_failure_status": {},
+            "modes": [],
         }
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -218,6 +219,8 @@ class ExpertPolicy(Policy):
             self.m["decentralized_time_s"].append(res.solve_time)
             if not res.success:
                 self.m["decentralized_failures"] += 1
+                st = self.m["decentralized_failure_status"]
+                st[res.status] = st.get(res.status, 0) + 1
             if agents[i] in observations:
                 actions[agents[i]] = res.action
         self.robot_goals = goals
@@ -290,6 +293,8 @@ class ExpertPolicy(Policy):
             "decentralized_time_median_s": float(np.median(dt)) if len(dt) else float("nan"),
             "decentralized_time_max_s": float(dt.max()) if len(dt) else float("nan"),
             "decentralized_failures": int(m["decentralized_failures"]),
+            "decentralized_failure_status": dict(m["decentralized_failure_status"]),
+            "decentralized_cold_retries": int(sum(d.n_cold_retries for d in self.decentralized)),
             "perception": self.perception.mode,
         }
 

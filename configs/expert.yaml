@@ -35,6 +35,7 @@ decentralized:               # baselines.decentralized.DecentralizedConfig
   fallback_decay: 0.5
   max_iter: 60
   tol: 0.0001
+  feasibility_tol: 0.001
 lidar:                        # baselines.perception.Perception (used when perception: lidar)
   obstacle_rate_hz: 5.0
   cluster_tolerance: 0.3
