@@ -367,22 +367,27 @@ def benchmark(steps: int = 200, seed: int = 0) -> dict[str, float]:
     obstacles = [_dummy_box(np.array([2.0, 0.35]), 0.6), _dummy_box(np.array([4.0, -0.4]), 0.6),
                  _dummy_box(np.array([6.0, 1.5]), 1.0)]
     dt = params.policy_dt
+    cpu: list[float] = []
     for _ in range(steps):
         goal = np.array([state[0] + planner.cfg.lookahead, 0.0, 0.0])
         load = _dummy_box(state[:2] + np.array([-1.25, 0.0]), 0.5)
         other = [_dummy_box(state[:2] + np.array([-1.25, 1.25]) + rng.normal(0, 0.05, 2), 0.4)]
+        c0 = time.process_time()
         res = planner.solve(state, goal, obstacles, load, other)
+        cpu.append(time.process_time() - c0)
         cmd = res.command
         c, s = math.cos(state[2]), math.sin(state[2])
         v = np.array([c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1]])
         state = np.array([state[0] + dt * v[0], state[1] + dt * v[1], state[2] + dt * cmd[2], v[0], v[1], cmd[2]])
     t = np.array(planner.solve_times)
     return {"median_ms": 1e3 * float(np.median(t)), "max_ms": 1e3 * float(t.max()),
+            "cpu_median_ms": 1e3 * float(np.median(cpu)), "cpu_max_ms": 1e3 * float(np.max(cpu)),
             "p90_ms": 1e3 * float(np.percentile(t, 90)), "failures": planner.n_failed, "solves": planner.n_solves,
             "final_x": float(state[0])}
 
 
 if __name__ == "__main__":  # pragma: no cover
     r = benchmark()
-    print(f"decentralized planner: {r['solves']} solves, median {r['median_ms']:.2f} ms, "
-          f"p90 {r['p90_ms']:.2f} ms, max {r['max_ms']:.2f} ms, failures {r['failures']}, final x {r['final_x']:.2f} m")
+    print(f"decentralized planner: {r['solves']} solves, wall median {r['median_ms']:.2f} ms, "
+          f"p90 {r['p90_ms']:.2f} ms, max {r['max_ms']:.2f} ms; CPU median {r['cpu_median_ms']:.2f} ms, "
+          f"max {r['cpu_max_ms']:.2f} ms; failures {r['failures']}, final x {r['final_x']:.2f} m")
