@@ -66,6 +66,34 @@ def bench_env(scenario: str, n: int, lidar: bool, steps: int, rounds: int) -> di
             "env_steps_per_s": 1.0 / e, "bare_steps_per_s": 1.0 / b, "ratio_median": statistics.median(ratios)}
 
 
+def bench_lidar_vs_pymunk(scenario: str, n: int, rounds: int, reps: int = 200) -> dict:
+    """One LiDAR scan: the env's vectorized scan against a loop of pymunk segment queries (same rays)."""
+    import pymunk
+
+    env = _make(scenario, n, True)
+    lid, st, w = env._lidar, env._state, env.world
+    rmax = lid.max_range
+    filt = pymunk.ShapeFilter()
+    q = w.space.segment_query_first
+    rays = [(tuple(st[i + 1, :2]), float(st[i + 1, 2] + off)) for i in range(n) for off in lid.offsets]
+
+    def pymunk_scan():
+        for o, a in rays:
+            q(o, (o[0] + rmax * np.cos(a), o[1] + rmax * np.sin(a)), 0.0, filt)
+
+    out = {}
+    for name, f in (("vectorized_us", lambda: lid.scan(st)), ("pymunk_queries_us", pymunk_scan)):
+        ts = []
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            for _ in range(reps):
+                f()
+            ts.append((time.perf_counter() - t0) / reps)
+        out[name] = 1e6 * statistics.median(ts)
+    out.update(n_robots=n, rays=lid.rays)
+    return out
+
+
 def run(args) -> int:
     from tqdm.auto import tqdm
 
@@ -84,9 +112,12 @@ def run(args) -> int:
             extra = f"{r['env_step_us'] - by[(r['n_robots'], False)]['env_step_us']:.0f}"
         print(f"| {r['n_robots']} | {'on' if r['lidar'] else 'off'} | {r['env_steps_per_s']:.0f} | "
               f"{r['env_step_us']:.0f} | {r['bare_physics_us']:.0f} | {r['ratio_median']:.2f} | {extra} |")
+    lid = bench_lidar_vs_pymunk(args.scenario, 3, args.rounds)
+    print(f"one {lid['rays']}-ray LiDAR scan for 3 robots: vectorized {lid['vectorized_us']:.0f} us, "
+          f"pymunk segment_query_first loop {lid['pymunk_queries_us']:.0f} us")
     if args.json:
         p = Path(args.json)
         p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps({"scenario": args.scenario, "rows": rows}, indent=2))
+        p.write_text(json.dumps({"scenario": args.scenario, "rows": rows, "lidar_scan": lid}, indent=2))
         print(f"wrote {p}")
     return 0

@@ -196,7 +196,7 @@ class CableTowEnv(ParallelEnv):
         self._crossing = self.world.cable_crossings(att, self._state[1:, :2])
         self._dist = float(np.hypot(*(self._state[0, :2] - self._goal)))
         self._geom = (att, length, angle)
-        self._lidar_ranges, self._lidar_hits = (self._lidar.scan(self._state) if self._lidar else (None, None))
+        self._lidar_ranges = self._lidar.scan(self._state) if self._lidar else None
         self._last_events: list[tuple[str, int]] = []
         self._update_clearance()
         obs = self._observe()
@@ -282,7 +282,7 @@ class CableTowEnv(ParallelEnv):
             if idx >= 0:
                 collided[idx] = True
         if self._lidar is not None:
-            self._lidar_ranges, self._lidar_hits = self._lidar.scan(st)
+            self._lidar_ranges = self._lidar.scan(st)
 
         # termination
         term = self.config["termination"]
@@ -400,10 +400,11 @@ class CableTowEnv(ParallelEnv):
 
     def lidar_points(self) -> list[np.ndarray] | None:
         """World-frame LiDAR hit points per robot from the last step (rays at max range excluded)."""
-        if self._lidar_hits is None:
+        if self._lidar_ranges is None:
             return None
         r = self.config["lidar"]["range"]
-        return [h[rng < r - 1e-9] for h, rng in zip(self._lidar_hits, self._lidar_ranges)]
+        hits = self._lidar.hit_points(self._state, self._lidar_ranges)
+        return [h[rng < r - 1e-9] for h, rng in zip(hits, self._lidar_ranges)]
 
     def episode_metrics(self) -> dict[str, Any]:
         return self.metrics.as_dict()

@@ -2,34 +2,28 @@
 
 The rays of all robots are intersected with all segments (obstacle and wall
 edges, the load's edges, the other robots' edges) in one vectorized numpy
-computation per policy step.  Measured on this machine (3 robots x 64 rays in
-``narrow_gap``, medians of 7 rounds, machine shared with other jobs): 215 us
-per scan here against 899 us for the equivalent loop of 192
-``Space.segment_query_first`` calls, which is why pymunk's query is not used
-here; ``tests/test_lidar.py`` checks that both give the same ranges.
+computation per policy step.  It is several times faster than the equivalent
+loop of ``Space.segment_query_first`` calls (192 per step for 3 robots x 64
+rays), which is why pymunk's query is not used here: ``cabletow bench env``
+prints both timings, and ``tests/test_lidar.py`` checks that both give the
+same ranges.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Lidar", "box_edges"]
-
-
-def box_edges(centers: np.ndarray, angles: np.ndarray, half_len: float, half_wid: float) -> tuple[np.ndarray, np.ndarray]:
-    """Edge start points and edge vectors (m*4, 2) of m rotated boxes."""
-    local = np.array([[half_len, -half_wid], [half_len, half_wid], [-half_len, half_wid], [-half_len, -half_wid]])
-    c, s = np.cos(angles), np.sin(angles)
-    xs = centers[:, None, 0] + c[:, None] * local[None, :, 0] - s[:, None] * local[None, :, 1]
-    ys = centers[:, None, 1] + s[:, None] * local[None, :, 0] + c[:, None] * local[None, :, 1]
-    pts = np.stack([xs, ys], axis=-1)  # (m, 4, 2)
-    a = pts.reshape(-1, 2)
-    e = (np.roll(pts, -1, axis=1) - pts).reshape(-1, 2)
-    return a, e
+__all__ = ["Lidar"]
 
 
 class Lidar:
-    """Ranges (n, rays) in metres, clipped at ``max_range``; rays start at each robot's heading."""
+    """Ranges (n, rays) in metres, clipped at ``max_range``; rays start at each robot's heading.
+
+    Arrays are laid out (segments, rays) so that the closest hit is a reduction over the leading
+    axis (numpy reduces a short trailing axis several times slower).  Segments are the static edges
+    (obstacles, walls), then the load's 4 edges, then each robot's 4 edges; a robot's rays ignore
+    its own edges.
+    """
 
     def __init__(self, n_robots: int, rays: int, max_range: float, static_polys: list[np.ndarray],
                  robot_half: tuple[float, float], load_half: tuple[float, float]):
@@ -40,36 +34,48 @@ class Lidar:
             e = np.concatenate([np.roll(p, -1, axis=0) - p for p in static_polys])
         else:
             a, e = np.zeros((0, 2)), np.zeros((0, 2))
-        self.static_a, self.static_e = a, e
-        self.robot_half, self.load_half = robot_half, load_half
-        # Each robot ignores its own four edges.
-        k = len(a) + 4
-        own = np.zeros((n_robots, k + 4 * n_robots), dtype=bool)
+        self._sax, self._say = a[:, 0].copy(), a[:, 1].copy()
+        self._sex, self._sey = e[:, 0].copy(), e[:, 1].copy()
+        # local corners (anticlockwise) of the load and each robot
+        halves = np.array([load_half] + [robot_half] * n_robots, dtype=float)
+        self._lx = halves[:, :1] * np.array([1.0, -1.0, -1.0, 1.0])
+        self._ly = halves[:, 1:] * np.array([1.0, 1.0, -1.0, -1.0])
+        self._nxt = (np.arange(4) + 1) % 4
+        n_static = len(a)
+        n_seg = n_static + 4 * (n_robots + 1)
+        own = np.zeros((n_seg, n_robots, rays), dtype=bool)
         for i in range(n_robots):
-            own[i, k + 4 * i: k + 4 * i + 4] = True
-        self._own = own
+            k = n_static + 4 * (i + 1)
+            own[k:k + 4, i, :] = True
+        self._not_own = ~own.reshape(n_seg, n_robots * rays)
 
-    def scan(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Ranges (n, rays) and world hit points (n, rays, 2) for the body state rows [load, robots...]."""
-        la, le = box_edges(state[:1, :2], state[:1, 2], *self.load_half)
-        ra, re = box_edges(state[1:, :2], state[1:, 2], *self.robot_half)
-        a = np.concatenate([self.static_a, la, ra])  # (S, 2)
-        e = np.concatenate([self.static_e, le, re])
-        origins = state[1:, :2]  # (n, 2)
-        ang = state[1:, 2:3] + self.offsets[None, :]  # (n, R)
-        dx, dy = np.cos(ang), np.sin(ang)  # (n, R)
+    def scan(self, state: np.ndarray) -> np.ndarray:
+        """Ranges (n, rays) for the body state rows [load, robot_0, ...] (x, y, theta first)."""
+        c, s = np.cos(state[:, 2:3]), np.sin(state[:, 2:3])
+        bx = (state[:, 0:1] + c * self._lx - s * self._ly)  # (n+1, 4) corners
+        by = (state[:, 1:2] + s * self._lx + c * self._ly)
+        # The (segments x rays) arithmetic runs in float32: three times faster than float64 here
+        # (measured), and its ~1e-6 m rounding is far below what a float32 observation keeps anyway.
+        f4 = np.float32
+        ax = np.concatenate((self._sax, bx.ravel())).astype(f4)[:, None]  # (S, 1)
+        ay = np.concatenate((self._say, by.ravel())).astype(f4)[:, None]
+        ex = np.concatenate((self._sex, (bx[:, self._nxt] - bx).ravel())).astype(f4)[:, None]
+        ey = np.concatenate((self._sey, (by[:, self._nxt] - by).ravel())).astype(f4)[:, None]
+        ang = (state[1:, 2:3] + self.offsets[None, :]).ravel()  # (M,) all rays of all robots
+        dx, dy = np.cos(ang).astype(f4), np.sin(ang).astype(f4)
+        ox = np.repeat(state[1:, 0].astype(f4), self.rays)
+        oy = np.repeat(state[1:, 1].astype(f4), self.rays)
         # ray o + t d meets segment a + s e:  t = cross(a - o, e) / cross(d, e),  s = cross(a - o, d) / cross(d, e)
-        ao_x = a[None, :, 0] - origins[:, None, 0]  # (n, S)
-        ao_y = a[None, :, 1] - origins[:, None, 1]
-        num_t = ao_x * e[None, :, 1] - ao_y * e[None, :, 0]  # (n, S)
-        den = dx[:, :, None] * e[None, None, :, 1] - dy[:, :, None] * e[None, None, :, 0]  # (n, R, S)
-        num_s = ao_x[:, None, :] * dy[:, :, None] - ao_y[:, None, :] * dx[:, :, None]
+        aox, aoy = ax - ox, ay - oy  # (S, M)
         with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / den
-            t = num_t[:, None, :] * inv
-            s = num_s * inv
-        valid = (t >= 0.0) & (s >= 0.0) & (s <= 1.0) & ~self._own[:, None, :]
-        t = np.where(valid, t, np.inf)
-        rng = np.minimum(t.min(axis=2), self.max_range)
-        hits = np.stack([origins[:, None, 0] + rng * dx, origins[:, None, 1] + rng * dy], axis=-1)
-        return rng, hits
+            inv = 1.0 / (dx * ey - dy * ex)
+        t = (aox * ey - aoy * ex) * inv
+        sp = (aox * dy - aoy * dx) * inv
+        valid = (t >= 0.0) & (sp >= 0.0) & (sp <= 1.0) & self._not_own
+        rng = np.minimum(np.where(valid, t, np.float32(np.inf)).min(axis=0), np.float32(self.max_range))
+        return rng.astype(np.float64).reshape(self.n, self.rays)
+
+    def hit_points(self, state: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+        """World points (n, rays, 2) at the measured ranges."""
+        ang = state[1:, 2:3] + self.offsets[None, :]
+        return np.stack([state[1:, 0:1] + ranges * np.cos(ang), state[1:, 1:2] + ranges * np.sin(ang)], axis=-1)

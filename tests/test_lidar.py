@@ -26,7 +26,7 @@ def test_lidar_matches_pymunk_segment_queries():
             end = o + rmax * np.array([math.cos(ang), math.sin(ang)])
             hit = w.space.segment_query_first(tuple(o), tuple(end), 0.0, own)
             expected = rmax if hit is None else hit.alpha * rmax
-            assert abs(ranges[i, j] - expected) < 1e-6, (i, j, ranges[i, j], expected)
+            assert abs(ranges[i, j] - expected) < 1e-4, (i, j, ranges[i, j], expected)  # float32 arithmetic
         w.robot_shapes[i].filter = pymunk.ShapeFilter(categories=w.robot_shapes[i].filter.categories)
 
 
@@ -37,6 +37,6 @@ def test_lidar_range_to_a_hand_placed_box():
     obs, _ = env.reset(seed=0)
     # robot 0 faces +x from x = 0.25 + 0.98 = 1.23; the box's near face is at x = 3.5
     rays = obs["robot_0"][env.layout.lidar_slice] * env.config["lidar"]["range"]
-    assert rays[0] == np.float32(3.5 - 1.23) or abs(rays[0] - (3.5 - 1.23)) < 1e-5
+    assert abs(rays[0] - (3.5 - 1.23)) < 1e-5
     # ray 2 points backwards: it meets the load's front face at x = 0.25
     assert abs(rays[2] - (1.23 - 0.25)) < 1e-5
