@@ -54,7 +54,7 @@ DEFAULTS: dict[str, Any] = {
     "env": {
         "scenario": "open_field",
         "n_robots": 3,
-        "load": "nominal",
+        "load": "",  # load preset (nominal, heavy); "": each scenario's own
         "max_cycles": 0,  # 0: the scenario's own episode length
         "lidar": True,
         "overrides": {},  # passed to cabletow_v0.parallel_env as keyword arguments (e.g. reward: {...})

@@ -71,7 +71,7 @@ def make_cabletow(env_cfg: Mapping[str, Any], scenario: str | None = None,
         kwargs["physics"] = _deep_merge(dict(kwargs.get("physics") or {}), physics)
     max_cycles = env_cfg.get("max_cycles") or None
     return cabletow_v0.parallel_env(
-        scenario=scenario or env_cfg["scenario"], n_robots=int(env_cfg["n_robots"]), load=env_cfg["load"],
+        scenario=scenario or env_cfg["scenario"], n_robots=int(env_cfg["n_robots"]), load=env_cfg.get("load") or None,
         max_cycles=max_cycles, render_mode=render_mode, lidar=bool(env_cfg["lidar"]), **kwargs,
     )
 
@@ -86,7 +86,7 @@ class TrainingEnv(ParallelEnv):
         self.env_cfg = dict(env_cfg)
         self.obs_cfg = dict(obs_cfg)
         self.randomize = {k: tuple(map(float, v)) for k, v in (randomize or {}).items() if v}
-        physics_overrides({k: lo for k, (lo, _) in self.randomize.items()}, self.env_cfg["load"])  # validates names
+        physics_overrides({k: lo for k, (lo, _) in self.randomize.items()}, "nominal")  # validates the names
         self.scenario = scenario or self.env_cfg["scenario"]
         self._pending_scenario = self.scenario
         self.render_mode = None
@@ -125,7 +125,12 @@ class TrainingEnv(ParallelEnv):
         if seed is not None:
             self.rng = np.random.default_rng(seed)
         sampled = {k: float(self.rng.uniform(lo, hi)) for k, (lo, hi) in self.randomize.items()}
-        physics = physics_overrides(sampled, self.env_cfg["load"]) if sampled else {}
+        preset = self.env_cfg.get("load") or self._inner.unwrapped.spec_.load
+        if self._pending_scenario != self.scenario and not self.env_cfg.get("load"):
+            from cabletow_env.scenarios import load_scenario_spec
+
+            preset = load_scenario_spec(self._pending_scenario).load
+        physics = physics_overrides(sampled, preset) if sampled else {}
         if self._pending_scenario != self.scenario or physics != self._physics:
             self._inner.close()
             self.scenario = self._pending_scenario
