@@ -1,34 +1,10 @@
 """The per-agent observation: layout, bounds, and a vectorized builder.
 
-Layout (index: meaning; "robot frame" = x forward along the robot's heading,
-y to its left).  Every entry is clipped to the bounds given here.
-
-====  ==========================================  ==============
-idx   meaning                                     bounds
-====  ==========================================  ==============
-0-1   own position x, y (world, m)                +-50
-2-3   own heading cos(phi), sin(phi)              +-1
-4-5   own velocity vx, vy (robot frame, m/s)      +-5
-6     own yaw rate (rad/s)                        +-10
-7-8   load centre relative to robot (robot fr.)   +-20
-9-10  load heading rel. to robot cos, sin         +-1
-11-12 load velocity relative to robot (robot fr.) +-10
-13    load yaw rate (rad/s)                       +-10
-14    cable length l_i / l0                       0..3
-15    cable angle theta_i (rad)                   +-pi
-16    cable tension T_i (N)                       0..200
-17    cable taut flag (0/1, with hysteresis)      0..1
-18-19 goal relative to load (robot frame, m)      +-50
-20-21 attachment point rel. to robot (robot fr.)  +-20
-22..  k nearest teammates: dx, dy (robot frame,   +-50, mask 0..1
-      m) and a mask (1 = present), nearest first;
-      3 entries each, zero-padded when n-1 < k
-..end LiDAR ranges / range, ray j at heading      0..1
-      + 2*pi*j/rays (absent when lidar is off)
-====  ==========================================  ==============
-
-The teammate block has a fixed size k (``observation.teammates``), so a policy
-trained with one team size runs on another.
+The layout table (index, meaning, bounds) is on the documentation page,
+:mod:`cabletow_env.cabletow_v0`; ``ObservationLayout.names`` gives each index
+its name.  Every entry is clipped to its bounds.  The teammate block has a
+fixed size k (``observation.teammates``), so a policy trained with one team
+size runs on another.
 """
 
 from __future__ import annotations
