@@ -38,8 +38,7 @@ defaults to 0).  Tensions ``0 <= T_i <= tension_max`` (default ``2 f_stall``).
 
 *Modes* (9e): slack ``T_i = 0, l_i <= l0``; taut ``T_i >= 0, l_i = l0``.  The
 mode only changes variable bounds (``T``) and constraint bounds (``l_i^2``),
-so ONE built ``nlpsol`` serves every mode (and a second one, same NLP with
-IPOPT warm-start options, serves warm starts).  ``modes="complementarity"``
+so ONE built ``nlpsol`` serves every mode, cold and warm starts alike.  ``modes="complementarity"``
 builds the paper's comparison baseline instead: every cable free, with the
 Scholtes relaxation ``T_i (l0 - l_i) <= s`` and ``s`` driven down over a few
 warm-started solves.
@@ -135,12 +134,12 @@ class CentralizedConfig:
     feasibility_tol: the independent constraint check's tolerance.
     scholtes: relaxation sequence s for modes="complementarity".  complementarity_max_time: cap (s) of that sequence.
     warm_start: reuse the previous solution of the same mode.
-    warm_mu_init, warm_bound_push: IPOPT's mu_init and warm_start_*_bound_push for warm-started solves.
+    mu_init, bound_push: IPOPT's mu_init and warm_start_*_bound_push (the solver always uses warm_start_init_point).
     """
 
-    horizon: int = 15
-    dt: float = 0.25
-    max_obstacles: int = 3
+    horizon: int = 12
+    dt: float = 0.3
+    max_obstacles: int = 2
     obstacle_radius: float = 4.0
     max_obstacle_edges: int = 4
     team_polygon: str = "fan"
@@ -177,8 +176,8 @@ class CentralizedConfig:
     scholtes: tuple[float, ...] = (1e-1, 1e-2, 1e-3)
     complementarity_max_time: float = 60.0
     warm_start: bool = True
-    warm_mu_init: float = 1e-2
-    warm_bound_push: float = 1e-3
+    mu_init: float = 1e-3
+    bound_push: float = 1e-4
 
     def __post_init__(self) -> None:
         self.scholtes = tuple(float(s) for s in self.scholtes)
@@ -534,12 +533,15 @@ class CentralNLP:
             "print_level": 0, "sb": "yes", "max_iter": int(cfg.max_iter), "max_cpu_time": float(cfg.max_cpu_time),
             "tol": float(cfg.tol), "acceptable_tol": float(cfg.acceptable_tol), "acceptable_iter": 5,
         }
-        push = float(cfg.warm_bound_push)
-        warm = dict(base, warm_start_init_point="yes", warm_start_bound_push=push, warm_start_slack_bound_push=push,
-                    warm_start_mult_bound_push=push, mu_init=float(cfg.warm_mu_init))
+        # ONE solver for every mode and for cold and warm starts.  warm_start_init_point with a small
+        # mu_init is used for cold starts too (zero multipliers, pushed off their bounds): on replayed
+        # scaling_gap replans (n = 3, 6 snapshots x 8 modes) it needed 1549 IPOPT iterations against
+        # 3167 for IPOPT's default start, 1727 with mu_init 1e-2 and 1834 with 1e-4.
+        push = float(cfg.bound_push)
+        ipopt = dict(base, warm_start_init_point="yes", warm_start_bound_push=push, warm_start_slack_bound_push=push,
+                     warm_start_mult_bound_push=push, mu_init=float(cfg.mu_init))
         opts = {"print_time": False, "error_on_fail": False}
-        self.solver_cold = ca.nlpsol("central_cold", "ipopt", nlp, dict(opts, ipopt=base))
-        self.solver_warm = ca.nlpsol("central_warm", "ipopt", nlp, dict(opts, ipopt=warm))
+        self.solver = ca.nlpsol("central", "ipopt", nlp, dict(opts, ipopt=ipopt))
 
     # --- bounds -------------------------------------------------------------------------------
     def bounds(self, mode: Sequence[int] | None, world_bounds: Sequence[float] | None):
@@ -828,7 +830,8 @@ class CentralizedPlanner:
             eff_mode = mode if mode is not None else out["mode"]
             sw = modes_mod.switch_cost(eff_mode, prev_mode) * cfg.switch_penalty
             records.append({"mode": tuple(int(v) for v in eff_mode), "success": ok, "status": out["status"],
-                            "iters": out["iters"], "time": out["time"], "violation": out["violation"],
+                            "iters": out["iters"], "time": out["time"], "cpu": out.get("cpu", 0.0),
+                            "violation": out["violation"],
                             "cost": out["cost"], "metric": out["metric"] + sw, "out": out})
         best = modes_mod.select_best(records)
         out = best["out"]
@@ -873,7 +876,7 @@ class CentralizedPlanner:
         lbx, ubx, lbg, ubg = nlp.bounds(None, snap.bounds)
         w0, lam_x, lam_g, warm = self._initial(snap, goal, None, A, b, None)
         w0 = np.clip(w0, lbx, ubx)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out, p = None, None
         iters, status = 0, "not run"
         for s in cfg.scholtes:
@@ -889,6 +892,7 @@ class CentralizedPlanner:
                 status = f"complementarity time cap {cfg.complementarity_max_time:.0f} s reached at s={s:g}"
                 break
         out["iters"], out["status"], out["time"] = iters, status, time.perf_counter() - t0
+        out["cpu"] = time.process_time() - c0
         T = nlp.unpack(out["x"])["tension"]
         out["mode"] = tuple(int(v) for v in (T.max(axis=0) > 1e-2))
         return [(None, out, p)]

@@ -42,9 +42,9 @@ class SolveTask:
 
 def solve_task(nlp: Any, task: SolveTask) -> dict[str, Any]:
     """Solve one task with ``nlp``'s warm or cold solver; never raises because IPOPT failed."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     warm = task.warm and task.lam_x0 is not None and task.lam_g0 is not None
-    solver = nlp.solver_warm if warm else nlp.solver_cold
+    solver = nlp.solver
     args = dict(x0=task.w0, p=task.p, lbx=task.lbx, ubx=task.ubx, lbg=task.lbg, ubg=task.ubg)
     if warm:
         args.update(lam_x0=task.lam_x0, lam_g0=task.lam_g0)
@@ -64,7 +64,8 @@ def solve_task(nlp: Any, task: SolveTask) -> dict[str, Any]:
         x, converged, status = np.asarray(task.w0, float), False, status + " (non-finite solution)"
     viol, cost, metric = nlp.violation(x, task.p, task.lbx, task.ubx, task.lbg, task.ubg)
     return {"x": x, "lam_x": lam_x, "lam_g": lam_g, "status": status, "iters": iters, "converged": converged,
-            "violation": viol, "cost": cost, "metric": metric, "time": time.perf_counter() - t0, "warm": warm}
+            "violation": viol, "cost": cost, "metric": metric, "time": time.perf_counter() - t0,
+            "cpu": time.process_time() - c0, "warm": warm}
 
 
 # The NLPs the forked children inherit, by key.
@@ -146,4 +147,4 @@ def _failed(nlp: Any, task: SolveTask, status: str) -> dict[str, Any]:
     x = np.asarray(task.w0, float)
     viol, cost, metric = nlp.violation(x, task.p, task.lbx, task.ubx, task.lbg, task.ubg)
     return {"x": x, "lam_x": np.zeros_like(x), "lam_g": np.zeros_like(task.lbg), "status": status, "iters": 0,
-            "converged": False, "violation": viol, "cost": cost, "metric": metric, "time": 0.0, "warm": False}
+            "converged": False, "violation": viol, "cost": cost, "metric": metric, "time": 0.0, "cpu": 0.0, "warm": False}
