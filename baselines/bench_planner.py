@@ -171,6 +171,10 @@ def bench_planner(n: int, args: argparse.Namespace, overrides: dict[str, Any], p
                     break
             if not env.agents:
                 break
+        s = env.unwrapped.snapshot()
+        rec["load_path"].append([s.load.x, s.load.y, s.load.theta])
+        rec["episode"] = {k: v for k, v in env.unwrapped.episode_metrics().items()
+                          if k in ("end_reason", "collisions", "collisions_by_kind")}
     finally:
         for p in planners.values():
             p.close()
@@ -240,6 +244,11 @@ def run(args: argparse.Namespace) -> int:
             print(f"{r['n']:>3} {v:<16} {d['median_s']:>9.3f} {d['max_s']:>8.3f} {d['cpu_median_s']:>9.3f} "
                   f"{d['success_rate']:>8.2f} "
                   f"{modes:>6.0f} {d['iters_median']:>9.0f} {r['build_s'][v]:>8.2f}")
+    for r in results:
+        ep = r.get("episode", {})
+        path = np.asarray(r["load_path"])
+        print(f"n={r['n']}: load moved {path[0, 0]:.2f} -> {path[-1, 0]:.2f} m along x; "
+              f"collisions {ep.get('collisions_by_kind', {})}; end: {ep.get('end_reason', '?')}")
     verdicts = []
     for r in results:
         if r["n"] in TARGETS and "parallel" in r["variants"]:

@@ -10,8 +10,10 @@ algebraic functions of these: ``l_i = ||r_ri - r_ai||`` with
 ``r_ai = r_l + R(theta_l) a_i``, ``e_ri = (r_ri - r_ai) / l_i``.  This is the
 same configuration as eqs. (1)-(3) (robot positions are the forward kinematics
 of ``(theta_i, l_i)``) but keeps the robots' dynamics linear (double
-integrators ``m_r r_ri'' = u_i - T_i e_ri``), which IPOPT solves faster than the
-nested trigonometry of robot accelerations written in cable coordinates.
+integrators ``m_r r_ri'' = u_i - T_i e_ri``) instead of nesting the
+trigonometry of robot accelerations written in cable coordinates (a choice
+made for simplicity and sparsity; the cable-coordinate variant was not
+benchmarked).  ``cable_angle``/``cable_length`` of a plan are computed from it.
 
 *Cable angle convention* (``CableState``): ``theta_i`` is measured from the
 attachment's outward direction ``alpha_i = atan2(a_i)`` in the load frame, so
@@ -25,8 +27,11 @@ attachment's outward direction ``alpha_i = atan2(a_i)`` in the load frame, so
     m_r r_ri''    = u_i - T_i e_ri
 
 The sign functions of the friction terms are SMOOTHED as written
-(``friction_eps_v``, ``friction_eps_w`` in the config): the load at rest sees
-no friction in this model (the simulator's Coulomb joint also has stiction).
+(``friction_eps_v`` = 0.1 m/s, ``friction_eps_w`` = 0.3 rad/s by default).
+Consequence: the model has no stiction, a pull ``F`` below the Coulomb limit
+``F_c = mu_tan m_l g`` makes the load creep at ``eps_v F / sqrt(F_c^2 - F^2)``
+(the simulator's friction joint holds it still).  Smaller ``eps_v`` is closer
+to Coulomb but stiffer: in early tests with 0.05 m/s IPOPT needed up to twice the iterations.
 
 *Limits.*  (9b) robot speed ``|v_ri| <= v_sagittal_max``, ``theta_i`` in
 [-90, 90] deg, ``l_i in [cable.min_length, cable.length]``; the load and the
@@ -70,9 +75,10 @@ smallest enclosing rectangle aligned with one of their edges (a conservative,
 fixed-size stand-in); fewer edges are padded by repeating a face.
 
 *Warm starts*: primal and dual solutions of the same mode from the previous
-call, shifted by the elapsed number of knots, with IPOPT's
-``warm_start_init_point``; otherwise a cold guess (the team translated
-rigidly towards the goal, feasible duals from ``duality.initial_duals``).
+call, shifted by the elapsed number of knots (the new tail knots moved on at
+their velocity), with IPOPT's ``warm_start_init_point``; otherwise a cold
+guess: the team at rest where it is (taut robots moved out to ``l0``) with
+feasible duals from ``duality.initial_duals``.
 
 *Selection* (12): metric ``||x_1 - x_init||^2_Qinit + ||x_N - x_goal||^2_Qgoal``
 ``+ K sum eps^2 + switch_penalty * (# cables whose mode differs from the previous best)``;
@@ -115,7 +121,8 @@ class CentralizedConfig:
     max_obstacles: obstacle slots M (nearest to the load-goal segment).  obstacle_radius: m, ignore farther ones.
     max_obstacle_edges: faces per obstacle slot (obstacles with more are replaced by an enclosing rectangle).
     team_polygon: "fan" (n > 3: fan triangulation, Remark 1) or "hull" (one convex hull of the load centre and
-        all robots: conservative, one dual set per obstacle instead of one per triangle; faster for large n).
+        all robots: conservative, one dual set per obstacle instead of one per triangle; measured SLOWER than
+        the fan on replayed scaling_gap replans: n = 12 11.6 s vs 7.7 s CPU, n = 6 4.9 s vs 3.2 s).
     modes: "enumerate" (Alg. 1: one NLP per fixed mode) or "complementarity" (one NLP, Scholtes relaxation).
     enumerate_max_n: enumerate all 2^n modes up to this n; above it use mode_budget modes (Remark 3).
     mode_budget: modes per replan for n > enumerate_max_n (incl. previous best, all-taut, previous best with one flip).
@@ -180,6 +187,18 @@ class CentralizedConfig:
     bound_push: float = 1e-4
 
     def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.type == "int":
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v:
+                    raise ValueError(f"CentralizedConfig.{f.name}={v!r} must be an integer")
+                setattr(self, f.name, int(v))
+            elif f.type == "float":
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise ValueError(f"CentralizedConfig.{f.name}={v!r} must be a finite number")
+                setattr(self, f.name, float(v))
+            elif f.type == "bool" and not isinstance(v, bool):
+                raise ValueError(f"CentralizedConfig.{f.name}={v!r} must be true or false")
         self.scholtes = tuple(float(s) for s in self.scholtes)
         checks = [
             ("horizon", self.horizon >= 3, "an integer >= 3"),
@@ -194,6 +213,13 @@ class CentralizedConfig:
             ("max_cpu_time", self.max_cpu_time > 0, "> 0"),
             ("scholtes", len(self.scholtes) >= 1 and all(s > 0 for s in self.scholtes), "a non-empty list of positive numbers"),
         ]
+        for f in dataclasses.fields(self):
+            if f.name.startswith(("w_", "d_")) or f.name in ("switch_penalty", "u_extra_accel", "bounds_margin"):
+                checks.append((f.name, getattr(self, f.name) >= 0, ">= 0"))
+            if f.name in ("friction_eps_v", "friction_eps_w", "tension_max_factor", "omega_max", "obstacle_radius",
+                          "tol", "acceptable_tol", "feasibility_tol", "mu_init", "bound_push",
+                          "complementarity_max_time"):
+                checks.append((f.name, getattr(self, f.name) > 0, "> 0"))
         for name, ok, allowed in checks:
             if not ok:
                 raise ValueError(f"CentralizedConfig.{name}={getattr(self, name)!r} is invalid: must be {allowed}")
