@@ -288,8 +288,23 @@ class GlobalPlanner:
         turn_cost = self.theta_weight * dtheta
         mc = self.margin_cost
 
+        # Heuristic: exact 2-D cost-to-goal over the cells that are free for SOME heading, a step
+        # into a cell costing the least the 3-D search can pay there (x margin_cost only if the
+        # cell is in the margin for every heading), no turning: a lower bound of the 3-D cost, so
+        # admissible and consistent, and far better informed than the straight line around walls.
+        free2d = ~hard.all(axis=0)
+        if start_hard:
+            free2d[si, sj] = True
+        weight = np.where(soft.all(axis=0), mc, 1.0)
+        h2d = _grid_distance(free2d, gi, gj, r, weight)
+        if not np.isfinite(h2d[si, sj]):
+            raise NoPathError(
+                f"no collision-free path for the load from ({start[0]:.2f}, {start[1]:.2f}) to "
+                f"({goal[0]:.2f}, {goal[1]:.2f}): they are not connected for any heading"
+            )
+
         def h(i: int, j: int) -> float:
-            return r * math.hypot(i - gi, j - gj)
+            return float(h2d[i, j])
 
         start_s = (st, si, sj)
         g_cost = {start_s: 0.0}
@@ -390,6 +405,37 @@ class GlobalPlanner:
             out_bins.append(bins[j])
             i = j
         return np.array(out), out_bins
+
+
+def _grid_distance(free: np.ndarray, gi: int, gj: int, r: float, weight: np.ndarray) -> np.ndarray:
+    """Dijkstra cost from every free cell to cell (gi, gj), 8-connected; inf where unreachable.
+
+    The search runs from the goal, so the cost of the move a -> b (the A* step into b, times
+    ``weight[b]``) is charged when relaxing b -> a as ``weight[b]``.
+    """
+    nx, ny = free.shape
+    dist = np.full(free.shape, np.inf)
+    if not free[gi, gj]:
+        free = free.copy()
+        free[gi, gj] = True
+    dist[gi, gj] = 0.0
+    heap = [(0.0, gi, gj)]
+    steps = [(dx, dy, r * math.hypot(dx, dy)) for dx, dy in _NEIGHBOURS_XY]
+    done = np.zeros(free.shape, dtype=bool)
+    while heap:
+        d, i, j = heapq.heappop(heap)
+        if done[i, j]:
+            continue
+        done[i, j] = True
+        wij = weight[i, j]
+        for dx, dy, c in steps:
+            i2, j2 = i + dx, j + dy
+            if 0 <= i2 < nx and 0 <= j2 < ny and free[i2, j2] and not done[i2, j2]:
+                d2 = d + c * wij
+                if d2 < dist[i2, j2]:
+                    dist[i2, j2] = d2
+                    heapq.heappush(heap, (d2, i2, j2))
+    return dist
 
 
 def _dedupe(pts: np.ndarray) -> np.ndarray:
