@@ -167,8 +167,9 @@ class CableTowEnv(ParallelEnv):
         lp = self.params.load
         self.scenario = self.spec_.build(self._np_random, 0.5 * math.hypot(lp.width, lp.height))
         sc = self.scenario
-        robot_poses = formation_poses(sc.start, self.params.attachments, self.params.cable.length)
-        self.world = World(self.params, sc.bounds, sc.obstacles, sc.start, robot_poses)
+        start, fractions = self.spec_.draw_start(self._np_random, self.n)
+        robot_poses = formation_poses(start, self.params.attachments, self.params.cable.length, fractions)
+        self.world = World(self.params, sc.bounds, sc.obstacles, start, robot_poses)
         bad = self.world.shapes_in_collision()
         if bad:
             raise ValueError(f"scenario {sc.name!r} with n_robots={self.n}: start pose in collision "

@@ -16,11 +16,17 @@ same schema) with the keys
                 (angle in degrees) or ``{polygon: [[x, y], ...]}``
 ``random``      optional: procedural obstacles drawn from the reset seed
 ``overrides``   optional: env settings (same schema as ``configs/defaults.yaml``)
+``start_noise`` optional: ``{xy, theta, cable}`` randomization of the start drawn
+                from the reset seed: the load's position by up to ``xy`` m and
+                heading by up to ``theta`` degrees (uniform), each robot at a
+                fraction of ``l0`` drawn from ``cable = [lo, hi]``
+                (default ``{xy: 0.1, theta: 5, cable: [0.92, 0.98]}``;
+                ``{xy: 0, theta: 0, cable: [0.98, 0.98]}`` for a fixed start)
 =============  =================================================================
 
-Robots start in the taut formation: robot ``i`` at distance ``0.98 * l0``
+Robots start in the formation: robot ``i`` at the drawn fraction of ``l0``
 from its attachment point along the attachment's outward direction, facing
-away from the load.
+away from the load (all cables slack, close to taut).
 """
 
 from __future__ import annotations
@@ -38,7 +44,8 @@ __all__ = ["Scenario", "ScenarioSpec", "load_scenario_spec", "scenario_names", "
            "convex_polygon", "formation_poses"]
 
 _KEYS = {"name", "description", "n_robots", "load", "max_cycles", "bounds", "start", "goal",
-         "obstacles", "random", "overrides"}
+         "obstacles", "random", "overrides", "start_noise"}
+DEFAULT_START_NOISE = {"xy": 0.1, "theta": 5.0, "cable": [0.92, 0.98]}
 _REQUIRED = {"name", "bounds", "start", "goal"}
 _RANDOM_KEYS = {"n_obstacles", "radius", "vertices", "region", "corridor_margin"}
 
@@ -107,6 +114,17 @@ class ScenarioSpec:
     random: dict[str, Any] | None = None
     overrides: dict[str, Any] = field(default_factory=dict)
     source: str = ""
+    start_noise: dict[str, Any] = field(default_factory=lambda: dict(DEFAULT_START_NOISE))
+
+    def draw_start(self, rng: np.random.Generator, n: int) -> tuple[tuple[float, float, float], np.ndarray]:
+        """The load's start pose and each robot's cable fraction, drawn from ``start_noise``."""
+        sn = self.start_noise
+        dx, dy = rng.uniform(-sn["xy"], sn["xy"], 2) if sn["xy"] > 0 else (0.0, 0.0)
+        dth = math.radians(rng.uniform(-sn["theta"], sn["theta"])) if sn["theta"] > 0 else 0.0
+        lo, hi = sn["cable"]
+        frac = rng.uniform(lo, hi, n) if hi > lo else np.full(n, lo)
+        x, y, th = self.start
+        return (x + float(dx), y + float(dy), th + dth), frac
 
     def build(self, rng: np.random.Generator, load_half_extent: float) -> Scenario:
         obstacles = self.obstacles
@@ -218,21 +236,35 @@ def _validate(data: dict[str, Any], src: str) -> ScenarioSpec:
     overrides = data.get("overrides") or {}
     if not isinstance(overrides, Mapping):
         raise ConfigError(f"{where}.overrides: expected a mapping")
+    sn = data.get("start_noise") or {}
+    if not isinstance(sn, Mapping) or set(sn) - set(DEFAULT_START_NOISE):
+        raise ConfigError(f"{where}.start_noise: expected a mapping with keys xy, theta, cable, got {sn!r}")
+    sn = {**DEFAULT_START_NOISE, **sn}
+    for k in ("xy", "theta"):
+        if _num(sn[k], f"{where}.start_noise.{k}") < 0:
+            raise ConfigError(f"{where}.start_noise.{k}: must be >= 0, got {sn[k]!r}")
+    cab = sn["cable"]
+    if (not isinstance(cab, (list, tuple)) or len(cab) != 2
+            or not 0 < _num(cab[0], f"{where}.start_noise.cable") <= _num(cab[1], f"{where}.start_noise.cable") <= 1):
+        raise ConfigError(f"{where}.start_noise.cable: expected [lo, hi] with 0 < lo <= hi <= 1, got {cab!r}")
     return ScenarioSpec(
         name=str(data["name"]), description=str(data.get("description", "")), n_robots=n, load=load,
         max_cycles=max_cycles, bounds=bounds, start=start, goal=(g["x"], g["y"]), goal_tolerance=tol,
         obstacles=tuple(obstacles), random=dict(rnd) if rnd is not None else None,
         overrides=dict(overrides), source=src,
+        start_noise={"xy": float(sn["xy"]), "theta": float(sn["theta"]), "cable": [float(cab[0]), float(cab[1])]},
     )
 
 
 def formation_poses(load_pose: Sequence[float], attachments: Sequence[Sequence[float]], l0: float,
-                    fraction: float = 0.98) -> np.ndarray:
-    """Start poses (n, 3) of the robots: along each attachment's outward direction, facing outward."""
+                    fraction: float | Sequence[float] = 0.98) -> np.ndarray:
+    """Start poses (n, 3) of the robots: along each attachment's outward direction, facing outward,
+    at ``fraction`` (one number, or one per robot) of ``l0`` from the attachment point."""
     x, y, th = load_pose
     c, s = math.cos(th), math.sin(th)
+    fr = np.broadcast_to(np.asarray(fraction, dtype=float), (len(attachments),))
     out = []
-    for ax, ay in attachments:
+    for (ax, ay), fraction in zip(attachments, fr):
         alpha = math.atan2(ay, ax)
         wx, wy = x + c * ax - s * ay, y + s * ax + c * ay
         d = th + alpha

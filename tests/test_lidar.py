@@ -32,7 +32,7 @@ def test_lidar_matches_pymunk_segment_queries():
 
 def test_lidar_range_to_a_hand_placed_box():
     sc = {"name": "t", "bounds": [-10, -10, 10, 10], "start": {"x": 0, "y": 0, "theta": 0},
-          "goal": {"x": 5, "y": -5}, "obstacles": [{"box": {"center": [4.0, 0.0], "size": [1.0, 4.0]}}]}
+          "goal": {"x": 5, "y": -5}, "start_noise": {"xy": 0, "theta": 0, "cable": [0.98, 0.98]}, "obstacles": [{"box": {"center": [4.0, 0.0], "size": [1.0, 4.0]}}]}
     env = cabletow_v0.parallel_env(scenario=sc, n_robots=1, lidar=4)
     obs, _ = env.reset(seed=0)
     # robot 0 faces +x from x = 0.25 + 0.98 = 1.23; the box's near face is at x = 3.5

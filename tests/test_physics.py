@@ -68,27 +68,36 @@ def _run(env, policy_or_action, steps):
 
 def test_stall_tension_equals_traction_limit():
     # One robot pulls the heavy load, which cannot move (10 N < 24.5 N): the robot stalls and the
-    # cable carries exactly the stall traction f_stall = 10 N.
+    # cable carries exactly the stall traction f_stall = 10 N; after the cable has snapped taut
+    # (which may jolt the load by a few centimetres) the load stays put.
     env = cabletow_v0.parallel_env(scenario="open_field", n_robots=1, load="heavy", lidar=False)
-    snap = _run(env, [1.0, 0.0, 0.0], 60)
+    _run(env, [1.0, 0.0, 0.0], 30)
+    moved = env.episode_metrics()["load_path_length_m"]
+    for _ in range(30):
+        env.step({"robot_0": np.array([1.0, 0.0, 0.0], dtype=np.float32)})
+    snap = env.snapshot()
     assert snap.cables[0].taut
     assert snap.cables[0].tension == pytest.approx(snap.params.robot.f_stall, rel=0.01)
-    assert abs(snap.load.x) < 0.01
+    assert env.episode_metrics()["load_path_length_m"] - moved < 1e-6
 
 
 def test_zero_tension_when_slack():
     env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, lidar=False)
-    snap = _run(env, [0.0, 0.0, 0.0], 20)  # robots start at 0.98 l0 and stand still
+    snap = _run(env, [0.0, 0.0, 0.0], 20)  # robots start at 0.92..0.98 l0 and stand still
     for c in snap.cables:
         assert not c.taut
         assert c.tension == 0.0
-        assert c.length == pytest.approx(0.98 * snap.params.cable.length, abs=1e-6)
+        assert 0.92 * snap.params.cable.length - 1e-6 <= c.length <= 0.98 * snap.params.cable.length + 1e-6
 
 
 def test_premise_one_robot_cannot_move_heavy_load():
     env = cabletow_v0.parallel_env(scenario="open_field", n_robots=1, load="heavy", lidar=False)
-    snap = _run(env, ScriptedPolicy(), 200)  # 10 s
-    assert math.hypot(snap.load.x, snap.load.y) < 0.01
+    policy = ScriptedPolicy()
+    _run(env, policy, 40)  # the cable is taut after 2 s
+    moved = env.episode_metrics()["load_path_length_m"]
+    for _ in range(160):  # 8 more seconds of full pulling
+        env.step(policy.act({"robot_0": None}))
+    assert env.episode_metrics()["load_path_length_m"] - moved < 1e-3
 
 
 def test_premise_three_robots_move_heavy_load_at_derived_speed():

@@ -56,3 +56,27 @@ def test_random_scenario_obstacles_are_convex_and_keep_start_and_goal_free():
             np.testing.assert_allclose(convex_polygon(o), o)  # already convex and anticlockwise
         spec = env.spec_
         assert _corridor_exists(list(snap.obstacles), spec, clearance=0.5 * np.hypot(0.5, 0.5))
+
+
+def test_start_noise_is_seeded_bounded_and_can_be_switched_off():
+    env = cabletow_v0.parallel_env(scenario="open_field")
+    starts = []
+    for seed in (0, 1, 0):
+        env.reset(seed=seed)
+        snap = env.snapshot()
+        starts.append((snap.load.x, snap.load.y, snap.load.theta))
+        assert abs(snap.load.x) <= 0.1 and abs(snap.load.y) <= 0.1 and abs(snap.load.theta) <= np.radians(5)
+        for c in snap.cables:
+            assert 0.92 - 1e-9 <= c.length / snap.params.cable.length <= 0.98 + 1e-9
+    assert starts[0] == starts[2] and starts[0] != starts[1]
+    fixed = cabletow_v0.parallel_env(scenario={"name": "f", "bounds": [-3, -3, 8, 3], "start": {"x": 0, "y": 0},
+                                               "goal": {"x": 6, "y": 0},
+                                               "start_noise": {"xy": 0, "theta": 0, "cable": [0.98, 0.98]}})
+    fixed.reset(seed=4)
+    assert fixed.snapshot().load.x == 0.0
+
+
+def test_bad_start_noise_is_named():
+    with pytest.raises(ValueError, match="start_noise.cable"):
+        cabletow_v0.parallel_env(scenario={"name": "f", "bounds": [-3, -3, 8, 3], "start": {"x": 0, "y": 0},
+                                           "goal": {"x": 6, "y": 0}, "start_noise": {"cable": [0.9, 1.2]}})
