@@ -124,7 +124,16 @@ class PPOPolicy(Policy):
         if not observations:
             return {}
         agents, batch = self.observation_batch(observations)
-        actions, _ = self.model.predict(batch, deterministic=True)
+        # A few rows through a small MLP: torch's intra-op threads only add overhead, and on a busy
+        # machine they cost 30-60 ms per call instead of ~1 ms (measured), so run it single-threaded.
+        import torch
+
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            actions, _ = self.model.predict(batch, deterministic=True)
+        finally:
+            torch.set_num_threads(threads)
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
         return {a: actions[k] for k, a in enumerate(agents)}
 
