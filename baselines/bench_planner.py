@@ -71,7 +71,13 @@ def _parse_overrides(items: list[str]) -> dict[str, Any]:
         if "=" not in it:
             raise ValueError(f"--set expects KEY=VALUE, got {it!r}")
         k, v = it.split("=", 1)
-        out[k.strip()] = yaml.safe_load(v)
+        val = yaml.safe_load(v)
+        if isinstance(val, str):  # YAML 1.1 reads "1e-3" as a string
+            try:
+                val = float(val)
+            except ValueError:
+                pass
+        out[k.strip()] = val
     return out
 
 

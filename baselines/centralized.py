@@ -137,11 +137,13 @@ class CentralizedConfig:
     traction_envelope: bound |u_i| by the force-speed envelope (else by f_stall).  u_extra_accel: m/s^2 added to the bound (times m_r).
     tension_max_factor: T_i <= factor * f_stall.  omega_max: bound on the load's yaw rate (rad/s).
     bounds_margin: m kept from the world bounds by the load centre and the robots.
-    max_iter, max_cpu_time: IPOPT limits per solve.  tol, acceptable_tol: IPOPT tolerances.
+    max_iter, max_cpu_time: IPOPT limits per solve.  tol, acceptable_tol, acceptable_iter: IPOPT's termination
+        (tol 1e-3 / acceptable_iter 2 took 3-13 % fewer iterations than 1e-4 / 5 on replayed replans, n = 3, 6, 12).
     feasibility_tol: the independent constraint check's tolerance.
     scholtes: relaxation sequence s for modes="complementarity".  complementarity_max_time: cap (s) of that sequence.
     warm_start: reuse the previous solution of the same mode.
     mu_init, bound_push: IPOPT's mu_init and warm_start_*_bound_push (the solver always uses warm_start_init_point).
+    ipopt: extra IPOPT options {name: value} passed as they are (an unknown one makes every solve fail with status Invalid_Option).
     """
 
     horizon: int = 12
@@ -177,14 +179,16 @@ class CentralizedConfig:
     bounds_margin: float = 0.3
     max_iter: int = 150
     max_cpu_time: float = 2.0
-    tol: float = 1e-4
+    tol: float = 1e-3
     acceptable_tol: float = 1e-2
+    acceptable_iter: int = 2
     feasibility_tol: float = 2e-3
     scholtes: tuple[float, ...] = (1e-1, 1e-2, 1e-3)
     complementarity_max_time: float = 60.0
     warm_start: bool = True
     mu_init: float = 1e-3
     bound_push: float = 1e-4
+    ipopt: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -200,6 +204,9 @@ class CentralizedConfig:
             elif f.type == "bool" and not isinstance(v, bool):
                 raise ValueError(f"CentralizedConfig.{f.name}={v!r} must be true or false")
         self.scholtes = tuple(float(s) for s in self.scholtes)
+        if not isinstance(self.ipopt, Mapping) or not all(isinstance(k, str) for k in self.ipopt):
+            raise ValueError(f"CentralizedConfig.ipopt must be a mapping of IPOPT option names to values, got {self.ipopt!r}")
+        self.ipopt = dict(self.ipopt)
         checks = [
             ("horizon", self.horizon >= 3, "an integer >= 3"),
             ("dt", self.dt > 0, "> 0"),
@@ -557,7 +564,7 @@ class CentralNLP:
         nlp = {"x": w, "p": p, "f": J, "g": G}
         base = {
             "print_level": 0, "sb": "yes", "max_iter": int(cfg.max_iter), "max_cpu_time": float(cfg.max_cpu_time),
-            "tol": float(cfg.tol), "acceptable_tol": float(cfg.acceptable_tol), "acceptable_iter": 5,
+            "tol": float(cfg.tol), "acceptable_tol": float(cfg.acceptable_tol), "acceptable_iter": int(cfg.acceptable_iter),
         }
         # ONE solver for every mode and for cold and warm starts.  warm_start_init_point with a small
         # mu_init is used for cold starts too (zero multipliers, pushed off their bounds): on replayed
@@ -566,6 +573,7 @@ class CentralNLP:
         push = float(cfg.bound_push)
         ipopt = dict(base, warm_start_init_point="yes", warm_start_bound_push=push, warm_start_slack_bound_push=push,
                      warm_start_mult_bound_push=push, mu_init=float(cfg.mu_init))
+        ipopt.update(cfg.ipopt)
         opts = {"print_time": False, "error_on_fail": False}
         self.solver = ca.nlpsol("central", "ipopt", nlp, dict(opts, ipopt=ipopt))
 
