@@ -104,7 +104,8 @@ from cabletow_env.params import PhysicalParams
 from cabletow_env.snapshot import Snapshot
 
 from . import modes as modes_mod
-from .duality import halfspaces_from_vertices, initial_duals, polygon_distance, separation_hform, separation_vertices
+from .duality import (halfspaces_from_vertices, initial_duals, polygon_distance, separation_hform, separation_vertices,
+                      signed_area)
 from .parallel import SolveTask, SolverPool, solve_task
 
 __all__ = ["CentralizedConfig", "CentralizedPlanner", "CentralPlan", "CentralNLP", "team_shapes"]
@@ -336,8 +337,13 @@ def team_shapes(attachments: np.ndarray, kind: str = "fan") -> list[tuple[int, .
 
 
 def _fit_obstacle(V: np.ndarray, n_edges: int) -> tuple[np.ndarray, np.ndarray]:
-    """(A, b) with exactly n_edges rows for a convex anticlockwise polygon (pad by repetition or enclose)."""
+    """(A, b) with exactly n_edges rows for a convex polygon (pad by repetition or enclose).
+
+    Clockwise vertex lists are accepted (reversed); non-convex ones raise ``ValueError``.
+    """
     V = np.asarray(V, float)
+    if signed_area(V) < 0:
+        V = V[::-1]
     if len(V) > n_edges:
         # smallest enclosing rectangle aligned with one of the edges: conservative stand-in
         best = None

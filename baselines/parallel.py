@@ -113,11 +113,14 @@ class SolverPool:
 
     def map(self, tasks: list[SolveTask]) -> list[dict[str, Any]]:
         """Solve the tasks in the workers, in order; a broken or timed-out batch reports failures."""
-        if self._ex is None:
-            self._start()
         cpu = float(self.nlp.cfg.max_cpu_time)
         timeout = self.batch_timeout or (cpu * (len(tasks) / self.workers + 1) * 3 + 30.0)
-        futs = [self._ex.submit(_worker, self.key, t) for t in tasks]
+        try:
+            futs = self._submit(tasks)
+        except Exception:  # the pool broke since the last batch (a worker died): fork new workers
+            self._kill()
+            self._start()
+            futs = self._submit(tasks)
         out: list[dict[str, Any]] = []
         deadline = time.perf_counter() + timeout
         broken = False
@@ -131,6 +134,11 @@ class SolverPool:
             self._kill()
             self._start()
         return out
+
+    def _submit(self, tasks: list[SolveTask]) -> list[cf.Future]:
+        if self._ex is None:
+            self._start()
+        return [self._ex.submit(_worker, self.key, t) for t in tasks]
 
     def close(self) -> None:
         self._kill()

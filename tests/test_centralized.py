@@ -223,3 +223,18 @@ def test_complementarity_baseline_small():
     comp = plan.tension * (1.0 - plan.cable_length)
     assert comp.max() <= 1e-3 + 2e-3
     assert plan.mode == tuple(int(v) for v in (plan.tension.max(0) > 1e-2))
+
+
+def test_pool_recovers_from_a_dead_worker():
+    prm = PhysicalParams(n_robots=1)
+    cfg = CentralizedConfig(parallel=True, workers=2, horizon=6, dt=0.3, max_obstacles=1)
+    with CentralizedPlanner(prm, cfg) as pl:
+        victim = next(iter(pl._pool._ex._processes.values()))
+        victim.kill()
+        victim.join(timeout=5)
+        plan = pl.plan(make_snap(1), np.array([1.0, 0.0]), [])  # must not raise
+        assert plan.n_solves == 2
+        if plan.n_failed:
+            assert any("worker error" in r["status"] for r in plan.per_mode)
+        again = pl.plan(make_snap(1), np.array([1.0, 0.0]), [])  # the pool was rebuilt
+        assert again.success and again.n_failed == 0
