@@ -201,7 +201,8 @@ class CentralizedConfig:
                     raise ValueError(f"CentralizedConfig.{f.name}={v!r} must be an integer")
                 setattr(self, f.name, int(v))
             elif f.type == "float":
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or (
+                        math.isinf(v) and f.name != "warm_max_mismatch"):
                     raise ValueError(f"CentralizedConfig.{f.name}={v!r} must be a finite number")
                 setattr(self, f.name, float(v))
             elif f.type == "bool" and not isinstance(v, bool):
