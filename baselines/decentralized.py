@@ -54,7 +54,8 @@ import numpy as np
 from baselines.duality import polygon_distance, separation_vertices
 from baselines.perception import bounding_box
 
-__all__ = ["DecentralizedConfig", "DecentralizedPlanner", "DecentralizedResult", "select_obstacles", "benchmark"]
+__all__ = ["DecentralizedConfig", "DecentralizedPlanner", "DecentralizedResult", "select_obstacles", "swept_box",
+           "benchmark"]
 
 
 @dataclass(frozen=True)
@@ -67,8 +68,9 @@ class DecentralizedConfig:
     w_velocity: float = 0.05
     w_input: float = 0.02
     slack_penalty: float = 1.0e4
-    safety_distance: float = 0.05  # m, between the robot's box and obstacles / other robots
+    safety_distance: float = 0.05  # m, between the robot's box and obstacles
     load_distance: float = 0.03  # m, between the robot's box and the load
+    robot_distance: float = 0.1  # m, between the robot's box and the other robots' (swept) boxes
     accel_max: float = 2.0  # m/s^2 (planning bound; the controller's traction limit acts in the sim)
     alpha_max: float = 10.0  # rad/s^2
     n_obstacles: int = 3  # environment obstacle slots (nearest)
@@ -120,6 +122,22 @@ def _pad_vertices(poly: np.ndarray, k: int) -> np.ndarray:
     if len(p) < k:
         p = np.vstack([p, np.repeat(p[-1:], k - len(p), axis=0)])
     return p
+
+
+def swept_box(x: float, y: float, heading: float, vx: float, vy: float, length: float, width: float,
+              duration: float) -> np.ndarray:
+    """A box (4, 2), aligned with ``heading``, covering a robot's footprint over ``duration`` s at constant velocity.
+
+    Other robots are obstacles that move: the decentralized planner avoids the region each
+    neighbour sweeps over the planning horizon (a conservative box keeps the 4-vertex NLP).
+    """
+    c, s = math.cos(heading), math.sin(heading)
+    vl, vt = (c * vx + s * vy) * duration, (-s * vx + c * vy) * duration  # travel in the robot's frame
+    hl, hw = length / 2, width / 2
+    lo = np.array([-hl + min(vl, 0.0), -hw + min(vt, 0.0)])
+    hi = np.array([hl + max(vl, 0.0), hw + max(vt, 0.0)])
+    local = np.array([[hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]], [lo[0], lo[1]]])
+    return local @ np.array([[c, -s], [s, c]]).T + np.array([x, y])
 
 
 def select_obstacles(position: np.ndarray, polygons: Sequence[np.ndarray], n: int, radius: float) -> list[np.ndarray]:
@@ -206,7 +224,8 @@ class DecentralizedPlanner:
             for j in range(P):
                 V = ca.reshape(OB[:, j], 2, K).T  # (K, 2)
                 col = j if cfg.shared_duals else (k - 1) * P + j
-                d = cfg.load_distance if j == cfg.n_obstacles else cfg.safety_distance
+                d = (cfg.safety_distance if j < cfg.n_obstacles
+                     else cfg.load_distance if j == cfg.n_obstacles else cfg.robot_distance)
                 rows = separation_vertices(V, A, b, LAM[:, col], EPS[col], d)
                 if cfg.shared_duals and k > 1:
                     # ||A(phi)^T lam|| does not depend on phi (A's rows are a rotated orthonormal

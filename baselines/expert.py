@@ -43,7 +43,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from baselines.duality import polygon_distance
-from baselines.decentralized import DecentralizedConfig, DecentralizedPlanner
+from baselines.decentralized import DecentralizedConfig, DecentralizedPlanner, swept_box
 from baselines.global_planner import (
     GlobalPlanner,
     NoPathError,
@@ -205,7 +205,9 @@ class ExpertPolicy(Policy):
             return zero
         obstacles = list(snap.obstacles) + wall_boxes(snap.bounds)
         load_poly = snap.load_corners()
-        robots_poly = [snap.robot_corners(j) for j in range(n)]
+        rp = snap.params.robot
+        sweep = self.dec_cfg.horizon * self.dec_cfg.dt
+        robots_poly = [swept_box(r.x, r.y, r.theta, r.vx, r.vy, rp.length, rp.width, sweep) for r in snap.robots]
         tau_now = snap.time - self.plan.start_time
         horizon = self.dec_cfg.horizon * self.dec_cfg.dt
         actions: dict[str, np.ndarray] = {}

@@ -26,6 +26,7 @@ decentralized:               # baselines.decentralized.DecentralizedConfig
   slack_penalty: 10000.0
   safety_distance: 0.05
   load_distance: 0.03
+  robot_distance: 0.1
   accel_max: 2.0
   alpha_max: 10.0
   n_obstacles: 3

@@ -91,3 +91,15 @@ def test_select_obstacles_nearest_within_radius():
 def test_config_rejects_unknown_key():
     with pytest.raises(ValueError, match="unknown decentralized planner key.*horizn.*allowed: horizon"):
         DecentralizedConfig.from_dict({"horizn": 5})
+
+
+def test_swept_box_hand_numbers():
+    # robot at (1, 2) heading +90 deg moving at 0.5 m/s along its heading (world +y) for 0.6 s:
+    # 0.5 m x 0.3 m footprint stretched 0.3 m forward -> x in [0.85, 1.15], y in [1.75, 2.55]
+    from baselines.decentralized import swept_box
+
+    box = swept_box(1.0, 2.0, np.pi / 2, 0.0, 0.5, 0.5, 0.3, 0.6)
+    np.testing.assert_allclose(box.min(axis=0), [0.85, 1.75], atol=1e-12)
+    np.testing.assert_allclose(box.max(axis=0), [1.15, 2.55], atol=1e-12)
+    x, y = box[:, 0], box[:, 1]
+    assert 0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) > 0  # anticlockwise
