@@ -466,7 +466,6 @@ def train(cfg: dict[str, Any], run_dir: str | Path, resume: bool = False, progre
         model = PPO.load(str(run_dir / "checkpoints" / state["model"]), env=venv, device="cpu")
         # new episodes after a resume: seed from the step count so they differ from the first ones
         venv.seed(t["seed"] + int(state["num_timesteps"]))
-        model._last_obs = None  # force SB3 to reset the (new) VecEnv
     else:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))

@@ -101,10 +101,11 @@ def test_seed_applies_only_to_the_next_reset():
     assert not np.array_equal(first, second)
 
 
-def test_worker_processes_match_in_process_results():
+@pytest.mark.parametrize("start_method", ["fork", "forkserver"])
+def test_worker_processes_match_in_process_results(start_method):
     fn = functools.partial(make_toy, n_agents=2, max_cycles=5)
     local = _rollout(make_vec_env(fn, n_copies=3), 8, seed=11)
-    venv = make_vec_env(fn, n_copies=3, n_processes=2, start_method="fork")
+    venv = make_vec_env(fn, n_copies=3, n_processes=2, start_method=start_method)
     try:
         remote = _rollout(venv, 8, seed=11)
         assert venv.get_attr("max_cycles") == [5] * 6
