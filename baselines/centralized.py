@@ -70,6 +70,10 @@ slots get far-away dummy boxes so the structure is fixed), for
   robots in attachment-angle order, closing (r_n, r_1) when the attachments go
   all round the load (angular gap < 180 deg).
 
+Not in the paper: neighbouring robots (attachment-angle order) keep their
+centres ``d_robot`` apart, since the simulated robots have a footprint
+(without it, teams of 8+ robots bumped into each other in the benchmark).
+
 Obstacles with more than ``max_obstacle_edges`` edges are replaced by their
 smallest enclosing rectangle aligned with one of their edges (a conservative,
 fixed-size stand-in); fewer edges are padded by repeating a face.
@@ -108,7 +112,7 @@ from .duality import (halfspaces_from_vertices, initial_duals, polygon_distance,
                       signed_area)
 from .parallel import SolveTask, SolverPool, solve_task
 
-__all__ = ["CentralizedConfig", "CentralizedPlanner", "CentralPlan", "CentralNLP", "team_shapes"]
+__all__ = ["CentralizedConfig", "CentralizedPlanner", "CentralPlan", "CentralNLP", "team_shapes", "neighbour_pairs"]
 
 
 # ----------------------------------------------------------------------------- config
@@ -129,6 +133,7 @@ class CentralizedConfig:
     mode_budget: modes per replan for n > enumerate_max_n (incl. previous best, all-taut, previous best with one flip).
     parallel: solve the modes in a forked process pool; workers: its size.
     d_load, d_team: clearances (m) of the load rectangle and of the robot-team polygon.
+    d_robot: minimum distance (m) between neighbouring robots' centres (0 = off; not in the paper).
     w_init_pos, w_init_vel: Q_init on positions/angles and on velocities.
     w_goal_pos, w_goal_theta: Q_goal on the load position and heading at the last knot.
     w_vel: Q_x on all velocities.  w_u: R.  w_tension: Q_t.  w_length: weight of (l0 - l_i)^2.
@@ -137,7 +142,7 @@ class CentralizedConfig:
     friction_eps_v (m/s), friction_eps_w (rad/s): smoothing of the friction sign functions.
     traction_envelope: bound |u_i| by the force-speed envelope (else by f_stall).  u_extra_accel: m/s^2 added to the bound (times m_r).
     tension_max_factor: T_i <= factor * f_stall.  omega_max: bound on the load's yaw rate (rad/s).
-    bounds_margin: m kept from the world bounds by the load centre and the robots.
+    bounds_margin: m kept from the world bounds by the robots (the load centre keeps at least its half-diagonal + 5 cm).
     max_iter, max_cpu_time: IPOPT limits per solve.  tol, acceptable_tol, acceptable_iter: IPOPT's termination
         (tol 1e-3 / acceptable_iter 2 took 3-13 % fewer iterations than 1e-4 / 5 on replayed replans, n = 3, 6, 12).
     feasibility_tol: the independent constraint check's tolerance.
@@ -161,6 +166,7 @@ class CentralizedConfig:
     workers: int = 2
     d_load: float = 0.15
     d_team: float = 0.35
+    d_robot: float = 0.6
     w_init_pos: float = 1000.0
     w_init_vel: float = 100.0
     w_goal_pos: float = 20.0
@@ -339,6 +345,20 @@ def team_shapes(attachments: np.ndarray, kind: str = "fan") -> list[tuple[int, .
     return shapes
 
 
+def neighbour_pairs(attachments: np.ndarray) -> list[tuple[int, int]]:
+    """Robots next to each other in attachment-angle order (closing pair when they go all round)."""
+    att = np.asarray(attachments, float)
+    n = len(att)
+    if n < 2:
+        return []
+    ang = np.arctan2(att[:, 1], att[:, 0])
+    order = [int(o) for o in np.argsort(ang)]
+    pairs = [(order[j], order[j + 1]) for j in range(n - 1)]
+    if n >= 3 and (ang[order[0]] + 2 * math.pi) - ang[order[-1]] < math.pi - 1e-6:
+        pairs.append((order[-1], order[0]))
+    return pairs
+
+
 def _fit_obstacle(V: np.ndarray, n_edges: int) -> tuple[np.ndarray, np.ndarray]:
     """(A, b) with exactly n_edges rows for a convex polygon (pad by repetition or enclose).
 
@@ -400,6 +420,7 @@ class CentralNLP:
         self.att = np.asarray(params.attachments, float)
         self.alpha = np.arctan2(self.att[:, 1], self.att[:, 0])
         self.shapes = team_shapes(self.att, cfg.team_polygon)
+        self.neighbour_pairs = neighbour_pairs(self.att)
         S = len(self.shapes)
         self.n_dual_obs = (E + 4 + 1) + S * (E + 1)
         self.nk = self.nx + 3 * n + M * self.n_dual_obs
@@ -499,12 +520,17 @@ class CentralNLP:
                     spd = ca.sqrt(ca.sumsqr(rvel[i]) + 1e-4)
                     cap = rp.f_stall * (1.0 - spd / rp.v_free) + rp.mass * cfg.u_extra_accel
                     rows_k += add(ca.sumsqr(u[:, i]) - cap**2, -ca.inf, 0.0)
-                    rows_k += add(cap, 0.0, ca.inf)
+                    if rp.v_sagittal_max >= rp.v_free:  # else the speed bound already keeps cap > 0
+                        rows_k += add(cap, 0.0, ca.inf)
                 else:
                     cap = rp.f_stall + rp.mass * cfg.u_extra_accel
                     rows_k += add(ca.sumsqr(u[:, i]), -ca.inf, cap**2)
                 if complementarity:
                     rows_k += add(T[i] * (l0 - ca.sqrt(l2[i])) - s_comp, -ca.inf, 0.0)
+            # neighbouring robots keep apart (not in the paper: its robots are points; ours have a size)
+            if cfg.d_robot > 0:
+                for i, j in self.neighbour_pairs:
+                    rows_k += add(ca.sumsqr(robots[i] - robots[j]), cfg.d_robot**2, ca.inf)
             # collision avoidance
             Gl, gl = ca.mtimes(ca.DM(box_loc), R.T), None
             gl = ca.DM(box_off) + ca.mtimes(Gl, x[0:2])
@@ -595,10 +621,14 @@ class CentralNLP:
         if world_bounds is not None:
             xmin, ymin, xmax, ymax = (float(v) for v in world_bounds)
             mg = self.cfg.bounds_margin
-            cols_x = [0] + [6 + 4 * i for i in range(n)]
-            cols_y = [1] + [7 + 4 * i for i in range(n)]
+            lp = self.params.load
+            mg_load = max(mg, 0.5 * math.hypot(lp.width, lp.height) + 0.05)  # any heading keeps the corners in
+            cols_x = [6 + 4 * i for i in range(n)]
+            cols_y = [7 + 4 * i for i in range(n)]
             lbx[:, cols_x], ubx[:, cols_x] = xmin + mg, xmax - mg
             lbx[:, cols_y], ubx[:, cols_y] = ymin + mg, ymax - mg
+            lbx[:, 0], ubx[:, 0] = xmin + mg_load, xmax - mg_load
+            lbx[:, 1], ubx[:, 1] = ymin + mg_load, ymax - mg_load
         if mode is not None:
             for i, taut in enumerate(mode):
                 if taut:

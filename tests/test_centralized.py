@@ -6,7 +6,7 @@ import multiprocessing as mp
 import numpy as np
 import pytest
 
-from baselines.centralized import CentralizedConfig, CentralizedPlanner, CentralPlan, team_shapes
+from baselines.centralized import CentralizedConfig, CentralizedPlanner, CentralPlan, neighbour_pairs, team_shapes
 from baselines.duality import polygon_distance
 from baselines.modes import all_modes, candidate_modes, select_best, switch_cost
 from cabletow_env.params import LoadParams, PhysicalParams
@@ -82,6 +82,8 @@ def check_plan(plan: CentralPlan, prm: PhysicalParams, cfg: CentralizedConfig, o
     assert np.abs(plan.cable_angle).max() <= math.pi / 2 + tol
     assert np.linalg.norm(plan.robot_vel, axis=-1).max() <= prm.robot.v_sagittal_max + tol
     assert np.linalg.norm(plan.force, axis=-1).max() <= prm.robot.f_stall + tol
+    for i, j in neighbour_pairs(np.asarray(prm.attachments)):
+        assert np.linalg.norm(plan.robots[:, i] - plan.robots[:, j], axis=-1).min() >= cfg.d_robot - tol
     # collision avoidance (9f), by vertex/edge geometry
     lw, lh = prm.load.width / 2, prm.load.height / 2
     box = np.array([[lw, lh], [-lw, lh], [-lw, -lh], [lw, -lh]])
@@ -116,6 +118,8 @@ def test_team_shapes_hand_cases():
     sh6 = team_shapes(PhysicalParams(n_robots=6).attachments)
     assert len(sh6) == 6 and all(t[0] == -1 for t in sh6)
     assert team_shapes(PhysicalParams(n_robots=6).attachments, "hull") == [(-1, 0, 1, 2, 3, 4, 5)]
+    assert neighbour_pairs(PhysicalParams(n_robots=3).attachments) == [(0, 1), (1, 2)]
+    assert len(neighbour_pairs(PhysicalParams(n_robots=6).attachments)) == 6
 
 
 def test_modes_enumeration_and_budget():
