@@ -20,7 +20,9 @@ Reported per team size and variant: median and max replan wall time, the
 median IPOPT CPU time summed over the modes of a replan (all processes: on a
 machine shared with other jobs the wall time of the parallel variant says
 little about its speed-up, the CPU sum says what work was done), the share of
-replans whose chosen plan succeeded, and IPOPT iterations per mode.
+replans whose chosen plan succeeded, IPOPT iterations per mode, and the
+median selection metric (12) of the chosen plan (lower is better; it compares
+the plans' quality across variants on the same snapshots).
 The first replan of an episode is cold (no warm start) and is included.
 """
 
@@ -46,7 +48,7 @@ TARGETS = {3: 0.25, 6: 1.5, 12: 3.0}  # s, median replan time targets on the 2-c
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--n", type=int, nargs="+", default=list(range(1, 13)), help="team sizes (1..12)")
-    p.add_argument("--replans", type=int, default=5, help="replans per team size")
+    p.add_argument("--replans", type=int, default=10, help="replans per team size (10 x 1 s takes the team through the gap)")
     p.add_argument("--replan-period", type=float, default=1.0, help="simulated seconds between replans")
     p.add_argument("--local-goal-distance", type=float, default=2.0, help="m ahead of the load")
     p.add_argument("--obstacle-radius", type=float, default=6.0, help="m: obstacles passed to the planner")
@@ -140,7 +142,7 @@ def bench_planner(n: int, args: argparse.Namespace, overrides: dict[str, Any], p
         planners[v] = CentralizedPlanner(params, cfg, seed=args.seed)
         build[v] = time.perf_counter() - t0
     rec: dict[str, Any] = {"n": n, "build_s": build, "config": base.to_dict(),
-                           "variants": {v: {"time_s": [], "cpu_s": [], "success": [], "iters": [], "n_solves": [], "n_failed": [],
+                           "variants": {v: {"time_s": [], "cpu_s": [], "metric12": [], "success": [], "iters": [], "n_solves": [], "n_failed": [],
                                             "mode": []} for v in variants},
                            "load_path": []}
     prev = {v: None for v in variants}
@@ -157,6 +159,7 @@ def bench_planner(n: int, args: argparse.Namespace, overrides: dict[str, Any], p
                 d = rec["variants"][v]
                 d["time_s"].append(plan.solve_time)
                 d["cpu_s"].append(float(sum(m.get("cpu", 0.0) for m in plan.per_mode)))
+                d["metric12"].append(float(plan.metric12))
                 d["success"].append(bool(plan.success))
                 d["iters"].append([int(m["iters"]) for m in plan.per_mode])
                 d["n_solves"].append(plan.n_solves)
@@ -191,6 +194,7 @@ def bench_planner(n: int, args: argparse.Namespace, overrides: dict[str, Any], p
         d["median_s"] = statistics.median(ts) if ts else float("nan")
         d["max_s"] = max(ts) if ts else float("nan")
         d["cpu_median_s"] = statistics.median(d["cpu_s"]) if ts else float("nan")
+        d["metric12_median"] = statistics.median(d["metric12"]) if ts else float("nan")
         d["success_rate"] = float(np.mean(d["success"])) if ts else float("nan")
         d["iters_median"] = statistics.median(its) if its else float("nan")
     return rec
@@ -241,7 +245,7 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix(n=n)
             results.append(bench_planner(n, args, overrides, bar))
     hdr = (f"{'n':>3} {'variant':<16} {'median s':>9} {'max s':>8} {'cpu med s':>9} {'success':>8} {'modes':>6} "
-           f"{'iters med':>9} {'build s':>8}")
+           f"{'iters med':>9} {'metric med':>10} {'build s':>8}")
     print(hdr)
     print("-" * len(hdr))
     for r in results:
@@ -249,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
             modes = statistics.median(d["n_solves"]) if d["n_solves"] else 0
             print(f"{r['n']:>3} {v:<16} {d['median_s']:>9.3f} {d['max_s']:>8.3f} {d['cpu_median_s']:>9.3f} "
                   f"{d['success_rate']:>8.2f} "
-                  f"{modes:>6.0f} {d['iters_median']:>9.0f} {r['build_s'][v]:>8.2f}")
+                  f"{modes:>6.0f} {d['iters_median']:>9.0f} {d['metric12_median']:>10.2f} {r['build_s'][v]:>8.2f}")
     for r in results:
         ep = r.get("episode", {})
         path = np.asarray(r["load_path"])

@@ -280,6 +280,7 @@ class CentralPlan:
     force: np.ndarray | None = None  # (N, n, 2) virtual inputs u_i
     start_time: float = 0.0  # snapshot time the plan starts at
     per_mode: list[dict[str, Any]] = field(default_factory=list)  # one record per solved mode
+    metric12: float = float("nan")  # the selection metric (12) without the switching penalty
 
     @property
     def n_robots(self) -> int:
@@ -910,7 +911,8 @@ class CentralizedPlanner:
             records.append({"mode": tuple(int(v) for v in eff_mode), "success": ok, "status": out["status"],
                             "iters": out["iters"], "time": out["time"], "cpu": out.get("cpu", 0.0),
                             "violation": out["violation"],
-                            "cost": out["cost"], "metric": out["metric"] + sw, "out": out})
+                            "cost": out["cost"], "metric": out["metric"] + sw, "metric12": out["metric"],
+                            "out": out})
         best = modes_mod.select_best(records)
         out = best["out"]
         sol = nlp.unpack(out["x"])
@@ -921,6 +923,7 @@ class CentralizedPlanner:
         plan = CentralPlan(
             t=np.arange(nlp.N) * cfg.dt, load=sol["load"], robots=sol["robots"], cable_angle=sol["cable_angle"],
             cable_length=sol["cable_length"], tension=sol["tension"], mode=best["mode"], metric=float(best["metric"]),
+            metric12=float(best["metric12"]),
             cost=float(best["cost"]), solve_time=time.perf_counter() - t_start, success=bool(best["success"]),
             status=status, n_solves=len(records), n_failed=n_failed, load_vel=sol["load_vel"],
             robot_vel=sol["robot_vel"], force=sol["force"], start_time=float(snap.time),
