@@ -92,6 +92,9 @@ DEFAULTS: dict[str, Any] = {
         "normalize_obs": True,
         "normalize_reward": True,
         "torch_threads": 1,
+        # Start from the network (and observation statistics) of a policy zip written by
+        # `cabletow train` (fine-tuning under a changed config, which --resume refuses); "" = fresh.
+        "init_from": "",
     },
 }
 
@@ -269,6 +272,25 @@ def _make_model(cfg: Mapping[str, Any], venv: Any, tb_dir: Path):
                        "log_std_init": p["log_std_init"], "activation_fn": torch.nn.Tanh},
         tensorboard_log=str(tb_dir), seed=cfg["train"]["seed"], device="cpu", verbose=0,
     )
+
+
+def _init_from(model: Any, venv: Any, path: str) -> None:
+    """Copy a trained policy's network weights and observation statistics into a fresh model."""
+    from .ppo_policy import PPOPolicy
+
+    src = PPOPolicy.load(path)
+    if src.obs_dim != model.observation_space.shape[0]:
+        raise ConfigError(f"train.init_from {path!r}: its network takes {src.obs_dim} observation values, "
+                          f"this config gives {model.observation_space.shape[0]}")
+    try:
+        model.policy.load_state_dict(src.model.policy.state_dict())
+    except RuntimeError as e:
+        raise ConfigError(f"train.init_from {path!r}: network shapes differ from ppo.net_arch ({e})") from e
+    norm = src.meta.get("normalize")
+    if norm and getattr(venv, "norm_obs", False):
+        venv.obs_rms.mean = np.asarray(norm["mean"], dtype=np.float64)
+        venv.obs_rms.var = np.asarray(norm["var"], dtype=np.float64)
+        venv.obs_rms.count = 1e6  # trust the loaded statistics; they still adapt
 
 
 # ---------------------------------------------------------------------------- evaluation
@@ -471,6 +493,8 @@ def train(cfg: dict[str, Any], run_dir: str | Path, resume: bool = False, progre
         (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
         venv = build_vec_env(cfg, stage=0)
         model = _make_model(cfg, venv, run_dir / "tb")
+        if t["init_from"]:
+            _init_from(model, venv, t["init_from"])
     model.tensorboard_log = str(run_dir / "tb")
     cb = TrainingCallback(cfg, run_dir, stage, t["total_timesteps"], progress, best_success=best)
     remaining = t["total_timesteps"] - model.num_timesteps

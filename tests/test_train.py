@@ -187,3 +187,24 @@ def test_training_env_rejects_unknown_randomized_quantity():
     cfg = T.resolve_config()
     with pytest.raises(ValueError, match="cannot randomize 'gravity'"):
         TrainingEnv(cfg["env"], cfg["observation"], {"gravity": [1.0, 2.0]})
+
+
+def test_init_from_copies_the_network_and_statistics(tmp_path):
+    from agents.train import _init_from, _make_model, build_vec_env
+
+    src_cfg = T.resolve_config(data=SHORT, sets=["train.total_timesteps=384", "train.checkpoint_every=100000"])
+    T.train(src_cfg, tmp_path / "src", progress=False)
+    src = PPOPolicy.load(tmp_path / "src" / "final.zip")
+    cfg = T.resolve_config(data=SHORT, sets=[f"train.init_from={tmp_path / 'src' / 'final.zip'}", "train.seed=9"])
+    venv = build_vec_env(cfg)
+    try:
+        model = _make_model(cfg, venv, tmp_path / "tb")
+        _init_from(model, venv, cfg["train"]["init_from"])
+        np.testing.assert_array_equal(venv.obs_rms.mean, np.asarray(src.meta["normalize"]["mean"]))
+        x = np.random.default_rng(0).normal(size=(4, src.obs_dim)).astype(np.float32)
+        np.testing.assert_allclose(model.predict(x, deterministic=True)[0], src.model.predict(x, deterministic=True)[0])
+        bad = T.resolve_config(data=SHORT, sets=["ppo.net_arch=[8]"])
+        with pytest.raises(ConfigError, match="network shapes differ"):
+            _init_from(_make_model(bad, venv, tmp_path / "tb2"), venv, cfg["train"]["init_from"])
+    finally:
+        venv.close()
