@@ -38,12 +38,20 @@ DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.
 
 
 class PPOPolicy(Policy):
-    """Deterministic shared-network policy from a PPO model (see module docs)."""
+    """Shared-network policy from a PPO model (see module docs).
+
+    ``deterministic=True`` (the default, what ``ppo:PATH`` gives) acts with the
+    Gaussian's mean; ``deterministic=False`` samples from it with a generator
+    seeded by ``reset(env, seed)``, so a sampled episode is reproducible too.
+    """
 
     name = "ppo"
 
-    def __init__(self, model: Any, meta: Mapping[str, Any] | None = None, path: str | None = None):
+    def __init__(self, model: Any, meta: Mapping[str, Any] | None = None, path: str | None = None,
+                 deterministic: bool = True):
         self.model = model
+        self.deterministic = bool(deterministic)
+        self._rng = np.random.default_rng(0)
         meta = dict(meta or {})
         self.path = path
         space = model.observation_space
@@ -66,10 +74,10 @@ class PPOPolicy(Policy):
         self._augment = True
 
     @classmethod
-    def load(cls, path: str | Path, device: str = "cpu", **kwargs: Any) -> "PPOPolicy":
+    def load(cls, path: str | Path, device: str = "cpu", deterministic: bool = True, **kwargs: Any) -> "PPOPolicy":
         """Load a checkpoint ``.zip``; clear ``ValueError`` when it is missing or unreadable."""
         if kwargs:
-            raise ValueError(f"PPOPolicy.load got unknown argument(s) {sorted(kwargs)}; allowed: device")
+            raise ValueError(f"PPOPolicy.load got unknown argument(s) {sorted(kwargs)}; allowed: device, deterministic")
         p = Path(path)
         if not p.exists() and p.suffix != ".zip" and p.with_suffix(".zip").exists():
             p = p.with_suffix(".zip")
@@ -83,11 +91,12 @@ class PPOPolicy(Policy):
             model = PPO.load(str(p), device=device)
         except Exception as e:  # SB3 raises many kinds for a damaged archive
             raise ValueError(f"PPO checkpoint {str(p)!r} is corrupt or not an SB3 PPO model: {type(e).__name__}: {e}") from e
-        return cls(model, getattr(model, META_KEY, None), path=str(p))
+        return cls(model, getattr(model, META_KEY, None), path=str(p), deterministic=deterministic)
 
     # -- Policy API -----------------------------------------------------------
     def reset(self, env: Any, seed: int | None = None) -> None:
         self.env = env
+        self._rng = np.random.default_rng(seed)
         wp = self.waypoint_cfg
         self.features = WaypointFeatures(k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
                                          replan_distance=wp["replan_distance"])
@@ -131,7 +140,14 @@ class PPOPolicy(Policy):
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:
-            actions, _ = self.model.predict(batch, deterministic=True)
+            if self.deterministic:
+                actions, _ = self.model.predict(batch, deterministic=True)
+            else:
+                with torch.no_grad():
+                    obs_t, _ = self.model.policy.obs_to_tensor(batch)
+                    dist = self.model.policy.get_distribution(obs_t).distribution
+                    mean, std = dist.mean.numpy(), dist.stddev.numpy()
+                actions = mean + std * self._rng.standard_normal(mean.shape)
         finally:
             torch.set_num_threads(threads)
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)

@@ -116,22 +116,28 @@ def test_trained_with_three_runs_on_other_team_sizes(checkpoint, n):
 
 
 def test_waypoints_are_relative_to_the_robot():
-    """Hand check: open field, load at the origin, path along +x; robot 1 (front) faces +x at x = 1.25."""
+    """Hand check: load at the origin, goal (6, 0) in the open field, so the A* path runs along +x."""
+    import dataclasses
+    import math
+
+    from cabletow_env.snapshot import BodyState
+
     env = cabletow_v0.parallel_env(scenario="open_field")
     env.reset(seed=0)
     snap = env.unwrapped.snapshot()
+    robots = (BodyState(0.0, -1.23, -math.pi / 2, 0, 0, 0),  # right, facing -y
+              BodyState(1.23, 0.0, 0.0, 0, 0, 0),             # front, facing +x
+              BodyState(0.0, 1.23, math.pi / 2, 0, 0, 0))     # left, facing +y
+    snap = dataclasses.replace(snap, load=BodyState(0.0, 0.0, 0.0, 0, 0, 0), robots=robots, goal=(6.0, 0.0))
     f = WaypointFeatures(k=2, spacing=1.0, clip=6.0)
-    feats = f(snap).reshape(3, 2, 2)
-    front = snap.robots[1]
-    assert front.theta == pytest.approx(0.0, abs=1e-6)
-    # waypoints at x = 1, 2 on the load's path; the front robot sits near x = 0.25 + 0.98 * 1.0
-    np.testing.assert_allclose(feats[1, :, 0], [1.0 - front.x, 2.0 - front.x], atol=0.05)
-    np.testing.assert_allclose(feats[1, :, 1], [0.0, 0.0], atol=0.05)
-    # the right robot (robot 0) faces -y: a point ahead in +x is on its left (+y in its frame)
-    right = snap.robots[0]
-    assert right.theta == pytest.approx(-np.pi / 2, abs=1e-6)
-    np.testing.assert_allclose(feats[0, :, 1], [1.0 - right.x, 2.0 - right.x], atol=0.05)
-    np.testing.assert_allclose(feats[0, :, 0], [right.y, right.y], atol=0.05)
+    feats = f(snap).reshape(3, 2, 2)  # robot, waypoint, (x forward, y left)
+    # waypoints (1, 0) and (2, 0) seen from each robot
+    np.testing.assert_allclose(feats[1], [[-0.23, 0.0], [0.77, 0.0]], atol=0.05)
+    np.testing.assert_allclose(feats[0], [[-1.23, 1.0], [-1.23, 2.0]], atol=0.05)
+    np.testing.assert_allclose(feats[2], [[-1.23, -1.0], [-1.23, -2.0]], atol=0.05)
+    # clipping
+    g = WaypointFeatures(k=2, spacing=1.0, clip=1.5)
+    assert np.all(np.abs(g(snap)) <= 1.5) and g(snap).reshape(3, 2, 2)[0, 1, 1] == pytest.approx(1.5)
     with pytest.raises(ValueError, match="spacing"):
         WaypointFeatures(spacing=0)
 
@@ -175,3 +181,22 @@ def test_brief_ppo_beats_random_on_an_easy_setting(tmp_path):
     rnd = T.evaluate_policy(RandomPolicy(), cfg["env"], str(scen), seeds)
     assert ppo["success_rate"] > rnd["success_rate"], json.dumps({"ppo": ppo, "random": rnd})
     assert ppo["success_rate"] >= 0.5
+
+
+def test_sampling_mode_is_seeded(checkpoint):
+    env = cabletow_v0.parallel_env(scenario="open_field")
+
+    def first_actions(seed):
+        pol = PPOPolicy.load(checkpoint, deterministic=False)
+        obs, _ = env.reset(seed=seed)
+        pol.reset(env, seed=seed)
+        return np.stack([pol.act(obs)[a] for a in sorted(obs)])
+
+    np.testing.assert_array_equal(first_actions(1), first_actions(1))
+    assert not np.array_equal(first_actions(1), first_actions(2))
+    det = PPOPolicy.load(checkpoint)
+    obs, _ = env.reset(seed=1)
+    det.reset(env, seed=1)
+    assert not np.array_equal(np.stack([det.act(obs)[a] for a in sorted(obs)]), first_actions(1))
+    with pytest.raises(ValueError, match="unknown argument"):
+        PPOPolicy.load(checkpoint, temperature=2)
