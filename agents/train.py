@@ -63,6 +63,9 @@ DEFAULTS: dict[str, Any] = {
     # Curriculum: list of stages {scenario, until_step (agent steps) and/or until_success (eval success rate)}.
     # The last stage runs to the end. Empty list: train on env.scenario throughout.
     "curriculum": [],
+    # Training-side reward shaping (potential-based, added to the env's reward during training only):
+    # path_progress x decrease of the load's arc length to go along the A* path.
+    "shaping": {"path_progress": 0.0},
     # Domain randomization: [low, high] uniform ranges, [] = off.
     "randomize": {"load_mass": [], "mu_tan": [], "cable_length": []},
     "ppo": {
@@ -224,7 +227,8 @@ class _EnvFactory:
     def __call__(self) -> Any:
         from .training_env import TrainingEnv
 
-        return TrainingEnv(self.cfg["env"], self.cfg["observation"], self.cfg["randomize"], scenario=self.scenario)
+        return TrainingEnv(self.cfg["env"], self.cfg["observation"], self.cfg["randomize"], scenario=self.scenario,
+                           path_progress=self.cfg["shaping"]["path_progress"])
 
 
 def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = None):

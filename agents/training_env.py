@@ -9,6 +9,9 @@
 * draws the randomized physical parameters (load mass, load-ground friction,
   cable length) uniformly from their ranges and passes them to the env as
   ``physics`` overrides (the env's documented configuration route);
+* optionally adds a potential-based shaping reward ``path_progress`` x (decrease of the
+  load's arc length to go along the A* path), so detours the path takes around obstacles
+  are not penalized by the env's straight-line progress term;
 * rebuilds the inner env only when the scenario or the physics changed, and
   resets it with a seed drawn from its own generator (seeded by ``reset(seed)``),
   so a run is reproducible from the VecEnv's seed.
@@ -27,7 +30,7 @@ from pettingzoo import ParallelEnv
 
 from .observation import WaypointObservation
 
-__all__ = ["TrainingEnv", "RANDOMIZABLE", "physics_overrides", "make_cabletow"]
+__all__ = ["TrainingEnv", "RANDOMIZABLE", "physics_overrides", "make_cabletow", "path_length_to_go"]
 
 #: Randomizable quantity -> where it goes in the env's ``physics`` overrides.
 RANDOMIZABLE = {
@@ -49,6 +52,20 @@ def physics_overrides(values: Mapping[str, float], load_preset: str) -> dict[str
             group, key = RANDOMIZABLE[name]
             out.setdefault(group, {})[key] = float(v)
     return out
+
+
+def path_length_to_go(path: np.ndarray, position: np.ndarray) -> float:
+    """Arc length of the polyline ``path`` (K, >=2) after the point closest to ``position`` (m)."""
+    p = np.asarray(path, dtype=float)[:, :2]
+    q = np.asarray(position, dtype=float)[:2]
+    if len(p) == 1:
+        return float(np.linalg.norm(q - p[0]))
+    seg = p[1:] - p[:-1]
+    seglen = np.linalg.norm(seg, axis=1)
+    f = np.clip(np.einsum("ij,ij->i", q - p[:-1], seg) / np.maximum(seglen**2, 1e-18), 0.0, 1.0)
+    d = np.linalg.norm(p[:-1] + f[:, None] * seg - q, axis=1)
+    k = int(np.argmin(d))
+    return float((1.0 - f[k]) * seglen[k] + seglen[k + 1:].sum())
 
 
 def _deep_merge(a: dict[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
@@ -82,7 +99,11 @@ class TrainingEnv(ParallelEnv):
     metadata = {"name": "cabletow_training", "render_modes": []}
 
     def __init__(self, env_cfg: Mapping[str, Any], obs_cfg: Mapping[str, Any],
-                 randomize: Mapping[str, Any] | None = None, scenario: str | None = None):
+                 randomize: Mapping[str, Any] | None = None, scenario: str | None = None,
+                 path_progress: float = 0.0):
+        self.path_progress = float(path_progress)
+        self._to_go: float | None = None
+        self._path_id: int | None = None
         self.env_cfg = dict(env_cfg)
         self.obs_cfg = dict(obs_cfg)
         self.randomize = {k: tuple(map(float, v)) for k, v in (randomize or {}).items() if v}
@@ -140,12 +161,25 @@ class TrainingEnv(ParallelEnv):
                 raise RuntimeError("the team changed between curriculum stages; n_robots must stay fixed")
         obs, infos = self._inner.reset(seed=int(self.rng.integers(2**31 - 1)), options=options)
         self.agents = list(self._inner.agents)
+        self._to_go, self._path_id = self._path_to_go()
         return obs, infos
 
+    def _path_to_go(self) -> tuple[float, int]:
+        """Arc length of the A* load path left after the load's closest point on it (m), and the path's id."""
+        path = self._inner.features.path
+        return path_length_to_go(path, self._inner.unwrapped.snapshot().load.position), id(path)
+
     def step(self, actions):
-        out = self._inner.step(actions)
+        obs, rew, term, trunc, infos = self._inner.step(actions)
         self.agents = list(self._inner.agents)
-        return out
+        if self.path_progress:
+            to_go, pid = self._path_to_go()
+            # potential-based shaping (Ng et al. 1999) with the path's arc length to go as the potential;
+            # skipped on the step where the path was replanned (the potential changed meaning)
+            bonus = self.path_progress * (self._to_go - to_go) if pid == self._path_id else 0.0
+            self._to_go, self._path_id = to_go, pid
+            rew = {a: r + bonus for a, r in rew.items()}
+        return obs, rew, term, trunc, infos
 
     def close(self) -> None:
         self._inner.close()

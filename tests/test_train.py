@@ -208,3 +208,34 @@ def test_init_from_copies_the_network_and_statistics(tmp_path):
             _init_from(_make_model(bad, venv, tmp_path / "tb2"), venv, cfg["train"]["init_from"])
     finally:
         venv.close()
+
+
+def test_path_length_to_go_by_hand():
+    from agents.training_env import path_length_to_go
+
+    path = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 3.0, 0.0]])  # 2 m along x, then 3 m along y
+    assert path_length_to_go(path, [1.0, 0.5]) == pytest.approx(4.0)
+    assert path_length_to_go(path, [2.5, 1.0]) == pytest.approx(2.0)
+    assert path_length_to_go(path, [-1.0, 0.0]) == pytest.approx(5.0)
+    assert path_length_to_go(path, [9.0, 9.0]) == pytest.approx(0.0)
+
+
+def test_path_progress_shaping_adds_weight_times_path_progress():
+    cfg = T.resolve_config()
+    plain = TrainingEnv(cfg["env"], cfg["observation"])
+    shaped = TrainingEnv(cfg["env"], cfg["observation"], path_progress=2.0)
+    plain.reset(seed=4)
+    shaped.reset(seed=4)
+    before = shaped._to_go
+    act = {a: np.array([1.0, 0.0, 0.0], np.float32) for a in plain.agents}
+    act["robot_0"] = np.array([0.0, 1.0, 0.0], np.float32)  # the right robot faces -y: move left = forward
+    act["robot_2"] = np.array([0.0, -1.0, 0.0], np.float32)
+    for _ in range(30):
+        _, r0, *_ = plain.step(act)
+        _, r1, *_ = shaped.step(act)
+    _, r0, *_ = plain.step(act)
+    prev = shaped._to_go
+    _, r1, *_ = shaped.step(act)
+    assert shaped._to_go < before  # the load moved along the path
+    assert r1["robot_0"] - r0["robot_0"] == pytest.approx(2.0 * (prev - shaped._to_go), abs=1e-9)
+    assert r1["robot_0"] != r0["robot_0"]
