@@ -2,8 +2,10 @@
 
 ``ScriptedPolicy``: every robot walks toward a point one cable length (plus a
 small pull margin) ahead of its attachment point, in the direction from the
-load to the goal, facing that direction.  All cables end up taut and parallel,
-pulling straight at the goal; there is no obstacle avoidance and no planning.
+load to the goal, facing that direction.  The direction is fanned out by up to
+``fan_deg`` toward the side of the robot's attachment (so that robots whose
+attachments sit side by side do not walk into each other); all cables end up
+taut, pulling at the goal; there is no obstacle avoidance and no planning.
 It is the lower bound in every comparison.
 """
 
@@ -25,11 +27,15 @@ def _wrap(a):
 class ScriptedPolicy(Policy):
     name = "scripted"
 
-    def __init__(self, gain: float = 2.0, yaw_gain: float = 2.0, pull_margin: float = 0.5, slow_radius: float = 1.0):
+    def __init__(self, gain: float = 2.0, yaw_gain: float = 2.0, pull_margin: float = 0.5, slow_radius: float = 1.0,
+                 fan_deg: float = 25.0):
         for k, v in dict(gain=gain, yaw_gain=yaw_gain, pull_margin=pull_margin, slow_radius=slow_radius).items():
             if not np.isfinite(v) or v <= 0:
                 raise ValueError(f"ScriptedPolicy: {k} must be a positive number, got {v!r}")
+        if not np.isfinite(fan_deg) or not 0 <= fan_deg < 90:
+            raise ValueError(f"ScriptedPolicy: fan_deg must be in [0, 90), got {fan_deg!r}")
         self.gain, self.yaw_gain, self.pull_margin, self.slow_radius = gain, yaw_gain, pull_margin, slow_radius
+        self.fan = np.radians(fan_deg)
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         snap = self.env.unwrapped.snapshot()
@@ -46,7 +52,10 @@ class ScriptedPolicy(Policy):
             i = int(agent.rsplit("_", 1)[1])
             r = snap.robots[i]
             att = np.asarray(snap.cables[i].attachment_world)
-            target = att + (p.cable.length + self.pull_margin) * u
+            # lateral position of the attachment across the pulling direction, in [-1, 1]
+            side = float(np.dot(att - load, [-u[1], u[0]])) / (0.5 * max(p.load.width, p.load.height))
+            d = heading + self.fan * np.clip(side, -1.0, 1.0)
+            target = att + (p.cable.length + self.pull_margin) * np.array([np.cos(d), np.sin(d)])
             v_world = self.gain * (target - r.position)
             c, s = np.cos(r.theta), np.sin(r.theta)
             v_robot = np.array([c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1]])

@@ -103,7 +103,7 @@ def test_premise_one_robot_cannot_move_heavy_load():
 def test_premise_three_robots_move_heavy_load_at_derived_speed():
     # 3 * 10 * (1 - v/1.5) = 0.5 * 5 * 9.81  ->  v = 0.274 m/s, each cable carrying 24.525/3 = 8.18 N
     env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, load="heavy", lidar=False, max_cycles=1000)
-    snap = _run(env, ScriptedPolicy(), 200)
+    snap = _run(env, ScriptedPolicy(fan_deg=0.0), 200)  # all cables parallel
     assert snap.load.x > 1.0
     assert snap.load.vx == pytest.approx(0.274, rel=0.12)
     total = sum(c.tension for c in snap.cables)
@@ -119,7 +119,7 @@ def test_premise_one_robot_moves_nominal_load_slowly():
     s1 = _run(one, [1.0, 0.0, 0.0], 160)
     assert s1.load.vx == pytest.approx(0.764, rel=0.04)
     three = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, load="nominal", lidar=False)
-    s3 = _run(three, ScriptedPolicy(pull_margin=1.0, slow_radius=1e-3), 100)
+    s3 = _run(three, ScriptedPolicy(pull_margin=1.0, slow_radius=1e-3, fan_deg=0.0), 100)
     assert s3.load.vx > 0.9
 
 
