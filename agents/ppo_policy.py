@@ -37,6 +37,24 @@ META_KEY = "cabletow_meta"
 DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0}
 
 
+SHIPPED_DIR = Path(__file__).resolve().parent / "checkpoints"
+
+
+def _resolve_checkpoint(p: Path) -> Path:
+    """``p`` itself, else with ``.zip`` added, else a shipped checkpoint: ``agents/checkpoints/X.zip``
+    (as written from a source checkout) or a bare name ``X`` resolve inside the installed package."""
+    candidates = [p, p.with_suffix(".zip")] if p.suffix != ".zip" else [p]
+    parts = p.parts
+    if len(parts) >= 2 and parts[-2] == "checkpoints" and (len(parts) == 2 or parts[-3] == "agents"):
+        candidates.append(SHIPPED_DIR / p.name)
+    if len(parts) == 1:
+        candidates += [SHIPPED_DIR / p.name, SHIPPED_DIR / f"{p.name}.zip"]
+    for c in candidates:
+        if c.is_file():
+            return c
+    return p
+
+
 class PPOPolicy(Policy):
     """Shared-network policy from a PPO model (see module docs).
 
@@ -78,9 +96,7 @@ class PPOPolicy(Policy):
         """Load a checkpoint ``.zip``; clear ``ValueError`` when it is missing or unreadable."""
         if kwargs:
             raise ValueError(f"PPOPolicy.load got unknown argument(s) {sorted(kwargs)}; allowed: device, deterministic")
-        p = Path(path)
-        if not p.exists() and p.suffix != ".zip" and p.with_suffix(".zip").exists():
-            p = p.with_suffix(".zip")
+        p = _resolve_checkpoint(Path(path))
         if not p.is_file():
             raise ValueError(f"PPO checkpoint not found: {str(path)!r} (expected a .zip written by 'cabletow train')")
         if not zipfile.is_zipfile(p):

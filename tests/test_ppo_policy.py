@@ -200,3 +200,16 @@ def test_sampling_mode_is_seeded(checkpoint):
     assert not np.array_equal(np.stack([det.act(obs)[a] for a in sorted(obs)]), first_actions(1))
     with pytest.raises(ValueError, match="unknown argument"):
         PPOPolicy.load(checkpoint, temperature=2)
+
+
+def test_shipped_checkpoint_resolves_from_any_directory(tmp_path, monkeypatch):
+    from agents.ppo_policy import SHIPPED_DIR
+
+    if not (SHIPPED_DIR / "open_field.zip").is_file():
+        pytest.skip("no shipped open_field checkpoint")
+    monkeypatch.chdir(tmp_path)
+    for name in ("agents/checkpoints/open_field.zip", "open_field", "open_field.zip"):
+        pol = make_policy(f"ppo:{name}")
+        assert pol.path == str(SHIPPED_DIR / "open_field.zip")
+    with pytest.raises(ValueError, match="not found"):
+        make_policy("ppo:agents/checkpoints/no_such_policy.zip")
