@@ -733,9 +733,15 @@ class CentralizedPlanner:
         self._slots: list[np.ndarray | None] = [None] * self.cfg.max_obstacles
         self._last_mode: tuple[int, ...] | None = None
         self._pool: SolverPool | None = None
+        #: why the process pool could not be started (then the modes are solved in this process), else None
+        self.pool_error: str | None = None
         if self.cfg.parallel and self.cfg.workers > 1 and self.cfg.modes == "enumerate":
             # forked AFTER the solver is built: the children inherit it
-            self._pool = SolverPool(self.nlp, self.cfg.workers)
+            try:
+                self._pool = SolverPool(self.nlp, self.cfg.workers)
+            except (AssertionError, OSError, RuntimeError) as exc:  # e.g. inside a daemonic worker process
+                self.pool_error = f"{type(exc).__name__}: {exc}"
+                self._pool = None
 
     # context manager / cleanup
     def __enter__(self) -> "CentralizedPlanner":

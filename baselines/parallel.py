@@ -6,6 +6,11 @@ and CasADi ``map`` with threads gave ~1.2x on 2 cores, a forked process pool
 (the children inherit the built ``nlpsol``; nothing is pickled but numbers).
 Workers are stopped by :meth:`SolverPool.close`, and the pool is rebuilt when a
 worker dies or a batch times out (the affected solves are reported as failed).
+
+Caveat measured with ``cabletow bench planner``: on the shared 2-core machine
+under a load average of 3-6 (other jobs running) the pool gave no speed-up
+over solving the modes one after another (the summed worker CPU time equalled
+the wall time): the pool only helps when cores are free.
 """
 
 from __future__ import annotations
