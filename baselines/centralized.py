@@ -144,7 +144,8 @@ class CentralizedConfig:
     tension_max_factor: T_i <= factor * f_stall.  omega_max: bound on the load's yaw rate (rad/s).
     bounds_margin: m kept from the world bounds by the robots (the load centre keeps at least its half-diagonal + 5 cm).
     max_iter, max_cpu_time: IPOPT limits per solve.  tol, acceptable_tol, acceptable_iter: IPOPT's termination
-        (tol 1e-3 / acceptable_iter 2 took 3-13 % fewer iterations than 1e-4 / 5 on replayed replans, n = 3, 6, 12).
+        (tol 1e-3 / acceptable_iter 2 took 3-13 % fewer iterations than 1e-4 / 5 on replayed replans, n = 3, 6, 12;
+        acceptable_tol 1 with acceptable_constr_viol_tol = feasibility_tol / 2 another 13-15 %, n = 3, 6).
     feasibility_tol: the independent constraint check's tolerance.
     scholtes: relaxation sequence s for modes="complementarity".  complementarity_max_time: cap (s) of that sequence.
     warm_start: reuse the previous solution of the same mode.
@@ -188,7 +189,7 @@ class CentralizedConfig:
     max_iter: int = 150
     max_cpu_time: float = 2.0
     tol: float = 1e-3
-    acceptable_tol: float = 1e-2
+    acceptable_tol: float = 1.0
     acceptable_iter: int = 2
     feasibility_tol: float = 2e-3
     scholtes: tuple[float, ...] = (1e-1, 1e-2, 1e-3)
@@ -601,6 +602,8 @@ class CentralNLP:
         base = {
             "print_level": 0, "sb": "yes", "max_iter": int(cfg.max_iter), "max_cpu_time": float(cfg.max_cpu_time),
             "tol": float(cfg.tol), "acceptable_tol": float(cfg.acceptable_tol), "acceptable_iter": int(cfg.acceptable_iter),
+            # an "acceptable" stop must still be feasible enough for the independent check
+            "acceptable_constr_viol_tol": 0.5 * float(cfg.feasibility_tol),
         }
         # ONE solver for every mode and for cold and warm starts.  warm_start_init_point with a small
         # mu_init is used for cold starts too (zero multipliers, pushed off their bounds): on replayed
