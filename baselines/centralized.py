@@ -892,6 +892,8 @@ class CentralizedPlanner:
         x_init = self._x_init(snap)
         A, b, polys, n_real = self._obstacles(snap, goal, obstacles)
         nlp, cfg = self.nlp, self.cfg
+        if prev is not None and len(prev.mode) != self.n:
+            raise ValueError(f"prev plan has {len(prev.mode)} cables, this planner was built for n_robots={self.n}")
         prev_mode = tuple(prev.mode) if prev is not None else self._last_mode
 
         if cfg.modes == "complementarity":

@@ -180,6 +180,12 @@ def test_bad_inputs_raise_clear_errors(planner3):
         planner3.plan(make_snap(3), np.array([1.0]), [])
     with pytest.raises(ValueError, match="mode"):
         planner3.solve_mode(make_snap(3), np.array([1.0, 0.0]), [], (1, 2, 0))
+    z = np.zeros((2, 1))
+    other = CentralPlan(np.arange(2.0), np.zeros((2, 3)), np.zeros((2, 1, 2)), z, z, z, (1,), 0, 0, 0, True, "", 1, 0)
+    with pytest.raises(ValueError, match="prev plan"):
+        planner3.plan(make_snap(3), np.array([1.0, 0.0]), [], prev=other)
+    with pytest.raises(ValueError, match="obstacles"):
+        planner3.plan(make_snap(3), np.array([1.0, 0.0]), [np.zeros((2, 2))])
 
 
 def test_shifted_plan_hand_numbers():
