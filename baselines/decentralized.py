@@ -74,7 +74,7 @@ class DecentralizedConfig:
     accel_max: float = 2.0  # m/s^2 (planning bound; the controller's traction limit acts in the sim)
     alpha_max: float = 10.0  # rad/s^2
     n_obstacles: int = 3  # environment obstacle slots (nearest)
-    n_robots: int = 2  # other-robot slots (nearest)
+    n_robots: int = 4  # other-robot slots (nearest; the expert uses min(this, n - 1))
     max_vertices: int = 8  # vertex slots per obstacle; larger polygons use their bounding box
     shared_duals: bool = True  # one (lam, eps) per obstacle for the whole horizon (see module docs)
     obstacle_radius: float = 3.0  # m: obstacles farther than this from the robot are left out

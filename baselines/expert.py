@@ -149,7 +149,9 @@ class ExpertPolicy(Policy):
             self.close()
             self.centralized = self._make_centralized(params)
             self._central_key = key
-            self.decentralized = [DecentralizedPlanner(params, self.dec_cfg) for _ in range(snap.n_robots)]
+            # other-robot slots: at most the configured number, and no more than there are other robots
+            dcfg = dataclasses.replace(self.dec_cfg, n_robots=min(self.dec_cfg.n_robots, snap.n_robots - 1))
+            self.decentralized = [DecentralizedPlanner(params, dcfg) for _ in range(snap.n_robots)]
         for d in self.decentralized:
             d.reset()
         perceived = self._perceive(snap)

@@ -30,7 +30,7 @@ decentralized:               # baselines.decentralized.DecentralizedConfig
   accel_max: 2.0
   alpha_max: 10.0
   n_obstacles: 3
-  n_robots: 2
+  n_robots: 4                # other-robot slots (the expert uses min(this, n - 1))
   max_vertices: 8
   obstacle_radius: 3.0
   fallback_decay: 0.5
