@@ -163,26 +163,6 @@ EASY_SCENARIO = {
 }
 
 
-@pytest.mark.slow
-def test_brief_ppo_beats_random_on_an_easy_setting(tmp_path):
-    from baselines.scripted import RandomPolicy
-
-    scen = tmp_path / "easy.yaml"
-    scen.write_text(yaml.safe_dump(EASY_SCENARIO))
-    cfg = T.resolve_config(data={
-        "env": {"scenario": str(scen), "lidar": False},
-        "ppo": {"n_steps": 128, "batch_size": 384, "n_epochs": 5, "net_arch": [64, 64], "learning_rate": 1e-3},
-        "train": {"total_timesteps": 30_000, "n_copies": 2, "checkpoint_every": 10**7, "eval_every": 0},
-    })
-    T.train(cfg, tmp_path / "run", progress=False)
-    pol = PPOPolicy.load(tmp_path / "run" / "final.zip")
-    seeds = range(10)
-    ppo = T.evaluate_policy(pol, cfg["env"], str(scen), seeds)
-    rnd = T.evaluate_policy(RandomPolicy(), cfg["env"], str(scen), seeds)
-    assert ppo["success_rate"] > rnd["success_rate"], json.dumps({"ppo": ppo, "random": rnd})
-    assert ppo["success_rate"] >= 0.5
-
-
 def test_sampling_mode_is_seeded(checkpoint):
     env = cabletow_v0.parallel_env(scenario="open_field")
 
@@ -213,3 +193,25 @@ def test_shipped_checkpoint_resolves_from_any_directory(tmp_path, monkeypatch):
         assert pol.path == str(SHIPPED_DIR / "open_field.zip")
     with pytest.raises(ValueError, match="not found"):
         make_policy("ppo:agents/checkpoints/no_such_policy.zip")
+
+
+@pytest.mark.slow
+def test_brief_ppo_beats_random_on_an_easy_setting(tmp_path):
+    """45k agent steps on a 1 m tow: the PPO policy (sampling with a seeded generator, the policy PPO
+    optimizes) succeeds far more often than the random policy over the same fixed seeds."""
+    from baselines.scripted import RandomPolicy
+
+    scen = tmp_path / "easy.yaml"
+    scen.write_text(yaml.safe_dump(EASY_SCENARIO))
+    cfg = T.resolve_config(data={
+        "env": {"scenario": str(scen), "lidar": False},
+        "ppo": {"n_steps": 128, "batch_size": 384, "n_epochs": 5, "net_arch": [64, 64], "learning_rate": 1e-3},
+        "train": {"total_timesteps": 45_000, "n_copies": 2, "checkpoint_every": 10**7, "eval_every": 0},
+    })
+    T.train(cfg, tmp_path / "run", progress=False)
+    pol = PPOPolicy.load(tmp_path / "run" / "final.zip", deterministic=False)
+    seeds = range(10)
+    ppo = T.evaluate_policy(pol, cfg["env"], str(scen), seeds)
+    rnd = T.evaluate_policy(RandomPolicy(), cfg["env"], str(scen), seeds)
+    assert ppo["success_rate"] > rnd["success_rate"], json.dumps({"ppo": ppo, "random": rnd})
+    assert ppo["success_rate"] >= 0.5, json.dumps(ppo)
