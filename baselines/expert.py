@@ -206,7 +206,9 @@ class ExpertPolicy(Policy):
             self.m["stop_commands"] += 1
             return zero
         obstacles = list(snap.obstacles) + wall_boxes(snap.bounds)
-        load_poly = snap.load_corners()
+        lp_ = snap.params.load
+        load_poly = swept_box(snap.load.x, snap.load.y, snap.load.theta, snap.load.vx, snap.load.vy,
+                              lp_.width, lp_.height, self.dec_cfg.horizon * self.dec_cfg.dt)
         rp = snap.params.robot
         sweep = self.dec_cfg.horizon * self.dec_cfg.dt
         robots_poly = [swept_box(r.x, r.y, r.theta, r.vx, r.vy, rp.length, rp.width, sweep) for r in snap.robots]
@@ -244,7 +246,11 @@ class ExpertPolicy(Policy):
         if getattr(self.plan, "robot_vel", None) is not None:
             vel = self.plan.sample(tau_now + horizon, self.plan.robot_vel)[i]
         if vel is not None and float(np.hypot(*vel)) > self.cfg["heading_speed_min"]:
+            # face along the motion, forwards or backwards, whichever needs the smaller turn
+            # (sagittal speed is limited alike both ways; a rear robot should not turn around)
             phi = math.atan2(vel[1], vel[0])
+            if abs(_wrap(phi - pose[2])) > math.pi / 2:
+                phi = _wrap(phi + math.pi)
         else:
             phi = pose[2]
         return np.array([g[0], g[1], pose[2] + _wrap(phi - pose[2])])

@@ -5,7 +5,7 @@ replan_period: 1.0           # s of sim time between centralized replans (Algori
 local_goal_distance: 2.0     # m ahead of the load on the global path (paper Fig. 8: 2 m)
 goal_stop_fraction: 0.5      # stop commanding once the load is within this fraction of the goal tolerance
 obstacle_radius: 6.0         # m: obstacles farther than this from the load are not passed to the centralized planner
-heading_speed_min: 0.1       # m/s: below this planned speed a robot keeps its heading, above it faces its motion
+heading_speed_min: 0.1       # m/s: below this planned speed a robot keeps its heading; above it, it faces along its motion, forwards or backwards
 global_planner:              # baselines.global_planner.GlobalPlanner
   resolution: 0.1
   theta_bins: 16
