@@ -282,6 +282,7 @@ class CentralPlan:
     start_time: float = 0.0  # snapshot time the plan starts at
     per_mode: list[dict[str, Any]] = field(default_factory=list)  # one record per solved mode
     metric12: float = float("nan")  # the selection metric (12) without the switching penalty
+    n_obstacles: int = 0  # real obstacles in the problem's slots (the rest were far-away dummies)
 
     @property
     def n_robots(self) -> int:
@@ -890,7 +891,7 @@ class CentralizedPlanner:
             th_goal, w_th = th_now, 0.0
         goal = np.array([goal_in[0], goal_in[1], th_goal])
         x_init = self._x_init(snap)
-        A, b, polys, n_real = self._obstacles(snap, goal, obstacles)
+        A, b, _, n_real = self._obstacles(snap, goal, obstacles)
         nlp, cfg = self.nlp, self.cfg
         if prev is not None and len(prev.mode) != self.n:
             raise ValueError(f"prev plan has {len(prev.mode)} cables, this planner was built for n_robots={self.n}")
@@ -938,7 +939,7 @@ class CentralizedPlanner:
             cost=float(best["cost"]), solve_time=time.perf_counter() - t_start, success=bool(best["success"]),
             status=status, n_solves=len(records), n_failed=n_failed, load_vel=sol["load_vel"],
             robot_vel=sol["robot_vel"], force=sol["force"], start_time=float(snap.time),
-            per_mode=[{k: v for k, v in r.items() if k != "out"} for r in records],
+            per_mode=[{k: v for k, v in r.items() if k != "out"} for r in records], n_obstacles=int(n_real),
         )
         return plan
 

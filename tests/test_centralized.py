@@ -141,7 +141,7 @@ def test_fixed_mode_solve_satisfies_constraints(planner3):
     snap = make_snap(3, obstacles=(OBSTACLE,))
     plan = planner3.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [OBSTACLE], (1, 0, 1))
     assert plan.success, plan.status
-    assert plan.mode == (1, 0, 1) and plan.n_solves == 1
+    assert plan.mode == (1, 0, 1) and plan.n_solves == 1 and plan.n_obstacles == 1
     check_plan(plan, planner3.params, planner3.cfg, [OBSTACLE])
     # it went somewhere: the load moved towards the goal
     assert plan.load[-1, 0] > 0.1
