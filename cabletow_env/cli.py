@@ -88,12 +88,21 @@ def cmd_run(args) -> int:
 def cmd_eval(args) -> int:
     from .evaluation import evaluate, markdown_table
 
+    per = {}
+    for item in args.episodes_for or []:
+        name, _, num = item.rpartition("=")
+        if not name or not num.isdigit() or int(num) < 1:
+            raise ValueError(f"--episodes-for expects POLICY=EPISODES (e.g. expert=5), got {item!r}")
+        per[name] = int(num)
+    unknown = set(per) - set(args.policy)
+    if unknown:
+        raise ValueError(f"--episodes-for names {', '.join(sorted(unknown))}, which is not among --policy")
     out = {"runs": []}
     summaries = []
     for pol in args.policy:
         for sc in args.scenario:
             for n in args.n_robots or [None]:
-                r = evaluate(pol, sc, args.episodes, seed=args.seed, n_robots=n, load=args.load)
+                r = evaluate(pol, sc, per.get(pol, args.episodes), seed=args.seed, n_robots=n, load=args.load)
                 out["runs"].append(r)
                 summaries.append(r["summary"])
     out["summary"] = summaries
@@ -143,6 +152,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--n-robots", type=int, nargs="+", default=None)
     e.add_argument("--load", default=None)
     e.add_argument("--episodes", type=int, default=20)
+    e.add_argument("--episodes-for", action="append", metavar="POLICY=E",
+                   help="a different number of episodes for one policy (e.g. expert=5); repeatable")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--json", default=None)
     e.add_argument("--plot", default=None, help="bar plot of success rate and time to goal")

@@ -26,12 +26,13 @@ def test_run_writes_video_plot_and_metrics(tmp_path, capsys):
 def test_eval_writes_json_table_and_bar_plot(tmp_path, capsys):
     js, plot = tmp_path / "eval.json", tmp_path / "bars.png"
     rc = main(["eval", "--policy", "random", "scripted", "--scenario", "open_field", "--episodes", "2",
-               "--seed", "3", "--json", str(js), "--plot", str(plot)])
+               "--episodes-for", "random=3", "--seed", "3", "--json", str(js), "--plot", str(plot)])
     assert rc == 0
     data = json.loads(js.read_text())
     assert [s["policy"] for s in data["summary"]] == ["random", "scripted"]
     assert data["summary"][1]["success_rate"] == 1.0  # the scripted tow reaches the open-field goal
-    assert [e["seed"] for e in data["runs"][0]["episodes"]] == [3, 4]
+    assert [e["seed"] for e in data["runs"][0]["episodes"]] == [3, 4, 5]  # --episodes-for random=3
+    assert [e["seed"] for e in data["runs"][1]["episodes"]] == [3, 4]
     out = capsys.readouterr().out
     assert "| policy |" in out and plot.stat().st_size > 0
 
