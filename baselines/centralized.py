@@ -11,9 +11,14 @@ algebraic functions of these: ``l_i = ||r_ri - r_ai||`` with
 same configuration as eqs. (1)-(3) (robot positions are the forward kinematics
 of ``(theta_i, l_i)``) but keeps the robots' dynamics linear (double
 integrators ``m_r r_ri'' = u_i - T_i e_ri``) instead of nesting the
-trigonometry of robot accelerations written in cable coordinates (a choice
-made for simplicity and sparsity; the cable-coordinate variant was not
-benchmarked).  ``cable_angle``/``cable_length`` of a plan are computed from it.
+trigonometry of robot accelerations written in cable coordinates.  Measured
+with an (untuned) prototype of the cable-coordinate variant (states
+``theta_i, l_i`` and their rates, controls their second derivatives, ``u_i``
+from the kinematics; taut mode = bounds on ``l_i``): on the same 6 replayed
+scaling_gap snapshots x 8 modes (n = 3, cold starts) it needed 4940 IPOPT
+iterations with 29 failed solves, against 988 and none for this formulation:
+the traction limit couples every robot to the tensions through the load's
+acceleration.  ``cable_angle``/``cable_length`` of a plan are computed from it.
 
 *Cable angle convention* (``CableState``): ``theta_i`` is measured from the
 attachment's outward direction ``alpha_i = atan2(a_i)`` in the load frame, so
