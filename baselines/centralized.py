@@ -741,6 +741,7 @@ class CentralizedPlanner:
         self._warm: dict[tuple[int, ...] | None, tuple[float, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._slots: list[np.ndarray | None] = [None] * self.cfg.max_obstacles
         self._last_mode: tuple[int, ...] | None = None
+        self._last_iters: dict[tuple[int, ...], int] = {}
         self._pool: SolverPool | None = None
         #: why the process pool could not be started (then the modes are solved in this process), else None
         self.pool_error: str | None = None
@@ -910,10 +911,16 @@ class CentralizedPlanner:
             p = nlp.params_vector(x_init, goal, w_th, A, b)
             tasks = [self._task(snap, goal, m, p, A, b) for m in mode_list]
             if self._pool is not None and len(tasks) > 1:
-                outs = self._pool.map(tasks)
+                # longest (by last replan's iterations) first: a better makespan on the workers
+                order = sorted(range(len(tasks)), key=lambda j: -self._last_iters.get(tasks[j].mode, 0))
+                done = self._pool.map([tasks[j] for j in order])
+                outs = [None] * len(tasks)
+                for j, o in zip(order, done):
+                    outs[j] = o
             else:
                 outs = [solve_task(nlp, t) for t in tasks]
             results = list(zip(mode_list, outs, [p] * len(outs)))
+            self._last_iters = {tuple(m): int(o["iters"]) for m, o in zip(mode_list, outs)}
 
         records = []
         for mode, out, p in results:
