@@ -152,7 +152,7 @@ class CentralizedConfig:
         (tol 1e-3 / acceptable_iter 2 took 3-13 % fewer iterations than 1e-4 / 5 on replayed replans, n = 3, 6, 12;
         acceptable_tol 1 with acceptable_constr_viol_tol = feasibility_tol / 2 another 13-15 %, n = 3, 6).
     feasibility_tol: the independent constraint check's tolerance.
-    scholtes: relaxation sequence s for modes="complementarity".  complementarity_max_time: cap (s) of that sequence.
+    scholtes: relaxation sequence s for modes="complementarity".  complementarity_max_time: cap (s) of that sequence (checked after each step; each step also has max_cpu_time).
     warm_start: reuse the previous solution of the same mode.
     warm_max_mismatch: start cold instead when the shifted first knot is farther than this (max abs) from x_init.
     mu_init, bound_push: IPOPT's mu_init and warm_start_*_bound_push (the solver always uses warm_start_init_point).
