@@ -10,6 +10,9 @@ from baselines.expert import ExpertPolicy, load_expert_config, wall_boxes
 from cabletow_env import cabletow_v0
 from cabletow_env.policy import make_policy
 
+#: Measured 20/20 reached, 19/20 collision-free (seeds 0..19, see the E2 report); a drop below this fails.
+RANDOM_SUCCESS_MIN = 0.9
+
 
 # --------------------------------------------------------------------------- configuration
 
@@ -230,3 +233,13 @@ def test_gap_scenarios_nominal(scenario):
 def test_scaling_gap_reaches_goal(n):
     m = _episode("scaling_gap", n, "nominal").metrics
     assert m["success"], m
+
+
+@pytest.mark.slow
+def test_random_success_rate_three_robots():
+    """20 seeded random worlds (about 10 min on this machine); the measured rate is in the report."""
+    from cabletow_env.evaluation import evaluate
+
+    out = evaluate("expert", "random", episodes=20, seed=0, n_robots=3, progress=False)
+    assert out["summary"]["success_rate"] >= RANDOM_SUCCESS_MIN, out["summary"]
+    assert out["summary"]["collision_free_rate"] >= RANDOM_SUCCESS_MIN, out["summary"]
