@@ -210,6 +210,15 @@ def test_narrow_gap_heavy_three_robots():
 
 
 @pytest.mark.slow
+def test_narrow_gap_heavy_with_lidar_perception():
+    """The planners see only LiDAR boxes and a Kalman-filtered noisy load pose."""
+    m = _episode("narrow_gap", 3, "heavy", perception="lidar").metrics
+    assert m["perception"] == "lidar"
+    assert m["success"], m
+    assert m["collisions"] == 0, m["collisions_by_kind"]
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason=(
     "with the project's physics (params.py) two robots pull at most 2 x 10 N < 24.5 N, the heavy load's "
     "friction, so a slack cable stops the heavy load; the centralized planner passes the gap with all three "
