@@ -87,7 +87,11 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
         path = name[len("ppo:"):]
         if not path:
             raise ValueError("policy 'ppo:PATH' needs a checkpoint path after 'ppo:'")
-        return PPOPolicy.load(path, **kwargs)
+        policy = PPOPolicy.load(path, **kwargs)
+        from pathlib import Path
+
+        policy.name = f"ppo:{Path(path).stem}"  # tables tell checkpoints apart
+        return policy
     raise ValueError(f"unknown policy {name!r}; allowed: {', '.join(POLICY_NAMES)}")
 
 
