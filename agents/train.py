@@ -58,6 +58,9 @@ DEFAULTS: dict[str, Any] = {
         "max_cycles": 0,  # 0: the scenario's own episode length
         "lidar": True,
         "overrides": {},  # passed to cabletow_v0.parallel_env as keyword arguments (e.g. reward: {...})
+        # Train on several scenarios at once: env copy c runs mix[c % len(mix)] (not with a curriculum);
+        # evaluation covers each and "best" uses their mean success. []: env.scenario only.
+        "mix": [],
     },
     "observation": {"waypoints": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0},
     # Curriculum: list of stages {scenario, until_step (agent steps) and/or until_success (eval success rate)}.
@@ -186,6 +189,10 @@ def _validate(cfg: dict[str, Any]) -> None:
              f"randomize.{name} must be [] or [low, high] with 0 < low <= high, got {rng!r}")
     stages = cfg["curriculum"]
     need(isinstance(stages, list), f"curriculum must be a list of stages, got {stages!r}")
+    mix = cfg["env"]["mix"]
+    need(all(isinstance(m, str) and m for m in mix), f"env.mix must be a list of scenario names, got {mix!r}")
+    need(not (mix and stages), "env.mix and curriculum cannot be combined (the curriculum sets every copy's scenario)")
+    need(len(mix) <= t["n_copies"], f"env.mix has {len(mix)} scenarios but only train.n_copies = {t['n_copies']} env copies")
     for k, st in enumerate(stages):
         need(isinstance(st, Mapping) and "scenario" in st,
              f"curriculum[{k}] must be a mapping with a 'scenario' key, got {st!r}")
@@ -237,7 +244,9 @@ def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = Non
     from .vec_env import ParallelVecEnv
 
     t = cfg["train"]
-    fns = [_EnvFactory(cfg, _stage_scenario(cfg, stage)) for _ in range(t["n_copies"])]
+    mix = cfg["env"]["mix"]
+    scen = [mix[c % len(mix)] for c in range(t["n_copies"])] if mix else [_stage_scenario(cfg, stage)] * t["n_copies"]
+    fns = [_EnvFactory(cfg, sc) for sc in scen]
     venv = ParallelVecEnv(fns, n_processes=t["n_processes"], start_method=t["start_method"])
     venv = VecNormalize(venv, norm_obs=t["normalize_obs"], norm_reward=t["normalize_reward"],
                         gamma=cfg["ppo"]["gamma"], clip_obs=10.0)
@@ -436,6 +445,8 @@ class TrainingCallback(BaseCallback):
         seeds = range(t["eval_seed"], t["eval_seed"] + t["eval_episodes"])
         scen = _stage_scenario(self.cfg, self.stage)
         targets = [scen] if scen == self.cfg["env"]["scenario"] else [scen, self.cfg["env"]["scenario"]]
+        if self.cfg["env"]["mix"]:
+            targets = list(dict.fromkeys(self.cfg["env"]["mix"]))
         pol = self.policy()
         row: dict[str, Any] = {"step": int(self.model.num_timesteps), "stage": self.stage,
                                "wall_s": round(time.time() - self._t0, 1)}
@@ -448,7 +459,10 @@ class TrainingCallback(BaseCallback):
             self.logger.record(f"eval/{sc}/mean_collisions", res["mean_collisions"])
         with open(self.run_dir / "eval.jsonl", "a") as f:
             f.write(json.dumps(row) + "\n")
-        target = row[self.cfg["env"]["scenario"]]["success_rate"]
+        if self.cfg["env"]["mix"]:
+            target = float(np.mean([row[sc]["success_rate"] for sc in targets]))
+        else:
+            target = row[self.cfg["env"]["scenario"]]["success_rate"]
         if target > self.best_success or (target == self.best_success and self.best_success >= 0):
             self.best_success = target
             self.save_policy(self.run_dir / "best.zip")

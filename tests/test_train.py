@@ -239,3 +239,26 @@ def test_path_progress_shaping_adds_weight_times_path_progress():
     assert shaped._to_go < before  # the load moved along the path
     assert r1["robot_0"] - r0["robot_0"] == pytest.approx(2.0 * (prev - shaped._to_go), abs=1e-9)
     assert r1["robot_0"] != r0["robot_0"]
+
+
+def test_scenario_mix_assigns_copies_round_robin_and_evaluates_each(tmp_path):
+    from agents.train import build_vec_env
+
+    data = json.loads(json.dumps(SHORT))
+    data["env"]["mix"] = ["open_field", "cluttered"]
+    data["train"].update({"n_copies": 3, "total_timesteps": 1152, "eval_every": 1152})
+    cfg = T.resolve_config(data=data)
+    venv = build_vec_env(cfg)
+    try:
+        venv.reset()
+        # TrainingEnv.scenario, one entry per slot (3 robots per copy)
+        assert venv.get_attr("scenario") == ["open_field"] * 3 + ["cluttered"] * 3 + ["open_field"] * 3
+    finally:
+        venv.close()
+    T.train(cfg, tmp_path / "run", progress=False)
+    row = json.loads((tmp_path / "run" / "eval.jsonl").read_text().splitlines()[-1])
+    assert "open_field" in row and "cluttered" in row
+    with pytest.raises(ConfigError, match="cannot be combined"):
+        T.resolve_config(data={"env": {"mix": ["open_field"]}, "curriculum": [{"scenario": "cluttered"}]})
+    with pytest.raises(ConfigError, match="env copies"):
+        T.resolve_config(data={"env": {"mix": ["open_field", "cluttered"]}, "train": {"n_copies": 1}})
