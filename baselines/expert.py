@@ -15,7 +15,10 @@ Cascade (paper Fig. 2 and Algorithm 1):
    every env step (20 Hz): toward a point ``decentralized.lookahead`` (0.3 m)
    ahead of the robot on its centralized trajectory, or the plan's own
    position for the end of the decentralized horizon when that is farther
-   along (so a robot that lags behind the schedule catches up).
+   along (so a robot that lags behind the schedule catches up).  Each robot
+   avoids the obstacles, the world's walls, and the boxes that the load and
+   its nearest teammates sweep over the planning horizon at their current
+   velocities; it faces along its planned motion, forwards or backwards.
 
 Robustness: a failed centralized solve keeps the previous plan (which is
 indexed by time, i.e. shifted), and with no previous plan the team is
@@ -24,7 +27,8 @@ previous command decayed.  All are counted in :meth:`metrics`.
 
 Perception (``perception: ground_truth | lidar``, :mod:`baselines.perception`):
 with ``lidar`` the planners see obstacles clustered from the robots' LiDAR
-hits and a Kalman-filtered noisy load pose instead of the truth.
+hits and a Kalman-filtered noisy load pose instead of the truth; the robots'
+own states are taken as known (the paper's robots localize themselves).
 
 Configuration: ``configs/expert.yaml`` (``ExpertPolicy(config=None | path |
 mapping, **overrides)``; unknown keys raise ``ValueError`` naming the key and
@@ -128,7 +132,6 @@ class ExpertPolicy(Policy):
         self.robot_goals: np.ndarray | None = None
         self._next_replan = -math.inf
         self._last_mode: tuple[int, ...] | None = None
-        self._stopped_at_goal = False
         self.m: dict[str, Any] = {
             "replan_time_s": [], "mode_switches": 0, "solver_failures": 0, "centralized_mode_failures": 0,
             "fallbacks": 0, "stop_commands": 0, "global_failures": 0, "global_replans": 0,
@@ -155,7 +158,7 @@ class ExpertPolicy(Policy):
         for d in self.decentralized:
             d.reset()
         perceived = self._perceive(snap)
-        self._update_global_path(perceived, force=True)
+        self._update_global_path(perceived)
 
     def _make_centralized(self, params: Any) -> Any:
         """The centralized planner (E1's :class:`baselines.centralized.CentralizedPlanner`)."""
@@ -177,7 +180,7 @@ class ExpertPolicy(Policy):
         load = BodyState(*map(float, out.load))
         return dataclasses.replace(snap, load=load, obstacles=tuple(out.obstacles))
 
-    def _update_global_path(self, snap: Snapshot, force: bool = False) -> None:
+    def _update_global_path(self, snap: Snapshot) -> None:
         try:
             path = self.global_planner.plan(snap)
             if not self.global_planner.last_info.get("cached", False):
@@ -197,7 +200,6 @@ class ExpertPolicy(Policy):
         zero = {a: np.zeros(3, dtype=np.float32) for a in agents if a in observations}
         gx, gy = snap.goal
         if math.hypot(snap.load.x - gx, snap.load.y - gy) < self.cfg["goal_stop_fraction"] * snap.goal_tolerance:
-            self._stopped_at_goal = True
             return zero
         if snap.time >= self._next_replan - 1e-9:
             self._replan(snap)
@@ -206,14 +208,13 @@ class ExpertPolicy(Policy):
             self.m["stop_commands"] += 1
             return zero
         obstacles = list(snap.obstacles) + wall_boxes(snap.bounds)
-        lp_ = snap.params.load
-        load_poly = swept_box(snap.load.x, snap.load.y, snap.load.theta, snap.load.vx, snap.load.vy,
-                              lp_.width, lp_.height, self.dec_cfg.horizon * self.dec_cfg.dt)
-        rp = snap.params.robot
-        sweep = self.dec_cfg.horizon * self.dec_cfg.dt
-        robots_poly = [swept_box(r.x, r.y, r.theta, r.vx, r.vy, rp.length, rp.width, sweep) for r in snap.robots]
-        tau_now = snap.time - self.plan.start_time
+        # the load and the other robots move: each robot avoids the box they sweep over its horizon
         horizon = self.dec_cfg.horizon * self.dec_cfg.dt
+        lp, rp = snap.params.load, snap.params.robot
+        load_poly = swept_box(snap.load.x, snap.load.y, snap.load.theta, snap.load.vx, snap.load.vy,
+                              lp.width, lp.height, horizon)
+        robots_poly = [swept_box(r.x, r.y, r.theta, r.vx, r.vy, rp.length, rp.width, horizon) for r in snap.robots]
+        tau_now = snap.time - self.plan.start_time
         actions: dict[str, np.ndarray] = {}
         goals = np.zeros((n, 3))
         for i in range(n):

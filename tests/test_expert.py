@@ -222,7 +222,7 @@ def test_narrow_gap_heavy_with_lidar_perception():
 @pytest.mark.xfail(strict=False, reason=(
     "with the project's physics (params.py) two robots pull at most 2 x 10 N < 24.5 N, the heavy load's "
     "friction, so a slack cable stops the heavy load; the centralized planner passes the gap with all three "
-    "cables taut, swinging the side cables forward (measured: 0 of ~200 gap steps with a slack cable)"))
+    "cables taut, swinging the side cables forward (measured: 0 of 214 gap steps with a slack cable)"))
 def test_narrow_gap_heavy_uses_a_slack_cable_in_the_gap():
     res = _episode("narrow_gap", 3, "heavy")
     in_gap = [s for s in res.snapshots if 3.0 <= s.load.x <= 5.0 or any(3.6 <= r.x <= 4.4 for r in s.robots)]
