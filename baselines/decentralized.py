@@ -376,11 +376,11 @@ class DecentralizedPlanner:
 
 
 def benchmark(steps: int = 200, seed: int = 0) -> dict[str, float]:
-    """Closed-loop timing: a robot (kinematic tracker) follows a line past two boxes, the load and a robot."""
+    """Closed-loop timing (3-robot team slots): a robot (kinematic tracker) follows a line past boxes, the load, a robot."""
     from cabletow_env.params import PhysicalParams
 
     params = PhysicalParams()
-    planner = DecentralizedPlanner(params)
+    planner = DecentralizedPlanner(params, DecentralizedConfig(n_robots=2))  # as in a 3-robot team
     rng = np.random.default_rng(seed)
     state = np.zeros(6)
     obstacles = [_dummy_box(np.array([2.0, 0.35]), 0.6), _dummy_box(np.array([4.0, -0.4]), 0.6),
