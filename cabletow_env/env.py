@@ -145,7 +145,6 @@ class CableTowEnv(ParallelEnv):
         self.world: World | None = None
         self.scenario: Scenario | None = None
         self._np_random = np.random.default_rng()
-        self._last_obs = None
 
     # ---------------------------------------------------------------- spaces
     @functools.lru_cache(maxsize=None)
@@ -198,7 +197,6 @@ class CableTowEnv(ParallelEnv):
         self._dist = float(np.hypot(*(self._state[0, :2] - self._goal)))
         self._geom = (att, length, angle)
         self._lidar_ranges = self._lidar.scan(self._state) if self._lidar else None
-        self._last_events: list[tuple[str, int]] = []
         self._update_clearance()
         obs = self._observe()
         infos = self._infos(np.zeros(self.n, dtype=bool))
@@ -276,7 +274,6 @@ class CableTowEnv(ParallelEnv):
         m.path_length += float(math.hypot(st[0, 0] - prev_xy[0], st[0, 1] - prev_xy[1]))
         m.effort += world.drive_impulse_sum() / world.dt * self.params.policy_dt
         events = world.step_events
-        self._last_events = events
         collided = np.zeros(self.n, dtype=bool)
         for kind, idx in events:
             m.collisions[kind] += 1
@@ -352,7 +349,6 @@ class CableTowEnv(ParallelEnv):
                               None if self._lidar_ranges is None else
                               (np.nan_to_num(self._lidar_ranges) if sanitize else self._lidar_ranges),
                               self.config["lidar"]["range"])
-        self._last_obs = o
         return {a: o[i] for i, a in enumerate(self.possible_agents) if a in self._agent_set}
 
     def _infos(self, collided: np.ndarray) -> dict[str, dict[str, Any]]:

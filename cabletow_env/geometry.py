@@ -4,20 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["points_segments_min_distance", "Clearance"]
-
-
-def points_segments_min_distance(x: np.ndarray, a: np.ndarray, e: np.ndarray) -> float:
-    """Smallest distance from points x (p, 2) to segments a + s e, s in [0, 1] (q, 2 each)."""
-    if len(x) == 0 or len(a) == 0:
-        return np.inf
-    rx = x[:, None, 0] - a[None, :, 0]
-    ry = x[:, None, 1] - a[None, :, 1]
-    ee = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
-    t = np.clip((rx * e[None, :, 0] + ry * e[None, :, 1]) / ee[None, :], 0.0, 1.0)
-    dx = rx - t * e[None, :, 0]
-    dy = ry - t * e[None, :, 1]
-    return float(np.sqrt(np.min(dx * dx + dy * dy)))
+__all__ = ["Clearance"]
 
 
 class Clearance:
@@ -82,10 +69,3 @@ class Clearance:
         d2 = dx * dx + dy * dy
         d2[self._same] = np.inf
         return float(np.sqrt(d2.min()))
-
-    def __call__(self, box_a: np.ndarray, box_e: np.ndarray) -> float:
-        """box_a, box_e: edge starts and vectors (4m, 2) of arbitrary boxes (their vertices are box_a)."""
-        if self.empty:
-            return np.inf
-        return min(points_segments_min_distance(box_a, self.obs_verts, self.obs_edges),
-                   points_segments_min_distance(self.obs_verts, box_a, box_e))
