@@ -115,6 +115,12 @@ class SolverPool:
                 p.terminate()
         for p in procs:
             p.join(timeout=5)
+        # The executor's manager thread may reap a worker concurrently with our join; is_alive() is then
+        # stale until that thread records the exit code, so wait (briefly) until every worker reads dead.
+        deadline = time.monotonic() + 5.0
+        for p in procs:
+            while p.is_alive() and time.monotonic() < deadline:
+                time.sleep(0.005)
 
     def map(self, tasks: list[SolveTask]) -> list[dict[str, Any]]:
         """Solve the tasks in the workers, in order; a broken or timed-out batch reports failures."""
