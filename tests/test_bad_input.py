@@ -191,3 +191,15 @@ def test_deep_penetration_is_a_blowup():
             break
         _, _, term, _, infos = env.step({a: np.zeros(3, np.float32) for a in env.agents})
     assert "blowup: contact penetration" in infos["robot_0"]["end_reason"]
+
+
+def test_optional_termination_on_collision():
+    env = cabletow_v0.parallel_env(scenario="cluttered", termination={"on_collision": True})
+    env.reset(seed=0)
+    # robot 0 just touching the first obstacle's left face (obstacle spans x 2.6..3.4, y -2.0..-1.2)
+    env.world.robots[0].position = (2.6 - 0.24, -1.6)
+    env.world.robots[0].angle = 0.0
+    _, _, term, trunc, infos = env.step({a: np.zeros(3, np.float32) for a in env.agents})
+    assert all(term.values()) and not any(trunc.values())
+    assert infos["robot_0"]["end_reason"] == "collision"
+    assert infos["robot_0"]["episode"]["collisions_by_kind"]["robot_obstacle"] >= 1
