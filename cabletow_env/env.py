@@ -291,6 +291,8 @@ class CableTowEnv(ParallelEnv):
         elif np.abs(st[:, 3:5]).max() > term["max_speed"]:
             blowup = f"blowup: body speed above {term['max_speed']} m/s"
         elif events or self._steps % 5 == 0:
+            # penetration is read when a contact began in this step and every 5th step otherwise (a batch read
+            # of all arbiters; deep penetrations build up over several steps, so this does not miss them)
             pen = world.max_penetration()
             if pen > term["max_penetration"]:
                 blowup = f"blowup: contact penetration {pen:.3f} m above {term['max_penetration']} m"
