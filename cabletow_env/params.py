@@ -10,25 +10,40 @@ Default values and the arithmetic behind them
 ---------------------------------------------
 The paper's premise (Sec. "Experimental Setup"): one robot can barely move the
 *nominal* load (1 kg), cannot move the *heavy* load (5 kg), and the team of
-three moves it.  With ``g = 9.81 m/s^2`` and load-ground Coulomb friction
-``mu_tan = 0.5`` the force needed to slide the load is
+three moves it.  The narrow-gap experiment adds a fourth fact: while Robot 1's
+cable is slack, the other TWO robots keep the heavy load moving.  With
+``g = 9.81 m/s^2`` and load-ground Coulomb friction ``mu_tan = 0.5`` the force
+needed to slide the load is
 
 * nominal: ``mu_tan * m * g = 0.5 * 1 * 9.81 = 4.905 N``
 * heavy:   ``mu_tan * m * g = 0.5 * 5 * 9.81 = 24.525 N``
 
 A robot's locomotion controller (the stand-in for the quadruped's MPC) tracks
 its velocity command with a traction force limited by a linear force-speed
-envelope ``F(v) = F_stall * (1 - |v| / v_free)`` with ``F_stall = 10 N`` and
-``v_free = 1.5 m/s`` (a 12 kg A1 pulls about 0.08 of its weight at a stand-
+envelope ``F(v) = F_stall * (1 - |v| / v_free)`` with ``F_stall = 14 N`` and
+``v_free = 1.2 m/s`` (a 12 kg A1 pulls about 0.12 of its weight at a stand-
 still and can pull less the faster it trots).  Hence
 
-* one robot, heavy load: ``10 N < 24.5 N``: the load does not move at all;
-* three robots pulling in the same direction, heavy load:
-  ``3 * 10 * (1 - v/1.5) = 24.525`` gives a steady speed ``v = 0.274 m/s``;
-* one robot, nominal load: ``10 * (1 - v/1.5) = 4.905`` gives ``v = 0.764 m/s``,
+* one robot, heavy load: ``14 N < 24.5 N``: the load does not move at all;
+* two robots pulling in the same direction, heavy load:
+  ``2 * 14 * (1 - v/1.2) = 24.525`` gives ``v = 0.149 m/s``: they move it,
+  slowly (the paper's narrow gap, one cable slack);
+* three robots, heavy load: ``3 * 14 * (1 - v/1.2) = 24.525`` gives a steady
+  speed ``v = 0.499 m/s``;
+* one robot, nominal load: ``14 * (1 - v/1.2) = 4.905`` gives ``v = 0.780 m/s``,
   about three quarters of the robot's 1 m/s command: it moves, but slowly,
   while three robots tow the nominal load at the full commanded 1 m/s
-  (``30 * (1 - 1/1.5) = 10 N > 4.905 N``).
+  (``42 * (1 - 1/1.2) = 7 N > 4.905 N``).
+
+Why these two numbers: "one robot cannot, two robots can" needs
+``24.525 / 2 < F_stall < 24.525``.  With one friction coefficient for both
+loads, the nominal load then needs between 0.2 and 0.4 of a robot's stall
+force, so "barely" can only mean "well below the commanded speed", which the
+envelope's ``v_free`` sets.  ``F_stall = 14 N, v_free = 1.2 m/s`` keeps the
+single robot on the nominal load at about 0.78 m/s and still lets two robots
+move the heavy one at about 0.15 m/s (a larger ``F_stall`` would speed both up).
+(Until session 2 the defaults were 10 N and 1.5 m/s, with which two robots
+could NOT move the heavy load, so no cable could go slack in the narrow gap.)
 
 Torsional friction follows the paper's eq. (2): a resisting torque of
 ``mu_tor * m * g`` (so ``mu_tor`` is in metres, an effective friction radius;
@@ -105,8 +120,8 @@ class RobotParams:
     mass: float = 12.0  # kg
     length: float = 0.5  # m, along the heading
     width: float = 0.3  # m
-    f_stall: float = 10.0  # N, traction at standstill
-    v_free: float = 1.5  # m/s, speed at which the traction envelope reaches zero
+    f_stall: float = 14.0  # N, traction at standstill
+    v_free: float = 1.2  # m/s, speed at which the traction envelope reaches zero
     f_min_fraction: float = 0.2  # traction never drops below this fraction of f_stall
     tau_max: float = 5.0  # N m, yaw torque limit of the controller
     v_sagittal_max: float = 1.0  # m/s, |action[0]| = 1 maps here

@@ -11,13 +11,13 @@ physics:
     mu_tor: 0.1      # m; torsional friction torque = mu_tor * m * g
   load_presets:
     nominal: {mass: 1.0}   # kg: one robot moves it, slowly
-    heavy: {mass: 5.0}     # kg: one robot cannot move it, three can
+    heavy: {mass: 5.0}     # kg: one robot cannot move it, two can (slowly), three can
   robot:
     mass: 12.0         # kg (A1)
     length: 0.5        # m
     width: 0.3         # m
-    f_stall: 10.0      # N, traction at standstill
-    v_free: 1.5        # m/s, traction envelope F(v) = f_stall * max(f_min_fraction, 1 - |v|/v_free)
+    f_stall: 14.0      # N, traction at standstill
+    v_free: 1.2        # m/s, traction envelope F(v) = f_stall * max(f_min_fraction, 1 - |v|/v_free)
     f_min_fraction: 0.2
     tau_max: 5.0       # N m, yaw torque limit
     v_sagittal_max: 1.0  # m/s at action[0] = +-1

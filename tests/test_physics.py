@@ -67,8 +67,8 @@ def _run(env, policy_or_action, steps):
 
 
 def test_stall_tension_equals_traction_limit():
-    # One robot pulls the heavy load, which cannot move (10 N < 24.5 N): the robot stalls and the
-    # cable carries exactly the stall traction f_stall = 10 N; after the cable has snapped taut
+    # One robot pulls the heavy load, which cannot move (14 N < 24.5 N): the robot stalls and the
+    # cable carries exactly the stall traction f_stall = 14 N; after the cable has snapped taut
     # (which may jolt the load by a few centimetres) the load stays put.
     env = cabletow_v0.parallel_env(scenario="open_field", n_robots=1, load="heavy", lidar=False)
     _run(env, [1.0, 0.0, 0.0], 30)
@@ -100,26 +100,39 @@ def test_premise_one_robot_cannot_move_heavy_load():
     assert env.episode_metrics()["load_path_length_m"] - moved < 1e-3
 
 
+def test_premise_two_robots_move_heavy_load_slowly():
+    # The paper's narrow gap: with one cable slack the other two keep the heavy load moving.
+    # 2 * 14 * (1 - v/1.2) = 0.5 * 5 * 9.81  ->  v = 1.2 * (1 - 24.525/28) = 0.149 m/s
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=2, load="heavy", lidar=False, max_cycles=1000)
+    snap = _run(env, ScriptedPolicy(fan_deg=0.0), 300)  # both cables parallel, pulling at the goal
+    assert snap.load.x > 1.0
+    assert snap.load.vx == pytest.approx(0.149, rel=0.1)
+    total = sum(c.tension for c in snap.cables)
+    assert total == pytest.approx(0.5 * 5 * G, rel=0.1)
+
+
 def test_premise_three_robots_move_heavy_load_at_derived_speed():
-    # 3 * 10 * (1 - v/1.5) = 0.5 * 5 * 9.81  ->  v = 0.274 m/s, each cable carrying 24.525/3 = 8.18 N
+    # 3 * 14 * (1 - v/1.2) = 0.5 * 5 * 9.81  ->  v = 0.499 m/s, each cable carrying 24.525/3 = 8.18 N
     env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, load="heavy", lidar=False, max_cycles=1000)
     snap = _run(env, ScriptedPolicy(fan_deg=0.0), 200)  # all cables parallel
     assert snap.load.x > 1.0
-    assert snap.load.vx == pytest.approx(0.274, rel=0.12)
+    assert snap.load.vx == pytest.approx(0.499, rel=0.12)
     total = sum(c.tension for c in snap.cables)
     assert total == pytest.approx(0.5 * 5 * G, rel=0.1)
 
 
 def test_premise_one_robot_moves_nominal_load_slowly():
-    # 10 * (1 - v/1.5) = 0.5 * 1 * 9.81  ->  v = 0.764 m/s, below the 1 m/s command and below the
+    # 14 * (1 - v/1.2) = 0.5 * 1 * 9.81  ->  v = 0.780 m/s, below the 1 m/s command and below the
     # three-robot team, which tows the nominal load at the full commanded speed
     one = cabletow_v0.parallel_env(scenario="open_field", n_robots=1, load="nominal", lidar=False)
-    # the approach is exponential with time constant (12 + 1) kg * 1.5 m/s / 10 N = 1.95 s: after 8 s
-    # the speed is within 2% of its steady value
+    # the approach is exponential with time constant (12 + 1) kg * 1.2 m/s / 14 N = 1.11 s: after 8 s
+    # the speed is at its steady value
     s1 = _run(one, [1.0, 0.0, 0.0], 160)
-    assert s1.load.vx == pytest.approx(0.764, rel=0.04)
+    assert s1.load.vx == pytest.approx(0.780, rel=0.04)
     three = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, load="nominal", lidar=False)
-    s3 = _run(three, ScriptedPolicy(pull_margin=1.0, slow_radius=1e-3, fan_deg=0.0), 100)
+    # the side cables swing forward and go taut only after a few seconds, and near the command the surplus
+    # force is small (42 * (1 - 0.9/1.2) - 4.9 = 5.6 N on 37 kg), so this takes 6.5 s (the goal is at 6.5 m)
+    s3 = _run(three, ScriptedPolicy(pull_margin=1.0, slow_radius=1e-3, fan_deg=0.0), 130)
     assert s3.load.vx > 0.9
 
 
