@@ -9,7 +9,10 @@ the load's actual path as a black line, the planned load path (if given) in
 light orange, the robots' positions as small coloured dots (one colour per
 robot, the same colours the renderer uses), and, every ``every`` seconds, the
 robot team polygon E_rt (convex hull of the robot positions) and the load
-rectangle E_l as blue outlines.
+rectangle E_l as blue outlines, with the cables at that instant: taut ones as
+solid dark segments, slack ones as dashed grey curves (the renderer's
+:func:`~cabletow_env.render.slack_cable_curve`), so a slack/taut switch is
+visible in the figure.
 """
 
 from __future__ import annotations
@@ -21,13 +24,15 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .render import ROBOT_COLOURS
+from .render import ROBOT_COLOURS, slack_cable_curve
 from .snapshot import Snapshot
 
 __all__ = ["plot_trajectory", "plot_eval_bars", "team_polygon", "snapshot_indices_every"]
 
 PLAN_COLOUR = "#ffb26b"  # light orange, as in the paper
 POLYGON_COLOUR = "#1f4e9c"
+TAUT_COLOUR = "#202020"
+SLACK_COLOUR = "#64647d"
 OBSTACLE_FACE = "#a0a0a0"
 OBSTACLE_EDGE = "#5f5f5f"
 GOAL_COLOUR = "#2ea043"
@@ -163,6 +168,14 @@ def plot_trajectory(
         elif len(hull) == 2:
             ax.plot(hull[:, 0], hull[:, 1], color=POLYGON_COLOUR, lw=0.9, alpha=0.8, zorder=3)
         ax.add_patch(Polygon(s.load_corners(), closed=True, fill=False, edgecolor=POLYGON_COLOUR, lw=0.9, alpha=0.8, zorder=3))
+        l0 = s.params.cable.length
+        for c, r in zip(s.cables, s.robots):
+            a, b = c.attachment_world, (r.x, r.y)
+            if c.taut:
+                ax.plot([a[0], b[0]], [a[1], b[1]], color=TAUT_COLOUR, lw=1.0, zorder=3)
+            else:
+                pts = slack_cable_curve(a, b, l0)
+                ax.plot(pts[:, 0], pts[:, 1], color=SLACK_COLOUR, lw=1.0, ls=(0, (2, 1.5)), zorder=3)
 
     n = first.n_robots
     pos = np.array([s.robot_positions() for s in snaps if s.n_robots == n])  # (T, n, 2)
@@ -179,6 +192,8 @@ def plot_trajectory(
     handles, labels = ax.get_legend_handles_labels()
     handles.append(Line2D([], [], color=POLYGON_COLOUR, lw=0.9))
     labels.append(r"$\mathbb{E}_{rt}$, $\mathbb{E}_{l}$" + f" every {every:g} s")
+    handles += [Line2D([], [], color=TAUT_COLOUR, lw=1.0), Line2D([], [], color=SLACK_COLOUR, lw=1.0, ls=(0, (2, 1.5)))]
+    labels += ["taut cable", "slack cable"]
     ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False, markerscale=1.0)
 
     ax.set_xlim(xmin, xmax)
