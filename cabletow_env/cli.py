@@ -10,7 +10,7 @@
     cabletow bench train ...            (agents.bench_train)
     cabletow train --config FILE [--set key=value ...] [--resume RUN_DIR]
 
-Policy names: ``random``, ``scripted``, ``expert``, ``ppo:PATH``, ``best``.
+Policy names: ``random``, ``scripted``, ``expert``, ``expert:PATH``, ``ppo:PATH``, ``best``.
 """
 
 from __future__ import annotations
@@ -137,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--seed", type=int, default=0)
 
     r = sub.add_parser("run", help="run one episode, write video/plot, print metrics")
-    r.add_argument("--policy", default="best", help="random, scripted, expert, ppo:PATH or best")
+    r.add_argument("--policy", default="best", help="random, scripted, expert, expert:PATH (a YAML expert config), ppo:PATH or best")
     episode_args(r)
     r.add_argument("--n-robots", type=int, default=None)
     r.add_argument("--max-cycles", type=int, default=None)

@@ -16,8 +16,9 @@ observation only; planners (the expert) may read ``env.unwrapped.snapshot()``,
 a plain record of the world, never pymunk objects.
 
 Policy names understood by :func:`make_policy` and the CLI: ``random``,
-``scripted``, ``expert``, ``ppo:PATH`` (a checkpoint written by
-``cabletow train``), and ``best`` (the best policy the project ships, used by
+``scripted``, ``expert``, ``expert:PATH`` (the expert with a YAML config
+file in the schema of ``configs/expert.yaml``; keys it leaves out keep their
+defaults), ``ppo:PATH`` (a checkpoint written by ``cabletow train``), and ``best`` (the best policy the project ships, used by
 ``make demo``).
 """
 
@@ -34,7 +35,7 @@ __all__ = ["Policy", "Overlay", "make_policy", "POLICY_NAMES"]
 #: ``{"kind": "polyline" | "points", "points": (k, 2) array, "color": (r, g, b), "width": px}``.
 Overlay = Mapping[str, Any]
 
-POLICY_NAMES = ("random", "scripted", "expert", "ppo:PATH", "best")
+POLICY_NAMES = ("random", "scripted", "expert", "expert:PATH", "ppo:PATH", "best")
 
 
 class Policy(abc.ABC):
@@ -81,6 +82,19 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
         from baselines.expert import ExpertPolicy
 
         return ExpertPolicy(**kwargs)
+    if name.startswith("expert:"):
+        from pathlib import Path
+
+        from baselines.expert import ExpertPolicy
+
+        path = name[len("expert:"):]
+        if not path:
+            raise ValueError("policy 'expert:PATH' needs a YAML config path after 'expert:'")
+        if not Path(path).is_file():
+            raise ValueError(f"policy {name!r}: expert config file {path!r} does not exist")
+        policy = ExpertPolicy(config=path, **kwargs)
+        policy.name = f"expert:{Path(path).stem}"  # tables tell configurations apart
+        return policy
     if name.startswith("ppo:"):
         from agents.ppo_policy import PPOPolicy
 

@@ -41,6 +41,21 @@ def test_registry_builds_expert():
     assert isinstance(pol, ExpertPolicy) and pol.cfg["replan_period"] == 2.0
 
 
+def test_registry_builds_expert_from_a_yaml_file(tmp_path):
+    cfg = tmp_path / "wide.yaml"
+    cfg.write_text("replan_period: 2.5\ncentralized: {d_team: 0.7}\n")
+    pol = make_policy(f"expert:{cfg}")
+    assert isinstance(pol, ExpertPolicy) and pol.name == "expert:wide"
+    assert pol.cfg["replan_period"] == 2.5 and pol.cfg["centralized"]["d_team"] == 0.7
+    assert pol.cfg["local_goal_distance"] == 2.0  # keys the file leaves out keep their defaults
+    bad = tmp_path / "typo.yaml"
+    bad.write_text("replan_perod: 2.5\n")
+    with pytest.raises(ValueError, match="replan_perod.*replan_period"):
+        make_policy(f"expert:{bad}")
+    with pytest.raises(ValueError, match="does not exist"):
+        make_policy(f"expert:{tmp_path / 'nope.yaml'}")
+
+
 def test_wall_boxes_surround_bounds():
     walls = wall_boxes((0, 0, 4, 2), thickness=0.5)
     assert len(walls) == 4
