@@ -68,12 +68,26 @@ slots get far-away dummy boxes so the structure is fixed), for
 * the load rectangle, in H-form (eq. 11 with ``nu``), clearance ``d_load``;
 * the robot-team polygon in the *vertex form* (``duality.separation_vertices``:
   exact, and immune to a triangle flipping orientation), clearance ``d_team``
-  (robots are points here, so ``d_team`` includes half a robot):
+  (robots are points here, so ``d_team`` includes half a robot; it is a
+  parameter of the NLP, see *Two clearances* below):
   n = 1: the segment load centre - robot; n = 2: triangle (load centre, r1, r2);
   n = 3: triangle (r1, r2, r3) as in the paper; n > 3 (not convex in general,
   Remark 1): a FAN TRIANGULATION (load centre, r_i, r_{i+1}) over consecutive
   robots in attachment-angle order, closing (r_n, r_1) when the attachments go
   all round the load (angular gap < 180 deg).
+
+*Two clearances* (not in the paper): every replan first plans with the
+PREFERRED team clearance ``d_team`` (0.6 m: half a robot's diagonal, 0.29 m, plus
+0.3 m for the decentralized planners' tracking error).  Only when no mode then
+keeps its collision slacks below ``relax_eps`` and brings the load at least
+``min_progress`` closer to the local goal (or no mode succeeds) are all modes solved again with the MINIMUM clearance ``d_team_min``
+(0.35 m), and that round's choice is used.  With the minimum alone, the
+three-robot team passed ``narrow_gap`` with all cables taut and the side cables
+swung forward, robots 0.1 m from the wall and close to each other (robot-robot
+contacts in 3 of 5 seeds in session 1); with the preferred clearance alone, it
+could not pass 1.6 m openings of ``random`` worlds.  With both, the team passes
+the 2.2 m gap with a slack cable, as the paper's team does, and still squeezes
+through narrow openings.  ``d_team_min >= d_team`` switches the second round off.
 
 Not in the paper: neighbouring robots (attachment-angle order) keep their
 centres ``d_robot`` apart, since the simulated robots have a footprint
@@ -137,7 +151,10 @@ class CentralizedConfig:
     enumerate_max_n: enumerate all 2^n modes up to this n; above it use mode_budget modes (Remark 3).
     mode_budget: modes per replan for n > enumerate_max_n (incl. previous best, all-taut, previous best with one flip).
     parallel: solve the modes in a forked process pool; workers: its size.
-    d_load, d_team: clearances (m) of the load rectangle and of the robot-team polygon.
+    d_load, d_team: clearances (m) of the load rectangle and (preferred) of the robot-team polygon.
+    d_team_min, min_progress, relax_eps: the team clearance (m) of the second round, run when the best plan of the
+        first needs a collision slack eps > relax_eps (m) or brings the load less than min_progress (m) closer to
+        the local goal (see "Two clearances").
     d_robot: minimum distance (m) between neighbouring robots' centres (0 = off; not in the paper).
     w_init_pos, w_init_vel: Q_init on positions/angles and on velocities.
     w_goal_pos, w_goal_theta: Q_goal on the load position and heading at the last knot.
@@ -171,7 +188,10 @@ class CentralizedConfig:
     parallel: bool = True
     workers: int = 2
     d_load: float = 0.15
-    d_team: float = 0.35
+    d_team: float = 0.6
+    d_team_min: float = 0.35
+    min_progress: float = 0.2
+    relax_eps: float = 0.05
     d_robot: float = 0.6
     w_init_pos: float = 1000.0
     w_init_vel: float = 100.0
@@ -237,7 +257,7 @@ class CentralizedConfig:
             ("scholtes", len(self.scholtes) >= 1 and all(s > 0 for s in self.scholtes), "a non-empty list of positive numbers"),
         ]
         for f in dataclasses.fields(self):
-            if f.name.startswith(("w_", "d_")) or f.name in ("switch_penalty", "u_extra_accel", "bounds_margin"):
+            if f.name.startswith(("w_", "d_")) or f.name in ("switch_penalty", "u_extra_accel", "bounds_margin", "min_progress", "relax_eps"):
                 checks.append((f.name, getattr(self, f.name) >= 0, ">= 0"))
             if f.name in ("friction_eps_v", "friction_eps_w", "tension_max_factor", "omega_max", "obstacle_radius",
                           "tol", "acceptable_tol", "feasibility_tol", "mu_init", "bound_push",
@@ -288,6 +308,7 @@ class CentralPlan:
     per_mode: list[dict[str, Any]] = field(default_factory=list)  # one record per solved mode
     metric12: float = float("nan")  # the selection metric (12) without the switching penalty
     n_obstacles: int = 0  # real obstacles in the problem's slots (the rest were far-away dummies)
+    d_team: float = float("nan")  # the team clearance the chosen plan was solved with (see "Two clearances")
 
     @property
     def n_robots(self) -> int:
@@ -437,7 +458,7 @@ class CentralNLP:
         l0, lmin, g0 = cp.length, cp.min_length, params.g
 
         w = ca.SX.sym("w", self.nw)
-        npar = self.nx + 3 + 1 + M * E * 3 + 1
+        npar = self.nx + 3 + 1 + M * E * 3 + 1 + 1
         p = ca.SX.sym("p", npar)
         self.npar = npar
         x_init = p[: self.nx]
@@ -448,6 +469,7 @@ class CentralNLP:
         off += M * E * 2
         b_all = p[off: off + M * E]
         s_comp = p[off + M * E]
+        d_team = p[off + M * E + 1]  # the team clearance of this solve (see "Two clearances")
 
         def blk(k):
             return w[k * self.nk: (k + 1) * self.nk]
@@ -558,7 +580,7 @@ class CentralNLP:
                 for sh in self.shapes:
                     lam, eps = z[o:o + E], z[o + E]
                     V = ca.horzcat(*[verts[j] for j in sh]).T
-                    for expr, lb, ub in separation_vertices(V, A, b, lam, eps, cfg.d_team):
+                    for expr, lb, ub in separation_vertices(V, A, b, lam, eps, d_team):
                         rows_k += add(expr, lb, ub)
                     eps_terms.append(eps)
                     o += E + 1
@@ -649,8 +671,9 @@ class CentralNLP:
 
     # --- parameters ---------------------------------------------------------------------------
     def params_vector(self, x_init: np.ndarray, goal: np.ndarray, w_theta: float,
-                      A: np.ndarray, b: np.ndarray, s: float = 1.0) -> np.ndarray:
-        return np.concatenate([x_init, goal, [w_theta], A.reshape(-1, order="F"), b.ravel(), [s]])
+                      A: np.ndarray, b: np.ndarray, s: float = 1.0, d_team: float | None = None) -> np.ndarray:
+        d = self.cfg.d_team if d_team is None else float(d_team)
+        return np.concatenate([x_init, goal, [w_theta], A.reshape(-1, order="F"), b.ravel(), [s, d]])
 
     # --- shifting for warm starts ---------------------------------------------------------------
     def shift_primal(self, w: np.ndarray, k: int, extrapolate: bool = True) -> np.ndarray:
@@ -742,6 +765,7 @@ class CentralizedPlanner:
         self._slots: list[np.ndarray | None] = [None] * self.cfg.max_obstacles
         self._last_mode: tuple[int, ...] | None = None
         self._last_iters: dict[tuple[int, ...], int] = {}
+        self.n_relaxed = 0  # replans that needed the second round with d_team_min
         self._pool: SolverPool | None = None
         #: why the process pool could not be started (then the modes are solved in this process), else None
         self.pool_error: str | None = None
@@ -905,23 +929,65 @@ class CentralizedPlanner:
 
         if cfg.modes == "complementarity":
             results = self._solve_complementarity(snap, goal, w_th, x_init, A, b)
+            records = self._records(snap, results, prev_mode)
+            best = modes_mod.select_best(records)
+            n_solves = len(records)
         else:
             mode_list = fixed_modes or modes_mod.candidate_modes(self.n, prev_mode, cfg.enumerate_max_n,
                                                                   cfg.mode_budget, self.rng)
-            p = nlp.params_vector(x_init, goal, w_th, A, b)
-            tasks = [self._task(snap, goal, m, p, A, b) for m in mode_list]
-            if self._pool is not None and len(tasks) > 1:
-                # longest (by last replan's iterations) first: a better makespan on the workers
-                order = sorted(range(len(tasks)), key=lambda j: -self._last_iters.get(tasks[j].mode, 0))
-                done = self._pool.map([tasks[j] for j in order])
-                outs = [None] * len(tasks)
-                for j, o in zip(order, done):
-                    outs[j] = o
-            else:
-                outs = [solve_task(nlp, t) for t in tasks]
-            results = list(zip(mode_list, outs, [p] * len(outs)))
-            self._last_iters = {tuple(m): int(o["iters"]) for m, o in zip(mode_list, outs)}
+            p = nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team)
+            records = self._records(snap, self._solve_modes(snap, goal, mode_list, p, A, b), prev_mode)
+            best = modes_mod.select_best(records)
+            n_solves = len(records)
+            if cfg.d_team_min < cfg.d_team and not self._progressed(best, x_init, goal):
+                # the preferred clearance blocks the way: all modes again with the minimum one (warm from round 1)
+                p = nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team_min)
+                records2 = self._records(snap, self._solve_modes(snap, goal, mode_list, p, A, b), prev_mode)
+                best2 = modes_mod.select_best(records2)
+                n_solves += len(records2)
+                if best2["success"] or not best["success"]:
+                    records, best = records2, best2
+                    self.n_relaxed += 1
+        out = best["out"]
+        sol = nlp.unpack(out["x"])
+        n_failed = sum(not r["success"] for r in records)
+        d_used = float(best["out"]["p"][-1]) if "p" in best["out"] else cfg.d_team  # last entry of p: d_team
+        if best["success"]:
+            self._last_mode = best["mode"]
+        status = best["status"] if best["success"] else f"failed: {best['status']} (violation {best['violation']:.2e})"
+        plan = CentralPlan(
+            t=np.arange(nlp.N) * cfg.dt, load=sol["load"], robots=sol["robots"], cable_angle=sol["cable_angle"],
+            cable_length=sol["cable_length"], tension=sol["tension"], mode=best["mode"], metric=float(best["metric"]),
+            metric12=float(best["metric12"]),
+            cost=float(best["cost"]), solve_time=time.perf_counter() - t_start, success=bool(best["success"]),
+            status=status, n_solves=n_solves, n_failed=n_failed, load_vel=sol["load_vel"],
+            robot_vel=sol["robot_vel"], force=sol["force"], start_time=float(snap.time),
+            per_mode=[{k: v for k, v in r.items() if k != "out"} for r in records], n_obstacles=int(n_real),
+            d_team=d_used,
+        )
+        return plan
 
+    def _solve_modes(self, snap, goal, mode_list, p, A, b) -> list:
+        """(mode, solver output, p) per mode, solved in the pool when there is one."""
+        nlp = self.nlp
+        tasks = [self._task(snap, goal, m, p, A, b) for m in mode_list]
+        if self._pool is not None and len(tasks) > 1:
+            # longest (by last replan's iterations) first: a better makespan on the workers
+            order = sorted(range(len(tasks)), key=lambda j: -self._last_iters.get(tasks[j].mode, 0))
+            done = self._pool.map([tasks[j] for j in order])
+            outs = [None] * len(tasks)
+            for j, o in zip(order, done):
+                outs[j] = o
+        else:
+            outs = [solve_task(nlp, t) for t in tasks]
+        self._last_iters = {tuple(m): int(o["iters"]) for m, o in zip(mode_list, outs)}
+        for o in outs:
+            o["p"] = p
+        return list(zip(mode_list, outs, [p] * len(outs)))
+
+    def _records(self, snap, results, prev_mode) -> list[dict]:
+        """Selection records of solved modes; keeps the warm starts of usable solutions."""
+        cfg = self.cfg
         records = []
         for mode, out, p in results:
             ok = out["converged"] and out["violation"] <= cfg.feasibility_tol
@@ -937,23 +1003,20 @@ class CentralizedPlanner:
                             "violation": out["violation"],
                             "cost": out["cost"], "metric": out["metric"] + sw, "metric12": out["metric"],
                             "out": out})
-        best = modes_mod.select_best(records)
-        out = best["out"]
-        sol = nlp.unpack(out["x"])
-        n_failed = sum(not r["success"] for r in records)
-        if best["success"]:
-            self._last_mode = best["mode"]
-        status = best["status"] if best["success"] else f"failed: {best['status']} (violation {best['violation']:.2e})"
-        plan = CentralPlan(
-            t=np.arange(nlp.N) * cfg.dt, load=sol["load"], robots=sol["robots"], cable_angle=sol["cable_angle"],
-            cable_length=sol["cable_length"], tension=sol["tension"], mode=best["mode"], metric=float(best["metric"]),
-            metric12=float(best["metric12"]),
-            cost=float(best["cost"]), solve_time=time.perf_counter() - t_start, success=bool(best["success"]),
-            status=status, n_solves=len(records), n_failed=n_failed, load_vel=sol["load_vel"],
-            robot_vel=sol["robot_vel"], force=sol["force"], start_time=float(snap.time),
-            per_mode=[{k: v for k, v in r.items() if k != "out"} for r in records], n_obstacles=int(n_real),
-        )
-        return plan
+        return records
+
+    def _progressed(self, best: dict, x_init: np.ndarray, goal: np.ndarray) -> bool:
+        """Whether the chosen plan keeps the clearances (collision slacks <= relax_eps) and brings the load
+        min_progress closer to the goal (or half the way there)."""
+        if not best["success"]:
+            return False
+        eps = np.asarray(self.nlp.eval_fn(best["out"]["x"], best["out"]["p"])[3], float)
+        if eps.size and float(eps.max()) > self.cfg.relax_eps:
+            return False
+        end = self.nlp.unpack(best["out"]["x"])["load"][-1, :2]
+        d0 = float(np.hypot(*(x_init[:2] - goal[:2])))
+        d1 = float(np.hypot(*(end - goal[:2])))
+        return d0 - d1 >= min(self.cfg.min_progress, 0.5 * d0)
 
     def _initial(self, snap, goal, key, A, b, mode):
         """Primal and dual starting point for a mode: the shifted previous solution, else a cold guess."""

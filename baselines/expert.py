@@ -136,7 +136,7 @@ class ExpertPolicy(Policy):
             "replan_time_s": [], "mode_switches": 0, "solver_failures": 0, "centralized_mode_failures": 0,
             "fallbacks": 0, "stop_commands": 0, "global_failures": 0, "global_replans": 0,
             "decentralized_time_s": [], "decentralized_failures": 0, "decentralized_failure_status": {},
-            "modes": [],
+            "modes": [], "min_clearance_replans": 0,
         }
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -268,6 +268,9 @@ class ExpertPolicy(Policy):
         plan = self.centralized.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan)
         self.m["replan_time_s"].append(time.perf_counter() - t0)
         self.m["centralized_mode_failures"] += int(getattr(plan, "n_failed", 0))
+        d_pref = getattr(getattr(self.centralized, "cfg", None), "d_team", math.nan)
+        if plan.success and getattr(plan, "d_team", math.nan) < d_pref:
+            self.m["min_clearance_replans"] += 1  # the preferred team clearance blocked the way
         if plan.success:
             mode = tuple(int(v) for v in plan.mode)
             if self._last_mode is not None and mode != self._last_mode:
@@ -298,6 +301,7 @@ class ExpertPolicy(Policy):
             "solver_failures": int(m["solver_failures"]),
             "centralized_mode_failures": int(m["centralized_mode_failures"]),
             "fallbacks": int(m["fallbacks"]),
+            "min_clearance_replans": int(m["min_clearance_replans"]),
             "stop_commands": int(m["stop_commands"]),
             "global_failures": int(m["global_failures"]),
             "global_replans": int(m["global_replans"]),

@@ -96,7 +96,30 @@ def check_plan(plan: CentralPlan, prm: PhysicalParams, cfg: CentralizedConfig, o
         for obs in obstacles:
             assert polygon_distance(corners, obs) >= cfg.d_load - slack
             for sh in shapes:
-                assert polygon_distance(np.array([verts[j] for j in sh]), obs) >= cfg.d_team - slack
+                assert polygon_distance(np.array([verts[j] for j in sh]), obs) >= plan.d_team - slack
+
+
+def test_two_clearances(planner3):
+    """The preferred team clearance where it allows progress, the minimum one where it blocks the way."""
+    # open space: one round of 8 modes with the preferred clearance
+    free = planner3.plan(make_snap(3), np.array([2.0, 0.0]), [])
+    assert free.success and free.n_solves == 8 and free.d_team == planner3.cfg.d_team == 0.6
+    # a 1.4 m opening just ahead (x = 1.0 .. 1.4, y = -0.7 .. 0.7): robot centres 0.6 m from both sides
+    # would have to be within 0.1 m of the centre line, impossible for a 3-robot team (a side robot is always
+    # at least 0.25 m off its load's centre line); 0.35 m leaves 0.35 m
+    top = np.array([[1.4, 0.7], [1.0, 0.7], [1.0, 3.0], [1.4, 3.0]])[::-1]
+    bottom = np.array([[1.0, -0.7], [1.4, -0.7], [1.4, -3.0], [1.0, -3.0]])[::-1]
+    obstacles = [top, bottom]
+    planner = CentralizedPlanner(PhysicalParams(n_robots=3), CentralizedConfig(parallel=False))
+    try:
+        before = planner.n_relaxed
+        plan = planner.plan(make_snap(3, obstacles=tuple(obstacles)), np.array([2.5, 0.0]), obstacles)
+        assert plan.success and plan.n_solves == 16 and plan.d_team == planner.cfg.d_team_min == 0.35
+        assert planner.n_relaxed == before + 1
+        check_plan(plan, planner.params, planner.cfg, obstacles)
+        assert plan.load[-1, 0] > 1.0  # and it goes into the opening
+    finally:
+        planner.close()
 
 
 def test_config_unknown_key_names_it():
@@ -144,7 +167,9 @@ def test_fixed_mode_solve_satisfies_constraints(planner3):
     snap = make_snap(3, obstacles=(OBSTACLE,))
     plan = planner3.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [OBSTACLE], (1, 1, 0))
     assert plan.success, plan.status
-    assert plan.mode == (1, 1, 0) and plan.n_solves == 1 and plan.n_obstacles == 1
+    # one solve, or two when the preferred team clearance blocked progress (see test_two_clearances)
+    assert plan.mode == (1, 1, 0) and plan.n_solves == (1 if plan.d_team == planner3.cfg.d_team else 2)
+    assert plan.n_obstacles == 1
     check_plan(plan, planner3.params, planner3.cfg, [OBSTACLE])
     # it went somewhere: the load moved towards the goal
     assert plan.load[-1, 0] > 0.1
@@ -171,7 +196,8 @@ def test_failing_solve_reports_instead_of_raising():
     with CentralizedPlanner(PhysicalParams(n_robots=2), cfg) as pl:
         plan = pl.plan(make_snap(2), np.array([3.0, 0.0, 0.0]), [])
         assert not plan.success
-        assert plan.n_failed == plan.n_solves == 4
+        # every mode failed with the preferred clearance, so all were tried again with the minimum one
+        assert plan.n_failed == 4 and plan.n_solves == 8
         assert "failed" in plan.status
         assert plan.robots.shape == (8, 2, 2)  # a record is still returned
 
