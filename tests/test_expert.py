@@ -234,14 +234,16 @@ def test_narrow_gap_heavy_with_lidar_perception():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "with the project's physics (params.py) two robots pull at most 2 x 10 N < 24.5 N, the heavy load's "
-    "friction, so a slack cable stops the heavy load; the centralized planner passes the gap with all three "
-    "cables taut, swinging the side cables forward (measured: 0 of 214 gap steps with a slack cable)"))
 def test_narrow_gap_heavy_uses_a_slack_cable_in_the_gap():
+    """The paper's manoeuvre: the load reaches the goal through the 2.2 m gap, without collision, with a cable
+    slack while the team passes the wall (the wall is at x = 3.8 .. 4.2)."""
     res = _episode("narrow_gap", 3, "heavy")
+    m = res.metrics
+    assert m["success"], m
+    assert m["collisions"] == 0, m["collisions_by_kind"]
     in_gap = [s for s in res.snapshots if 3.0 <= s.load.x <= 5.0 or any(3.6 <= r.x <= 4.4 for r in s.robots)]
-    assert any(not c.taut for s in in_gap for c in s.cables)
+    slack_steps = sum(any(not c.taut for c in s.cables) for s in in_gap)
+    assert slack_steps >= 0.5 * len(in_gap), (slack_steps, len(in_gap))
 
 
 @pytest.mark.slow
