@@ -87,7 +87,10 @@ swung forward, robots 0.1 m from the wall and close to each other (robot-robot
 contacts in 3 of 5 seeds in session 1); with the preferred clearance alone, it
 could not pass 1.6 m openings of ``random`` worlds.  With both, the team passes
 the 2.2 m gap with a slack cable, as the paper's team does, and still squeezes
-through narrow openings.  ``d_team_min >= d_team`` switches the second round off.
+through narrow openings.  After a replan that needed the second round, the next
+``relax_hold`` replans start with ``d_team_min`` (one round, not two): in the
+2.4 m gap of ``scaling_gap`` a 12-robot team needed the second round at most
+replans, which doubled their time.  ``d_team_min >= d_team`` switches the second round off.
 
 Not in the paper: neighbouring robots (attachment-angle order) keep their
 centres ``d_robot`` apart, since the simulated robots have a footprint
@@ -154,7 +157,8 @@ class CentralizedConfig:
     d_load, d_team: clearances (m) of the load rectangle and (preferred) of the robot-team polygon.
     d_team_min, min_progress, relax_eps: the team clearance (m) of the second round, run when the best plan of the
         first needs a collision slack eps > relax_eps (m) or brings the load less than min_progress (m) closer to
-        the local goal (see "Two clearances").
+        the local goal (see "Two clearances").  relax_hold: after such a replan, this many following replans are
+        solved directly with d_team_min (one round instead of two while the team is in a narrow passage).
     d_robot: minimum distance (m) between neighbouring robots' centres (0 = off; not in the paper).
     w_init_pos, w_init_vel: Q_init on positions/angles and on velocities.
     w_goal_pos, w_goal_theta: Q_goal on the load position and heading at the last knot.
@@ -192,6 +196,7 @@ class CentralizedConfig:
     d_team_min: float = 0.35
     min_progress: float = 0.2
     relax_eps: float = 0.05
+    relax_hold: int = 2
     d_robot: float = 0.6
     w_init_pos: float = 1000.0
     w_init_vel: float = 100.0
@@ -253,6 +258,7 @@ class CentralizedConfig:
             ("mode_budget", self.mode_budget >= 1, "an integer >= 1"),
             ("workers", self.workers >= 1, "an integer >= 1"),
             ("max_iter", self.max_iter >= 1, "an integer >= 1"),
+            ("relax_hold", self.relax_hold >= 0, "an integer >= 0"),
             ("max_cpu_time", self.max_cpu_time > 0, "> 0"),
             ("scholtes", len(self.scholtes) >= 1 and all(s > 0 for s in self.scholtes), "a non-empty list of positive numbers"),
         ]
@@ -765,7 +771,8 @@ class CentralizedPlanner:
         self._slots: list[np.ndarray | None] = [None] * self.cfg.max_obstacles
         self._last_mode: tuple[int, ...] | None = None
         self._last_iters: dict[tuple[int, ...], int] = {}
-        self.n_relaxed = 0  # replans that needed the second round with d_team_min
+        self.n_relaxed = 0  # replans solved with d_team_min (second rounds and held ones)
+        self._relax_left = 0  # replans still to start directly with d_team_min (relax_hold)
         self._pool: SolverPool | None = None
         #: why the process pool could not be started (then the modes are solved in this process), else None
         self.pool_error: str | None = None
@@ -783,6 +790,16 @@ class CentralizedPlanner:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the previous episode: warm starts, last mode, held clearance; reseed the mode sampler."""
+        self._warm.clear()
+        self._last_mode = None
+        self._last_iters = {}
+        self._relax_left = 0
+        self._slots = [None] * self.cfg.max_obstacles
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
 
     def close(self) -> None:
         pool, self._pool = getattr(self, "_pool", None), None
@@ -935,11 +952,15 @@ class CentralizedPlanner:
         else:
             mode_list = fixed_modes or modes_mod.candidate_modes(self.n, prev_mode, cfg.enumerate_max_n,
                                                                   cfg.mode_budget, self.rng)
-            p = nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team)
+            held = fixed_modes is None and self._relax_left > 0  # the last replans needed the minimum clearance
+            self._relax_left = max(0, self._relax_left - 1)
+            p = nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team_min if held else cfg.d_team)
             records = self._records(snap, self._solve_modes(snap, goal, mode_list, p, A, b), prev_mode)
             best = modes_mod.select_best(records)
             n_solves = len(records)
-            if cfg.d_team_min < cfg.d_team and not self._progressed(best, x_init, goal):
+            if held:
+                self.n_relaxed += 1
+            elif cfg.d_team_min < cfg.d_team and not self._progressed(best, x_init, goal):
                 # the preferred clearance blocks the way: all modes again with the minimum one (warm from round 1)
                 p = nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team_min)
                 records2 = self._records(snap, self._solve_modes(snap, goal, mode_list, p, A, b), prev_mode)
@@ -948,6 +969,8 @@ class CentralizedPlanner:
                 if best2["success"] or not best["success"]:
                     records, best = records2, best2
                     self.n_relaxed += 1
+                    if fixed_modes is None:
+                        self._relax_left = cfg.relax_hold
         out = best["out"]
         sol = nlp.unpack(out["x"])
         n_failed = sum(not r["success"] for r in records)

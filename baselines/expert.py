@@ -155,6 +155,9 @@ class ExpertPolicy(Policy):
             # other-robot slots: at most the configured number, and no more than there are other robots
             dcfg = dataclasses.replace(self.dec_cfg, n_robots=min(self.dec_cfg.n_robots, snap.n_robots - 1))
             self.decentralized = [DecentralizedPlanner(params, dcfg) for _ in range(snap.n_robots)]
+        self.global_planner.forget_path()
+        if hasattr(self.centralized, "reset"):
+            self.centralized.reset(self.seed)  # episodes do not depend on the ones before them
         for d in self.decentralized:
             d.reset()
         perceived = self._perceive(snap)

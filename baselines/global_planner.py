@@ -238,6 +238,10 @@ class GlobalPlanner:
 
     # ---------------------------------------------------------- planning
 
+    def forget_path(self) -> None:
+        """Drop the cached path (a new episode must not reuse the last one's); the grid cache stays valid."""
+        self._path_key, self._path = None, None
+
     def plan(self, snap: Any, obstacles: Sequence[np.ndarray] | None = None) -> np.ndarray:
         """Path (K, 3) of load poses (x, y, theta) from the load's pose to the snapshot's goal.
 

@@ -118,6 +118,11 @@ def test_two_clearances(planner3):
         assert planner.n_relaxed == before + 1
         check_plan(plan, planner.params, planner.cfg, obstacles)
         assert plan.load[-1, 0] > 1.0  # and it goes into the opening
+        # the next relax_hold (2) replans start with the minimum clearance: one round each
+        for _ in range(planner.cfg.relax_hold):
+            again = planner.plan(make_snap(3, obstacles=tuple(obstacles)), np.array([2.5, 0.0]), obstacles)
+            assert again.n_solves == 8 and again.d_team == 0.35
+        assert planner.n_relaxed == before + 1 + planner.cfg.relax_hold
     finally:
         planner.close()
 

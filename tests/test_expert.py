@@ -269,3 +269,29 @@ def test_random_success_rate_three_robots():
     out = evaluate("expert", "random", episodes=20, seed=0, n_robots=3, progress=False)
     assert out["summary"]["success_rate"] >= RANDOM_SUCCESS_MIN, out["summary"]
     assert out["summary"]["collision_free_rate"] >= RANDOM_SUCCESS_MIN, out["summary"]
+
+
+def test_episode_does_not_depend_on_the_one_before():
+    """reset() clears the planners' memory (warm starts, last mode, held clearance, mode sampler)."""
+    from cabletow_env.evaluation import make_env
+
+    def actions(pol, env, seed):
+        obs, _ = env.reset(seed=seed)
+        pol.reset(env, seed)
+        out = []
+        while env.agents:
+            a = pol.act(obs)
+            out.append(np.concatenate([a[k] for k in sorted(a)]))
+            obs, *_ = env.step(a)
+        return np.array(out)
+
+    env = make_env("cluttered", n_robots=3, max_cycles=30)
+    first = ExpertPolicy(centralized={"parallel": False})
+    second = ExpertPolicy(centralized={"parallel": False})
+    try:
+        actions(first, env, 0)
+        after = actions(first, env, 1)
+        fresh = actions(second, env, 1)
+    finally:
+        first.close(), second.close(), env.close()
+    np.testing.assert_array_equal(after, fresh)
