@@ -87,7 +87,10 @@ fixed-size stand-in); fewer edges are padded by repeating a face.
 call, shifted by the elapsed number of knots (the new tail knots moved on at
 their velocity), with IPOPT's ``warm_start_init_point``; otherwise a cold
 guess: the team at rest where it is (taut robots moved out to ``l0``) with
-feasible duals from ``duality.initial_duals``.
+feasible duals from ``duality.initial_duals``.  A mode's own previous solution
+is only reused when its shifted first knot is within ``warm_max_mismatch`` of
+the current state (a plan the team did not follow is a worse start than the
+cold guess).
 
 *Selection* (12): metric ``||x_1 - x_init||^2_Qinit + ||x_N - x_goal||^2_Qgoal``
 ``+ K sum eps^2 + switch_penalty * (# cables whose mode differs from the previous best)``;
@@ -154,7 +157,12 @@ class CentralizedConfig:
     feasibility_tol: the independent constraint check's tolerance.
     scholtes: relaxation sequence s for modes="complementarity".  complementarity_max_time: cap (s) of that sequence (checked after each step; each step also has max_cpu_time).
     warm_start: reuse the previous solution of the same mode.
-    warm_max_mismatch: start cold instead when the shifted first knot is farther than this (max abs) from x_init.
+    warm_max_mismatch: start cold instead when the shifted first knot is farther than this (max abs) from x_init
+        (0.3: a mode whose plan the team did not follow, e.g. one with the pulling cable slack, drifts away from the
+        executed state; replayed replans, n = 3, 4 scenarios x 10 snapshots, each warm-startable mode solved both
+        ways: mismatch >= 0.3 (147 solves) took 5427 IPOPT iterations warm against 3195 cold, below 0.3 (141 solves)
+        warm is quicker, 1629 against 2266).  Whole replays vs inf: total iterations -37 % (scaling_gap n = 3), -32 %
+        (narrow_gap), -30 % (cluttered), -8 % (diagonal_gap), -19 % (n = 6), -8 % (n = 12); chosen metric (12) unchanged).
     mu_init, bound_push: IPOPT's mu_init and warm_start_*_bound_push (the solver always uses warm_start_init_point).
     ipopt: extra IPOPT options {name: value} passed as they are (an unknown one makes every solve fail with status Invalid_Option).
     """
@@ -200,7 +208,7 @@ class CentralizedConfig:
     scholtes: tuple[float, ...] = (1e-1, 1e-2, 1e-3)
     complementarity_max_time: float = 60.0
     warm_start: bool = True
-    warm_max_mismatch: float = math.inf
+    warm_max_mismatch: float = 0.3
     mu_init: float = 1e-3
     bound_push: float = 1e-4
     ipopt: dict = field(default_factory=dict)
