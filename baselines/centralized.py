@@ -618,6 +618,11 @@ class CentralNLP:
             "tol": float(cfg.tol), "acceptable_tol": float(cfg.acceptable_tol), "acceptable_iter": int(cfg.acceptable_iter),
             # an "acceptable" stop must still be feasible enough for the independent check
             "acceptable_constr_viol_tol": 0.5 * float(cfg.feasibility_tol),
+            # Per-iteration cost (MUMPS factorizations dominate, ~2.4 ms per iteration for n = 3).  Measured on
+            # 320 captured solves (n = 3, four scenarios; min CPU of 2 runs, iteration counts unchanged to within
+            # 0.1 %): no MUMPS scaling / permuting scaling (the KKT system is already scaled by IPOPT) 3-13 % less
+            # CPU (also n = 6: -13 %), fast_step_computation (no residual check of the step) another 7-8 %.
+            "mumps_scaling": 0, "mumps_permuting_scaling": 0, "fast_step_computation": "yes",
         }
         # ONE solver for every mode and for cold and warm starts.  warm_start_init_point with a small
         # mu_init is used for cold starts too (zero multipliers, pushed off their bounds): on replayed
