@@ -6,7 +6,9 @@ and CasADi ``map`` with threads gave ~1.2x on 2 cores, a forked process pool
 (the children inherit the built ``nlpsol``; nothing is pickled but numbers).
 Each worker sets CasADi's bundled OpenBLAS (MUMPS's BLAS) to one thread: by
 default every worker had a helper thread (measured: ~6 % of the worker's CPU
-time) competing with the other worker for the second core.
+time) competing with the other worker for the second core.  No wall-time
+change was measurable on the loaded machine (n = 3 replays, 3 x 10 replans
+each way, load average 3.4: median 0.371 s with one thread, 0.325 s without).
 Workers are stopped by :meth:`SolverPool.close`, and the pool is rebuilt when a
 worker dies or a batch times out (the affected solves are reported as failed).
 
@@ -93,7 +95,7 @@ def set_casadi_blas_threads(n: int) -> bool:
 
     By default that OpenBLAS starts a helper thread per core for MUMPS's dense
     kernels; in a pool of one worker per core the helpers of one worker compete
-    with the other worker (OpenBLAS threads busy-wait).  Returns False when the
+    with the other worker.  Returns False when the
     library was not found (then nothing changed).
     """
     import ctypes
