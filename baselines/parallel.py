@@ -4,11 +4,6 @@ Measured on the 2-core development machine: IPOPT/MUMPS is not thread-parallel
 and CasADi ``map`` with threads gave ~1.2x on 2 cores, a forked process pool
 ~1.7x; so the modes are spread over processes FORKED AFTER the solver is built
 (the children inherit the built ``nlpsol``; nothing is pickled but numbers).
-Each worker sets CasADi's bundled OpenBLAS (MUMPS's BLAS) to one thread: by
-default every worker had a helper thread (measured: ~6 % of the worker's CPU
-time) competing with the other worker for the second core.  No wall-time
-change was measurable on the loaded machine (n = 3 replays, 3 x 10 replans
-each way, load average 3.4: median 0.371 s with one thread, 0.325 s without).
 Workers are stopped by :meth:`SolverPool.close`, and the pool is rebuilt when a
 worker dies or a batch times out (the affected solves are reported as failed).
 
@@ -90,52 +85,21 @@ def _noop() -> int:
     return 0
 
 
-def set_casadi_blas_threads(n: int) -> bool:
-    """Set the thread count of the OpenBLAS bundled with CasADi (MUMPS's BLAS) in this process.
-
-    By default that OpenBLAS starts a helper thread per core for MUMPS's dense
-    kernels; in a pool of one worker per core the helpers of one worker compete
-    with the other worker.  Returns False when the
-    library was not found (then nothing changed).
-    """
-    import ctypes
-    from pathlib import Path
-
-    import casadi
-
-    for name in ("libcasadi-tp-openblas.so.0", "libcasadi-tp-openblas.so", "libcasadi-tp-openblas.dylib"):
-        path = Path(casadi.__file__).parent / name
-        if path.exists():
-            try:
-                ctypes.CDLL(str(path)).openblas_set_num_threads(int(n))
-                return True
-            except (OSError, AttributeError):
-                return False
-    return False
-
-
-def _init_worker(blas_threads: int | None) -> None:
-    if blas_threads is not None:
-        set_casadi_blas_threads(blas_threads)
-
-
 class SolverPool:
     """A pool of processes forked after ``nlp`` (a ``CentralNLP``) was built."""
 
-    def __init__(self, nlp: Any, workers: int, batch_timeout: float | None = None, blas_threads: int | None = 1):
+    def __init__(self, nlp: Any, workers: int, batch_timeout: float | None = None):
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.nlp, self.workers = nlp, workers
         self.key = id(nlp)
         self.batch_timeout = batch_timeout
-        self.blas_threads = blas_threads
         _NLPS[self.key] = nlp
         self._ex: cf.ProcessPoolExecutor | None = None
         self._start()
 
     def _start(self) -> None:
-        self._ex = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("fork"),
-                                          initializer=_init_worker, initargs=(self.blas_threads,))
+        self._ex = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("fork"))
         # fork every worker now, while the built solver is in memory
         for f in [self._ex.submit(_noop) for _ in range(self.workers)]:
             f.result()
