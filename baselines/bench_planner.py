@@ -44,6 +44,7 @@ __all__ = ["add_arguments", "run", "bench_planner"]
 
 VARIANTS = ("parallel", "sequential", "complementarity")
 TARGETS = {3: 0.25, 6: 1.5, 12: 3.0}  # s, median replan time targets on the 2-core machine (parallel variant)
+DECENTRALIZED_TARGET_MS = 10.0  # median per robot and step
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -61,6 +62,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="CentralizedConfig override (repeatable), e.g. --set horizon=12")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--decentralized-steps", type=int, default=200,
+                   help="closed-loop steps of the decentralized planner's own benchmark (0 = skip it)")
     p.add_argument("--json", default=None, help="write the results here")
     p.add_argument("--plot", default=None, help="draw replan time vs number of robots here (png/pdf)")
 
@@ -266,9 +269,21 @@ def run(args: argparse.Namespace) -> int:
             ok = med <= TARGETS[r["n"]]
             verdicts.append({"n": r["n"], "target_s": TARGETS[r["n"]], "median_s": med, "met": ok})
             print(f"target n={r['n']}: median {med:.3f} s vs {TARGETS[r['n']]} s -> {'met' if ok else 'NOT met'}")
+    dec = None
+    if args.decentralized_steps > 0:
+        from .decentralized import benchmark as bench_decentralized
+
+        # one robot's planner (with a 3-robot team's slots) tracking a line past boxes, the load and a robot
+        dec = bench_decentralized(steps=args.decentralized_steps, seed=args.seed)
+        ok = dec["median_ms"] <= DECENTRALIZED_TARGET_MS
+        print(f"decentralized planner: {dec['solves']} solves, median {dec['median_ms']:.2f} ms (CPU "
+              f"{dec['cpu_median_ms']:.2f} ms), p90 {dec['p90_ms']:.2f} ms, max {dec['max_ms']:.2f} ms, failures "
+              f"{dec['failures']}; target median {DECENTRALIZED_TARGET_MS:g} ms -> {'met' if ok else 'NOT met'}")
+        verdicts.append({"decentralized": True, "target_ms": DECENTRALIZED_TARGET_MS,
+                         "median_ms": dec["median_ms"], "met": ok})
     meta = {"machine": platform.platform(), "cpus": os.cpu_count(), "loadavg_end": os.getloadavg(),
             "scenario": args.scenario, "replans": args.replans, "replan_period": args.replan_period,
-            "overrides": overrides, "targets": verdicts}
+            "overrides": overrides, "targets": verdicts, "decentralized": dec}
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps({"meta": meta, "results": results}, indent=1, default=float))

@@ -50,3 +50,14 @@ def test_bench_env_prints_table(tmp_path, capsys):
     rows = json.loads(js.read_text())["rows"]
     assert {(r["n_robots"], r["lidar"]) for r in rows} == {(1, False), (1, True)}
     assert all(r["env_steps_per_s"] > 0 and r["ratio_median"] > 0 for r in rows)
+
+
+def test_bench_planner_prints_table_targets_and_decentralized(tmp_path, capsys):
+    js = tmp_path / "planner.json"
+    assert main(["bench", "planner", "--n", "1", "--replans", "2", "--variants", "sequential",
+                 "--decentralized-steps", "5", "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    assert "sequential" in out and "decentralized planner: 5 solves" in out
+    data = json.loads(js.read_text())
+    assert data["results"][0]["n"] == 1 and len(data["results"][0]["variants"]["sequential"]["time_s"]) == 2
+    assert data["meta"]["decentralized"]["solves"] == 5
