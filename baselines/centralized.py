@@ -46,7 +46,10 @@ envelope, so ``|u_i| <= f_stall * (1 - |v_ri| / v_free) + m_r * u_extra_accel``
 (``traction_envelope=False`` uses the constant ``f_stall``; ``u_extra_accel``
 defaults to 0).  Tensions ``0 <= T_i <= tension_max`` (default ``2 f_stall``).
 
-*Modes* (9e): slack ``T_i = 0, l_i <= l0``; taut ``T_i >= 0, l_i = l0``.  The
+*Modes* (9e): slack ``T_i = 0, l_i <= l0``; taut ``T_i >= 0, l_i = l0``.  A mode
+whose taut robots together pull less than the load's Coulomb friction
+(``sum f_stall < mu_tan m_l g``) also fixes the load's velocity at zero: it
+cannot move, whatever the smoothed friction model would say.  The
 mode only changes variable bounds (``T``) and constraint bounds (``l_i^2``),
 so ONE built ``nlpsol`` serves every mode, cold and warm starts alike.  ``modes="complementarity"``
 builds the paper's comparison baseline instead: every cable free, with the
@@ -105,9 +108,12 @@ call, shifted by the elapsed number of knots (the new tail knots moved on at
 their velocity), with IPOPT's ``warm_start_init_point``; otherwise a cold
 guess: the team at rest where it is (taut robots moved out to ``l0``) with
 feasible duals from ``duality.initial_duals``.  A mode's own previous solution
-is only reused when its shifted first knot is within ``warm_max_mismatch`` of
-the current state (a plan the team did not follow is a worse start than the
-cold guess).
+can be limited to the case where its shifted first knot is within
+``warm_max_mismatch`` of the current state: a plan the team did not follow is
+a worse start than the cold guess.  0.3 cut the n = 3 replan median from 0.28 s to
+0.18 s in ``bench planner``, but with it the team stalled at the narrow gap
+(seed 0, two cables slack in front of the wall for 60 s; seeds 1-4 passed), so
+the default stays ``inf`` (always warm).
 
 *Selection* (12): metric ``||x_1 - x_init||^2_Qinit + ||x_N - x_goal||^2_Qgoal``
 ``+ K sum eps^2 + switch_penalty * (# cables whose mode differs from the previous best)``;
@@ -233,7 +239,7 @@ class CentralizedConfig:
     scholtes: tuple[float, ...] = (1e-1, 1e-2, 1e-3)
     complementarity_max_time: float = 60.0
     warm_start: bool = True
-    warm_max_mismatch: float = 0.3
+    warm_max_mismatch: float = math.inf
     mu_init: float = 1e-3
     bound_push: float = 1e-4
     ipopt: dict = field(default_factory=dict)
@@ -686,6 +692,13 @@ class CentralNLP:
                     lbg[self.len_rows[:, i]] = cp.length**2
                 else:
                     ubx[:, self.T_cols[i]] = 0.0
+            rp, lp = self.params.robot, self.params.load
+            if sum(mode) * rp.f_stall < lp.mu_tan * lp.mass * self.params.g:
+                # the taut robots together cannot overcome the load's Coulomb friction: it stays put (stiction).
+                # Without this the smoothed friction lets the model creep the load (a lone robot on the heavy
+                # load at about 0.07 m/s), and a team at the narrow gap chose that mode over and over and stalled.
+                lbx[:, 3:6] = 0.0
+                ubx[:, 3:6] = 0.0
         return lbx.ravel(), ubx.ravel(), lbg, ubg
 
     # --- parameters ---------------------------------------------------------------------------

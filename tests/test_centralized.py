@@ -282,3 +282,15 @@ def test_pool_recovers_from_a_dead_worker():
             assert any("worker error" in r["status"] for r in plan.per_mode)
         again = pl.plan(make_snap(1), np.array([1.0, 0.0]), [])  # the pool was rebuilt
         assert again.success and again.n_failed == 0
+
+
+def test_modes_too_weak_for_the_heavy_load_keep_it_still():
+    """14 N < 24.5 N: with one taut cable the heavy load stays put; 2 x 14 N > 24.5 N: with two it moves."""
+    prm = PhysicalParams(n_robots=3, load=LoadParams(mass=5.0))
+    assert prm.robot.f_stall < prm.load.mu_tan * 5.0 * prm.g < 2 * prm.robot.f_stall
+    with CentralizedPlanner(prm, CentralizedConfig(parallel=False)) as pl:
+        snap = make_snap(3, mass=5.0)
+        one = pl.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [], (0, 1, 0))
+        assert np.abs(one.load_vel).max() == 0.0 and np.ptp(one.load[:, 0]) < 1e-9
+        two = pl.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [], (1, 1, 0))
+        assert two.success and two.load[-1, 0] - two.load[0, 0] > 0.1
