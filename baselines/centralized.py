@@ -185,7 +185,7 @@ class CentralizedConfig:
     scholtes: relaxation sequence s for modes="complementarity".  complementarity_max_time: cap (s) of that sequence (checked after each step; each step also has max_cpu_time).
     warm_start: reuse the previous solution of the same mode.
     warm_max_mismatch: start cold instead when the shifted first knot is farther than this (max abs) from x_init
-        (0.3: a mode whose plan the team did not follow, e.g. one with the pulling cable slack, drifts away from the
+        (default inf, see "Warm starts" for why; measured for 0.3: a mode whose plan the team did not follow, e.g. one with the pulling cable slack, drifts away from the
         executed state; replayed replans, n = 3, 4 scenarios x 10 snapshots, each warm-startable mode solved both
         ways: mismatch >= 0.3 (147 solves) took 5427 IPOPT iterations warm against 3195 cold, below 0.3 (141 solves)
         warm is quicker, 1629 against 2266).  Whole replays vs inf: total iterations -37 % (scaling_gap n = 3), -32 %
