@@ -979,7 +979,8 @@ class CentralizedPlanner:
             mode_list = fixed_modes or modes_mod.candidate_modes(self.n, prev_mode, cfg.enumerate_max_n,
                                                                   cfg.mode_budget, self.rng)
             held = fixed_modes is None and self._relax_left > 0  # the last replans needed the minimum clearance
-            self._relax_left = max(0, self._relax_left - 1)
+            if held:
+                self._relax_left -= 1  # solve_mode calls (fixed modes) neither use nor spend the hold
             p = nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team_min if held else cfg.d_team)
             records = self._records(snap, self._solve_modes(snap, goal, mode_list, p, A, b), prev_mode)
             best = modes_mod.select_best(records)
