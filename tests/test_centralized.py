@@ -271,7 +271,8 @@ def test_complementarity_baseline_small():
 
 def test_pool_recovers_from_a_dead_worker():
     prm = PhysicalParams(n_robots=1)
-    cfg = CentralizedConfig(parallel=True, workers=2, horizon=6, dt=0.3, max_obstacles=1)
+    # one clearance only: a round failed by the dead worker must not start the second (0.35 m) round here
+    cfg = CentralizedConfig(parallel=True, workers=2, horizon=6, dt=0.3, max_obstacles=1, d_team_min=0.6)
     with CentralizedPlanner(prm, cfg) as pl:
         victim = next(iter(pl._pool._ex._processes.values()))
         victim.kill()
