@@ -259,10 +259,34 @@ class ExpertPolicy(Policy):
             phi = pose[2]
         return np.array([g[0], g[1], pose[2] + _wrap(phi - pose[2])])
 
+    def _local_goal(self, snap: Snapshot) -> np.ndarray:
+        """The point ``local_goal_distance`` ahead of the load on the global path (x, y, theta).
+
+        Near the end of the path it would sit on the final goal, and the quadratic terminal cost of (10)
+        pulls less and less as the load closes in: with the heavy load, whose Coulomb friction needs two
+        robots near their stall force, the plan that stops 0.37 m short cost less than the effort of
+        moving on (narrow_gap seed 3 stopped there until the time limit).  With ``extend_goal`` the local
+        goal stays ``local_goal_distance`` from the load, in the direction of the final goal, kept inside
+        the world; the episode ends when the load is inside the goal tolerance.
+        """
+        D = float(self.cfg["local_goal_distance"])
+        pos = np.array([snap.load.x, snap.load.y])
+        goal = lookahead_point(self.global_path, pos, D)
+        final = np.asarray(self.global_path[-1], float)
+        to_final = final[:2] - pos
+        dist = float(np.hypot(*to_final))
+        if not self.cfg["extend_goal"] or dist >= D or dist < 1e-6 or float(np.hypot(*(goal[:2] - final[:2]))) > 1e-6:
+            return goal
+        xmin, ymin, xmax, ymax = snap.bounds
+        lp = snap.params.load
+        mg = 0.5 * math.hypot(lp.width, lp.height) + 0.05
+        xy = np.clip(pos + D * to_final / dist, [xmin + mg, ymin + mg], [xmax - mg, ymax - mg])
+        return np.array([xy[0], xy[1], goal[2]]) if goal.shape[0] == 3 else xy
+
     def _replan(self, snap: Snapshot) -> None:
         self._update_global_path(snap)
         assert self.global_path is not None
-        goal = lookahead_point(self.global_path, np.array([snap.load.x, snap.load.y]), self.cfg["local_goal_distance"])
+        goal = self._local_goal(snap)
         self.local_goal = goal
         radius = self.cfg["obstacle_radius"]
         lp = np.array([snap.load.x, snap.load.y])

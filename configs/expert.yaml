@@ -3,6 +3,7 @@
 perception: ground_truth     # ground_truth | lidar
 replan_period: 1.0           # s of sim time between centralized replans (Algorithm 1)
 local_goal_distance: 2.0     # m ahead of the load on the global path (paper Fig. 8: 2 m)
+extend_goal: true            # near the end the local goal stays local_goal_distance away, through the final goal (see ExpertPolicy._local_goal)
 goal_stop_fraction: 0.5      # stop commanding once the load is within this fraction of the goal tolerance
 obstacle_radius: 6.0         # m: obstacles farther than this from the load are not passed to the centralized planner
 heading_speed_min: 0.1       # m/s: below this planned speed a robot keeps its heading; above it, it faces along its motion, forwards or backwards
