@@ -32,11 +32,15 @@ attachment's outward direction ``alpha_i = atan2(a_i)`` in the load frame, so
     m_r r_ri''    = u_i - T_i e_ri
 
 The sign functions of the friction terms are SMOOTHED as written
-(``friction_eps_v`` = 0.1 m/s, ``friction_eps_w`` = 0.3 rad/s by default).
+(``friction_eps_v`` = 0.03 m/s, ``friction_eps_w`` = 0.3 rad/s by default).
 Consequence: the model has no stiction, a pull ``F`` below the Coulomb limit
 ``F_c = mu_tan m_l g`` makes the load creep at ``eps_v F / sqrt(F_c^2 - F^2)``
-(the simulator's friction joint holds it still).  Smaller ``eps_v`` is closer
-to Coulomb but stiffer: in early tests with 0.05 m/s IPOPT needed up to twice the iterations.
+(the simulator's friction joint holds it still).  With the former 0.1 m/s a lone robot pulling 17 N
+on the heavy load (F_c = 24.5 N) crept it at 0.1 m/s in the plan: at the narrow gap the planner chose
+"two cables taut" but let one of them carry no tension, the real load did not move, and the team
+stalled for the rest of the episode (seed 0 with ``warm_max_mismatch`` 0.3).  With 0.03 m/s that pull
+creeps it at 0.03 m/s, which no longer pays; narrow_gap seeds 0-4 passed.  Smaller ``eps_v`` is
+stiffer: 0.03 took about as many IPOPT iterations as 0.1 in ``bench planner`` (median 15-16 at n = 3).
 
 *Limits.*  (9b) robot speed ``|v_ri| <= v_sagittal_max``, ``theta_i`` in
 [-90, 90] deg, ``l_i in [cable.min_length, cable.length]``; the load and the
@@ -104,16 +108,15 @@ smallest enclosing rectangle aligned with one of their edges (a conservative,
 fixed-size stand-in); fewer edges are padded by repeating a face.
 
 *Warm starts*: primal and dual solutions of the same mode from the previous
-call, shifted by the elapsed number of knots (the new tail knots moved on at
+call, shifted by the elapsed time (interpolated between knots; the new tail knots moved on at
 their velocity), with IPOPT's ``warm_start_init_point``; otherwise a cold
 guess: the team at rest where it is (taut robots moved out to ``l0``) with
 feasible duals from ``duality.initial_duals``.  A mode's own previous solution
-can be limited to the case where its shifted first knot is within
-``warm_max_mismatch`` of the current state: a plan the team did not follow is
-a worse start than the cold guess.  0.3 cut the n = 3 replan median from 0.28 s to
-0.18 s in ``bench planner``, but with it the team stalled at the narrow gap
-(seed 0, two cables slack in front of the wall for 60 s; seeds 1-4 passed), so
-the default stays ``inf`` (always warm).
+is used only when its shifted first knot is within ``warm_max_mismatch`` (0.3) of the
+current state: a plan the team did not follow is a worse start than the cold guess.
+0.3 instead of always-warm cut the n = 3 replan median from 0.28-0.37 s to 0.18-0.27 s in
+``bench planner``.  (In session 2 it made the team stall at the narrow gap; the cause was the
+friction creep described above, not the warm start.)
 
 *Selection* (12): metric ``||x_1 - x_init||^2_Qinit + ||x_N - x_goal||^2_Qgoal``
 ``+ K sum eps^2 + switch_penalty * (# cables whose mode differs from the previous best)``;
@@ -185,11 +188,13 @@ class CentralizedConfig:
     scholtes: relaxation sequence s for modes="complementarity".  complementarity_max_time: cap (s) of that sequence (checked after each step; each step also has max_cpu_time).
     warm_start: reuse the previous solution of the same mode.
     warm_max_mismatch: start cold instead when the shifted first knot is farther than this (max abs) from x_init
-        (default inf, see "Warm starts" for why; measured for 0.3: a mode whose plan the team did not follow, e.g. one with the pulling cable slack, drifts away from the
+        (default 0.3; inf = always warm; measured for 0.3: a mode whose plan the team did not follow, e.g. one with the pulling cable slack, drifts away from the
         executed state; replayed replans, n = 3, 4 scenarios x 10 snapshots, each warm-startable mode solved both
         ways: mismatch >= 0.3 (147 solves) took 5427 IPOPT iterations warm against 3195 cold, below 0.3 (141 solves)
         warm is quicker, 1629 against 2266).  Whole replays vs inf: total iterations -37 % (scaling_gap n = 3), -32 %
         (narrow_gap), -30 % (cluttered), -8 % (diagonal_gap), -19 % (n = 6), -8 % (n = 12); chosen metric (12) unchanged).
+    warm_shift: "interpolate" (the previous solution at the elapsed time, between knots) or "knot" (shifted by the
+        nearest whole number of knots: 3 knots = 0.9 s for the 1 s replan period, so the first knot lags 0.1 s).
     mu_init, bound_push: IPOPT's mu_init and warm_start_*_bound_push (the solver always uses warm_start_init_point).
     ipopt: extra IPOPT options {name: value} passed as they are (an unknown one makes every solve fail with status Invalid_Option).
     """
@@ -223,7 +228,7 @@ class CentralizedConfig:
     w_slack: float = 1e4
     w_progress: float = 0.0
     switch_penalty: float = 0.5
-    friction_eps_v: float = 0.1
+    friction_eps_v: float = 0.03
     friction_eps_w: float = 0.3
     traction_envelope: bool = True
     u_extra_accel: float = 0.0
@@ -239,7 +244,8 @@ class CentralizedConfig:
     scholtes: tuple[float, ...] = (1e-1, 1e-2, 1e-3)
     complementarity_max_time: float = 60.0
     warm_start: bool = True
-    warm_max_mismatch: float = math.inf
+    warm_max_mismatch: float = 0.3
+    warm_shift: str = "interpolate"
     mu_init: float = 1e-3
     bound_push: float = 1e-4
     ipopt: dict = field(default_factory=dict)
@@ -269,6 +275,7 @@ class CentralizedConfig:
             ("max_obstacle_edges", self.max_obstacle_edges >= 3, "an integer >= 3"),
             ("modes", self.modes in ("enumerate", "complementarity"), "'enumerate' or 'complementarity'"),
             ("team_polygon", self.team_polygon in ("fan", "hull"), "'fan' or 'hull'"),
+            ("warm_shift", self.warm_shift in ("interpolate", "knot"), "'interpolate' or 'knot'"),
             ("mode_budget", self.mode_budget >= 1, "an integer >= 1"),
             ("workers", self.workers >= 1, "an integer >= 1"),
             ("max_iter", self.max_iter >= 1, "an integer >= 1"),
@@ -708,16 +715,22 @@ class CentralNLP:
         return np.concatenate([x_init, goal, [w_theta], A.reshape(-1, order="F"), b.ravel(), [s, d]])
 
     # --- shifting for warm starts ---------------------------------------------------------------
-    def shift_primal(self, w: np.ndarray, k: int, extrapolate: bool = True) -> np.ndarray:
+    def shift_primal(self, w: np.ndarray, k: float, extrapolate: bool = True) -> np.ndarray:
         """Knot blocks shifted k knots earlier; the new tail repeats the last knot moved on at its velocity.
 
+        ``k`` may be fractional (a replan period that is not a multiple of dt): the blocks are then
+        interpolated linearly between neighbouring knots.
         Measured on replayed scaling_gap replans (total IPOPT iterations, n = 3 / n = 6):
         moved on at the velocity 1074 / 548, plain repeat 1040 / 592 (one failure each),
         tail at rest with zero forces 2322 / 614.
         """
         W = np.asarray(w, float).reshape(self.N, self.nk)
-        src = np.arange(self.N) + k
-        out = W[np.minimum(src, self.N - 1)].copy()
+        src = np.arange(self.N) + float(k)
+        lo = np.minimum(np.floor(src).astype(int), self.N - 1)
+        hi = np.minimum(lo + 1, self.N - 1)
+        frac = np.clip(src - lo, 0.0, 1.0)[:, None]
+        frac[lo == hi] = 0.0
+        out = (1.0 - frac) * W[lo] + frac * W[hi]
         if extrapolate and k > 0:
             extra = np.maximum(src - (self.N - 1), 0) * self.cfg.dt
             pos = [0, 1, 2] + [c for i in range(self.n) for c in (6 + 4 * i, 7 + 4 * i)]
@@ -725,7 +738,9 @@ class CentralNLP:
             out[:, pos] += extra[:, None] * out[:, vel]
         return out.ravel()
 
-    def shift_dual_g(self, lam_g: np.ndarray, k: int) -> np.ndarray:
+    def shift_dual_g(self, lam_g: np.ndarray, k: float) -> np.ndarray:
+        """Constraint multipliers shifted k knots earlier (fractional k: the nearest knot)."""
+        k = int(round(float(k)))
         out = lam_g.copy()
         P = np.array(self.path_idx)
         D = np.array(self.dyn_idx)
@@ -1073,7 +1088,9 @@ class CentralizedPlanner:
         nlp, cfg = self.nlp, self.cfg
         if cfg.warm_start and key in self._warm:
             t_prev, w, lam_x, lam_g = self._warm[key]
-            k = int(round((snap.time - t_prev) / cfg.dt))
+            k = (snap.time - t_prev) / cfg.dt
+            if cfg.warm_shift == "knot":
+                k = float(round(k))
             if 0 <= k < nlp.N - 1:
                 w = nlp.shift_primal(w, k)
                 if np.max(np.abs(w[: nlp.nx] - self._x_init(snap))) <= cfg.warm_max_mismatch:

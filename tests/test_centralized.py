@@ -295,3 +295,20 @@ def test_modes_too_weak_for_the_heavy_load_keep_it_still():
         assert np.abs(one.load_vel).max() == 0.0 and np.ptp(one.load[:, 0]) < 1e-9
         two = pl.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [], (1, 1, 0))
         assert two.success and two.load[-1, 0] - two.load[0, 0] > 0.1
+
+
+def test_warm_start_shift_interpolates_between_knots(planner3):
+    """A replan period that is not a multiple of dt (1 s vs 0.3 s) shifts the previous solution by 3.33 knots."""
+    nlp = planner3.nlp
+    N, nk, dt = nlp.N, nlp.nk, nlp.cfg.dt
+    W = np.tile(np.arange(N, dtype=float)[:, None], (1, nk))  # every entry of knot k is k
+    W[:, 3] = 2.0  # load vx: 2 m/s (used to move the tail on)
+    out = nlp.shift_primal(W.ravel(), 1.0 / dt).reshape(N, nk)
+    k = 1.0 / dt
+    np.testing.assert_allclose(out[: N - 4, 4], np.arange(N - 4) + k)  # between knots, e.g. 3.33, 4.33, ...
+    # the tail is the last knot, its position moved on at its velocity for the time past the horizon
+    past = (np.arange(N) + k - (N - 1)).clip(0) * dt
+    np.testing.assert_allclose(out[:, 0], np.minimum(np.arange(N) + k, N - 1) + 2.0 * past)
+    # a whole number of knots is a plain shift
+    np.testing.assert_allclose(nlp.shift_primal(W.ravel(), 2, extrapolate=False).reshape(N, nk)[:, 7],
+                               np.minimum(np.arange(N) + 2, N - 1))
