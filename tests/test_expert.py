@@ -158,6 +158,33 @@ def test_expert_cascade_moves_the_load_with_a_stand_in_planner():
     assert planner.closed
 
 
+def test_local_goal_stays_ahead_past_the_final_goal():
+    """0.5 m before the goal the local goal is 2 m from the load through the goal (x = 6 + 1.5), clipped to the
+    world (x <= 10 - half-diagonal - 0.05); with extend_goal off it is the final goal itself."""
+    import dataclasses
+
+    from cabletow_env.snapshot import BodyState
+
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3)
+    env.reset(seed=0)
+    snap = env.unwrapped.snapshot()
+    gx, gy = snap.goal  # (6, 0); bounds x <= 10
+    path = np.array([[0.0, gy, 0.0], [gx, gy, 0.0]])
+    for extend, load_x, want in [(True, gx - 0.5, gx + 1.5), (False, gx - 0.5, gx), (True, gx - 3.0, gx - 1.0)]:
+        pol = _StubExpert(_TranslatingPlanner(), extend_goal=extend)
+        pol.global_path = path
+        s = dataclasses.replace(snap, load=BodyState(load_x, gy, 0.0, 0.0, 0.0, 0.0))
+        np.testing.assert_allclose(pol._local_goal(s)[:2], [want, gy], atol=1e-9)
+    lp = snap.params.load
+    far = np.array([[0.0, gy, 0.0], [9.5, gy, 0.0]])
+    pol = _StubExpert(_TranslatingPlanner())
+    pol.global_path = far
+    s = dataclasses.replace(snap, load=BodyState(9.0, gy, 0.0, 0.0, 0.0, 0.0))
+    xmax = snap.bounds[2] - 0.5 * math.hypot(lp.width, lp.height) - 0.05
+    np.testing.assert_allclose(pol._local_goal(s)[:2], [xmax, gy], atol=1e-9)
+    env.close()
+
+
 def test_failed_first_plan_commands_stop():
     pol = _StubExpert(_TranslatingPlanner(fail={0}), replan_period=1.0)
     _, _, acts = _run(pol, 10)
