@@ -118,6 +118,20 @@ current state: a plan the team did not follow is a worse start than the cold gue
 ``bench planner``.  (In session 2 it made the team stall at the narrow gap; the cause was the
 friction creep described above, not the warm start.)
 
+*Creep*: however small ``eps_v``, a pull just below ``F_c`` creeps in the model (at 22.9 N on the
+heavy load's 24.5 N, 0.08 m/s with 0.03 m/s).  At narrow_gap seed 1 the team held a side robot pulling
+70 degrees off the motion for 45 s while every plan predicted 0.3-0.4 m of progress.  Tried and
+reverted: judging each plan by a replay of its cable forces with exact Coulomb friction (metric (12)
+plus the lost goal progress).  From rest every mode's plan, all-taut included, leans on creep while its
+tensions build up, so every mode scored alike and the team never started (seed 1, t = 0).
+
+*Tautening* (not in the paper): (9e) holds a taut cable at ``l0`` over the whole horizon.  For a cable that
+is slack now, the soft initial condition then "moves" the robot out to ``l0`` at knot 0 for a price
+(``w_init_pos`` x the gap^2) instead of planning the move: a slack robot 0.2 m short made the all-taut mode
+cost 40 more than the others, so the team kept towing the heavy load with two robots at 0.13 m/s
+(narrow_gap seed 4).  Such a cable is held at ``l0`` from knot ``taut_from_knot`` (2, i.e. 0.6 s) on and
+carries no tension before it.
+
 *Selection* (12): metric ``||x_1 - x_init||^2_Qinit + ||x_N - x_goal||^2_Qgoal``
 ``+ K sum eps^2 + switch_penalty * (# cables whose mode differs from the previous best)``;
 solves that failed are only chosen when nothing succeeded.  ``success`` is
@@ -195,6 +209,8 @@ class CentralizedConfig:
         (narrow_gap), -30 % (cluttered), -8 % (diagonal_gap), -19 % (n = 6), -8 % (n = 12); chosen metric (12) unchanged).
     warm_shift: "interpolate" (the previous solution at the elapsed time, between knots) or "knot" (shifted by the
         nearest whole number of knots: 3 knots = 0.9 s for the 1 s replan period, so the first knot lags 0.1 s).
+    taut_from_knot: a cable that is slack now but taut in the mode is held at l0 from this knot on (0 = from the
+        start, as (9e) reads; see "Tautening").
     mu_init, bound_push: IPOPT's mu_init and warm_start_*_bound_push (the solver always uses warm_start_init_point).
     ipopt: extra IPOPT options {name: value} passed as they are (an unknown one makes every solve fail with status Invalid_Option).
     """
@@ -246,6 +262,7 @@ class CentralizedConfig:
     warm_start: bool = True
     warm_max_mismatch: float = 0.3
     warm_shift: str = "interpolate"
+    taut_from_knot: int = 2
     mu_init: float = 1e-3
     bound_push: float = 1e-4
     ipopt: dict = field(default_factory=dict)
@@ -280,6 +297,7 @@ class CentralizedConfig:
             ("workers", self.workers >= 1, "an integer >= 1"),
             ("max_iter", self.max_iter >= 1, "an integer >= 1"),
             ("relax_hold", self.relax_hold >= 0, "an integer >= 0"),
+            ("taut_from_knot", 0 <= self.taut_from_knot < self.horizon, "an integer in [0, horizon)"),
             ("max_cpu_time", self.max_cpu_time > 0, "> 0"),
             ("scholtes", len(self.scholtes) >= 1 and all(s > 0 for s in self.scholtes), "a non-empty list of positive numbers"),
         ]
@@ -677,8 +695,13 @@ class CentralNLP:
         self.solver = ca.nlpsol("central", "ipopt", nlp, dict(opts, ipopt=ipopt))
 
     # --- bounds -------------------------------------------------------------------------------
-    def bounds(self, mode: Sequence[int] | None, world_bounds: Sequence[float] | None):
-        """(lbx, ubx, lbg, ubg) for a mode (None = complementarity: every cable free)."""
+    def bounds(self, mode: Sequence[int] | None, world_bounds: Sequence[float] | None,
+               slack_now: Sequence[bool] | None = None):
+        """(lbx, ubx, lbg, ubg) for a mode (None = complementarity: every cable free).
+
+        ``slack_now[i]``: cable i is slack at the start.  A taut cable of the mode is then held at ``l0``
+        only from knot ``taut_from_knot`` on, and carries no tension before it (see "Tautening").
+        """
         n, cp = self.n, self.params.cable
         lbx, ubx = self.lbx0.copy(), self.ubx0.copy()
         lbg, ubg = self.lbg0.copy(), self.ubg0.copy()
@@ -696,7 +719,9 @@ class CentralNLP:
         if mode is not None:
             for i, taut in enumerate(mode):
                 if taut:
-                    lbg[self.len_rows[:, i]] = cp.length**2
+                    k0 = self.cfg.taut_from_knot if slack_now is not None and slack_now[i] else 0
+                    lbg[self.len_rows[k0:, i]] = cp.length**2
+                    ubx[:k0, self.T_cols[i]] = 0.0
                 else:
                     ubx[:, self.T_cols[i]] = 0.0
             rp, lp = self.params.robot, self.params.load
@@ -841,6 +866,10 @@ class CentralizedPlanner:
         self._slots = [None] * self.cfg.max_obstacles
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+
+    def hold_min_clearance(self) -> None:
+        """Start the next ``relax_hold`` replans directly with ``d_team_min`` (e.g. when the team is stuck)."""
+        self._relax_left = max(self._relax_left, int(self.cfg.relax_hold))
 
     def close(self) -> None:
         pool, self._pool = getattr(self, "_pool", None), None
@@ -1100,7 +1129,7 @@ class CentralizedPlanner:
         return self._cold_guess(snap, goal, mode, A, b), None, None, False
 
     def _task(self, snap, goal, mode, p, A, b) -> SolveTask:
-        lbx, ubx, lbg, ubg = self.nlp.bounds(mode, snap.bounds)
+        lbx, ubx, lbg, ubg = self.nlp.bounds(mode, snap.bounds, [not c.taut for c in snap.cables])
         w0, lam_x, lam_g, warm = self._initial(snap, goal, tuple(mode), A, b, mode)
         w0 = np.clip(w0, lbx, ubx)
         return SolveTask(mode=tuple(mode), w0=w0, lam_x0=lam_x, lam_g0=lam_g, p=p, lbx=lbx, ubx=ubx, lbg=lbg,

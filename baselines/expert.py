@@ -87,6 +87,9 @@ def load_expert_config(config: str | Path | Mapping[str, Any] | None = None, **o
     for key in ("replan_period", "local_goal_distance", "obstacle_radius"):
         if not base[key] > 0:
             raise ValueError(f"expert config.{key}: must be > 0, got {base[key]!r}")
+    if not base["stall_planned"] >= 0 or not 0 <= base["stall_ratio"] <= 1:
+        raise ValueError(f"expert config: stall_planned must be >= 0 m and stall_ratio in [0, 1], got "
+                         f"{base['stall_planned']!r} and {base['stall_ratio']!r}")
     DecentralizedConfig.from_dict(base["decentralized"])  # validate early
     return base
 
@@ -136,8 +139,9 @@ class ExpertPolicy(Policy):
             "replan_time_s": [], "mode_switches": 0, "solver_failures": 0, "centralized_mode_failures": 0,
             "fallbacks": 0, "stop_commands": 0, "global_failures": 0, "global_replans": 0,
             "decentralized_time_s": [], "decentralized_failures": 0, "decentralized_failure_status": {},
-            "modes": [], "min_clearance_replans": 0,
+            "modes": [], "min_clearance_replans": 0, "stalls": 0,
         }
+        self._plan_load: np.ndarray | None = None  # the load's position when self.plan was made
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         super().reset(env, seed)
@@ -283,6 +287,20 @@ class ExpertPolicy(Policy):
         xy = np.clip(pos + D * to_final / dist, [xmin + mg, ymin + mg], [xmax - mg, ymax - mg])
         return np.array([xy[0], xy[1], goal[2]]) if goal.shape[0] == 3 else xy
 
+    def _stalled(self, snap: Snapshot) -> bool:
+        """The last plan had the load move at least ``stall_planned`` m by now, and it moved less than
+        ``stall_ratio`` of that.  The model's smoothed friction lets a pull just below the Coulomb limit creep
+        the load (see baselines.centralized, "Creep"): at narrow_gap seed 1 the plans kept predicting
+        0.3-0.4 m per replan for a team whose side robot pulled 70 degrees off the motion, and the load did
+        not move for 45 s.  A stall makes the next replans use the minimum team clearance, which lets the
+        robots line up in front of the obstacles."""
+        if self.plan is None or self._plan_load is None or not self.cfg["stall_planned"] > 0:
+            return False
+        tau = snap.time - self.plan.start_time
+        planned = float(np.hypot(*(self.plan.sample(tau, self.plan.load)[:2] - self.plan.load[0, :2])))
+        moved = float(np.hypot(snap.load.x - self._plan_load[0], snap.load.y - self._plan_load[1]))
+        return planned >= self.cfg["stall_planned"] and moved < self.cfg["stall_ratio"] * planned
+
     def _replan(self, snap: Snapshot) -> None:
         self._update_global_path(snap)
         assert self.global_path is not None
@@ -291,6 +309,9 @@ class ExpertPolicy(Policy):
         radius = self.cfg["obstacle_radius"]
         lp = np.array([snap.load.x, snap.load.y])
         obstacles = [o for o in snap.obstacles if polygon_distance(lp[None, :], np.asarray(o, float)) <= radius]
+        if self._stalled(snap) and hasattr(self.centralized, "hold_min_clearance"):
+            self.m["stalls"] += 1
+            self.centralized.hold_min_clearance()
         t0 = time.perf_counter()
         plan = self.centralized.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan)
         self.m["replan_time_s"].append(time.perf_counter() - t0)
@@ -305,6 +326,7 @@ class ExpertPolicy(Policy):
             self._last_mode = mode
             self.m["modes"].append(mode)
             self.plan = plan
+            self._plan_load = np.array([snap.load.x, snap.load.y])
         else:
             self.m["solver_failures"] += 1
             if self.plan is not None:
@@ -329,6 +351,7 @@ class ExpertPolicy(Policy):
             "centralized_mode_failures": int(m["centralized_mode_failures"]),
             "fallbacks": int(m["fallbacks"]),
             "min_clearance_replans": int(m["min_clearance_replans"]),
+            "stalls": int(m["stalls"]),
             "stop_commands": int(m["stop_commands"]),
             "global_failures": int(m["global_failures"]),
             "global_replans": int(m["global_replans"]),

@@ -15,14 +15,14 @@ from cabletow_env.snapshot import BodyState, CableState, Snapshot
 OBSTACLE = np.array([[2.6, 1.9], [1.6, 1.9], [1.6, 0.9], [2.6, 0.9]])  # 1 m box up and to the left of the path
 
 
-def make_snap(n=3, mass=1.0, l_start=0.95, obstacles=()):
+def make_snap(n=3, mass=1.0, l_start=0.95, obstacles=(), taut=False):
     prm = PhysicalParams(n_robots=n, load=LoadParams(mass=mass))
     robots, cables = [], []
     for a in prm.attachments:
         al = math.atan2(a[1], a[0])
         pos = np.array(a) + l_start * np.array([math.cos(al), math.sin(al)])
         robots.append(BodyState(pos[0], pos[1], al, 0.0, 0.0, 0.0))
-        cables.append(CableState(l_start, 0.0, 0.0, False, tuple(a), tuple(a), False))
+        cables.append(CableState(l_start, 0.0, 0.0, taut, tuple(a), tuple(a), False))
     return Snapshot(0.0, 0, BodyState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), tuple(robots), tuple(cables),
                     tuple(obstacles), (6.0, 0.0), 0.3, (-10.0, -10.0, 10.0, 10.0), prm, "test")
 
@@ -57,7 +57,9 @@ def planner3():
     pl.close()
 
 
-def check_plan(plan: CentralPlan, prm: PhysicalParams, cfg: CentralizedConfig, obstacles, tol=2e-3):
+def check_plan(plan: CentralPlan, prm: PhysicalParams, cfg: CentralizedConfig, obstacles, tol=2e-3, slack_now=None):
+    """Every constraint of (9), recomputed.  ``slack_now[i]``: cable i was slack at the start, so a taut cable
+    of the mode must be at l0 only from knot cfg.taut_from_knot on, with no tension before."""
     N, n = plan.robots.shape[:2]
     l0 = prm.cable.length
     # trapezoidal collocation residual (9d), recomputed
@@ -72,8 +74,11 @@ def check_plan(plan: CentralPlan, prm: PhysicalParams, cfg: CentralizedConfig, o
     # cable modes (9e)
     for i, taut in enumerate(plan.mode):
         if taut:
-            np.testing.assert_allclose(plan.cable_length[:, i], l0, atol=tol)
+            k0 = cfg.taut_from_knot if slack_now is not None and slack_now[i] else 0
+            np.testing.assert_allclose(plan.cable_length[k0:, i], l0, atol=tol)
             assert plan.tension[:, i].min() >= -tol
+            assert plan.cable_length[:k0, i].max(initial=0.0) <= l0 + tol
+            np.testing.assert_allclose(plan.tension[:k0, i], 0.0, atol=tol)
         else:
             assert plan.cable_length[:, i].max() <= l0 + tol
             np.testing.assert_allclose(plan.tension[:, i], 0.0, atol=tol)
@@ -116,7 +121,7 @@ def test_two_clearances(planner3):
         plan = planner.plan(make_snap(3, obstacles=tuple(obstacles)), np.array([2.5, 0.0]), obstacles)
         assert plan.success and plan.n_solves == 16 and plan.d_team == planner.cfg.d_team_min == 0.35
         assert planner.n_relaxed == before + 1
-        check_plan(plan, planner.params, planner.cfg, obstacles)
+        check_plan(plan, planner.params, planner.cfg, obstacles, slack_now=[True] * 3)
         assert plan.load[-1, 0] > 1.0  # and it goes into the opening
         # the next relax_hold (2) replans start with the minimum clearance: one round each
         for _ in range(planner.cfg.relax_hold):
@@ -175,21 +180,29 @@ def test_fixed_mode_solve_satisfies_constraints(planner3):
     # one solve, or two when the preferred team clearance blocked progress (see test_two_clearances)
     assert plan.mode == (1, 1, 0) and plan.n_solves == (1 if plan.d_team == planner3.cfg.d_team else 2)
     assert plan.n_obstacles == 1
-    check_plan(plan, planner3.params, planner3.cfg, [OBSTACLE])
+    check_plan(plan, planner3.params, planner3.cfg, [OBSTACLE], slack_now=[True] * 3)
     # it went somewhere: the load moved towards the goal
     assert plan.load[-1, 0] > 0.1
     # taut cables pull (some tension), slack ones do not
     assert plan.tension[:, [0, 1]].max() > 0.1
+    # cables taut at the start: (9e) over the whole horizon
+    snap = make_snap(3, l_start=1.0, obstacles=(OBSTACLE,), taut=True)
+    plan = planner3.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [OBSTACLE], (1, 1, 0))
+    assert plan.success, plan.status
+    check_plan(plan, planner3.params, planner3.cfg, [OBSTACLE], slack_now=[False] * 3)
+    assert plan.load[-1, 0] > 0.1
 
 
 def test_plan_selects_among_all_modes_and_warm_starts(planner3):
-    snap = make_snap(3)
+    # cables taut at the start (from slack cables, mode (1, 0, 1) runs into max_iter cold and warm alike)
+    snap = make_snap(3, l_start=1.0, taut=True)
+    planner3.reset()  # no warm starts left from the tests before (the fixture is shared)
     plan = planner3.plan(snap, np.array([2.0, 0.5]), [])
     assert plan.n_solves == 8 and len(plan.per_mode) == 8
     assert plan.success, plan.status
     ok = [r for r in plan.per_mode if r["success"]]
     assert plan.metric == pytest.approx(min(r["metric"] for r in ok))
-    check_plan(plan, planner3.params, planner3.cfg, [])
+    check_plan(plan, planner3.params, planner3.cfg, [], slack_now=[False] * 3)
     # the same problem again: every mode starts warm (primal + dual) and needs far fewer iterations
     again = planner3.plan(snap, np.array([2.0, 0.5]), [], prev=plan)
     assert again.success
@@ -312,3 +325,4 @@ def test_warm_start_shift_interpolates_between_knots(planner3):
     # a whole number of knots is a plain shift
     np.testing.assert_allclose(nlp.shift_primal(W.ravel(), 2, extrapolate=False).reshape(N, nk)[:, 7],
                                np.minimum(np.arange(N) + 2, N - 1))
+

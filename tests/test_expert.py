@@ -185,6 +185,30 @@ def test_local_goal_stays_ahead_past_the_final_goal():
     env.close()
 
 
+def test_stall_detector_hand_numbers():
+    """The last plan moves the load 0.3 m/s; 1 s later a load that moved 0.05 m (< 0.3 x 0.3 m) is stalled,
+    one that moved 0.25 m is not, and so is a plan that moves it less than stall_planned (0.1 m)."""
+    import dataclasses
+
+    from cabletow_env.snapshot import BodyState
+
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3)
+    env.reset(seed=0)
+    snap = env.unwrapped.snapshot()
+    planner = _TranslatingPlanner(speed=0.3)
+    pol = _StubExpert(planner)
+    pol.plan = planner.plan(snap, np.array([snap.goal[0], snap.goal[1]]), [])
+    pol._plan_load = snap.load.position.copy()
+    x0, y0 = snap.load.position
+
+    def at(t, dx):
+        return dataclasses.replace(snap, time=snap.time + t, load=BodyState(x0 + dx, y0, 0.0, 0.0, 0.0, 0.0))
+
+    assert pol._stalled(at(1.0, 0.05)) and not pol._stalled(at(1.0, 0.25))
+    assert not pol._stalled(at(0.3, 0.0))  # planned 0.09 m < 0.1 m: too little to judge
+    env.close()
+
+
 def test_failed_first_plan_commands_stop():
     pol = _StubExpert(_TranslatingPlanner(fail={0}), replan_period=1.0)
     _, _, acts = _run(pol, 10)
