@@ -39,8 +39,8 @@ Consequence: the model has no stiction, a pull ``F`` below the Coulomb limit
 on the heavy load (F_c = 24.5 N) crept it at 0.1 m/s in the plan: at the narrow gap the planner chose
 "two cables taut" but let one of them carry no tension, the real load did not move, and the team
 stalled for the rest of the episode (seed 0 with ``warm_max_mismatch`` 0.3).  With 0.03 m/s that pull
-creeps it at 0.03 m/s, which no longer pays; narrow_gap seeds 0-4 passed.  Smaller ``eps_v`` is
-stiffer: 0.03 took about as many IPOPT iterations as 0.1 in ``bench planner`` (median 15-16 at n = 3).
+creeps it at 0.03 m/s, which no longer pays (narrow_gap seed 0 passed again).  0.03 took about as many
+IPOPT iterations as 0.1 in ``bench planner`` (median 15-16 at n = 3); 0.01 made seed 4 fail.
 
 *Limits.*  (9b) robot speed ``|v_ri| <= v_sagittal_max``, ``theta_i`` in
 [-90, 90] deg, ``l_i in [cable.min_length, cable.length]``; the load and the
@@ -114,8 +114,8 @@ guess: the team at rest where it is (taut robots moved out to ``l0``) with
 feasible duals from ``duality.initial_duals``.  A mode's own previous solution
 is used only when its shifted first knot is within ``warm_max_mismatch`` (0.3) of the
 current state: a plan the team did not follow is a worse start than the cold guess.
-0.3 instead of always-warm cut the n = 3 replan median from 0.28-0.37 s to 0.18-0.27 s in
-``bench planner``.  (In session 2 it made the team stall at the narrow gap; the cause was the
+Session-3 runs of ``bench planner --n 3`` one after another: always warm 0.30-0.50 s (eps_v 0.1) and
+0.51-0.54 s (eps_v 0.03); gated at 0.3, 0.21-0.27 s and 0.18-0.22 s (medians of 10 replans).  (In session 2 it made the team stall at the narrow gap; the cause was the
 friction creep described above, not the warm start.)
 
 *Creep*: however small ``eps_v``, a pull just below ``F_c`` creeps in the model (at 22.9 N on the
