@@ -285,15 +285,16 @@ class ExpertPolicy(Policy):
         lp = snap.params.load
         mg = 0.5 * math.hypot(lp.width, lp.height) + 0.05
         xy = np.clip(pos + D * to_final / dist, [xmin + mg, ymin + mg], [xmax - mg, ymax - mg])
-        return np.array([xy[0], xy[1], goal[2]]) if goal.shape[0] == 3 else xy
+        return np.array([xy[0], xy[1], goal[2]])
 
     def _stalled(self, snap: Snapshot) -> bool:
         """The last plan had the load move at least ``stall_planned`` m by now, and it moved less than
         ``stall_ratio`` of that.  The model's smoothed friction lets a pull just below the Coulomb limit creep
         the load (see baselines.centralized, "Creep"): at narrow_gap seed 1 the plans kept predicting
         0.3-0.4 m per replan for a team whose side robot pulled 70 degrees off the motion, and the load did
-        not move for 45 s.  A stall makes the next replans use the minimum team clearance, which lets the
-        robots line up in front of the obstacles."""
+        not move for 45 s.  A stall makes the next replans use the minimum team clearance, so that the robots
+        may line up closer to the obstacles.  Measured: it fired 2-5 times in the narrow_gap episodes that
+        succeeded, and it did not rescue seed 1 (51 stalls, still stuck)."""
         if self.plan is None or self._plan_load is None or not self.cfg["stall_planned"] > 0:
             return False
         tau = snap.time - self.plan.start_time

@@ -10,7 +10,7 @@ from baselines.expert import ExpertPolicy, load_expert_config, wall_boxes
 from cabletow_env import cabletow_v0
 from cabletow_env.policy import make_policy
 
-#: Measured 20/20 reached, 19/20 collision-free (seeds 0..19, see the E2 report); a drop below this fails.
+#: Measured 18/20 reached in sessions 2 and 3 (seeds 18 and 19 time out; session 1: 20/20); a drop below this fails.
 RANDOM_SUCCESS_MIN = 0.9
 
 
