@@ -274,7 +274,7 @@ class ExpertPolicy(Policy):
         the world; the episode ends when the load is inside the goal tolerance.
         """
         D = float(self.cfg["local_goal_distance"])
-        pos = np.array([snap.load.x, snap.load.y])
+        pos = snap.load.position
         goal = lookahead_point(self.global_path, pos, D)
         final = np.asarray(self.global_path[-1], float)
         to_final = final[:2] - pos
@@ -299,7 +299,7 @@ class ExpertPolicy(Policy):
             return False
         tau = snap.time - self.plan.start_time
         planned = float(np.hypot(*(self.plan.sample(tau, self.plan.load)[:2] - self.plan.load[0, :2])))
-        moved = float(np.hypot(snap.load.x - self._plan_load[0], snap.load.y - self._plan_load[1]))
+        moved = float(np.hypot(*(snap.load.position - self._plan_load)))
         return planned >= self.cfg["stall_planned"] and moved < self.cfg["stall_ratio"] * planned
 
     def _replan(self, snap: Snapshot) -> None:
@@ -327,7 +327,7 @@ class ExpertPolicy(Policy):
             self._last_mode = mode
             self.m["modes"].append(mode)
             self.plan = plan
-            self._plan_load = np.array([snap.load.x, snap.load.y])
+            self._plan_load = snap.load.position
         else:
             self.m["solver_failures"] += 1
             if self.plan is not None:
