@@ -66,8 +66,9 @@ class PPOPolicy(Policy):
     name = "ppo"
 
     def __init__(self, model: Any, meta: Mapping[str, Any] | None = None, path: str | None = None,
-                 deterministic: bool = True):
+                 deterministic: bool = True, allow_fingerprint_mismatch: bool = False):
         self.model = model
+        self.allow_fingerprint_mismatch = bool(allow_fingerprint_mismatch)
         self.deterministic = bool(deterministic)
         self._rng = np.random.default_rng(0)
         meta = dict(meta or {})
@@ -76,6 +77,11 @@ class PPOPolicy(Policy):
         self.obs_dim = int(meta.get("obs_dim", space.shape[0]))
         if self.obs_dim != int(space.shape[0]):
             raise ValueError(f"{path}: checkpoint metadata says obs_dim {self.obs_dim}, network takes {space.shape[0]}")
+        # a CTDE network (agents.ctde) takes [own observation | global state]; its actor reads only the
+        # first actor_dim values, and the deployed policy feeds zeros for the rest
+        self.actor_dim = int((meta.get("ctde") or {}).get("actor_dim", self.obs_dim))
+        if not 0 < self.actor_dim <= self.obs_dim:
+            raise ValueError(f"{path}: checkpoint metadata says actor_dim {self.actor_dim}, network takes {self.obs_dim}")
         self.waypoint_cfg = {**DEFAULT_WAYPOINTS, **dict(meta.get("waypoints") or {})}
         norm = meta.get("normalize")
         if norm:
@@ -92,10 +98,16 @@ class PPOPolicy(Policy):
         self._augment = True
 
     @classmethod
-    def load(cls, path: str | Path, device: str = "cpu", deterministic: bool = True, **kwargs: Any) -> "PPOPolicy":
-        """Load a checkpoint ``.zip``; clear ``ValueError`` when it is missing or unreadable."""
+    def load(cls, path: str | Path, device: str = "cpu", deterministic: bool = True,
+             allow_fingerprint_mismatch: bool = False, **kwargs: Any) -> "PPOPolicy":
+        """Load a checkpoint ``.zip``; clear ``ValueError`` when it is missing or unreadable.
+
+        ``allow_fingerprint_mismatch`` downgrades the physics/observation fingerprint check at
+        :meth:`reset` from an error to a warning.
+        """
         if kwargs:
-            raise ValueError(f"PPOPolicy.load got unknown argument(s) {sorted(kwargs)}; allowed: device, deterministic")
+            raise ValueError(f"PPOPolicy.load got unknown argument(s) {sorted(kwargs)}; allowed: device, "
+                             "deterministic, allow_fingerprint_mismatch")
         p = _resolve_checkpoint(Path(path))
         if not p.is_file():
             raise ValueError(f"PPO checkpoint not found: {str(path)!r} (expected a .zip written by 'cabletow train')")
@@ -107,9 +119,33 @@ class PPOPolicy(Policy):
             model = PPO.load(str(p), device=device)
         except Exception as e:  # SB3 raises many kinds for a damaged archive
             raise ValueError(f"PPO checkpoint {str(p)!r} is corrupt or not an SB3 PPO model: {type(e).__name__}: {e}") from e
-        return cls(model, getattr(model, META_KEY, None), path=str(p), deterministic=deterministic)
+        return cls(model, getattr(model, META_KEY, None), path=str(p), deterministic=deterministic,
+                   allow_fingerprint_mismatch=allow_fingerprint_mismatch)
 
     # -- Policy API -----------------------------------------------------------
+    def check_fingerprint(self, env: Any) -> None:
+        """Compare the checkpoint's physics/observation fingerprint with ``env``'s.
+
+        A difference is a ``ValueError`` naming every rule that differs (a warning with
+        ``allow_fingerprint_mismatch``); a checkpoint that records no fingerprint gets a warning.
+        """
+        import warnings
+
+        from cabletow_env.fingerprint import env_fingerprint, fingerprint_diff
+
+        expected = self.meta.get("fingerprint")
+        if not expected:
+            warnings.warn(f"checkpoint {self.path!r} records no physics/observation fingerprint; "
+                          "it cannot be checked against this env", stacklevel=3)
+            return
+        diff = fingerprint_diff(expected, env_fingerprint(env))
+        if diff:
+            msg = (f"checkpoint {self.path!r} was trained with other physics or observation rules than this env "
+                   f"(checkpoint != env): {'; '.join(diff[:12])}{' ...' if len(diff) > 12 else ''}")
+            if not self.allow_fingerprint_mismatch:
+                raise ValueError(msg + "; retrain it, or load it with allow_fingerprint_mismatch=True")
+            warnings.warn(msg, stacklevel=3)
+
     def reset(self, env: Any, seed: int | None = None) -> None:
         self.env = env
         self._rng = np.random.default_rng(seed)
@@ -118,17 +154,18 @@ class PPOPolicy(Policy):
                                          replan_distance=wp["replan_distance"])
         agent = env.possible_agents[0]
         size = int(np.prod(env.observation_space(agent).shape))
-        if size == self.obs_dim:
+        if size == self.actor_dim:
             self._augment = False
-        elif size + self.features.size == self.obs_dim:
+        elif size + self.features.size == self.actor_dim:
             self._augment = True
             self.features.reset(env.unwrapped.snapshot())
         else:
             raise ValueError(
                 f"observation size mismatch: the env gives {size} values per agent "
                 f"({size + self.features.size} with {wp['k']} waypoints appended) but checkpoint "
-                f"{self.path!r} expects {self.obs_dim}"
+                f"{self.path!r} expects {self.actor_dim}"
             )
+        self.check_fingerprint(env)
 
     def observation_batch(self, observations: Mapping[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
         """The network's (normalized) inputs for ``observations``, one row per agent."""
@@ -139,8 +176,10 @@ class PPOPolicy(Policy):
                 raise RuntimeError("PPOPolicy.reset(env) must be called before act()")
             feats = self.features(self.env.unwrapped.snapshot())
             obs = np.concatenate([obs, feats[[robot_index(a) for a in agents]]], axis=1)
-        if obs.shape[1] != self.obs_dim:
-            raise ValueError(f"observation size mismatch: got {obs.shape[1]} values per agent, checkpoint expects {self.obs_dim}")
+        if obs.shape[1] != self.actor_dim:
+            raise ValueError(f"observation size mismatch: got {obs.shape[1]} values per agent, checkpoint expects {self.actor_dim}")
+        if self.actor_dim < self.obs_dim:  # CTDE: the critic's global part, unused by the actor
+            obs = np.concatenate([obs, np.zeros((len(obs), self.obs_dim - self.actor_dim), np.float32)], axis=1)
         if self._mean is not None:
             obs = np.clip((obs - self._mean) / self._std, -self._clip, self._clip)
         return agents, obs.astype(np.float32)

@@ -46,6 +46,7 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from cabletow_env.config import ConfigError, load_yaml, merge_checked
+from cabletow_env.fingerprint import fingerprint_hash
 
 __all__ = ["DEFAULTS", "add_arguments", "run", "resolve_config", "train", "config_diff", "evaluate_policy"]
 
@@ -84,6 +85,9 @@ DEFAULTS: dict[str, Any] = {
         "max_grad_norm": 0.5,
         "net_arch": [128, 128],
         "log_std_init": -0.5,
+        # "mlp": actor and critic both see the robot's own observation; "ctde": the critic also sees the
+        # global state (agents.ctde), the actor does not (centralized training, decentralized execution)
+        "policy": "mlp",
     },
     "train": {
         "total_timesteps": 1_000_000,
@@ -182,6 +186,7 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(isinstance(p["net_arch"], list) and p["net_arch"] and all(isinstance(h, int) and h > 0 for h in p["net_arch"]),
          f"ppo.net_arch must be a list of positive layer widths, got {p['net_arch']!r}")
     need(p["n_steps"] >= 2, f"ppo.n_steps must be >= 2, got {p['n_steps']!r}")
+    need(p["policy"] in ("mlp", "ctde"), f"ppo.policy must be 'mlp' or 'ctde', got {p['policy']!r}")
     need(o["waypoints"] >= 1, f"observation.waypoints must be >= 1, got {o['waypoints']!r}")
     for name, rng in cfg["randomize"].items():
         need(isinstance(rng, (list, tuple)) and (len(rng) == 0 or (len(rng) == 2 and all(isinstance(v, (int, float)) for v in rng)
@@ -235,7 +240,8 @@ class _EnvFactory:
         from .training_env import TrainingEnv
 
         return TrainingEnv(self.cfg["env"], self.cfg["observation"], self.cfg["randomize"], scenario=self.scenario,
-                           path_progress=self.cfg["shaping"]["path_progress"])
+                           path_progress=self.cfg["shaping"]["path_progress"],
+                           global_state=self.cfg["ppo"]["policy"] == "ctde")
 
 
 def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = None):
@@ -269,7 +275,26 @@ def policy_meta(cfg: Mapping[str, Any], venv: Any, obs_dim: int) -> dict[str, An
     if getattr(venv, "norm_obs", False):
         meta["normalize"] = {"mean": venv.obs_rms.mean.tolist(), "var": venv.obs_rms.var.tolist(),
                              "clip_obs": float(venv.clip_obs), "epsilon": float(venv.epsilon)}
+    if cfg["ppo"]["policy"] == "ctde":
+        from .ctde import GLOBAL_STATE_DIM
+
+        meta["ctde"] = {"actor_dim": int(obs_dim) - GLOBAL_STATE_DIM, "global_dim": GLOBAL_STATE_DIM}
+    meta["fingerprint"] = config_fingerprint(cfg)
+    meta["fingerprint_hash"] = fingerprint_hash(meta["fingerprint"])
     return meta
+
+
+def config_fingerprint(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The physics/observation fingerprint of the config's nominal env (no domain randomization)."""
+    from cabletow_env.fingerprint import env_fingerprint
+
+    from .training_env import make_cabletow
+
+    env = make_cabletow(cfg["env"])
+    try:
+        return env_fingerprint(env)
+    finally:
+        env.close()
 
 
 def _make_model(cfg: Mapping[str, Any], venv: Any, tb_dir: Path):
@@ -277,33 +302,65 @@ def _make_model(cfg: Mapping[str, Any], venv: Any, tb_dir: Path):
     from stable_baselines3 import PPO
 
     p = cfg["ppo"]
+    policy: Any = "MlpPolicy"
+    extra: dict[str, Any] = {}
+    if p.get("policy", "mlp") == "ctde":
+        from .ctde import GLOBAL_STATE_DIM, CTDEPolicy
+
+        policy = CTDEPolicy
+        extra["actor_dim"] = int(venv.observation_space.shape[0]) - GLOBAL_STATE_DIM
     return PPO(
-        "MlpPolicy", venv, learning_rate=p["learning_rate"], n_steps=p["n_steps"], batch_size=p["batch_size"],
+        policy, venv, learning_rate=p["learning_rate"], n_steps=p["n_steps"], batch_size=p["batch_size"],
         n_epochs=p["n_epochs"], gamma=p["gamma"], gae_lambda=p["gae_lambda"], clip_range=p["clip_range"],
         ent_coef=p["ent_coef"], vf_coef=p["vf_coef"], max_grad_norm=p["max_grad_norm"],
         policy_kwargs={"net_arch": dict(pi=list(p["net_arch"]), vf=list(p["net_arch"])),
-                       "log_std_init": p["log_std_init"], "activation_fn": torch.nn.Tanh},
+                       "log_std_init": p["log_std_init"], "activation_fn": torch.nn.Tanh, **extra},
         tensorboard_log=str(tb_dir), seed=cfg["train"]["seed"], device="cpu", verbose=0,
     )
 
 
 def _init_from(model: Any, venv: Any, path: str) -> None:
-    """Copy a trained policy's network weights and observation statistics into a fresh model."""
+    """Copy a trained (or cloned) policy's network weights and observation statistics into a fresh model.
+
+    Same architecture: every tensor is copied.  A plain policy into a CTDE model (``ppo.policy: ctde``):
+    the actor (its MLP, action head and log std) and the statistics of the actor's inputs are copied,
+    and the critic, whose input is wider, starts fresh.
+    """
     from .ppo_policy import PPOPolicy
 
     src = PPOPolicy.load(path)
-    if src.obs_dim != model.observation_space.shape[0]:
-        raise ConfigError(f"train.init_from {path!r}: its network takes {src.obs_dim} observation values, "
-                          f"this config gives {model.observation_space.shape[0]}")
-    try:
-        model.policy.load_state_dict(src.model.policy.state_dict())
-    except RuntimeError as e:
-        raise ConfigError(f"train.init_from {path!r}: network shapes differ from ppo.net_arch ({e})") from e
+    ctde_meta = getattr(model.policy, "actor_dim", None)
+    target_actor = int(ctde_meta) if ctde_meta is not None else model.observation_space.shape[0]
+    if src.actor_dim != target_actor:
+        raise ConfigError(f"train.init_from {path!r}: its actor takes {src.actor_dim} observation values, "
+                          f"this config gives {target_actor}")
+    src_state = src.model.policy.state_dict()
+    dst_state = model.policy.state_dict()
+    if src.obs_dim == model.observation_space.shape[0]:
+        try:
+            model.policy.load_state_dict(src_state)
+        except RuntimeError as e:
+            raise ConfigError(f"train.init_from {path!r}: network shapes differ from ppo.net_arch ({e})") from e
+    else:
+        copied = {}
+        for k, v in src_state.items():
+            if k.startswith(("value_net", "mlp_extractor.value_net")):
+                continue  # the critic sees the global state too: start it fresh
+            if k not in dst_state or dst_state[k].shape != v.shape:
+                raise ConfigError(f"train.init_from {path!r}: actor tensor {k} {tuple(v.shape)} does not fit "
+                                  f"this network ({tuple(dst_state[k].shape) if k in dst_state else 'absent'})")
+            copied[k] = v
+        model.policy.load_state_dict({**dst_state, **copied})
     norm = src.meta.get("normalize")
     if norm and getattr(venv, "norm_obs", False):
-        venv.obs_rms.mean = np.asarray(norm["mean"], dtype=np.float64)
-        venv.obs_rms.var = np.asarray(norm["var"], dtype=np.float64)
-        venv.obs_rms.count = 1e6  # trust the loaded statistics; they still adapt
+        mean, var = venv.obs_rms.mean.copy(), venv.obs_rms.var.copy()
+        d = src.actor_dim
+        mean[:d] = np.asarray(norm["mean"], dtype=np.float64)[:d]
+        var[:d] = np.asarray(norm["var"], dtype=np.float64)[:d]
+        venv.obs_rms.mean, venv.obs_rms.var = mean, var
+        # trust the loaded statistics (they still adapt); a CTDE critic's global part starts at (0, 1)
+        # and must adapt quickly, hence the smaller weight there
+        venv.obs_rms.count = 1e6 if d == len(mean) else 1e4
 
 
 # ---------------------------------------------------------------------------- evaluation

@@ -100,8 +100,9 @@ class TrainingEnv(ParallelEnv):
 
     def __init__(self, env_cfg: Mapping[str, Any], obs_cfg: Mapping[str, Any],
                  randomize: Mapping[str, Any] | None = None, scenario: str | None = None,
-                 path_progress: float = 0.0):
+                 path_progress: float = 0.0, global_state: bool = False):
         self.path_progress = float(path_progress)
+        self.global_state = bool(global_state)
         self._to_go: float | None = None
         self._path_id: int | None = None
         self.env_cfg = dict(env_cfg)
@@ -137,7 +138,24 @@ class TrainingEnv(ParallelEnv):
         return self._inner.unwrapped
 
     def observation_space(self, agent: str):
-        return self._inner.observation_space(agent)
+        space = self._inner.observation_space(agent)
+        if not self.global_state:
+            return space
+        from gymnasium import spaces
+
+        from .ctde import GLOBAL_STATE_DIM
+
+        big = np.full(GLOBAL_STATE_DIM, 100.0, np.float32)
+        return spaces.Box(np.concatenate([space.low, -big]), np.concatenate([space.high, big]), dtype=np.float32)
+
+    def _with_global(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """CTDE training: append the critic's global state (:func:`agents.ctde.global_state`) to every robot."""
+        if not self.global_state or not obs:
+            return obs
+        from .ctde import global_state
+
+        g = global_state(self._inner)
+        return {a: np.concatenate([o, g]) for a, o in obs.items()}
 
     def action_space(self, agent: str):
         return self._inner.action_space(agent)
@@ -162,7 +180,7 @@ class TrainingEnv(ParallelEnv):
         obs, infos = self._inner.reset(seed=int(self.rng.integers(2**31 - 1)), options=options)
         self.agents = list(self._inner.agents)
         self._to_go, self._path_id = self._path_to_go()
-        return obs, infos
+        return self._with_global(obs), infos
 
     def _path_to_go(self) -> tuple[float, int]:
         """Arc length of the A* load path left after the load's closest point on it (m), and the path's id."""
@@ -179,7 +197,7 @@ class TrainingEnv(ParallelEnv):
             bonus = self.path_progress * (self._to_go - to_go) if pid == self._path_id else 0.0
             self._to_go, self._path_id = to_go, pid
             rew = {a: r + bonus for a, r in rew.items()}
-        return obs, rew, term, trunc, infos
+        return self._with_global(obs), rew, term, trunc, infos
 
     def close(self) -> None:
         self._inner.close()

@@ -9,6 +9,8 @@
     cabletow bench planner ...          (baselines.bench_planner)
     cabletow bench train ...            (agents.bench_train)
     cabletow train --config FILE [--set key=value ...] [--resume RUN_DIR]
+    cabletow imitate --data FILE.h5 [...] --out CLONE.zip [--dagger-rounds K --scenario S ...]  (agents.imitation)
+    cabletow collect --policy P --scenario S [S ...] --episodes E --seed K --out FILE.h5   (agents.collect)
 
 Policy names: ``random``, ``scripted``, ``expert``, ``expert:PATH``, ``ppo:PATH``, ``best``.
 """
@@ -173,6 +175,20 @@ def build_parser() -> argparse.ArgumentParser:
             q.set_defaults(func=lambda a, m=module: _external(m).run(a))
         except ImportError as ex:
             q.set_defaults(func=lambda a, ex=ex, m=module: _unavailable(m, ex))
+
+    c = sub.add_parser("collect", help="record episodes of a policy into an HDF5 dataset")
+    try:
+        _external("agents.collect").add_arguments(c)
+        c.set_defaults(func=lambda a: _external("agents.collect").run(a))
+    except ImportError as ex:
+        c.set_defaults(func=lambda a, ex=ex: _unavailable("agents.collect", ex))
+
+    im = sub.add_parser("imitate", help="behaviour cloning (and DAgger) from recorded episodes")
+    try:
+        _external("agents.imitation").add_arguments(im)
+        im.set_defaults(func=lambda a: _external("agents.imitation").run(a))
+    except ImportError as ex:
+        im.set_defaults(func=lambda a, ex=ex: _unavailable("agents.imitation", ex))
 
     t = sub.add_parser("train", help="train PPO agents")
     try:

@@ -38,10 +38,19 @@ class EpisodeResult:
 
 
 def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bool = False,
-                on_step: Callable[[int], None] | None = None) -> EpisodeResult:
-    """Play one episode; ``record`` keeps a snapshot per step, ``render`` keeps rgb frames."""
+                on_step: Callable[[int], None] | None = None,
+                observer: Callable[..., None] | None = None) -> EpisodeResult:
+    """Play one episode; ``record`` keeps a snapshot per step, ``render`` keeps rgb frames.
+
+    ``observer(env, obs, actions=None, rewards=None, terminations=None, truncations=None, infos=None)``
+    is called once after the reset (with the first observations only) and after every step with
+    that step's actions and results, so recorders (``cabletow collect``) see exactly the episode that
+    is evaluated.
+    """
     obs, infos = env.reset(seed=seed)
     policy.reset(env, seed=seed)
+    if observer is not None:
+        observer(env, obs, infos=infos)
     base = env.unwrapped
     snaps = [base.snapshot()] if record else []
     frames = []
@@ -55,6 +64,8 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
         actions = policy.act(obs)
         act_times.append(time.perf_counter() - t0)
         obs, rewards, terms, truncs, infos = env.step(actions)
+        if observer is not None:
+            observer(env, obs, actions, rewards, terms, truncs, infos)
         total += float(next(iter(rewards.values()))) if rewards else 0.0
         if record:
             snaps.append(base.snapshot())

@@ -1,0 +1,147 @@
+"""Centralized critic, decentralized actor (agents.ctde) and the physics/observation fingerprint."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+from agents.ctde import GLOBAL_STATE_DIM, MAX_ROBOTS, CTDEPolicy, global_state
+from agents.ppo_policy import META_KEY, PPOPolicy
+from cabletow_env import cabletow_v0
+from cabletow_env.fingerprint import env_fingerprint, fingerprint_diff, fingerprint_hash
+
+
+def _ctde_model(actor_dim=5, global_dim=4):
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    class _E(gym.Env):
+        observation_space = gym.spaces.Box(-np.inf, np.inf, (actor_dim + global_dim,), np.float32)
+        action_space = gym.spaces.Box(-1, 1, (3,), np.float32)
+
+        def reset(self, seed=None, options=None):
+            return np.zeros(actor_dim + global_dim, np.float32), {}
+
+        def step(self, a):
+            return np.zeros(actor_dim + global_dim, np.float32), 0.0, False, False, {}
+
+    return PPO(CTDEPolicy, DummyVecEnv([_E]), n_steps=16, batch_size=16, seed=0, device="cpu",
+               policy_kwargs={"actor_dim": actor_dim, "net_arch": dict(pi=[16, 16], vf=[16, 16])})
+
+
+def test_actor_ignores_the_critics_inputs_and_the_critic_does_not():
+    model = _ctde_model()
+    pol = model.policy
+    rng = np.random.default_rng(0)
+    own = rng.normal(size=(8, 5)).astype(np.float32)
+    g1, g2 = rng.normal(size=(8, 4)).astype(np.float32), rng.normal(size=(8, 4)).astype(np.float32)
+    o1, o2 = torch.as_tensor(np.hstack([own, g1])), torch.as_tensor(np.hstack([own, g2]))
+    with torch.no_grad():
+        d1, d2 = pol.get_distribution(o1).distribution, pol.get_distribution(o2).distribution
+        torch.testing.assert_close(d1.mean, d2.mean, rtol=0, atol=0)
+        torch.testing.assert_close(d1.stddev, d2.stddev, rtol=0, atol=0)
+        v1, v2 = pol.predict_values(o1), pol.predict_values(o2)
+        assert (v1 - v2).abs().max() > 1e-4  # the critic reads the global part
+        own2 = own.copy()
+        own2[:, 0] += 1.0
+        d3 = pol.get_distribution(torch.as_tensor(np.hstack([own2, g1]))).distribution
+        assert (d3.mean - d1.mean).abs().max() > 1e-4  # the actor reads its own part
+    # gradients of the action mean with respect to the global part are exactly zero
+    x = o1.clone().requires_grad_(True)
+    pol.get_distribution(x).distribution.mean.sum().backward()
+    assert torch.all(x.grad[:, 5:] == 0) and torch.any(x.grad[:, :5] != 0)
+    with pytest.raises(ValueError, match="actor_dim must be in"):
+        _ctde_model(actor_dim=9, global_dim=0)
+
+
+def test_global_state_layout_by_hand():
+    """Load relative to the goal, each robot relative to the load, padded to 12 slots with a mask."""
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=2)
+    env.reset(seed=0)
+    base = env.unwrapped
+    snap = base.snapshot()
+    g = global_state(env)
+    assert g.shape == (GLOBAL_STATE_DIM,) == (7 + 12 * MAX_ROBOTS + 1,)
+    np.testing.assert_allclose(g[0:2], [snap.load.x - 6.0, snap.load.y - 0.0], atol=1e-5)  # goal at (6, 0)
+    np.testing.assert_allclose(g[2:4], [np.cos(snap.load.theta), np.sin(snap.load.theta)], atol=1e-6)
+    rows = g[7:7 + 12 * MAX_ROBOTS].reshape(MAX_ROBOTS, 12)
+    for i in range(2):
+        r = snap.robots[i]
+        np.testing.assert_allclose(rows[i, :2], [r.x - snap.load.x, r.y - snap.load.y], atol=1e-5)
+        np.testing.assert_allclose(rows[i, 7], snap.cables[i].length / 1.0, atol=1e-5)
+        assert rows[i, 11] == 1.0
+    assert np.all(rows[2:] == 0.0)
+    assert g[-1] == 0.0  # no step taken yet
+
+
+def test_fingerprint_diff_names_each_rule():
+    a = {"physics": {"robot": {"f_stall": 14.0, "v_free": 1.2}}, "observation": {"names": ["x", "y", "z"]}}
+    b = {"physics": {"robot": {"f_stall": 10.0, "v_free": 1.2}}, "observation": {"names": ["x", "q", "z"]}}
+    assert fingerprint_diff(a, b) == ["observation.names[1]: 'y' != 'q'", "physics.robot.f_stall: 14.0 != 10.0"]
+    assert fingerprint_diff(a, a) == []
+    assert fingerprint_hash(a) != fingerprint_hash(b) and len(fingerprint_hash(a)) == 16
+
+
+def test_fingerprint_covers_physics_and_layout_but_not_team_size_or_mass():
+    def fp(**kw):
+        e = cabletow_v0.parallel_env(scenario="open_field", **kw)
+        return env_fingerprint(e)
+
+    base = fp()
+    assert fp(n_robots=5) == base and fp(load="heavy") == base
+    assert "physics.robot.f_stall: 14.0 != 10.0" in fingerprint_diff(base, fp(physics={"robot": {"f_stall": 10.0}}))
+    assert any(d.startswith("observation.size: 98 != 34") for d in fingerprint_diff(base, fp(lidar=False)))
+    assert any(d.startswith("physics.substeps") for d in fingerprint_diff(base, fp(physics={"substeps": 5})))
+
+
+def test_checkpoint_with_other_physics_is_refused_naming_the_rule(tmp_path):
+    from agents.imitation import make_learner
+
+    env = cabletow_v0.parallel_env(scenario="open_field")
+    env.reset(seed=0)
+    model = make_learner(98 + 8)
+    fp = env_fingerprint(env)
+    fp["physics"]["robot"]["f_stall"] = 10.0  # as if trained with the older traction
+    setattr(model, META_KEY, {"obs_dim": 106, "fingerprint": fp})
+    model.save(tmp_path / "old.zip")
+    pol = PPOPolicy.load(tmp_path / "old.zip")
+    with pytest.raises(ValueError, match=r"physics.robot.f_stall: 10.0 != 14.0"):
+        pol.reset(env, seed=0)
+    lenient = PPOPolicy.load(tmp_path / "old.zip", allow_fingerprint_mismatch=True)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        lenient.reset(env, seed=0)
+    assert any("f_stall" in str(x.message) for x in w)
+    # the same rules: no error, and the policy acts
+    setattr(model, META_KEY, {"obs_dim": 106, "fingerprint": env_fingerprint(env)})
+    model.save(tmp_path / "new.zip")
+    ok = PPOPolicy.load(tmp_path / "new.zip")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ok.reset(env, seed=0)
+    obs, _ = env.reset(seed=0)
+    assert set(ok.act(obs)) == set(env.agents)
+
+
+def test_deployed_ctde_checkpoint_pads_the_global_part(tmp_path):
+    """A CTDE network takes [own | global]; the deployed policy feeds zeros for the global part and its
+    actions equal the actor's on the own part alone."""
+    env = cabletow_v0.parallel_env(scenario="open_field")
+    obs, _ = env.reset(seed=0)
+    own = 106
+    model = _ctde_model(actor_dim=own, global_dim=GLOBAL_STATE_DIM)
+    setattr(model, META_KEY, {"obs_dim": own + GLOBAL_STATE_DIM, "fingerprint": env_fingerprint(env),
+                              "ctde": {"actor_dim": own, "global_dim": GLOBAL_STATE_DIM}})
+    model.save(tmp_path / "ctde.zip")
+    pol = PPOPolicy.load(tmp_path / "ctde.zip")
+    pol.reset(env, seed=0)
+    agents, batch = pol.observation_batch(obs)
+    assert batch.shape == (3, own + GLOBAL_STATE_DIM) and np.all(batch[:, own:] == 0)
+    acts = pol.act(obs)
+    full = np.hstack([batch[:, :own], np.random.default_rng(1).normal(size=(3, GLOBAL_STATE_DIM))]).astype(np.float32)
+    other, _ = pol.model.predict(full, deterministic=True)
+    np.testing.assert_allclose(np.stack([acts[a] for a in agents]), np.clip(other, -1, 1), atol=1e-6)
