@@ -18,7 +18,7 @@ import numpy as np
 
 from .policy import Policy, make_policy
 
-__all__ = ["EpisodeResult", "run_episode", "evaluate", "summarize", "markdown_table", "make_env"]
+__all__ = ["EpisodeResult", "run_episode", "evaluate", "summarize", "markdown_table", "make_env", "bootstrap_ci"]
 
 
 def make_env(scenario: str, n_robots: int | None = None, load: str | None = None, render_mode: str | None = None,
@@ -121,8 +121,26 @@ def _mean(xs: Iterable[Any]) -> float | None:
     return float(np.mean(v)) if v else None
 
 
+def bootstrap_ci(values: Sequence[float], stat: Callable[[np.ndarray], float] = np.mean, level: float = 0.95,
+                 resamples: int = 2000, seed: int = 0) -> tuple[float, float] | None:
+    """Percentile bootstrap confidence interval of ``stat`` over ``values`` (None for no values).
+
+    Seeded, so a table regenerated from the same episodes shows the same interval.  With every value
+    equal (all successes, say) the interval is that value: the bootstrap cannot see beyond the sample.
+    """
+    v = np.asarray([float(x) for x in values if x is not None], dtype=float)
+    if v.size == 0:
+        return None
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, v.size, size=(resamples, v.size))
+    stats = np.apply_along_axis(stat, 1, v[idx])
+    a = (1.0 - level) / 2.0
+    return float(np.quantile(stats, a)), float(np.quantile(stats, 1.0 - a))
+
+
 def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Aggregate per-episode metrics: rates, means (over successes for time to goal) and medians."""
+    """Aggregate per-episode metrics: rates, means (over successes for time to goal) and medians,
+    with 95 % bootstrap intervals for the success rate and the mean time to goal."""
     if not rows:
         raise ValueError("no episodes to summarize")
     first = rows[0]
@@ -138,13 +156,15 @@ def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "effort_ns_mean": _mean(r["effort_ns"] for r in rows),
         "act_time_s_median": statistics.median([r["act_time_s_median"] for r in rows if r["act_time_s_median"] is not None] or [0.0]),
         "blowups": int(sum(str(r["end_reason"]).startswith("blowup") for r in rows)),
+        "success_ci95": bootstrap_ci([float(bool(r["success"])) for r in rows]),
+        "time_to_goal_ci95_s": bootstrap_ci([r["time_to_goal_s"] for r in rows]),
     }
     return s
 
 
 _COLUMNS = [("policy", "policy", "{}"), ("scenario", "scenario", "{}"), ("n_robots", "n", "{}"),
-            ("episodes", "episodes", "{}"), ("success_rate", "success", "{:.0%}"),
-            ("time_to_goal_mean_s", "time to goal (s)", "{:.1f}"), ("collisions_mean", "collisions/ep", "{:.2f}"),
+            ("episodes", "episodes", "{}"), ("success_rate", "success [95% CI]", "{:.0%}"),
+            ("time_to_goal_mean_s", "time to goal (s) [95% CI]", "{:.1f}"), ("collisions_mean", "collisions/ep", "{:.2f}"),
             ("min_clearance_m", "min clearance (m)", "{:.2f}"), ("slack_taut_switches_mean", "switches/ep", "{:.1f}"),
             ("effort_ns_mean", "effort (N s)", "{:.0f}"), ("act_time_s_median", "compute/step (ms)", "ms")]
 
@@ -161,6 +181,12 @@ def markdown_table(summaries: Sequence[dict[str, Any]]) -> str:
                 cells.append("-")
             elif fmt == "ms":
                 cells.append(f"{1000 * v:.2f}")
+            elif key == "success_rate" and s.get("success_ci95"):
+                lo, hi = s["success_ci95"]
+                cells.append(f"{v:.0%} [{lo:.0%}, {hi:.0%}]")
+            elif key == "time_to_goal_mean_s" and s.get("time_to_goal_ci95_s"):
+                lo, hi = s["time_to_goal_ci95_s"]
+                cells.append(f"{v:.1f} [{lo:.1f}, {hi:.1f}]")
             else:
                 cells.append(fmt.format(v))
         lines.append("| " + " | ".join(cells) + " |")

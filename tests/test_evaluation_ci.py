@@ -1,0 +1,34 @@
+"""95 % bootstrap intervals in evaluation summaries, against binomial quantiles worked out by hand."""
+
+import numpy as np
+
+from cabletow_env.evaluation import bootstrap_ci, markdown_table, summarize
+
+
+def test_success_interval_matches_binomial_quantiles():
+    # 18 of 20: resampled success counts are Binomial(20, 0.9).  P(X <= 14) = 0.011 and P(X <= 15) = 0.043,
+    # so the 2.5 % quantile is 15 (0.75); P(X <= 19) = 0.878, so the 97.5 % quantile is 20 (1.0).
+    lo, hi = bootstrap_ci([1.0] * 18 + [0.0] * 2, resamples=20000)
+    assert lo == 0.75 and hi == 1.0
+    assert bootstrap_ci([1.0] * 10) == (1.0, 1.0)
+    assert bootstrap_ci([]) is None
+    # deterministic: the same episodes give the same interval
+    assert bootstrap_ci(np.arange(10.0)) == bootstrap_ci(np.arange(10.0))
+
+
+def _row(success, t):
+    return {"policy": "p", "scenario": "s", "n_robots": 3, "load": "nominal", "success": success,
+            "time_to_goal_s": t, "collisions": 0, "min_clearance_m": None, "slack_taut_switches": 1,
+            "effort_ns": 1.0, "act_time_s_median": 0.001, "end_reason": "success" if success else "max_cycles"}
+
+
+def test_summary_and_table_carry_the_intervals():
+    rows = [_row(True, 10.0), _row(True, 12.0), _row(False, None), _row(True, 14.0)]
+    s = summarize(rows)
+    assert s["success_rate"] == 0.75
+    lo, hi = s["success_ci95"]
+    assert 0.0 <= lo < 0.75 < hi <= 1.0
+    tlo, thi = s["time_to_goal_ci95_s"]
+    assert 10.0 <= tlo <= 12.0 <= thi <= 14.0  # the mean of resamples of {10, 12, 14} stays in [10, 14]
+    table = markdown_table([s])
+    assert f"75% [{lo:.0%}, {hi:.0%}]" in table and f"12.0 [{tlo:.1f}, {thi:.1f}]" in table
