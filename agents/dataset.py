@@ -311,7 +311,8 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
     """Per-agent (observation, action) pairs from one or more files, for behaviour cloning.
 
     Returns ``{"obs": [N, D'], "actions": [N, 3], "returns": [N] (discounted, gamma 0.99, the team
-    reward to go), "episode": [N] (a running episode index)}``, one row per (step, robot).  ``D'`` is
+    reward to go), "episode": [N] (a running episode index), "env_steps": the number of env steps
+    loaded}``, one row per (step, robot).  ``D'`` is
     the env observation plus the waypoint features when ``with_waypoints`` (the learned agents' input).
     ``labels``: ``"actions"`` (what was applied), ``"expert"`` (DAgger labels; error if absent) or
     ``"auto"`` (expert labels where an episode has them, else the applied actions).
@@ -322,6 +323,7 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
         raise ValueError(f"labels must be 'auto', 'actions' or 'expert', got {labels!r}")
     obs_rows, act_rows, ret_rows, ep_rows = [], [], [], []
     k = 0
+    env_steps = 0
     for p in paths:
         with EpisodeReader(p) as r:
             for ep in r.episodes():
@@ -351,6 +353,7 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
                 act_rows.append(a.reshape(T * n, 3))
                 ret_rows.append(np.repeat(g, n))
                 ep_rows.append(np.full(T * n, k))
+                env_steps += T
                 k += 1
     if not obs_rows:
         raise DatasetError(f"no {'successful ' if successful_only else ''}episodes in {', '.join(map(str, paths))}")
@@ -358,7 +361,8 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
     if len(dims) > 1:
         raise DatasetError(f"the files hold observations of different sizes {sorted(dims)}; load them separately")
     return {"obs": np.concatenate(obs_rows).astype(np.float32), "actions": np.concatenate(act_rows).astype(np.float32),
-            "returns": np.concatenate(ret_rows).astype(np.float32), "episode": np.concatenate(ep_rows)}
+            "returns": np.concatenate(ret_rows).astype(np.float32), "episode": np.concatenate(ep_rows),
+            "env_steps": np.int64(env_steps)}
 
 
 def TransitionDataset(paths: Any, **kwargs: Any):

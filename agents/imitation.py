@@ -250,6 +250,7 @@ def clone_from_files(paths: Sequence[str | Path], out: str | Path, settings: Map
             bar.close()
     episodes = len(np.unique(data["episode"]))
     info = {"datasets": paths, "settings": s, "episodes": int(episodes), "transitions": int(len(data["obs"])),
+            "env_steps": int(data["env_steps"]),
             "fit_wall_s": time.perf_counter() - t0, "best_epoch": res["best_epoch"], "history": res["history"],
             "fingerprint_hash": header.get("fingerprint_hash"), "init_from": init_from or "", "command": command}
     save_clone(model, out, res["normalize"], header, info)
@@ -259,12 +260,14 @@ def clone_from_files(paths: Sequence[str | Path], out: str | Path, settings: Map
 def dagger(expert: "str | Any", scenarios: Sequence[str], dataset: str | Path, out_dir: str | Path, rounds: int = 3,
            episodes: int = 4, seed: int = 50_000, betas: Sequence[float] | None = None,
            n_robots: Sequence[int | None] = (None,), settings: Mapping[str, Any] | None = None,
-           initial: str | None = None, max_cycles: int | None = None, progress: bool = True) -> list[dict[str, Any]]:
+           initial: str | None = None, max_cycles: int | None = None, progress: bool = True,
+           on_checkpoint: Callable[[str, str, str, int], None] | None = None) -> list[dict[str, Any]]:
     """DAgger rounds on top of a demonstration file (appended to in place); returns one record per round.
 
     ``initial``: a cloned checkpoint to start from (default: clone ``dataset`` first).  Round k's
     episodes use seeds ``seed + 1000 k + j`` and the tag ``dagger=<k>``; ``betas[k]`` (default
     ``0.5 ** (k + 1)``) is the chance that the expert drives a whole episode.
+    ``on_checkpoint(path, phase, label, env_steps)`` is called for every checkpoint written.
     """
     from .collect import collect
     from .ppo_policy import PPOPolicy
@@ -273,7 +276,9 @@ def dagger(expert: "str | Any", scenarios: Sequence[str], dataset: str | Path, o
     out_dir.mkdir(parents=True, exist_ok=True)
     if initial is None:
         initial = str(out_dir / "round_0.zip")
-        clone_from_files([dataset], initial, settings, progress=progress)
+        info0 = clone_from_files([dataset], initial, settings, progress=progress)
+        if on_checkpoint is not None:
+            on_checkpoint(initial, "bc", "BC", info0["env_steps"])
     records = []
     current = initial
     for k in range(1, rounds + 1):
@@ -287,7 +292,10 @@ def dagger(expert: "str | Any", scenarios: Sequence[str], dataset: str | Path, o
         nxt = str(out_dir / f"round_{k}.zip")
         info = clone_from_files([dataset], nxt, settings, init_from=current, progress=progress)
         records.append({"round": k, "beta": beta, "collect": stats, "collect_wall_s": collect_s,
-                        "checkpoint": nxt, "transitions": info["transitions"], "best_epoch": info["best_epoch"]})
+                        "checkpoint": nxt, "transitions": info["transitions"], "env_steps": info["env_steps"],
+                        "best_epoch": info["best_epoch"]})
+        if on_checkpoint is not None:
+            on_checkpoint(nxt, "dagger", f"DAgger {k}", info["env_steps"])
         current = nxt
     return records
 
@@ -319,10 +327,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dagger-episodes", type=int, default=4, help="episodes per scenario per DAgger round")
     p.add_argument("--scenario", nargs="+", default=None, help="DAgger: scenes the learner drives in")
     p.add_argument("--expert", default="expert", help="DAgger: the labelling policy")
+    p.add_argument("--eval-scenario", nargs="+", default=None,
+                   help="evaluate every checkpoint written on these scenes (for the learning curve)")
+    p.add_argument("--eval-episodes", type=int, default=10)
+    p.add_argument("--eval-seed", type=int, default=0)
+    p.add_argument("--curve", default=None, help="learning-curve JSON to append the evaluations to")
+    p.add_argument("--plot", default=None, help="write the learning curve as a figure (png/pdf/svg)")
     p.add_argument("--no-progress", action="store_true")
 
 
 def run(args: argparse.Namespace) -> int:
+    from .learning_curve import evaluate_point, load_curve, plot_learning_curve, save_curve
+
+    curve_path = args.curve or (str(Path(args.out).with_suffix("")) + ".curve.json")
+
+    def on_checkpoint(path: str, phase: str, label: str, env_steps: int) -> None:
+        if not args.eval_scenario:
+            return
+        pts = load_curve(curve_path)
+        pts.append(evaluate_point(path, phase, label, env_steps, args.eval_scenario, args.eval_episodes,
+                                  args.eval_seed, progress=not args.no_progress))
+        save_curve(curve_path, pts)
+        if args.plot:
+            plot_learning_curve(pts, args.plot)
+
     try:
         settings = _settings_from_sets(args.set)
         cmd = "cabletow imitate " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else ""
@@ -334,7 +362,7 @@ def run(args: argparse.Namespace) -> int:
             out = Path(args.out)
             records = dagger(args.expert, args.scenario, args.data[0], out.with_suffix(""), rounds=args.dagger_rounds,
                              episodes=args.dagger_episodes, settings=settings, initial=args.init_from,
-                             progress=not args.no_progress)
+                             progress=not args.no_progress, on_checkpoint=on_checkpoint)
             import shutil
 
             shutil.copy(records[-1]["checkpoint"], out.with_suffix(".zip"))
@@ -343,6 +371,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             info = clone_from_files(args.data, args.out, settings, init_from=args.init_from,
                                     progress=not args.no_progress, command=cmd)
+            on_checkpoint(str(Path(args.out).with_suffix(".zip")), "bc", "BC", info["env_steps"])
             last = info["history"][info["best_epoch"] - 1]
             print(f"wrote {Path(args.out).with_suffix('.zip')}: {info['episodes']} episodes, {info['transitions']} "
                   f"rows, best epoch {info['best_epoch']} ({', '.join(f'{k} {v:.4f}' for k, v in last.items() if k != 'epoch')})")

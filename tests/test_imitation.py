@@ -132,3 +132,20 @@ def test_dagger_rounds_aggregate_and_retrain(tmp_path):
     assert tags == ["", "", "dagger=1", "dagger=2"]
     assert records[1]["transitions"] > records[0]["transitions"]
     assert (tmp_path / "dagger" / "round_2.zip").is_file()
+
+
+def test_learning_curve_points_and_plot(tmp_path):
+    from agents.learning_curve import _mean_success, plot_learning_curve, ppo_points
+
+    bc = {"phase": "bc", "label": "BC", "env_steps": 5000, "scenarios": {"a": {}, "b": {}},
+          "episodes": [{"success": s} for s in (True, False, True, True)]}
+    dag = {"phase": "dagger", "label": "DAgger 1", "env_steps": 9000, "scenarios": {"a": {}, "b": {}},
+           "episodes": [{"success": True}] * 4}
+    assert _mean_success(bc)[0] == 0.75 and _mean_success(dag) == (1.0, (1.0, 1.0))
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "eval.jsonl").write_text('{"step": 3000, "stage": 0, "a": {"success_rate": 0.5}}\n')
+    pts = ppo_points(tmp_path / "run", n_robots=3, env_steps_offset=9000)
+    assert pts[0]["env_steps"] == 10000 and pts[0]["phase"] == "ppo"  # 3000 agent steps / 3 robots + 9000
+    assert _mean_success(pts[0])[0] == 0.5
+    out = plot_learning_curve([bc, dag] + pts, tmp_path / "curve.png", expert=1.0)
+    assert out.stat().st_size > 10_000

@@ -1,0 +1,117 @@
+"""Success of a learned policy against the environment steps it cost, through its training phases.
+
+A *curve* is a JSON list of points ``{"phase", "label", "env_steps", "checkpoint", "scenarios":
+{name: summary}}``.  ``env_steps`` counts every environment step the policy's training consumed up
+to that point: demonstration steps recorded by the expert (behaviour cloning), the steps the learner
+drove while the expert labelled them (DAgger), then PPO's environment steps (agent steps / team size).
+
+* :func:`evaluate_point` evaluates one checkpoint on the shared evaluation path and appends a point;
+* :func:`ppo_points` turns a ``cabletow train`` run's ``eval.jsonl`` into points;
+* :func:`plot_learning_curve` draws mean success over the evaluated scenes with a 95 % bootstrap band,
+  one marker style per phase and the phase boundaries marked.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from cabletow_env.evaluation import bootstrap_ci, evaluate
+
+__all__ = ["evaluate_point", "ppo_points", "plot_learning_curve", "load_curve", "save_curve"]
+
+PHASE_COLOURS = {"bc": "#1f77b4", "dagger": "#ff7f0e", "ppo": "#2ca02c"}
+
+
+def load_curve(path: str | Path) -> list[dict[str, Any]]:
+    p = Path(path)
+    return json.loads(p.read_text()) if p.is_file() else []
+
+
+def save_curve(path: str | Path, points: Sequence[Mapping[str, Any]]) -> None:
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_suffix(p.suffix + ".tmp")
+    tmp.write_text(json.dumps(list(points), indent=1, default=float))
+    tmp.replace(p)
+
+
+def evaluate_point(checkpoint: str, phase: str, label: str, env_steps: int, scenarios: Sequence[str],
+                   episodes: int, seed: int, n_robots: int | None = None, progress: bool = True) -> dict[str, Any]:
+    """Evaluate ``ppo:checkpoint`` on ``scenarios`` (seeds ``seed .. seed + episodes - 1``)."""
+    out: dict[str, Any] = {"phase": phase, "label": label, "env_steps": int(env_steps), "checkpoint": str(checkpoint),
+                           "scenarios": {}, "episodes": []}
+    for sc in scenarios:
+        r = evaluate(f"ppo:{checkpoint}", sc, episodes, seed=seed, n_robots=n_robots, progress=progress)
+        out["scenarios"][sc] = r["summary"]
+        out["episodes"] += [{"scenario": sc, "seed": e["seed"], "success": bool(e["success"]),
+                             "time_to_goal_s": e["time_to_goal_s"], "collisions": e["collisions"]}
+                            for e in r["episodes"]]
+    return out
+
+
+def ppo_points(run_dir: str | Path, n_robots: int, env_steps_offset: int) -> list[dict[str, Any]]:
+    """Points from a PPO run's ``eval.jsonl`` (agent steps / ``n_robots`` + offset = env steps)."""
+    p = Path(run_dir) / "eval.jsonl"
+    pts = []
+    for line in p.read_text().splitlines() if p.is_file() else []:
+        rec = json.loads(line)
+        # eval.jsonl rows: {"step", "stage", "wall_s", <scenario>: {"success_rate", ...}, ...}
+        scen = {k: v for k, v in rec.items() if isinstance(v, Mapping) and "success_rate" in v}
+        pts.append({"phase": "ppo", "label": f"ppo {rec.get('step', 0)}",
+                    "env_steps": int(env_steps_offset + int(rec.get("step", 0)) // max(1, n_robots)),
+                    "checkpoint": "", "scenarios": scen, "episodes": []})
+    return pts
+
+
+def _mean_success(point: Mapping[str, Any]) -> tuple[float, tuple[float, float] | None]:
+    eps = point.get("episodes") or []
+    if eps:
+        v = [float(e["success"]) for e in eps]
+        return float(np.mean(v)), bootstrap_ci(v)
+    rates = [s["success_rate"] for s in point["scenarios"].values()]
+    return float(np.mean(rates)), None
+
+
+def plot_learning_curve(points: Sequence[Mapping[str, Any]], path: str | Path, title: str = "",
+                        expert: float | None = None) -> Path:
+    """Mean success over the evaluated scenes vs environment steps, phases coloured and separated."""
+    from matplotlib.figure import Figure
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig = Figure(figsize=(7.0, 4.0), dpi=120)
+    ax = fig.add_subplot(1, 1, 1)
+    pts = sorted(points, key=lambda p: p["env_steps"])
+    xs = np.array([max(1, p["env_steps"]) for p in pts], float)
+    ms = [_mean_success(p) for p in pts]
+    ys = np.array([m[0] for m in ms])
+    ax.plot(xs, ys, color="#444444", lw=1, zorder=1)
+    for phase, colour in PHASE_COLOURS.items():
+        idx = [k for k, p in enumerate(pts) if p["phase"] == phase]
+        if not idx:
+            continue
+        ax.scatter(xs[idx], ys[idx], color=colour, s=36, zorder=3, label=phase.upper() if phase != "dagger" else "DAgger")
+        for k in idx:
+            ci = ms[k][1]
+            if ci is not None:
+                ax.errorbar(xs[k], ys[k], yerr=[[ys[k] - ci[0]], [ci[1] - ys[k]]], color=colour, capsize=3, lw=1)
+    for a, b in zip(pts[:-1], pts[1:]):  # phase boundaries
+        if a["phase"] != b["phase"]:
+            ax.axvline(np.sqrt(max(1, a["env_steps"]) * max(1, b["env_steps"])), color="#999999", ls=":", lw=1)
+    if expert is not None:
+        ax.axhline(expert, color="#d62728", ls="--", lw=1, label="expert")
+    ax.set_xscale("log")
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_xlabel("environment steps used for training (log)")
+    ax.set_ylabel("success rate (mean over scenes, 95% CI)")
+    scen = sorted({s for p in pts for s in p["scenarios"]})
+    ax.set_title(title or f"learned policy on {', '.join(scen)}", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
