@@ -116,7 +116,8 @@ def cmd_eval(args) -> int:
 
         rows = [{"policy": s["policy"] if s["n_robots"] is None else f"{s['policy']} (n={s['n_robots']})",
                  "scenario": s["scenario"], "success_rate": s["success_rate"],
-                 "time_to_goal_mean": s["time_to_goal_mean_s"]} for s in summaries]
+                 "time_to_goal_mean": s["time_to_goal_mean_s"], "success_ci95": s.get("success_ci95"),
+                 "time_to_goal_ci95": s.get("time_to_goal_ci95_s"), "episodes": s["episodes"]} for s in summaries]
         print(f"wrote {plot_eval_bars(rows, args.plot)}")
     return 0
 

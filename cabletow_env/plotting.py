@@ -217,8 +217,10 @@ def plot_eval_bars(rows: Sequence[Mapping[str, Any]], path: str | Path, title: s
     """Two bar panels (success rate, mean time to goal) grouped by scenario, one bar per policy.
 
     Each row: ``{"policy": str, "scenario": str, "success_rate": float in [0, 1],
-    "time_to_goal_mean": float | None}``, optionally ``"time_to_goal_std"`` (error bar)
-    and ``"episodes"`` (shown in the x labels). A missing or None time is marked "n/a".
+    "time_to_goal_mean": float | None}``, optionally ``"success_ci95"`` and ``"time_to_goal_ci95"``
+    (``(low, high)`` intervals drawn as error bars; else ``"time_to_goal_std"``) and ``"episodes"``
+    (shown in the x labels). A missing or None time is marked "n/a"; a zero success bar is drawn as a
+    hatched outline so it stays visible.
     """
     rows = list(rows)
     if not rows:
@@ -258,16 +260,27 @@ def plot_eval_bars(rows: Sequence[Mapping[str, Any]], path: str | Path, title: s
             if row is None:
                 continue
             sr = float(row["success_rate"])
-            ax_s.bar(off[i], sr, width * 0.95, color=colour, label=pol)
-            ax_s.text(off[i], sr + 0.02, f"{sr:.2f}", ha="center", va="bottom", fontsize=7)
+            ci = row.get("success_ci95")
+            serr = None if not ci else [[max(0.0, sr - float(ci[0]))], [max(0.0, float(ci[1]) - sr)]]
+            ax_s.bar(off[i], sr, width * 0.95, color=colour, label=pol, yerr=serr, capsize=2, ecolor="#333333")
+            if sr == 0.0:  # a zero bar has no height: outline it so it is seen, not mistaken for a missing run
+                ax_s.bar(off[i], 0.015, width * 0.95, bottom=0.0, facecolor="none", edgecolor=colour, hatch="////", lw=0.8)
+            top = float(ci[1]) if ci else sr
+            ax_s.text(off[i], top + 0.02, f"{sr:.2f}", ha="center", va="bottom", fontsize=7)
             t = row.get("time_to_goal_mean")
             if t is None or not math.isfinite(float(t)):
                 ax_t.text(off[i], 0.0, "n/a", ha="center", va="bottom", fontsize=7, rotation=90, color="#555555")
                 continue
             std = row.get("time_to_goal_std")
-            yerr = float(std) if std is not None and math.isfinite(float(std)) else None
+            tci = row.get("time_to_goal_ci95")
+            if tci:
+                yerr: Any = [[max(0.0, float(t) - float(tci[0]))], [max(0.0, float(tci[1]) - float(t))]]
+                hi = float(tci[1])
+            else:
+                yerr = float(std) if std is not None and math.isfinite(float(std)) else None
+                hi = float(t) + (yerr or 0.0)
             ax_t.bar(off[i], float(t), width * 0.95, color=colour, yerr=yerr, capsize=2, ecolor="#333333")
-            t_max = max(t_max, float(t) + (yerr or 0.0))
+            t_max = max(t_max, hi)
     # One legend entry per policy, whatever scenarios it has.
     handles, labels = ax_s.get_legend_handles_labels()
     seen: dict[str, Any] = {}
