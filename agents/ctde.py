@@ -29,7 +29,7 @@ import torch as th
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-__all__ = ["CTDEExtractor", "CTDEPolicy", "global_state", "GLOBAL_STATE_DIM", "MAX_ROBOTS"]
+__all__ = ["CTDEExtractor", "CTDEPolicy", "CriticWarmup", "global_state", "GLOBAL_STATE_DIM", "MAX_ROBOTS"]
 
 MAX_ROBOTS = 12
 _PER_ROBOT = 12  # dx, dy, cos, sin, vx, vy, omega, l/l0, angle, tension/200, taut, present
@@ -113,3 +113,46 @@ class CTDEPolicy(ActorCriticPolicy):
         else:
             pi = vf = list(arch or [64, 64])
         self.mlp_extractor = CTDEExtractor(self.features_dim, self.actor_dim, pi, vf, self.activation_fn)
+
+
+def _actor_parameters(policy: Any) -> list[Any]:
+    return [p for name, p in policy.named_parameters()
+            if not name.startswith(("value_net", "mlp_extractor.value_net"))]
+
+
+class CriticWarmup:
+    """Freeze the actor for the first ``steps`` agent steps of PPO fine-tuning.
+
+    A policy cloned from demonstrations (behaviour cloning) brings an actor but no critic; PPO's first
+    advantages from an untrained critic are noise, and their updates wreck the cloned actor.  Until
+    ``steps`` the actor's parameters get no gradient (``requires_grad = False``), so PPO fits only the
+    value function; then they are released.  Use as an SB3 callback (``as_callback()``).
+    """
+
+    def __init__(self, steps: int):
+        if steps < 0:
+            raise ValueError(f"critic warmup steps must be >= 0, got {steps!r}")
+        self.steps = int(steps)
+
+    def as_callback(self) -> Any:
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        warm = self
+
+        class _Cb(BaseCallback):
+            def _on_training_start(self) -> None:
+                self._set(self.model.num_timesteps < warm.steps)
+
+            def _set(self, frozen: bool) -> None:
+                self.frozen = frozen
+                for p in _actor_parameters(self.model.policy):
+                    p.requires_grad_(not frozen)
+
+            def _on_rollout_end(self) -> None:
+                if self.frozen and self.model.num_timesteps >= warm.steps:
+                    self._set(False)
+
+            def _on_step(self) -> bool:
+                return True
+
+        return _Cb()

@@ -102,6 +102,9 @@ DEFAULTS: dict[str, Any] = {
         "normalize_obs": True,
         "normalize_reward": True,
         "torch_threads": 1,
+        # Fine-tuning a cloned policy: the actor stays frozen for this many agent steps while the critic
+        # learns (agents.ctde.CriticWarmup); 0 = off.
+        "critic_warmup": 0,
         # Start from the network (and observation statistics) of a policy zip written by
         # `cabletow train` (fine-tuning under a changed config, which --resume refuses); "" = fresh.
         "init_from": "",
@@ -181,6 +184,8 @@ def _validate(cfg: dict[str, Any]) -> None:
              f"train.{key} must be a positive integer, got {t[key]!r}")
     need(t["n_processes"] <= t["n_copies"], f"train.n_processes ({t['n_processes']}) must be <= train.n_copies ({t['n_copies']})")
     need(t["eval_episodes"] >= 1, f"train.eval_episodes must be >= 1, got {t['eval_episodes']!r}")
+    need(isinstance(t["critic_warmup"], int) and t["critic_warmup"] >= 0,
+         f"train.critic_warmup must be an integer >= 0 (agent steps), got {t['critic_warmup']!r}")
     need(t["start_method"] in ("forkserver", "fork", "spawn"),
          f"train.start_method must be forkserver, fork or spawn, got {t['start_method']!r}")
     need(isinstance(p["net_arch"], list) and p["net_arch"] and all(isinstance(h, int) and h > 0 for h in p["net_arch"]),
@@ -578,7 +583,12 @@ def train(cfg: dict[str, Any], run_dir: str | Path, resume: bool = False, progre
     try:
         if remaining > 0:
             try:
-                model.learn(remaining, callback=cb, reset_num_timesteps=not resume, tb_log_name="ppo",
+                from stable_baselines3.common.callbacks import CallbackList
+
+                from .ctde import CriticWarmup
+
+                callbacks = CallbackList([cb, CriticWarmup(t["critic_warmup"]).as_callback()])
+                model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, tb_log_name="ppo",
                             progress_bar=False)
             except KeyboardInterrupt:  # Ctrl-C: keep everything learnt so far, then stop
                 cb.save_checkpoint()

@@ -23,11 +23,13 @@ def _ctde_model(actor_dim=5, global_dim=4):
         observation_space = gym.spaces.Box(-np.inf, np.inf, (actor_dim + global_dim,), np.float32)
         action_space = gym.spaces.Box(-1, 1, (3,), np.float32)
 
+        rng = np.random.default_rng(0)
+
         def reset(self, seed=None, options=None):
-            return np.zeros(actor_dim + global_dim, np.float32), {}
+            return self.rng.normal(size=actor_dim + global_dim).astype(np.float32), {}
 
         def step(self, a):
-            return np.zeros(actor_dim + global_dim, np.float32), 0.0, False, False, {}
+            return self.rng.normal(size=actor_dim + global_dim).astype(np.float32), float(a[0]), False, False, {}
 
     return PPO(CTDEPolicy, DummyVecEnv([_E]), n_steps=16, batch_size=16, seed=0, device="cpu",
                policy_kwargs={"actor_dim": actor_dim, "net_arch": dict(pi=[16, 16], vf=[16, 16])})
@@ -145,3 +147,18 @@ def test_deployed_ctde_checkpoint_pads_the_global_part(tmp_path):
     full = np.hstack([batch[:, :own], np.random.default_rng(1).normal(size=(3, GLOBAL_STATE_DIM))]).astype(np.float32)
     other, _ = pol.model.predict(full, deterministic=True)
     np.testing.assert_allclose(np.stack([acts[a] for a in agents]), np.clip(other, -1, 1), atol=1e-6)
+
+
+def test_critic_warmup_freezes_the_actor_only_until_its_step():
+    from agents.ctde import CriticWarmup, _actor_parameters
+
+    model = _ctde_model()
+    actor0 = [p.detach().clone() for p in _actor_parameters(model.policy)]
+    critic0 = model.policy.value_net.weight.detach().clone()
+    model.learn(32, callback=CriticWarmup(10_000).as_callback())  # two rollouts of 16, all inside the warmup
+    assert all(torch.equal(a, p) for a, p in zip(actor0, _actor_parameters(model.policy)))
+    assert not torch.equal(critic0, model.policy.value_net.weight)
+    model.learn(48, callback=CriticWarmup(16).as_callback(), reset_num_timesteps=True)  # released after 16
+    assert any(not torch.equal(a, p) for a, p in zip(actor0, _actor_parameters(model.policy)))
+    with pytest.raises(ValueError, match=">= 0"):
+        CriticWarmup(-1)
