@@ -6,21 +6,39 @@
     cabletow run   --policy NAME --scenario S [--n-robots N] [--load L] [--seed K] [--video PATH] [--plot PATH] [--json PATH]
     cabletow eval  --policy NAME [NAME ...] --scenario S [S ...] [--n-robots N] --episodes E --seed K [--json PATH] [--plot PATH]
     cabletow bench env [--json PATH]
-    cabletow bench planner ...          (baselines.bench_planner)
-    cabletow bench train ...            (agents.bench_train)
-    cabletow train --config FILE [--set key=value ...] [--resume RUN_DIR]
+    cabletow bench planner ...          (provided by baselines.bench_planner)
+    cabletow bench train ...            (provided by agents.bench_train)
+    cabletow train --config FILE [--set key=value ...] [--resume RUN_DIR]   (provided by agents.train)
 
-Policy names: ``random``, ``scripted``, ``expert``, ``expert:PATH``, ``ppo:PATH``, ``best``.
+Policy names: see :mod:`cabletow_env.policy` (``random``, ``scripted``, ``expert``,
+``expert:PATH``, ``ppo:PATH``, ``best``, or ``module:Class``).
+
+``scenarios``, ``run``, ``eval`` and ``bench env`` belong to ``cabletow_env``.
+Every other sub-command comes from the entry-point group ``cabletow.commands``:
+the entry point's name is the command (``"bench.planner"`` is ``cabletow bench
+planner``; a new group name makes a new command group), and its value names a
+module or object with ``add_arguments(parser)`` and ``run(args) -> int``.  The
+help line is the object's ``HELP`` text, else the first line of its docstring.
+Adding a command is one line in ``pyproject.toml``::
+
+    [project.entry-points."cabletow.commands"]
+    collect = "agents.collect"
+
+A provider is imported only when the command line reaches it, so
+``cabletow run`` does not import torch or CasADi.  A provider that fails to
+import leaves its command in place, answering with the import error.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Sequence
+
+from .plugins import entry_points
 
 __all__ = ["main"]
 
@@ -53,16 +71,15 @@ def _print_metrics(m: dict) -> None:
 
 
 def cmd_run(args) -> int:
-    from tqdm.auto import tqdm
-
     from .evaluation import make_env, run_episode
     from .policy import make_policy
+    from .progress import progress_bar
 
     render = bool(args.video)
     env = make_env(args.scenario, n_robots=args.n_robots, load=args.load, max_cycles=args.max_cycles,
                    render_mode="rgb_array" if render else None)
     policy = make_policy(args.policy)
-    bar = tqdm(total=env.unwrapped.max_cycles, desc=f"{policy.name} on {args.scenario}", unit="step", leave=False)
+    bar = progress_bar(env.unwrapped.max_cycles, desc=f"{policy.name} on {args.scenario}", unit="step", leave=False)
     try:
         res = run_episode(env, policy, seed=args.seed, record=True, render=render,
                           on_step=lambda k: bar.update(1))
@@ -85,6 +102,20 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _distinct_labels(specs: Sequence[str], runs: list[dict]) -> None:
+    """Give policies that would share a table label (two ``ppo:`` files of one name) their names as given."""
+    per_run = [spec for spec in specs for _ in range(len(runs) // max(1, len(specs)))]
+    labels: dict[str, set[str]] = {}
+    for spec, r in zip(per_run, runs):
+        labels.setdefault(r["summary"]["policy"], set()).add(spec)
+    clash = {lab for lab, given in labels.items() if len(given) > 1}
+    for spec, r in zip(per_run, runs):
+        if r["summary"]["policy"] in clash:
+            r["summary"]["policy"] = spec
+            for ep in r["episodes"]:
+                ep["policy"] = spec
+
+
 def cmd_eval(args) -> int:
     from .evaluation import evaluate, markdown_table
 
@@ -105,6 +136,7 @@ def cmd_eval(args) -> int:
                 r = evaluate(pol, sc, per.get(pol, args.episodes), seed=args.seed, n_robots=n, load=args.load)
                 out["runs"].append(r)
                 summaries.append(r["summary"])
+    _distinct_labels(args.policy, out["runs"])
     out["summary"] = summaries
     table = markdown_table(summaries)
     print(table)
@@ -119,12 +151,55 @@ def cmd_eval(args) -> int:
     return 0
 
 
-def _external(module: str):
-    """Sub-commands that live in baselines/ and agents/ (imported only when used)."""
-    return importlib.import_module(module)
+COMMAND_GROUP = "cabletow.commands"
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _command_help(obj) -> str | None:
+    """A provider's ``HELP`` text, else the first line of its docstring without a leading ````cabletow x````: ."""
+    text = getattr(obj, "HELP", None) or (getattr(obj, "__doc__", None) or "").strip().split("\n")[0]
+    return re.sub(r"^``[^`]*``:\s*", "", text) or None
+
+
+def _add_commands(sub, groups: dict, argv: Sequence[str]) -> None:
+    """Sub-commands declared in the entry-point group ``cabletow.commands`` (see module docs).
+
+    Only the providers the command line can reach are imported: ``cabletow run ...`` imports
+    none of them, ``cabletow bench planner ...`` only that one, ``cabletow --help`` all.
+    """
+    words = [w for w in argv if not w.startswith("-")]
+    builtin = set(sub.choices)
+    for ep in entry_points(COMMAND_GROUP).values():
+        path = ep.name.split(".")
+        if len(path) == 1 and path[0] in builtin:
+            continue  # the built-in command wins over a provider of the same name
+        if len(path) > 2 or not all(path):
+            continue  # names are "cmd" or "group.cmd"
+        if len(path) == 2 and path[0] not in groups:
+            if path[0] in builtin:
+                continue
+            g = sub.add_parser(path[0], help=f"{path[0]} commands")
+            groups[path[0]] = g.add_subparsers(dest=path[0], required=True)
+        parent = sub if len(path) == 1 else groups[path[0]]
+        # reachable: the command line names this command, or stops at a level that lists it (help)
+        if not (words[:len(path)] == path or path[:len(words)] == words):
+            parent.add_parser(path[-1])
+            continue
+        q = None
+        try:
+            obj = ep.load()
+            q = parent.add_parser(path[-1], help=_command_help(obj))
+            obj.add_arguments(q)
+            q.set_defaults(func=obj.run)
+        except ImportError as ex:
+            q = q or parent.add_parser(path[-1])
+            q.set_defaults(func=lambda a, ex=ex, v=ep.value: _unavailable(v, ex))
+        except AttributeError as ex:
+            raise SystemExit(f"error: command {' '.join(path)!r} ({ep.value}) must provide add_arguments(parser) "
+                             f"and run(args): {ex}") from None
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; ``argv`` (default ``sys.argv[1:]``) decides which provided commands are imported."""
     p = argparse.ArgumentParser(prog="cabletow", description="Cable-towed load manipulation by robot teams.")
     sub = p.add_subparsers(dest="command", required=True)
 
@@ -137,7 +212,8 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--seed", type=int, default=0)
 
     r = sub.add_parser("run", help="run one episode, write video/plot, print metrics")
-    r.add_argument("--policy", default="best", help="random, scripted, expert, expert:PATH (a YAML expert config), ppo:PATH or best")
+    r.add_argument("--policy", default="best", help="random, scripted, expert, expert:PATH (a YAML expert config), ppo:PATH, best, "
+                        "or module:Class (your own Policy subclass)")
     episode_args(r)
     r.add_argument("--n-robots", type=int, default=None)
     r.add_argument("--max-cycles", type=int, default=None)
@@ -162,24 +238,11 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmarks")
     bsub = b.add_subparsers(dest="bench", required=True)
     be = bsub.add_parser("env", help="env steps per second vs bare pymunk stepping")
-    from .bench import add_arguments as add_bench_env
-    add_bench_env(be)
-    be.set_defaults(func=lambda a: _external("cabletow_env.bench").run(a))
-    for name, module, helptext in (("planner", "baselines.bench_planner", "expert planner replan times"),
-                                   ("train", "agents.bench_train", "PPO training throughput")):
-        q = bsub.add_parser(name, help=helptext)
-        try:
-            _external(module).add_arguments(q)
-            q.set_defaults(func=lambda a, m=module: _external(m).run(a))
-        except ImportError as ex:
-            q.set_defaults(func=lambda a, ex=ex, m=module: _unavailable(m, ex))
+    from . import bench
 
-    t = sub.add_parser("train", help="train PPO agents")
-    try:
-        _external("agents.train").add_arguments(t)
-        t.set_defaults(func=lambda a: _external("agents.train").run(a))
-    except ImportError as ex:
-        t.set_defaults(func=lambda a, ex=ex: _unavailable("agents.train", ex))
+    bench.add_arguments(be)
+    be.set_defaults(func=bench.run)
+    _add_commands(sub, {"bench": bsub}, sys.argv[1:] if argv is None else argv)
     return p
 
 
@@ -189,7 +252,7 @@ def _unavailable(module: str, ex: Exception) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

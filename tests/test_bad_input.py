@@ -155,7 +155,8 @@ def test_scenario_yaml_path_loads(tmp_path):
 
 
 def test_unknown_policy_name():
-    with pytest.raises(ValueError, match="unknown policy 'greedy'; allowed: random, scripted, expert, expert:PATH, ppo:PATH"):
+    with pytest.raises(ValueError, match="unknown policy 'greedy'; allowed: best, expert, expert:PATH, ppo:PATH, random, "
+                                         "scripted, or module:Class"):
         make_policy("greedy")
 
 
