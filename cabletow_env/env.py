@@ -408,7 +408,27 @@ class CableTowEnv(ParallelEnv):
     def episode_metrics(self) -> dict[str, Any]:
         return self.metrics.as_dict()
 
-    def render(self, overlays=()):
+    #: What :meth:`render` draws on top of the world: a sequence of overlays or a callable returning one.
+    _overlay_source: Any = ()
+
+    def set_overlays(self, overlays: Any) -> None:
+        """Set the overlays :meth:`render` draws over the world (:data:`cabletow_env.policy.Overlay` records).
+
+        ``overlays`` is a sequence of overlays, a callable with no arguments that returns one at each
+        :meth:`render` call (e.g. a policy's bound ``overlay`` method, so plans drawn in ``"human"``
+        mode follow the policy), or None for none.  :meth:`render` takes no arguments, as PettingZoo,
+        Gymnasium and RLlib's wrappers call it.
+        """
+        if overlays is None:
+            overlays = ()
+        if not callable(overlays) and (isinstance(overlays, (str, bytes, Mapping)) or not hasattr(overlays, "__iter__")):
+            raise ValueError("set_overlays expects a sequence of overlay mappings, a callable returning one, or None; "
+                             f"got {type(overlays).__name__}")
+        self._overlay_source = overlays if callable(overlays) else tuple(overlays)
+
+    def render(self):
+        """Draw the world (``"rgb_array"``: an (H, W, 3) uint8 array; ``"human"``: a window) with the overlays
+        of :meth:`set_overlays`."""
         if self.render_mode is None:
             import gymnasium
 
@@ -420,7 +440,9 @@ class CableTowEnv(ParallelEnv):
             from .render import Renderer
 
             self._renderer = Renderer(self.render_mode, self.scenario.bounds, fps=self.metadata["render_fps"])
-        return self._renderer.render(self.snapshot(), self.lidar_points(), overlays)
+        src = self._overlay_source
+        overlays = src() if callable(src) else src
+        return self._renderer.render(self.snapshot(), self.lidar_points(), overlays or ())
 
     def close(self) -> None:
         if self._renderer is not None:

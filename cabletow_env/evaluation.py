@@ -39,14 +39,28 @@ class EpisodeResult:
 
 def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bool = False,
                 on_step: Callable[[int], None] | None = None) -> EpisodeResult:
-    """Play one episode; ``record`` keeps a snapshot per step, ``render`` keeps rgb frames."""
+    """Play one episode; ``record`` keeps a snapshot per step, ``render`` keeps rgb frames.
+
+    While the episode runs, the env draws the policy's :meth:`~cabletow_env.policy.Policy.overlay`
+    in every frame (``env.unwrapped.set_overlays(policy.overlay)``), in ``"rgb_array"`` frames and in
+    a ``"human"`` window alike; the overlays are cleared at the end.
+    """
     obs, infos = env.reset(seed=seed)
     policy.reset(env, seed=seed)
     base = env.unwrapped
+    base.set_overlays(policy.overlay)
+    try:
+        return _play(env, base, policy, obs, seed, record, render, on_step)
+    finally:
+        base.set_overlays(None)
+
+
+def _play(env, base, policy: Policy, obs, seed: int, record: bool, render: bool,
+          on_step: Callable[[int], None] | None) -> EpisodeResult:
     snaps = [base.snapshot()] if record else []
     frames = []
     if render:
-        frames.append(base.render(overlays=policy.overlay()))
+        frames.append(base.render())
     act_times = []
     total = 0.0
     info_end: dict[str, Any] = {}
@@ -59,7 +73,7 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
         if record:
             snaps.append(base.snapshot())
         if render:
-            frames.append(base.render(overlays=policy.overlay()))
+            frames.append(base.render())
         if on_step is not None:
             on_step(len(act_times))
         if infos:
@@ -88,9 +102,9 @@ def evaluate(policy: str | Policy, scenario: str, episodes: int, seed: int = 0, 
     rows = []
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from .progress import progress_bar
 
-        bar = tqdm(total=episodes, desc=f"{pol.name} on {scenario}", unit="ep", leave=False)
+        bar = progress_bar(episodes, desc=f"{pol.name} on {scenario}", unit="ep", leave=False)
     try:
         for k in range(episodes):
             rows.append(run_episode(env, pol, seed + k).metrics)

@@ -47,9 +47,9 @@ def test_gymnasium_and_sb3_check_env_on_centralized_view(scenario, n):
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
-    from cabletow_env.centralized import CentralizedCableTowEnv
+    from cabletow_env.joint_action import JointActionEnv
 
-    env = CentralizedCableTowEnv(scenario=scenario, n_robots=n, max_cycles=30)
+    env = JointActionEnv(scenario=scenario, n_robots=n, max_cycles=30)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         gym_check(env, skip_render_check=True)

@@ -1,11 +1,19 @@
-"""A centralized single-agent Gymnasium view of the team (``cabletow/CableTowCentralized-v0``).
+"""The joint-action view: the whole team as one Gymnasium agent (``cabletow/CableTowCentralized-v0``).
 
 One agent controls all robots: the action is every robot's action
 concatenated (``Box(-1, 1, (3 n,), float32)``, robot 0 first), and the
 observation is every robot's observation concatenated.  The reward is the
 shared team reward.  Termination/truncation and ``info`` (the per-robot infos
 under ``info["agents"]``) come from the parallel env.  For users of plain
-Gymnasium or stable-baselines3 who do not want a multi-agent API.
+Gymnasium or stable-baselines3 who do not want a multi-agent API.  (The
+planner of the same name, ``baselines.centralized``, is unrelated: it is the
+expert's trajectory optimizer.)
+
+Videos: ``gymnasium.wrappers.RecordVideo`` needs moviepy, which the project
+does not install.  Record with the env's own path instead, which needs only
+imageio-ffmpeg: ``cabletow run --policy P --scenario S --video out.mp4``, or
+collect ``env.render()`` frames (``render_mode="rgb_array"``) and write them
+with :func:`cabletow_env.video.write_video`.
 """
 
 from __future__ import annotations
@@ -17,10 +25,10 @@ import numpy as np
 
 from .env import CableTowEnv
 
-__all__ = ["CentralizedCableTowEnv"]
+__all__ = ["JointActionEnv"]
 
 
-class CentralizedCableTowEnv(gym.Env):
+class JointActionEnv(gym.Env):
     metadata = CableTowEnv.metadata
 
     def __init__(self, **kwargs: Any):
@@ -56,6 +64,10 @@ class CentralizedCableTowEnv(gym.Env):
 
     def render(self):
         return self.par.render()
+
+    def set_overlays(self, overlays) -> None:
+        """Overlays drawn by :meth:`render` (see :meth:`cabletow_env.env.CableTowEnv.set_overlays`)."""
+        self.par.set_overlays(overlays)
 
     def snapshot(self):
         return self.par.snapshot()
