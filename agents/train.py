@@ -45,7 +45,7 @@ import yaml
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from cabletow_env.config import ConfigError, load_yaml, merge_checked
+from cabletow_env.config import ConfigError, find_config, load_yaml, merge_checked
 
 __all__ = ["DEFAULTS", "add_arguments", "run", "resolve_config", "train", "config_diff", "evaluate_policy"]
 
@@ -151,6 +151,7 @@ def resolve_config(path: str | Path | None = None, sets: Sequence[str] = (),
     """Defaults <- YAML file (or ``data``) <- ``--set`` items, validated. Unknown keys raise ConfigError."""
     cfg = copy.deepcopy(DEFAULTS)
     if path is not None:
+        path = find_config(path, "train")  # a path, or a shipped config's name from any directory
         file_data = _numbers(load_yaml(path))
         cfg = merge_checked(cfg, file_data, where=str(path), open_keys=_OPEN_KEYS)
         if not cfg["name"]:
@@ -379,11 +380,11 @@ class TrainingCallback(BaseCallback):
     def _on_training_start(self) -> None:
         n = self.model.num_timesteps
         self._last_ckpt = self._last_eval = self._last_bar = self._steps0 = n
-        if self.progress:
-            from tqdm import tqdm
+        if self.progress:  # a tqdm bar on a terminal, a line a minute in a log file
+            from cabletow_env.progress import progress_bar
 
-            self.pbar = tqdm(total=self.total, initial=n, unit="step", desc=f"train {self.cfg['name']}",
-                             dynamic_ncols=True, smoothing=0.1)
+            self.pbar = progress_bar(self.total, initial=n, unit="step", desc=f"train {self.cfg['name']}",
+                                     dynamic_ncols=True, smoothing=0.1)
 
     def _on_step(self) -> bool:
         n = self.model.num_timesteps
@@ -392,14 +393,20 @@ class TrainingCallback(BaseCallback):
             self._last_bar = n
         if n - self._last_ckpt >= self.ckpt_every:
             self.save_checkpoint()
-        if self.eval_every and n - self._last_eval >= self.eval_every:
-            self._last_eval = n
-            self.evaluate()
         stages = self.cfg["curriculum"]
         if self.stage < len(stages) - 1 and "until_step" in stages[self.stage] \
                 and n >= int(stages[self.stage]["until_step"]):
             self.advance_stage(f"step {n} >= {stages[self.stage]['until_step']}")
         return True
+
+    def _on_rollout_end(self) -> None:
+        # Evaluations run between rollouts: SB3 writes what is recorded here to TensorBoard at the step
+        # count of the rollout's end, which is the step eval.jsonl records, so the two agree. (Inside
+        # a rollout, an evaluation would be logged at, e.g., 12000 in eval.jsonl and 12288 in TensorBoard.)
+        n = self.model.num_timesteps
+        if self.eval_every and n - self._last_eval >= self.eval_every:
+            self._last_eval = n
+            self.evaluate()
 
     def _on_training_end(self) -> None:
         if self.pbar is not None:
@@ -518,24 +525,31 @@ def train(cfg: dict[str, Any], run_dir: str | Path, resume: bool = False, progre
     remaining = t["total_timesteps"] - model.num_timesteps
     t0 = time.time()
     steps0 = model.num_timesteps
+    final, interrupted = None, False
     try:
-        if remaining > 0:
-            try:
+        try:
+            if remaining > 0:
                 model.learn(remaining, callback=cb, reset_num_timesteps=not resume, tb_log_name="ppo",
                             progress_bar=False)
-            except KeyboardInterrupt:  # Ctrl-C: keep everything learnt so far, then stop
-                cb.save_checkpoint()
-                raise
-        cb.save_checkpoint()
-        final = cb.evaluate() if t["eval_every"] else None
-        cb.save_policy(run_dir / "final.zip")
+            cb.save_checkpoint()
+            if t["eval_every"]:
+                final = cb.evaluate()
+                model.logger.dump(model.num_timesteps)  # the final evaluation reaches TensorBoard too
+            cb.save_policy(run_dir / "final.zip")
+        except KeyboardInterrupt:  # Ctrl-C: keep everything learnt so far, say how to go on, no traceback
+            interrupted = True
+            if cb.pbar is not None:
+                cb.pbar.close()
+            cb.save_checkpoint()
+            print(f"\ninterrupted at step {model.num_timesteps}: checkpoint saved in {run_dir / 'checkpoints'}; "
+                  f"continue with: cabletow train --resume {run_dir}", file=sys.stderr)
     finally:
         venv.close()
     wall = time.time() - t0
     return {"run_dir": str(run_dir), "resumed_from": int(steps0) if resume else None,
             "num_timesteps": int(model.num_timesteps),
             "agent_steps_per_s": (model.num_timesteps - steps0) / max(wall, 1e-9),
-            "wall_s": wall, "final_eval": final, "stage": cb.stage}
+            "wall_s": wall, "final_eval": final, "stage": cb.stage, "interrupted": interrupted}
 
 
 # ---------------------------------------------------------------------------- CLI
@@ -583,7 +597,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     summary = train(cfg, run_dir, resume=bool(args.resume), progress=not args.no_progress)
     print(json.dumps(summary, indent=2))
-    return 0
+    return 130 if summary["interrupted"] else 0  # 130: the shell's code for an end by Ctrl-C
 
 
 def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - `python -m agents.train`

@@ -16,7 +16,7 @@ from typing import Any, Mapping
 
 import yaml
 
-__all__ = ["config_path", "load_yaml", "load_defaults", "merge_checked", "ConfigError"]
+__all__ = ["config_path", "find_config", "load_yaml", "load_defaults", "merge_checked", "ConfigError"]
 
 
 class ConfigError(ValueError):
@@ -37,6 +37,29 @@ def _config_root() -> Path:
 def config_path(*parts: str) -> Path:
     """Path of a file under the configs directory (installed or checkout)."""
     return _config_root().joinpath(*parts)
+
+
+def find_config(spec: str | Path, kind: str) -> Path:
+    """The config file ``spec`` names: a path, or one of the files shipped under ``configs/<kind>/``.
+
+    An existing file wins.  Otherwise a bare name (``open_field``, ``open_field.yaml``) or the
+    file's path in a source checkout (``configs/train/open_field.yaml``, ``train/open_field.yaml``)
+    resolves to the shipped file of that name, so those spellings work from any directory, as
+    scenario names do.  Anything else raises :class:`ConfigError` listing the shipped names.
+    """
+    p = Path(spec)
+    if p.is_file():
+        return p
+    shipped = config_path(kind)
+    parts = p.parts
+    as_shipped = len(parts) == 1 or (len(parts) >= 2 and parts[-2] == kind
+                                      and (len(parts) == 2 or parts[-3] == "configs"))
+    if as_shipped:
+        cand = shipped / (p.name if p.suffix in (".yaml", ".yml") else f"{p.name}.yaml")
+        if cand.is_file():
+            return cand
+    names = sorted(q.stem for q in shipped.glob("*.yaml"))
+    raise ConfigError(f"config file not found: {spec} (not a file, nor a shipped {kind} config: {', '.join(names)})")
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
