@@ -217,3 +217,48 @@ def test_human_mode_opens_a_window_and_returns_none():
     )
     assert "ret None display True (240, 240)" in out
     assert "after close False" in out
+
+
+def test_env_render_takes_no_arguments_and_draws_the_overlays_set():
+    from cabletow_env import cabletow_v0
+
+    env = cabletow_v0.env(scenario="open_field", render_mode="rgb_array")  # AEC: PettingZoo's wrapper calls render()
+    env.reset(seed=0)
+    base = env.unwrapped
+    bounds = base.scenario.bounds
+    scale = min(60.0, 900 / max(bounds[2] - bounds[0], bounds[3] - bounds[1]))  # the Renderer's documented rule
+    x, y = bounds[2] - 1.5, bounds[1] + 1.5  # free floor 1.5 m inside the bottom-right corner
+    magenta = (255, 0, 255)
+    mark = [{"kind": "points", "points": [[x, y]], "color": magenta, "width": 4}]
+    assert pixel(env.render(), x, y, scale, bounds) != magenta
+    base.set_overlays(mark)
+    assert pixel(env.render(), x, y, scale, bounds) == magenta
+    calls = []
+    base.set_overlays(lambda: calls.append(1) or mark)  # a provider is asked at every render
+    env.render()
+    assert pixel(env.render(), x, y, scale, bounds) == magenta and len(calls) == 2
+    base.set_overlays(None)
+    assert pixel(env.render(), x, y, scale, bounds) != magenta
+    with pytest.raises(ValueError, match="set_overlays expects a sequence"):
+        base.set_overlays(5)
+
+
+def test_run_episode_draws_the_policy_overlay_and_clears_it():
+    from cabletow_env.evaluation import make_env, run_episode
+    from tests_helpers_module import MyPolicy
+
+    class Marked(MyPolicy):
+        def overlay(self):
+            return [{"kind": "points", "points": [[self.x, self.y]], "color": (255, 0, 255), "width": 4}]
+
+    env = make_env("open_field", max_cycles=3, render_mode="rgb_array")
+    env.reset(seed=0)
+    bounds = env.scenario.bounds
+    scale = min(60.0, 900 / max(bounds[2] - bounds[0], bounds[3] - bounds[1]))
+    pol = Marked()
+    pol.x, pol.y = bounds[2] - 1.5, bounds[1] + 1.5
+    res = run_episode(env, pol, seed=0, render=True)
+    assert len(res.frames) == 4  # the reset frame and one per step
+    assert all(pixel(f, pol.x, pol.y, scale, bounds) == (255, 0, 255) for f in res.frames)
+    env.reset(seed=0)
+    assert pixel(env.render(), pol.x, pol.y, scale, bounds) != (255, 0, 255)
