@@ -41,22 +41,14 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
                 on_step: Callable[[int], None] | None = None) -> EpisodeResult:
     """Play one episode; ``record`` keeps a snapshot per step, ``render`` keeps rgb frames.
 
-    While the episode runs, the env draws the policy's :meth:`~cabletow_env.policy.Policy.overlay`
-    in every frame (``env.unwrapped.set_overlays(policy.overlay)``), in ``"rgb_array"`` frames and in
-    a ``"human"`` window alike; the overlays are cleared at the end.
+    During the episode the env draws the policy's :meth:`~cabletow_env.policy.Policy.overlay` in
+    every frame (``env.unwrapped.set_overlays(policy.overlay)``: ``"rgb_array"`` frames and a
+    ``"human"`` window alike); the episode's end clears it.
     """
     obs, infos = env.reset(seed=seed)
     policy.reset(env, seed=seed)
     base = env.unwrapped
     base.set_overlays(policy.overlay)
-    try:
-        return _play(env, base, policy, obs, seed, record, render, on_step)
-    finally:
-        base.set_overlays(None)
-
-
-def _play(env, base, policy: Policy, obs, seed: int, record: bool, render: bool,
-          on_step: Callable[[int], None] | None) -> EpisodeResult:
     snaps = [base.snapshot()] if record else []
     frames = []
     if render:
@@ -78,6 +70,7 @@ def _play(env, base, policy: Policy, obs, seed: int, record: bool, render: bool,
             on_step(len(act_times))
         if infos:
             info_end = next(iter(infos.values()))
+    base.set_overlays(None)
     metrics = dict(info_end.get("episode") or base.episode_metrics())
     metrics["seed"] = seed
     metrics["policy"] = policy.name
