@@ -37,6 +37,7 @@ episode metrics), so SB3's ``rollout/ep_rew_mean`` and
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 import time
 from typing import Any, Callable, Sequence
 
@@ -165,6 +166,9 @@ class _CopyGroup:
 
 
 def _worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> None:
+    # Ctrl-C reaches the whole process group; it is the parent's to handle (cabletow train saves a
+    # checkpoint, then closes the workers), so a worker does not die printing a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent_remote.close()
     try:
         group = _CopyGroup(fns_wrapper.var)
