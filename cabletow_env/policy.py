@@ -91,7 +91,11 @@ class Policy(abc.ABC):
         return {}
 
     def overlay(self) -> list[Overlay]:
-        """Primitives the renderer draws on top of the world (plans, local goals)."""
+        """Primitives the renderer draws on top of the world (plans, local goals).
+
+        :func:`cabletow_env.evaluation.run_episode` hands this method to ``env.unwrapped.set_overlays``,
+        so it is called once per rendered frame.
+        """
         return []
 
     def close(self) -> None:

@@ -43,7 +43,7 @@ def test_render(scenario, n):
 
 
 @pytest.mark.parametrize("scenario,n", CASES)
-def test_gymnasium_and_sb3_check_env_on_centralized_view(scenario, n):
+def test_gymnasium_and_sb3_check_env_on_joint_action_view(scenario, n):
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
