@@ -41,6 +41,8 @@ from cabletow_env.policy import Policy, make_policy
 from .dataset import DatasetError, EpisodeBuffer, EpisodeWriter, unit_key
 from .observation import WaypointFeatures
 
+HELP = "record episodes of a policy into an HDF5 dataset"
+
 __all__ = ["EpisodeRecorder", "LabelledPolicy", "collect", "dataset_header", "add_arguments", "run"]
 
 

@@ -38,6 +38,8 @@ import numpy as np
 
 from .dataset import DatasetError, EpisodeReader, load_transitions
 
+HELP = "behaviour cloning (and DAgger) from recorded episodes"
+
 __all__ = ["make_learner", "behaviour_clone", "save_clone", "dagger", "add_arguments", "run", "IMITATION_DEFAULTS"]
 
 #: Settings of a cloning run (``cabletow imitate --set bc.epochs=50``).

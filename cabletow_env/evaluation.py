@@ -42,6 +42,10 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
                 observer: Callable[..., None] | None = None) -> EpisodeResult:
     """Play one episode; ``record`` keeps a snapshot per step, ``render`` keeps rgb frames.
 
+    During the episode the env draws the policy's :meth:`~cabletow_env.policy.Policy.overlay` in
+    every frame (``env.unwrapped.set_overlays(policy.overlay)``: ``"rgb_array"`` frames and a
+    ``"human"`` window alike); the episode's end clears it.
+
     ``observer(env, obs, actions=None, rewards=None, terminations=None, truncations=None, infos=None)``
     is called once after the reset (with the first observations only) and after every step with
     that step's actions and results, so recorders (``cabletow collect``) see exactly the episode that
@@ -52,10 +56,11 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
     if observer is not None:
         observer(env, obs, infos=infos)
     base = env.unwrapped
+    base.set_overlays(policy.overlay)
     snaps = [base.snapshot()] if record else []
     frames = []
     if render:
-        frames.append(base.render(overlays=policy.overlay()))
+        frames.append(base.render())
     act_times = []
     total = 0.0
     info_end: dict[str, Any] = {}
@@ -70,11 +75,12 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
         if record:
             snaps.append(base.snapshot())
         if render:
-            frames.append(base.render(overlays=policy.overlay()))
+            frames.append(base.render())
         if on_step is not None:
             on_step(len(act_times))
         if infos:
             info_end = next(iter(infos.values()))
+    base.set_overlays(None)
     metrics = dict(info_end.get("episode") or base.episode_metrics())
     metrics["seed"] = seed
     metrics["policy"] = policy.name
@@ -99,9 +105,9 @@ def evaluate(policy: str | Policy, scenario: str, episodes: int, seed: int = 0, 
     rows = []
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from .progress import progress_bar
 
-        bar = tqdm(total=episodes, desc=f"{pol.name} on {scenario}", unit="ep", leave=False)
+        bar = progress_bar(episodes, desc=f"{pol.name} on {scenario}", unit="ep", leave=False)
     try:
         for k in range(episodes):
             rows.append(run_episode(env, pol, seed + k).metrics)
