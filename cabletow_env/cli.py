@@ -6,6 +6,7 @@
     cabletow run   --policy NAME --scenario S [--n-robots N] [--load L] [--seed K] [--video PATH] [--plot PATH] [--json PATH]
     cabletow eval  --policy NAME [NAME ...] --scenario S [S ...] [--n-robots N] --episodes E --seed K [--json PATH] [--plot PATH]
     cabletow bench env [--json PATH]
+    cabletow report run|tables|check|list [JOB ...]   (configs/results.yaml -> docs/results, README tables)
     cabletow bench planner ...          (provided by baselines.bench_planner)
     cabletow bench train ...            (provided by agents.bench_train)
     cabletow train --config FILE [--set key=value ...] [--resume RUN_DIR]   (provided by agents.train)
@@ -245,6 +246,11 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
     bench.add_arguments(be)
     be.set_defaults(func=bench.run)
+    rp = sub.add_parser("report", help="regenerate the published results and the README's tables")
+    from . import report
+
+    report.add_arguments(rp)
+    rp.set_defaults(func=report.run)
     _add_commands(sub, {"bench": bsub}, sys.argv[1:] if argv is None else argv)
     return p
 

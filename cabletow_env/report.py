@@ -1,0 +1,120 @@
+"""``cabletow report``: regenerate every published result from the current code.
+
+    cabletow report run [JOB ...]     # run the jobs of configs/results.yaml (all by default)
+    cabletow report tables            # rewrite the README's result tables from docs/results/*.json
+    cabletow report check             # exit 1 if a README table differs from its JSON
+
+A job (``configs/results.yaml``) is one ``cabletow`` command line, e.g. an
+``eval`` with ``--json docs/results/<job>.json --plot docs/<job>.png``; running
+the jobs writes every JSON file and figure the documentation shows.  The README
+holds each evaluation table between the markers ``<!-- table:<job> -->`` and
+``<!-- /table:<job> -->``; ``tables`` fills them from the job's JSON with
+:func:`cabletow_env.evaluation.markdown_table` (95 % bootstrap intervals
+included), so a table cannot drift from the numbers it claims to show
+(``tests/test_report.py`` runs ``check``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from .config import ConfigError, config_path, load_yaml
+from .evaluation import markdown_table, summarize
+
+__all__ = ["load_jobs", "table_for", "render_readme", "add_arguments", "run"]
+
+_BLOCK = re.compile(r"(<!-- table:(?P<name>[\w.-]+) -->\n)(?P<body>.*?)(<!-- /table:(?P=name) -->)", re.S)
+
+
+def load_jobs(path: str | Path | None = None) -> dict[str, list[str]]:
+    """Job name -> ``cabletow`` argument list, from ``configs/results.yaml`` (or ``path``)."""
+    data = load_yaml(path or config_path("results.yaml"))
+    jobs = data.get("jobs") if isinstance(data, dict) else None
+    if not isinstance(jobs, dict) or not jobs:
+        raise ConfigError("results.yaml: expected a mapping 'jobs: {name: \"cabletow arguments\"}'")
+    out = {}
+    for name, cmd in jobs.items():
+        if not isinstance(cmd, str) or not cmd.split():
+            raise ConfigError(f"results.yaml: job {name!r} must be a command line string, got {cmd!r}")
+        out[str(name)] = cmd.split()
+    return out
+
+
+def table_for(json_path: str | Path) -> str:
+    """The Markdown table of an ``eval`` JSON file (its summaries recomputed from the episodes)."""
+    data = json.loads(Path(json_path).read_text())
+    runs = data.get("runs")
+    if not isinstance(runs, list) or not runs:
+        raise ConfigError(f"{json_path}: not an evaluation result (no 'runs' list)")
+    return markdown_table([summarize(r["episodes"]) for r in runs])
+
+
+def render_readme(text: str, results_dir: str | Path) -> tuple[str, list[str]]:
+    """``text`` with every table block refilled; also the names of blocks whose JSON is missing."""
+    missing: list[str] = []
+
+    def fill(m: re.Match) -> str:
+        p = Path(results_dir) / f"{m['name']}.json"
+        if not p.is_file():
+            missing.append(m["name"])
+            return m.group(0)
+        return f"{m.group(1)}{table_for(p)}\n{m.group(4)}"
+
+    return _BLOCK.sub(fill, text), missing
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("action", choices=("run", "tables", "check", "list"))
+    p.add_argument("jobs", nargs="*", help="job names (default: all)")
+    p.add_argument("--readme", default="README.md")
+    p.add_argument("--results", default="docs/results", help="where the jobs write their JSON")
+    p.add_argument("--config", default=None, help="a results.yaml other than the shipped one")
+
+
+def run(args: argparse.Namespace) -> int:
+    from .cli import main as cli_main
+
+    jobs = load_jobs(args.config)
+    unknown = sorted(set(args.jobs) - set(jobs))
+    if unknown:
+        print(f"error: unknown job(s) {', '.join(unknown)}; known: {', '.join(jobs)}", file=sys.stderr)
+        return 2
+    if args.action == "list":
+        for name, cmd in jobs.items():
+            print(f"{name}: cabletow {' '.join(cmd)}")
+        return 0
+    if args.action == "run":
+        for name in args.jobs or list(jobs):
+            print(f"== {name}: cabletow {' '.join(jobs[name])}", flush=True)
+            rc = cli_main(jobs[name])
+            if rc:
+                print(f"error: job {name} failed with exit code {rc}", file=sys.stderr)
+                return rc
+        args.action = "tables"
+    readme = Path(args.readme)
+    text = readme.read_text()
+    new, missing = render_readme(text, args.results)
+    for name in missing:
+        print(f"warning: no {args.results}/{name}.json for the README table {name!r}; run: cabletow report run {name}",
+              file=sys.stderr)
+    if args.action == "check":
+        if new != text:
+            print(f"{readme}: a result table differs from its JSON; run: cabletow report tables", file=sys.stderr)
+            return 1
+        print(f"{readme}: every result table matches its JSON")
+        return 0
+    if new != text:
+        readme.write_text(new)
+        print(f"rewrote the result tables in {readme}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover
+    p = argparse.ArgumentParser(prog="cabletow report")
+    add_arguments(p)
+    return run(p.parse_args(argv))

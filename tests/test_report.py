@@ -1,0 +1,48 @@
+"""cabletow report: README result tables are generated from, and checked against, their JSON."""
+
+import json
+from pathlib import Path
+
+from cabletow_env.report import load_jobs, render_readme, table_for
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _episode(success, t):
+    return {"policy": "p", "scenario": "open_field", "n_robots": 3, "load": "nominal", "success": success,
+            "time_to_goal_s": t, "collisions": 1, "min_clearance_m": None, "slack_taut_switches": 2,
+            "effort_ns": 10.0, "act_time_s_median": 0.001, "end_reason": "success" if success else "max_cycles"}
+
+
+def test_tables_are_filled_from_json_and_a_drifted_table_is_detected(tmp_path):
+    res = tmp_path / "results"
+    res.mkdir()
+    (res / "demo.json").write_text(json.dumps({"runs": [{"episodes": [_episode(True, 8.0), _episode(False, None)]}]}))
+    text = "intro\n<!-- table:demo -->\nold\n<!-- /table:demo -->\nend\n"
+    new, missing = render_readme(text, res)
+    assert missing == []
+    assert "| p | open_field | 3 | 2 | 50% [0%, 100%] | 8.0 [8.0, 8.0] | 1.00 |" in new
+    assert new.startswith("intro\n<!-- table:demo -->\n| policy |") and new.endswith("<!-- /table:demo -->\nend\n")
+    assert render_readme(new, res)[0] == new  # idempotent
+    drifted = new.replace("50% [0%, 100%]", "60% [0%, 100%]")
+    assert render_readme(drifted, res)[0] != drifted
+    _, missing = render_readme("<!-- table:nope -->\nx\n<!-- /table:nope -->\n", res)
+    assert missing == ["nope"]
+
+
+def test_readme_tables_match_their_json():
+    text = (ROOT / "README.md").read_text()
+    new, missing = render_readme(text, ROOT / "docs" / "results")
+    assert not missing, f"README tables without JSON: {missing}"
+    assert new == text, "a README result table differs from its JSON; run: cabletow report tables"
+
+
+def test_every_readme_table_is_a_job():
+    jobs = load_jobs()
+    import re
+
+    names = re.findall(r"<!-- table:([\w.-]+) -->", (ROOT / "README.md").read_text())
+    assert set(names) <= set(jobs), f"README tables with no job in configs/results.yaml: {set(names) - set(jobs)}"
+    for name in names:
+        assert f"docs/results/{name}.json" in " ".join(jobs[name]), f"job {name} must write docs/results/{name}.json"
+    assert table_for  # the same renderer the CLI uses
