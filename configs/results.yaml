@@ -1,0 +1,19 @@
+# Every published result: one `cabletow` command line per job.
+#   cabletow report run [JOB ...]   runs them (writes docs/results/<job>.json and the figures)
+#   cabletow report tables          refills the README tables from the JSON
+# Seeds 0-19 are evaluation seeds; the demonstrations the learned policies were cloned from use seeds >= 1000.
+jobs:
+  learned: >-
+    eval --policy ppo:agents/checkpoints/generalist.zip --scenario open_field cluttered diagonal_gap narrow_gap random
+    --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned.json --plot docs/learned.png
+  learned_team_size: >-
+    eval --policy ppo:agents/checkpoints/generalist.zip --scenario open_field cluttered --n-robots 2 4 6
+    --episodes 10 --seed 0 --json docs/results/learned_team_size.json
+  expert: >-
+    eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
+    --episodes 5 --seed 0 --json docs/results/expert.json
+  baselines: >-
+    eval --policy random scripted --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
+    --episodes 20 --seed 0 --json docs/results/baselines.json
+  bench_env: bench env --json docs/results/bench_env.json
+  bench_planner: bench planner --json docs/results/bench_planner.json --plot docs/planner_times.png
