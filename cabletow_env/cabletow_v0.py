@@ -7,7 +7,9 @@ Agents              ``robot_0`` ... ``robot_{n-1}``, n from 1 to 12
 Action              ``Box(-1, 1, (3,), float32)``: sagittal velocity, lateral velocity,
                     yaw rate, in the robot's frame; scaled by 1.0 m/s, 0.5 m/s,
                     1.5 rad/s (``physics.robot``); out-of-range values are clipped;
-                    NaN/inf, wrong shape, missing or unknown agents raise ``ValueError``
+                    NaN/inf, None, strings, bools, complex numbers, masked
+                    arrays, wrong shape, missing or unknown agents raise
+                    ``ValueError`` naming the agent; the step does not happen
 Observation         ``Box(float32)`` of size 22 + 3k + rays (table below)
 State               ``Box(float32)`` of size 10 + 11 n (``state()``)
 Reward              one shared team reward, the same value for every agent
@@ -83,7 +85,8 @@ Planners read ``env.unwrapped.snapshot()``, a plain
 
 from __future__ import annotations
 
-from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from .env import CableTowEnv
 
@@ -92,11 +95,33 @@ __all__ = ["env", "parallel_env", "raw_env"]
 raw_env = CableTowEnv
 
 
+class _AECWrapper(parallel_to_aec_wrapper):
+    """``parallel_to_aec_wrapper`` that checks each action when it is given, before buffering it.
+
+    The stock wrapper buffers every agent's action and validates them only when the last agent has
+    acted; a rejected action then stays in the buffer and every later ``step()`` fails until
+    ``reset()``.  Here a bad action raises at its own agent's turn, nothing is buffered and the turn
+    does not advance, so the caller can retry with a valid action."""
+
+    def step(self, action):
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            self.env.unwrapped.check_action(agent, action)
+        try:
+            super().step(action)
+        except Exception:
+            # the parallel step refused the joint action: drop this agent's entry so a retry starts clean
+            if agent in self._actions:
+                self._actions[agent] = None
+            raise
+
+
 def parallel_env(**kwargs) -> CableTowEnv:
     """The parallel environment (the native API)."""
     return CableTowEnv(**kwargs)
 
 
 def env(**kwargs):
-    """The AEC environment: ``parallel_to_aec`` of :func:`parallel_env` (order enforced by it)."""
-    return parallel_to_aec(CableTowEnv(**kwargs))
+    """The AEC environment: :func:`parallel_env` behind a ``parallel_to_aec`` wrapper that checks each
+    action at its agent's turn (order enforced by ``OrderEnforcingWrapper``)."""
+    return OrderEnforcingWrapper(_AECWrapper(CableTowEnv(**kwargs)))

@@ -10,13 +10,23 @@ from __future__ import annotations
 
 import copy
 import difflib
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
 
-__all__ = ["config_path", "load_yaml", "load_defaults", "merge_checked", "ConfigError"]
+__all__ = ["config_path", "load_yaml", "load_defaults", "merge_checked", "suggest", "ConfigError",
+           "YAML_MAX_BYTES", "YAML_MAX_DEPTH", "YAML_MAX_NODES"]
+
+# Limits on YAML input.  The largest shipped file (configs/defaults.yaml) is under 4 kB, about 150 nodes
+# after alias expansion and 4 levels deep, so these leave ample room for real files while a
+# billion-laughs file (aliases of aliases: about 10**9 nodes once expanded) or a 3,000-deep nesting
+# (a RecursionError in PyYAML's recursive composer) is refused before anything is built from it.
+YAML_MAX_BYTES = 1_000_000
+YAML_MAX_DEPTH = 64
+YAML_MAX_NODES = 100_000
 
 
 class ConfigError(ValueError):
@@ -39,15 +49,69 @@ def config_path(*parts: str) -> Path:
     return _config_root().joinpath(*parts)
 
 
+class _LimitedLoader(yaml.SafeLoader):
+    """``SafeLoader`` whose composer refuses nesting deeper than :data:`YAML_MAX_DEPTH`."""
+
+    def __init__(self, stream, where: str):
+        super().__init__(stream)
+        self._depth = 0
+        self._where = where
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > YAML_MAX_DEPTH:
+                raise ConfigError(f"{self._where}: YAML nested deeper than {YAML_MAX_DEPTH} levels; "
+                                  "config files are a few levels deep")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def _expanded_size(node: yaml.Node, memo: dict[int, int]) -> int:
+    """Number of nodes once every alias is expanded (memoized per node, so linear in the distinct nodes)."""
+    k = id(node)
+    if k in memo:
+        return memo[k]
+    memo[k] = YAML_MAX_NODES + 1  # a node that contains itself (a recursive alias) expands without end
+    if isinstance(node, yaml.SequenceNode):
+        n = 1 + sum(_expanded_size(c, memo) for c in node.value)
+    elif isinstance(node, yaml.MappingNode):
+        n = 1 + sum(_expanded_size(a, memo) + _expanded_size(b, memo) for a, b in node.value)
+    else:
+        n = 1
+    memo[k] = n
+    return n
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping from ``path`` with limits on size, nesting depth and alias expansion.
+
+    Errors (missing file, a directory, too large, too deep, too many nodes once aliases are expanded,
+    invalid YAML, a top level that is not a mapping) raise :class:`ConfigError` naming the file."""
     path = Path(path)
     if not path.exists():
         raise ConfigError(f"config file not found: {path}")
+    if not path.is_file():
+        raise ConfigError(f"{path} is a directory, not a YAML file")
+    size = path.stat().st_size
+    if size > YAML_MAX_BYTES:
+        raise ConfigError(f"{path}: {size} bytes, larger than the {YAML_MAX_BYTES}-byte limit for a YAML config")
     try:
-        with open(path) as f:
-            data = yaml.safe_load(f)
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path}: cannot be read as text: {e}") from e
+    loader = _LimitedLoader(text, str(path))
+    try:
+        node = loader.get_single_node()
+        if node is not None and _expanded_size(node, {}) > YAML_MAX_NODES:
+            raise ConfigError(f"{path}: more than {YAML_MAX_NODES} YAML nodes once aliases are expanded "
+                              "(an alias bomb?); config files are a few hundred nodes")
+        data = loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as e:
         raise ConfigError(f"{path}: not valid YAML: {e}") from e
+    finally:
+        loader.dispose()
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -66,7 +130,8 @@ def load_defaults() -> dict[str, Any]:
     return copy.deepcopy(_DEFAULTS)
 
 
-def _suggest(key: str, allowed: list[str]) -> str:
+def suggest(key: str, allowed: list[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``allowed`` to ``key``, or an empty string."""
     close = difflib.get_close_matches(key, allowed, n=1)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
@@ -89,7 +154,7 @@ def merge_checked(base: dict[str, Any], override: Mapping[str, Any] | None, wher
         if key not in base:
             allowed = sorted(base)
             raise ConfigError(
-                f"{where}: unknown key {key!r}{_suggest(str(key), allowed)}; allowed keys: {', '.join(allowed)}"
+                f"{where}: unknown key {key!r}{suggest(str(key), allowed)}; allowed keys: {', '.join(allowed)}"
             )
         default = base[key]
         sub = f"{where}.{key}"
@@ -116,6 +181,8 @@ def _check_scalar(default: Any, value: Any, where: str) -> Any:
     if isinstance(default, (int, float)):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
         if isinstance(default, int) and not isinstance(default, bool) and isinstance(value, float) and not value.is_integer():
             raise ConfigError(f"{where}: expected an integer, got {value!r}")
         return type(default)(value) if isinstance(default, int) else float(value)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import functools
 import math
 from typing import Any, Mapping
 
@@ -11,7 +10,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from .config import ConfigError, load_defaults, merge_checked
+from .config import ConfigError, load_defaults, merge_checked, suggest
+from .feasibility import check_world
 from .geometry import Clearance
 from .lidar import Lidar
 from .metrics import EpisodeMetrics
@@ -21,11 +21,15 @@ from .physics import WALL_RADIUS, World
 from .scenarios import N_ROBOTS_RANGE, Scenario, formation_poses, load_scenario_spec
 from .snapshot import BodyState, CableState, Snapshot
 
-__all__ = ["CableTowEnv", "ENV_KWARGS"]
+__all__ = ["CableTowEnv", "ENV_KWARGS", "UnknownArgumentError"]
 
 ENV_KWARGS = ("scenario", "n_robots", "load", "max_cycles", "render_mode", "lidar", "physics", "lidar_config",
               "observation", "cables", "reward", "termination")
 _SECTIONS = ("physics", "lidar", "observation", "cables", "reward", "termination")
+
+
+class UnknownArgumentError(ConfigError, TypeError):
+    """An unknown keyword argument to the env (a ``TypeError`` as Python gives, and a ``ConfigError``)."""
 
 
 def _resolve_config(spec_overrides: Mapping[str, Any], kw_sections: Mapping[str, Any]) -> dict[str, Any]:
@@ -47,6 +51,8 @@ def _params_from_config(phys: dict[str, Any], n: int, load: str) -> PhysicalPara
         raise ConfigError(f"physics: {e}") from e
     for where, obj in (("physics.load", lp), ("physics.robot", rp), ("physics.cable", cp)):
         for k, v in vars(obj).items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"{where}.{k}: expected a finite number, got {v!r}")
             if k in ("mu_tan", "mu_tor", "f_min_fraction"):
                 if v < 0:
                     raise ConfigError(f"{where}.{k}: must be >= 0, got {v}")
@@ -62,8 +68,10 @@ def _params_from_config(phys: dict[str, Any], n: int, load: str) -> PhysicalPara
         for k, p in enumerate(att):
             try:
                 x, y = float(p[0]), float(p[1])
-            except (TypeError, ValueError, IndexError) as e:
+            except (TypeError, ValueError, IndexError, KeyError) as e:
                 raise ConfigError(f"physics.attachments[{k}]: expected [x, y], got {p!r}") from e
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise ConfigError(f"physics.attachments[{k}]: expected finite numbers, got {p!r}")
             if abs(abs(x) - lp.width / 2) > 1e-6 and abs(abs(y) - lp.height / 2) > 1e-6 or \
                     abs(x) > lp.width / 2 + 1e-6 or abs(y) > lp.height / 2 + 1e-6:
                 raise ConfigError(f"physics.attachments[{k}]: ({x}, {y}) is not on the load's surface "
@@ -91,7 +99,12 @@ class CableTowEnv(ParallelEnv):
                  max_cycles: int | None = None, render_mode: str | None = None, lidar: bool | int | None = None,
                  physics: Mapping[str, Any] | None = None, lidar_config: Mapping[str, Any] | None = None,
                  observation: Mapping[str, Any] | None = None, cables: Mapping[str, Any] | None = None,
-                 reward: Mapping[str, Any] | None = None, termination: Mapping[str, Any] | None = None):
+                 reward: Mapping[str, Any] | None = None, termination: Mapping[str, Any] | None = None,
+                 **unknown: Any):
+        if unknown:
+            key = sorted(unknown)[0]
+            raise UnknownArgumentError(f"unknown keyword argument {key!r}{suggest(str(key), list(ENV_KWARGS))}; "
+                                       f"allowed: {', '.join(ENV_KWARGS)}")
         self._init_kwargs = dict(scenario=scenario, n_robots=n_robots, load=load, max_cycles=max_cycles,
                                  render_mode=render_mode, lidar=lidar, physics=physics, lidar_config=lidar_config,
                                  observation=observation, cables=cables, reward=reward, termination=termination)
@@ -100,6 +113,8 @@ class CableTowEnv(ParallelEnv):
                              + ", ".join(repr(m) for m in self.metadata["render_modes"]))
         self.render_mode = render_mode
         self.spec_ = load_scenario_spec(scenario)
+        # pickles carry the scenario by content (see __getstate__), never by a path that may move or change
+        self._init_kwargs["scenario"] = self.spec_.data
         n = self.spec_.n_robots if n_robots is None else n_robots
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not N_ROBOTS_RANGE[0] <= n <= N_ROBOTS_RANGE[1]:
             raise ValueError(f"n_robots must be an integer from 1 to 12, got {n!r}")
@@ -112,10 +127,14 @@ class CableTowEnv(ParallelEnv):
                     if v is not None}
         cfg = _resolve_config(self.spec_.overrides, sections)
         if lidar is not None:
-            if isinstance(lidar, bool):
-                cfg["lidar"]["enabled"] = lidar
+            if isinstance(lidar, (bool, np.bool_)):
+                cfg["lidar"]["enabled"] = bool(lidar)
             elif isinstance(lidar, (int, np.integer)) and lidar > 0:
                 cfg["lidar"]["enabled"], cfg["lidar"]["rays"] = True, int(lidar)
+            elif isinstance(lidar, Mapping):
+                raise ValueError(f"lidar takes True, False or a ray count, got the mapping {dict(lidar)!r}; "
+                                 f"LiDAR settings (enabled, rays, range) go in lidar_config, "
+                                 f"e.g. lidar_config={dict(lidar)!r}")
             else:
                 raise ValueError(f"lidar must be True, False or a positive ray count, got {lidar!r}")
         if cfg["lidar"]["rays"] < 1 or cfg["lidar"]["range"] <= 0:
@@ -127,6 +146,7 @@ class CableTowEnv(ParallelEnv):
         self.config = cfg
         self.load_name = self.spec_.load if load is None else load
         self.params = _params_from_config(cfg["physics"], self.n, self.load_name)
+        check_world(self.spec_, self.params, WALL_RADIUS)
         self.lidar_on = bool(cfg["lidar"]["enabled"])
         self.layout = ObservationLayout(cfg["observation"]["teammates"], cfg["lidar"]["rays"] if self.lidar_on else 0)
 
@@ -147,13 +167,23 @@ class CableTowEnv(ParallelEnv):
         self._np_random = np.random.default_rng()
 
     # ---------------------------------------------------------------- spaces
-    @functools.lru_cache(maxsize=None)
+    # Plain dict look-ups: the same object on every call (as PettingZoo asks), and, unlike an lru_cache on
+    # the method, no cache that holds a reference to every env ever queried.
     def observation_space(self, agent: str) -> spaces.Box:
-        return self.observation_spaces[agent]
+        try:
+            return self.observation_spaces[agent]
+        except (KeyError, TypeError):
+            raise ValueError(f"unknown agent {agent!r}; agents: {', '.join(self.possible_agents)}") from None
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Box:
-        return self.action_spaces[agent]
+        try:
+            return self.action_spaces[agent]
+        except (KeyError, TypeError):
+            raise ValueError(f"unknown agent {agent!r}; agents: {', '.join(self.possible_agents)}") from None
+
+    def _require_reset(self, what: str) -> None:
+        if self.world is None:
+            raise RuntimeError(f"{what} called before the first reset(); call reset() first")
 
     # ---------------------------------------------------------------- reset
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -205,11 +235,48 @@ class CableTowEnv(ParallelEnv):
         return obs, infos
 
     # ---------------------------------------------------------------- step
+    def check_action(self, agent: str, value: Any) -> np.ndarray:
+        """One agent's action as a float64 (3,) array, clipped to [-1, 1]; ``ValueError`` naming the agent otherwise.
+
+        Accepted: a real-valued (integer or floating) array or sequence of 3 finite numbers.  Rejected,
+        because a conversion would silently change the value: None, strings (also numeric ones), bools,
+        complex numbers (the imaginary part would be dropped), masked arrays (the mask would be ignored)
+        and object arrays."""
+        if value is None:
+            raise ValueError(f"action for {agent} is None; expected 3 finite numbers (sagittal, lateral, yaw rate)")
+        if isinstance(value, np.ma.MaskedArray):
+            raise ValueError(f"action for {agent} is a masked array; masked values have no meaning as an action, "
+                             "pass a plain array of 3 finite numbers")
+        if isinstance(value, (str, bytes)):
+            raise ValueError(f"action for {agent} is a string ({value!r}); expected 3 finite numbers")
+        if isinstance(value, (list, tuple)):
+            for x in value:
+                if isinstance(x, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or x is None:
+                    raise ValueError(f"action for {agent} contains {x!r} ({type(x).__name__}); "
+                                     "expected 3 real numbers (int or float)")
+        try:
+            v = np.asarray(value)
+        except (ValueError, TypeError) as e:
+            raise ValueError(f"action for {agent} is not an array of numbers (ragged or mixed: {e}); "
+                             "expected shape (3,)") from None
+        if v.dtype.kind not in "iuf":
+            kinds = {"b": "bool", "c": "complex", "U": "string", "S": "bytes", "O": "object", "M": "datetime",
+                     "m": "timedelta", "V": "void"}
+            raise ValueError(f"action for {agent} has dtype {v.dtype} ({kinds.get(v.dtype.kind, v.dtype.kind)}); "
+                             "expected real numbers (int or float)")
+        if v.shape != (3,):
+            raise ValueError(f"action for {agent} must have shape (3,) (sagittal, lateral, yaw rate), "
+                             f"got shape {v.shape}")
+        v = v.astype(np.float64)
+        if not np.isfinite(v).all():
+            raise ValueError(f"action for {agent} contains NaN or inf; actions must be finite numbers in [-1, 1]")
+        return np.clip(v, -1.0, 1.0)
+
     def _check_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
         if not isinstance(actions, Mapping):
             raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
         if actions.keys() != self._agent_set:
-            unknown = sorted(set(actions) - self._agent_set)
+            unknown = sorted(map(str, set(actions) - self._agent_set))
             missing = sorted(self._agent_set - set(actions))
             msg = []
             if unknown:
@@ -217,23 +284,16 @@ class CableTowEnv(ParallelEnv):
             if missing:
                 msg.append(f"missing action(s) for {', '.join(missing)}")
             raise ValueError("; ".join(msg) + f"; expected one action for each of {', '.join(self.agents)}")
-        try:
-            a = np.array([actions[ag] for ag in self.agents], dtype=np.float64)
-        except (ValueError, TypeError):
-            a = None
-        if a is None or a.shape != (self.n, 3):
-            for ag in self.agents:
-                v = np.asarray(actions[ag])
-                if v.shape != (3,):
-                    raise ValueError(f"action for {ag} must have shape (3,) (sagittal, lateral, yaw rate), "
-                                     f"got shape {v.shape}")
-            raise ValueError("actions must be numbers")
-        if not np.isfinite(a).all():
-            bad = [ag for ag, row in zip(self.agents, a) if not np.isfinite(row).all()]
-            raise ValueError(f"action for {', '.join(bad)} contains NaN or inf; actions must be finite numbers in [-1, 1]")
-        return np.clip(a, -1.0, 1.0)
+        vals = [actions[ag] for ag in self.agents]
+        # fast path: plain float arrays (what policies and Box.sample() give) are stacked in one call
+        if all(type(v) is np.ndarray and v.dtype.kind == "f" and v.shape == (3,) for v in vals):
+            a = np.array(vals, dtype=np.float64)
+            if np.isfinite(a).all():
+                return np.clip(a, -1.0, 1.0)
+        return np.stack([self.check_action(ag, v) for ag, v in zip(self.agents, vals)])
 
     def step(self, actions: Mapping[str, Any]):
+        self._require_reset("step()")
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         a = self._check_actions(actions)
@@ -365,8 +425,7 @@ class CableTowEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         """Global state: load (x, y, cos, sin, vx, vy, omega), each robot (same 7), each cable
         (length/l0, angle, tension/200, taut), goal (x, y), elapsed fraction of max_cycles."""
-        if self.world is None:
-            raise RuntimeError("call reset() before state()")
+        self._require_reset("state()")
         st = np.nan_to_num(self._state)
         rows = np.column_stack((st[:, 0], st[:, 1], np.cos(st[:, 2]), np.sin(st[:, 2]), st[:, 3], st[:, 4], st[:, 5]))
         _, length, angle = self._geom
@@ -377,8 +436,7 @@ class CableTowEnv(ParallelEnv):
 
     def snapshot(self) -> Snapshot:
         """A plain, read-only record of the world for planners (no pymunk objects)."""
-        if self.world is None:
-            raise RuntimeError("call reset() before snapshot()")
+        self._require_reset("snapshot()")
         st = self._state
         att, length, angle = self._geom
         t = self.world.tension
@@ -399,6 +457,7 @@ class CableTowEnv(ParallelEnv):
 
     def lidar_points(self) -> list[np.ndarray] | None:
         """World-frame LiDAR hit points per robot from the last step (rays at max range excluded)."""
+        self._require_reset("lidar_points()")
         if self._lidar_ranges is None:
             return None
         r = self.config["lidar"]["range"]
@@ -406,6 +465,7 @@ class CableTowEnv(ParallelEnv):
         return [h[rng < r - 1e-9] for h, rng in zip(hits, self._lidar_ranges)]
 
     def episode_metrics(self) -> dict[str, Any]:
+        self._require_reset("episode_metrics()")
         return self.metrics.as_dict()
 
     def render(self, overlays=()):
@@ -414,8 +474,7 @@ class CableTowEnv(ParallelEnv):
 
             gymnasium.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array' or 'human'")
             return None
-        if self.world is None:
-            raise RuntimeError("call reset() before render()")
+        self._require_reset("render()")
         if self._renderer is None:
             from .render import Renderer
 
@@ -428,7 +487,7 @@ class CableTowEnv(ParallelEnv):
             self._renderer = None
 
     # Pickling.  pymunk cannot pickle a space with collision callbacks, so a pickled env carries its
-    # constructor arguments and, mid-episode, the generator state at reset and the (clipped) actions
+    # constructor arguments (the scenario as its validated content, not as a name or path) and, mid-episode, the generator state at reset and the (clipped) actions
     # taken since; unpickling rebuilds the world and replays them.  The simulation is deterministic,
     # so the copy continues bit for bit where the original was (tests/test_env_api.py checks it).
     def __getstate__(self):
