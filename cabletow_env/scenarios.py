@@ -31,6 +31,7 @@ away from the load (all cables slack, close to taut).
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,6 +73,8 @@ def convex_polygon(points: Sequence[Sequence[float]], where: str = "polygon") ->
         raise ConfigError(f"{where}: a polygon needs at least 3 [x, y] vertices, got {points!r}")
     if not np.all(np.isfinite(p)):
         raise ConfigError(f"{where}: vertices must be finite numbers")
+    if np.any(np.all(np.abs(np.roll(p, -1, axis=0) - p) < 1e-9, axis=1)):
+        raise ConfigError(f"{where}: two consecutive vertices coincide")
     area2 = np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
     if abs(area2) < 1e-9:
         raise ConfigError(f"{where}: polygon has zero area")
@@ -81,6 +84,13 @@ def convex_polygon(points: Sequence[Sequence[float]], where: str = "polygon") ->
     cross = e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1)
     if np.any(cross < -1e-9):
         raise ConfigError(f"{where}: polygon is not convex (obstacles must be convex polygons)")
+    # all turns to the left, but a simple convex polygon turns once around (2 pi); a star that winds
+    # twice (a pentagram) would pass the test above and pymunk would silently take its hull
+    dots = e[:, 0] * np.roll(e[:, 0], -1) + e[:, 1] * np.roll(e[:, 1], -1)
+    turning = float(np.sum(np.arctan2(cross, dots)))
+    if turning > 2 * math.pi + 1e-6:
+        raise ConfigError(f"{where}: polygon intersects itself (it winds {turning / (2 * math.pi):.0f} times); "
+                          "obstacles must be simple convex polygons")
     return p
 
 
@@ -114,6 +124,7 @@ class ScenarioSpec:
     random: dict[str, Any] | None = None
     overrides: dict[str, Any] = field(default_factory=dict)
     source: str = ""
+    data: dict[str, Any] = field(default_factory=dict)  # the validated scenario content (for pickling by content)
     start_noise: dict[str, Any] = field(default_factory=lambda: dict(DEFAULT_START_NOISE))
 
     def draw_start(self, rng: np.random.Generator, n: int) -> tuple[tuple[float, float, float], np.ndarray]:
@@ -137,7 +148,7 @@ class ScenarioSpec:
 def load_scenario_spec(scenario: str | Path | Mapping[str, Any]) -> ScenarioSpec:
     """Load a scenario by name, by path to a YAML file, or from a mapping, and validate it."""
     if isinstance(scenario, Mapping):
-        data, src = dict(scenario), "<mapping>"
+        data, src = copy.deepcopy(dict(scenario)), "<mapping>"
     else:
         s = str(scenario)
         if s.endswith((".yaml", ".yml")) or "/" in s or Path(s).is_file():
@@ -221,6 +232,10 @@ def _validate(data: dict[str, Any], src: str) -> ScenarioSpec:
             obstacles.append(box_polygon(c, sz, _num(spec.get("angle", 0.0), f"{w}.box.angle")))
         else:
             obstacles.append(convex_polygon(spec, f"{w}.polygon"))
+        o = obstacles[-1]
+        if (o.min(axis=0) < np.array(bounds[:2]) - 1e-9).any() or (o.max(axis=0) > np.array(bounds[2:]) + 1e-9).any():
+            raise ConfigError(f"{w}: spans x {o[:, 0].min():g}..{o[:, 0].max():g}, y {o[:, 1].min():g}..{o[:, 1].max():g}, "
+                              f"outside the bounds {list(bounds)}")
     rnd = data.get("random")
     if rnd is not None:
         if not isinstance(rnd, Mapping):
@@ -251,7 +266,7 @@ def _validate(data: dict[str, Any], src: str) -> ScenarioSpec:
         name=str(data["name"]), description=str(data.get("description", "")), n_robots=n, load=load,
         max_cycles=max_cycles, bounds=bounds, start=start, goal=(g["x"], g["y"]), goal_tolerance=tol,
         obstacles=tuple(obstacles), random=dict(rnd) if rnd is not None else None,
-        overrides=dict(overrides), source=src,
+        overrides=dict(overrides), source=src, data=copy.deepcopy(dict(data)),
         start_noise={"xy": float(sn["xy"]), "theta": float(sn["theta"]), "cable": [float(cab[0]), float(cab[1])]},
     )
 
@@ -317,60 +332,14 @@ def _clear_of(obs: list[np.ndarray], point: Sequence[float], radius: float) -> b
 
 
 def _corridor_exists(obs: list[np.ndarray], spec: ScenarioSpec, clearance: float, res: float = 0.1) -> bool:
-    """Breadth-first search on a grid for a path of a disc of radius `clearance` from start to goal."""
-    x0, y0, x1, y1 = spec.bounds
-    xs = np.arange(x0 + res / 2, x1, res)
-    ys = np.arange(y0 + res / 2, y1, res)
-    gx, gy = np.meshgrid(xs, ys, indexing="ij")
-    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    free = np.ones(len(pts), dtype=bool)
-    free &= (pts[:, 0] - x0 > clearance) & (x1 - pts[:, 0] > clearance)
-    free &= (pts[:, 1] - y0 > clearance) & (y1 - pts[:, 1] > clearance)
-    for o in obs:
-        a, b = o, np.roll(o, -1, axis=0)
-        e = b - a
-        # distance of all grid points to the polygon
-        rel = pts[:, None, :] - a[None]
-        t = np.clip(np.einsum("pij,ij->pi", rel, e) / np.einsum("ij,ij->i", e, e), 0, 1)
-        d = np.linalg.norm(rel - t[..., None] * e[None], axis=2).min(axis=1)
-        inside = np.all(e[None, :, 0] * rel[:, :, 1] - e[None, :, 1] * rel[:, :, 0] >= 0, axis=1)
-        free &= (d > clearance) & ~inside
-    grid = free.reshape(len(xs), len(ys))
+    """Whether a disc of radius ``clearance`` can move from start to goal (flood fill on a ``res`` grid)."""
+    from .feasibility import free_grid, reachable
+
+    x0, y0 = spec.bounds[:2]
+    free = free_grid(obs, spec.bounds, clearance, res)
 
     def cell(p):
-        return (int(np.clip((p[0] - x0) // res, 0, len(xs) - 1)), int(np.clip((p[1] - y0) // res, 0, len(ys) - 1)))
+        return (int(np.clip((p[0] - x0) // res, 0, free.shape[0] - 1)),
+                int(np.clip((p[1] - y0) // res, 0, free.shape[1] - 1)))
 
-    s, g = cell(spec.start), cell(spec.goal)
-    if not grid[s] or not grid[g]:
-        return False
-    # flood fill by repeated 4-neighbour dilation inside the free cells (vectorized numpy: a random
-    # reset, which may draw several candidate worlds, takes about 70 ms on this machine)
-    reach = np.zeros_like(grid)
-    reach[s] = True
-    while True:
-        grown = reach.copy()
-        grown[1:] |= reach[:-1]
-        grown[:-1] |= reach[1:]
-        grown[:, 1:] |= reach[:, :-1]
-        grown[:, :-1] |= reach[:, 1:]
-        grown &= grid
-        if grown[g]:
-            return True
-        if np.array_equal(grown, reach):
-            return False
-        reach = grown
-    seen = np.zeros_like(grid)
-    seen[s] = True
-    frontier = [s]
-    while frontier:
-        nxt = []
-        for i, j in frontier:
-            for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-                a, b = i + di, j + dj
-                if 0 <= a < grid.shape[0] and 0 <= b < grid.shape[1] and grid[a, b] and not seen[a, b]:
-                    if (a, b) == g:
-                        return True
-                    seen[a, b] = True
-                    nxt.append((a, b))
-        frontier = nxt
-    return False
+    return reachable(free, cell(spec.start), cell(spec.goal))
