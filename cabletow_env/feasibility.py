@@ -151,8 +151,11 @@ def check_world(spec, params, wall_radius: float) -> None:
     if not spec.obstacles:
         return
     area = (x1 - x0) * (y1 - y0)
-    res = max(0.05, math.sqrt(area / GRID_MAX_CELLS))
-    # inflated by r minus one cell, so that the grid's coarseness can never close a gap the load fits through
+    res = max(0.1, math.sqrt(area / GRID_MAX_CELLS))
+    # inflated by r minus one cell (0.1 m cells; coarser only above 10**6 cells), so that the grid can never
+    # close a gap the load fits through: the test is a necessary condition (a gap narrower than 2 (r - res),
+    # 0.3 m for the default load, is refused; one between that and the load's 0.5 m passes).  A 0.05 m grid
+    # took 30 ms per random world, the 0.1 m grid 15 ms (200 random seeds in tests/test_scenario_content.py)
     free = free_grid(spec.obstacles, inner, max(r - res, 0.0), res)
     xs, ys = _grid(inner, res)
 
