@@ -52,28 +52,52 @@ def _print_metrics(m: dict) -> None:
         print(f"  {k:<{width}}  {v}")
 
 
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
+
+
+def _check_outputs(args) -> None:
+    """Refuse unwritable or misnamed output paths before an episode starts (not after it)."""
+    from .video import VIDEO_SUFFIXES, check_writable
+
+    for flag, suffixes in (("json", (".json",)), ("video", VIDEO_SUFFIXES), ("plot", PLOT_SUFFIXES)):
+        path = getattr(args, flag, None)
+        if not path:
+            continue
+        if Path(path).suffix.lower() not in suffixes:
+            raise ValueError(f"--{flag} {path!r}: the suffix must be one of {', '.join(suffixes)}")
+        check_writable(path, f"--{flag}")
+
+
 def cmd_run(args) -> int:
     from tqdm.auto import tqdm
 
     from .evaluation import make_env, run_episode
     from .policy import make_policy
 
+    _check_outputs(args)
     render = bool(args.video)
     env = make_env(args.scenario, n_robots=args.n_robots, load=args.load, max_cycles=args.max_cycles,
                    render_mode="rgb_array" if render else None)
     policy = make_policy(args.policy)
+    writer = None
+    if args.video:
+        from .video import VideoWriter
+
+        writer = VideoWriter(args.video, fps=env.metadata["render_fps"])
     bar = tqdm(total=env.unwrapped.max_cycles, desc=f"{policy.name} on {args.scenario}", unit="step", leave=False)
     try:
-        res = run_episode(env, policy, seed=args.seed, record=True, render=render,
-                          on_step=lambda k: bar.update(1))
+        res = run_episode(env, policy, seed=args.seed, record=True,
+                          on_step=lambda k: bar.update(1), frame_sink=writer.append if writer else None)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
     finally:
         bar.close()
         policy.close()
         env.close()
-    if args.video:
-        from .video import write_video
-
-        print(f"wrote {write_video(res.frames, args.video, fps=env.metadata['render_fps'])}")
+    if writer is not None:
+        print(f"wrote {writer.close()}")
     if args.plot:
         from .plotting import plot_trajectory
 
@@ -87,6 +111,8 @@ def cmd_run(args) -> int:
 
 def cmd_eval(args) -> int:
     from .evaluation import evaluate, markdown_table
+
+    _check_outputs(args)
 
     per = {}
     for item in args.episodes_for or []:

@@ -38,15 +38,22 @@ class EpisodeResult:
 
 
 def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bool = False,
-                on_step: Callable[[int], None] | None = None) -> EpisodeResult:
-    """Play one episode; ``record`` keeps a snapshot per step, ``render`` keeps rgb frames."""
+                on_step: Callable[[int], None] | None = None,
+                frame_sink: Callable[[np.ndarray], None] | None = None) -> EpisodeResult:
+    """Play one episode; ``record`` keeps a snapshot per step, ``render`` keeps rgb frames.
+
+    With ``frame_sink`` each rendered frame goes to ``frame_sink(frame)`` as soon as it exists (e.g.
+    :meth:`cabletow_env.video.VideoWriter.append`) and ``frames`` stays empty, so an episode's memory
+    does not grow with its length (``render`` is implied)."""
+    render = render or frame_sink is not None
     obs, infos = env.reset(seed=seed)
     policy.reset(env, seed=seed)
     base = env.unwrapped
     snaps = [base.snapshot()] if record else []
     frames = []
+    sink = frame_sink if frame_sink is not None else frames.append
     if render:
-        frames.append(base.render(overlays=policy.overlay()))
+        sink(base.render(overlays=policy.overlay()))
     act_times = []
     total = 0.0
     info_end: dict[str, Any] = {}
@@ -59,7 +66,7 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
         if record:
             snaps.append(base.snapshot())
         if render:
-            frames.append(base.render(overlays=policy.overlay()))
+            sink(base.render(overlays=policy.overlay()))
         if on_step is not None:
             on_step(len(act_times))
         if infos:

@@ -8,12 +8,13 @@ padded with one row/column of edge pixels (never rescaled).
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Iterable
 
 import numpy as np
 
-__all__ = ["VIDEO_SUFFIXES", "write_video"]
+__all__ = ["VIDEO_SUFFIXES", "VideoWriter", "check_writable", "write_video"]
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
@@ -36,46 +37,95 @@ def _pad_even(f: np.ndarray) -> np.ndarray:
     return np.pad(f, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
 
 
+class VideoWriter:
+    """Streams frames to a video file one at a time (nothing but the encoder's buffer stays in memory).
+
+    ``VideoWriter(path, fps)`` checks the suffix and that the file can be created before any frame
+    exists; :meth:`append` encodes one frame; :meth:`close` finishes the file and returns its path (an
+    error if no frame was written); :meth:`abort` closes and deletes a partial file.  As a context
+    manager it closes on success and aborts on an exception."""
+
+    def __init__(self, path: str | Path, fps: float = 20):
+        p = Path(path)
+        self.suffix = p.suffix.lower()
+        if self.suffix not in VIDEO_SUFFIXES:
+            raise ValueError(f"video path {str(p)!r} has suffix {p.suffix!r}; allowed: {', '.join(VIDEO_SUFFIXES)}")
+        if isinstance(fps, bool) or not (isinstance(fps, (int, float)) and fps > 0):
+            raise ValueError(f"fps must be a positive number, got {fps!r}")
+        check_writable(p, "video")
+        import imageio.v2 as imageio
+
+        self.path = p
+        if self.suffix == ".mp4":
+            self._writer = imageio.get_writer(
+                str(p), format="FFMPEG", mode="I", fps=fps, codec="libx264", pixelformat="yuv420p",
+                macro_block_size=2, ffmpeg_log_level="error", quality=7,
+            )
+        else:
+            # Pillow's GIF writer takes the frame duration in milliseconds.
+            self._writer = imageio.get_writer(str(p), format="GIF", mode="I", duration=1000.0 / fps, loop=0)
+        self._shape = None
+        self.frames = 0
+
+    def append(self, frame: np.ndarray) -> None:
+        f = _check_frame(frame, self.frames)
+        if self._shape is None:
+            self._shape = f.shape
+        elif f.shape != self._shape:
+            raise ValueError(f"frame {self.frames} has shape {f.shape}, but the first frame has shape "
+                             f"{self._shape}; all frames must match")
+        self._writer.append_data(_pad_even(f) if self.suffix == ".mp4" else f)
+        self.frames += 1
+
+    def abort(self) -> None:
+        self._writer.close()
+        self.path.unlink(missing_ok=True)
+
+    def close(self) -> Path:
+        if self.frames == 0:
+            self.abort()
+            raise ValueError("write_video got no frames")
+        self._writer.close()
+        return self.path
+
+    def __enter__(self) -> "VideoWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+def check_writable(path: str | Path, what: str = "output") -> Path:
+    """Create ``path``'s parent directories and check that ``path`` can be written, before any work is done;
+    ``ValueError`` naming the path otherwise (a directory, an unwritable file or directory)."""
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"{what} path {str(p)!r} is a directory; give a file name")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"{what} path {str(p)!r}: cannot create its directory ({e.strerror})") from None
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ValueError(f"{what} path {str(p)!r} exists and is not writable")
+    if not os.access(p.parent, os.W_OK | os.X_OK):
+        raise ValueError(f"{what} path {str(p)!r}: directory {str(p.parent)!r} is not writable")
+    return p
+
+
 def write_video(frames: Iterable[np.ndarray], path: str | Path, fps: float = 20) -> Path:
     """Write ``frames`` (uint8 (H, W, 3), all the same size) to ``path``; returns the path.
 
     The format follows the suffix: ``.mp4`` (H.264, yuv420p) or ``.gif`` (looping).
-    Parent directories are created.  Returns the path written.
+    Parent directories are created.  Frames are consumed one at a time (see :class:`VideoWriter`).
     """
-    p = Path(path)
-    suffix = p.suffix.lower()
-    if suffix not in VIDEO_SUFFIXES:
-        raise ValueError(f"video path {str(p)!r} has suffix {p.suffix!r}; allowed: {', '.join(VIDEO_SUFFIXES)}")
-    if not (isinstance(fps, (int, float)) and fps > 0):
-        raise ValueError(f"fps must be a positive number, got {fps!r}")
-    import imageio.v2 as imageio
-
-    p.parent.mkdir(parents=True, exist_ok=True)
-    if suffix == ".mp4":
-        writer = imageio.get_writer(
-            str(p), format="FFMPEG", mode="I", fps=fps, codec="libx264", pixelformat="yuv420p",
-            macro_block_size=2, ffmpeg_log_level="error", quality=7,
-        )
-    else:
-        # Pillow's GIF writer takes the frame duration in milliseconds.
-        writer = imageio.get_writer(str(p), format="GIF", mode="I", duration=1000.0 / fps, loop=0)
-    shape = None
-    n = 0
+    w = VideoWriter(path, fps)
     try:
-        for k, frame in enumerate(frames):
-            f = _check_frame(frame, k)
-            if shape is None:
-                shape = f.shape
-            elif f.shape != shape:
-                raise ValueError(f"frame {k} has shape {f.shape}, but the first frame has shape {shape}; all frames must match")
-            writer.append_data(_pad_even(f) if suffix == ".mp4" else f)
-            n += 1
+        for frame in frames:
+            w.append(frame)
     except BaseException:
-        writer.close()
-        p.unlink(missing_ok=True)
+        w.abort()
         raise
-    writer.close()
-    if n == 0:
-        p.unlink(missing_ok=True)
-        raise ValueError("write_video got no frames")
-    return p
+    return w.close()
