@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["add_arguments", "run", "bench_env"]
+__all__ = ["add_arguments", "run", "bench_env", "bench_obstacles", "obstacle_world"]
 
 
 def add_arguments(p) -> None:
@@ -27,6 +27,8 @@ def add_arguments(p) -> None:
     p.add_argument("--steps", type=int, default=500, help="env steps per round")
     p.add_argument("--rounds", type=int, default=7)
     p.add_argument("--json", default=None)
+    p.add_argument("--obstacles", type=int, default=None, metavar="N",
+                   help="instead: a world of N boxes; prints reset time, step time and peak memory")
 
 
 def _make(scenario: str, n: int, lidar: bool):
@@ -94,8 +96,79 @@ def bench_lidar_vs_pymunk(scenario: str, n: int, rounds: int, reps: int = 200) -
     return out
 
 
+def obstacle_world(n_obstacles: int) -> dict:
+    """A scenario mapping with ``n_obstacles`` 0.3 m boxes on a 1.5 m lattice (a square as small as holds
+    them), the load starting in a cleared 6 m x 4 m patch at one corner and the goal 6 m ahead of it."""
+    if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, int) or n_obstacles < 0:
+        raise ValueError(f"--obstacles must be a non-negative integer, got {n_obstacles!r}")
+    pitch = 1.5
+    side = 1
+    while side * side - 30 < n_obstacles:  # 30 lattice sites, at most, fall in the cleared patch
+        side += 1
+    size = side * pitch + 4.0
+    start, goal = (3.0, 3.0), (9.0, 3.0)
+    boxes = []
+    for i in range(side):
+        for j in range(side):
+            if len(boxes) == n_obstacles:
+                break
+            x, y = 2.0 + i * pitch + 0.75, 2.0 + j * pitch + 0.75
+            if x < goal[0] + 2.5 and y < start[1] + 2.5:
+                continue
+            boxes.append({"box": {"center": [x, y], "size": [0.3, 0.3]}})
+    return {"name": f"boxes_{n_obstacles}", "bounds": [0.0, 0.0, size, size],
+            "start": {"x": start[0], "y": start[1], "theta": 0.0}, "goal": {"x": goal[0], "y": goal[1]},
+            "obstacles": boxes}
+
+
+def bench_obstacles(n_obstacles: int, n: int, lidar: bool, steps: int, rounds: int) -> dict:
+    """Reset time (median of ``rounds`` resets), step time (median over rounds of ``steps`` steps) and
+    the process's peak resident memory, in a world of ``n_obstacles`` boxes."""
+    import resource
+
+    from . import cabletow_v0
+
+    t0 = time.perf_counter()
+    env = cabletow_v0.parallel_env(scenario=obstacle_world(n_obstacles), n_robots=n, lidar=lidar,
+                                   max_cycles=10**9)
+    make_s = time.perf_counter() - t0
+    resets = []
+    for k in range(rounds):
+        t0 = time.perf_counter()
+        env.reset(seed=k)
+        resets.append(time.perf_counter() - t0)
+    act = {a: np.array([0.3, 0.0, 0.1], dtype=np.float32) for a in env.agents}
+    step_t = []
+    for _ in range(rounds):
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step(act)
+        step_t.append((time.perf_counter() - t0) / steps)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
+    return {"obstacles": n_obstacles, "n_robots": n, "lidar": lidar, "make_s": make_s,
+            "reset_s_median": statistics.median(resets), "step_ms_median": 1e3 * statistics.median(step_t),
+            "peak_rss_mb": rss}
+
+
 def run(args) -> int:
     from tqdm.auto import tqdm
+
+    if args.obstacles is not None:
+        rows = [bench_obstacles(args.obstacles, n, lid, args.steps, args.rounds) for n in args.n for lid in (False, True)]
+        print(f"{args.obstacles} boxes, {args.rounds} rounds x {args.steps} steps, medians; one process, "
+              f"{platform.processor() or platform.machine()}")
+        print("| n | lidar | env made (s) | reset (s) | step (ms) | peak RSS so far (MB) |")
+        print("|---|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r['n_robots']} | {'on' if r['lidar'] else 'off'} | {r['make_s']:.2f} | "
+                  f"{r['reset_s_median']:.3f} | {r['step_ms_median']:.2f} | {r['peak_rss_mb']:.0f} |")
+        if args.json:
+            p = Path(args.json)
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(json.dumps({"obstacles": args.obstacles, "rows": rows}, indent=2))
+            print(f"wrote {p}")
+        return 0
 
     rows = []
     combos = [(n, lid) for n in args.n for lid in (False, True)]

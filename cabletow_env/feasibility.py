@@ -133,7 +133,20 @@ def check_world(spec, params, wall_radius: float) -> None:
             f"x {ex[0]:.2f}..{ex[2]:.2f}, y {ex[1]:.2f}..{ex[3]:.2f}, outside the walls' inner faces "
             f"x {inner[0]:.2f}..{inner[2]:.2f}, y {inner[1]:.2f}..{inner[3]:.2f}; move start or reduce start_noise")
     load_box = _box(*spec.start, lp.width / 2, lp.height / 2)
-    for k, o in enumerate(spec.obstacles):
+    obstacles = spec.obstacles
+    if obstacles:
+        lo = np.array([o.min(axis=0) for o in obstacles])
+        hi = np.array([o.max(axis=0) for o in obstacles])
+    else:
+        lo = hi = np.zeros((0, 2))
+
+    def within(point: np.ndarray, reach: float) -> np.ndarray:
+        """Obstacles whose bounding box comes within ``reach`` of ``point`` (the only ones to test exactly)."""
+        return np.flatnonzero(np.all((lo <= point + reach) & (hi >= point - reach), axis=1))
+
+    start_xy = np.array(spec.start[:2], dtype=float)
+    for k in within(start_xy, 0.5 * math.hypot(lp.width, lp.height)):
+        o = obstacles[k]
         if polygons_overlap(load_box, o):
             raise ConfigError(f"{where}.start: the load ({lp.width} x {lp.height} m) at the start pose "
                               f"overlaps obstacles[{k}]")
@@ -144,7 +157,8 @@ def check_world(spec, params, wall_radius: float) -> None:
     g = np.array(spec.goal, dtype=float)
     from .scenarios import _point_polygon_distance
 
-    for k, o in enumerate(spec.obstacles):
+    for k in within(g, r):
+        o = obstacles[k]
         if _point_polygon_distance(g, o) < r:
             raise ConfigError(f"{where}.goal: ({gx}, {gy}) is inside or within the load's half-size {r} m "
                               f"of obstacles[{k}]; the load cannot reach it")

@@ -7,6 +7,14 @@ loop of ``Space.segment_query_first`` calls (192 per step for 3 robots x 64
 rays), which is why pymunk's query is not used here: ``cabletow bench env``
 prints both timings, and ``tests/test_lidar.py`` checks that both give the
 same ranges.
+
+Static edges farther than the range from every robot cannot be hit, so each
+scan keeps only those whose bounding box lies within ``max_range`` of a robot:
+a grid of ``max_range / 2`` cells, filled once, gives the candidate edges of
+the cells around each robot, a box test keeps the ones in range, and the ray
+arithmetic runs over those.  The cost follows the obstacles near the team,
+not all of them (2,000 boxes, 8,000 edges: see ``cabletow bench env
+--obstacles 2000``).
 """
 
 from __future__ import annotations
@@ -36,18 +44,48 @@ class Lidar:
             a, e = np.zeros((0, 2)), np.zeros((0, 2))
         self._sax, self._say = a[:, 0].copy(), a[:, 1].copy()
         self._sex, self._sey = e[:, 0].copy(), e[:, 1].copy()
+        b = a + e
+        self._lo = np.minimum(a, b)  # (S, 2) bounding box of each static edge
+        self._hi = np.maximum(a, b)
         # local corners (anticlockwise) of the load and each robot
         halves = np.array([load_half] + [robot_half] * n_robots, dtype=float)
         self._lx = halves[:, :1] * np.array([1.0, -1.0, -1.0, 1.0])
         self._ly = halves[:, 1:] * np.array([1.0, 1.0, -1.0, -1.0])
         self._nxt = (np.arange(4) + 1) % 4
-        n_static = len(a)
-        n_seg = n_static + 4 * (n_robots + 1)
-        own = np.zeros((n_seg, n_robots, rays), dtype=bool)
+        n_team = 4 * (n_robots + 1)  # the load's edges, then each robot's
+        own = np.zeros((n_team, n_robots, rays), dtype=bool)
         for i in range(n_robots):
-            k = n_static + 4 * (i + 1)
-            own[k:k + 4, i, :] = True
-        self._not_own = ~own.reshape(n_seg, n_robots * rays)
+            own[4 * (i + 1):4 * (i + 2), i, :] = True
+        self._not_own = ~own.reshape(n_team, n_robots * rays)
+        self._n_static = len(a)
+        self._cell = self.max_range / 2
+        buckets: dict[tuple[int, int], list[int]] = {}
+        if len(a):
+            c0 = np.floor(self._lo / self._cell).astype(int)
+            c1 = np.floor(self._hi / self._cell).astype(int)
+            for k in range(len(a)):
+                for i in range(c0[k, 0], c1[k, 0] + 1):
+                    for j in range(c0[k, 1], c1[k, 1] + 1):
+                        buckets.setdefault((i, j), []).append(k)
+        self._buckets = {c: np.array(v, dtype=np.intp) for c, v in buckets.items()}
+
+    def _near_static(self, xy: np.ndarray) -> np.ndarray:
+        """Indices of static edges that may come within ``max_range`` of a robot at ``xy``: every edge whose
+        bounding box meets the robots' bounding box grown by the range (a superset, and an edge may appear
+        twice; extra edges cannot change a range, which is the nearest hit clipped at ``max_range``)."""
+        r, cell = self.max_range, self._cell
+        if not np.isfinite(xy).all():
+            return np.arange(self._n_static)
+        x0, y0 = xy.min(axis=0) - r
+        x1, y1 = xy.max(axis=0) + r
+        i0, i1, j0, j1 = (int(np.floor(v / cell)) for v in (x0, x1, y0, y1))
+        get = self._buckets.get
+        found = [b for i in range(i0, i1 + 1) for j in range(j0, j1 + 1) if (b := get((i, j))) is not None]
+        if not found:
+            return np.zeros(0, dtype=np.intp)
+        cand = np.concatenate(found)
+        lo, hi = self._lo[cand], self._hi[cand]
+        return cand[(lo[:, 0] <= x1) & (hi[:, 0] >= x0) & (lo[:, 1] <= y1) & (hi[:, 1] >= y0)]
 
     def scan(self, state: np.ndarray) -> np.ndarray:
         """Ranges (n, rays) for the body state rows [load, robot_0, ...] (x, y, theta first)."""
@@ -57,10 +95,12 @@ class Lidar:
         # The (segments x rays) arithmetic runs in float32: three times faster than float64 here
         # (measured), and its ~1e-6 m rounding is far below what a float32 observation keeps anyway.
         f4 = np.float32
-        ax = np.concatenate((self._sax, bx.ravel())).astype(f4)[:, None]  # (S, 1)
-        ay = np.concatenate((self._say, by.ravel())).astype(f4)[:, None]
-        ex = np.concatenate((self._sex, (bx[:, self._nxt] - bx).ravel())).astype(f4)[:, None]
-        ey = np.concatenate((self._sey, (by[:, self._nxt] - by).ravel())).astype(f4)[:, None]
+        k = self._near_static(state[1:, :2])
+        n_near = len(k)
+        ax = np.concatenate((self._sax[k], bx.ravel())).astype(f4)[:, None]  # (S, 1)
+        ay = np.concatenate((self._say[k], by.ravel())).astype(f4)[:, None]
+        ex = np.concatenate((self._sex[k], (bx[:, self._nxt] - bx).ravel())).astype(f4)[:, None]
+        ey = np.concatenate((self._sey[k], (by[:, self._nxt] - by).ravel())).astype(f4)[:, None]
         ang = (state[1:, 2:3] + self.offsets[None, :]).ravel()  # (M,) all rays of all robots
         dx, dy = np.cos(ang).astype(f4), np.sin(ang).astype(f4)
         ox = np.repeat(state[1:, 0].astype(f4), self.rays)
@@ -71,7 +111,8 @@ class Lidar:
             inv = 1.0 / (dx * ey - dy * ex)
         t = (aox * ey - aoy * ex) * inv
         sp = (aox * dy - aoy * dx) * inv
-        valid = (t >= 0.0) & (sp >= 0.0) & (sp <= 1.0) & self._not_own
+        valid = (t >= 0.0) & (sp >= 0.0) & (sp <= 1.0)
+        valid[n_near:] &= self._not_own
         rng = np.minimum(np.where(valid, t, np.float32(np.inf)).min(axis=0), np.float32(self.max_range))
         return rng.astype(np.float64).reshape(self.n, self.rays)
 
