@@ -25,18 +25,26 @@ The run directory (``--run-dir``, default ``runs/train/<config name>``) holds
 
 ``--resume RUN_DIR`` continues from ``latest.json`` with the same step count and
 config; a config given with ``--config`` / ``--set`` that differs from the stored
-one is refused with the differing keys named.
+one is refused with the differing keys named, except ``train.total_timesteps``
+(``--resume RUN --set train.total_timesteps=N`` extends a run).  The stored
+``config.yaml`` must hold every key (an empty or garbled file is an error, never
+a run with the defaults).  If the latest checkpoint is missing a file or cannot
+be read, the newest readable one is used, with a warning naming what was wrong.
+Each checkpoint carries a hash of its config (``step_<N>.json``); the cleanup
+deletes only checkpoints of the run's own config.
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import hashlib
 import json
 import os
 import re
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -105,6 +113,9 @@ DEFAULTS: dict[str, Any] = {
 }
 
 _OPEN_KEYS = ("overrides",)
+# keys a resume may change: the run goes on with the same network, data and schedule
+RESUMABLE_KEYS = ("train.total_timesteps",)
+_STEP_RE = re.compile(r"^step_(\d+)\.zip$")
 _STAGE_KEYS = {"scenario", "until_step", "until_success"}
 
 
@@ -215,6 +226,28 @@ def config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
                 out += config_diff(a[k], b[k], key)
         return out
     return [] if a == b else [prefix or "<root>"]
+
+
+def config_sha(cfg: Mapping[str, Any]) -> str:
+    """A hash of the config that identifies a run's checkpoints (``train.total_timesteps`` excluded,
+    since extending a run keeps its checkpoints)."""
+    c = copy.deepcopy(dict(cfg))
+    c["train"] = {k: v for k, v in dict(c.get("train", {})).items() if k != "total_timesteps"}
+    return hashlib.sha256(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def missing_keys(defaults: Mapping[str, Any], data: Any, prefix: str = "") -> list[str]:
+    """Dotted keys of ``defaults`` absent from ``data`` (a stored run config must hold them all)."""
+    if not isinstance(data, Mapping):
+        return [prefix or "<root>"]
+    out = []
+    for k, v in defaults.items():
+        key = f"{prefix}.{k}" if prefix else k
+        if k not in data:
+            out.append(key)
+        elif isinstance(v, Mapping) and k not in _OPEN_KEYS:
+            out += missing_keys(v, data[k], key)
+    return out
 
 
 # ---------------------------------------------------------------------------- env / model
@@ -432,13 +465,16 @@ class TrainingCallback(BaseCallback):
         tmp = norm_path.with_suffix(".tmp")
         venv.save(str(tmp))
         os.replace(tmp, norm_path)
+        sha = config_sha(self.cfg)
+        _atomic_json(self.ckpt_dir / f"step_{n}.json", {"num_timesteps": n, "stage": self.stage, "config_sha": sha})
         state = {"num_timesteps": n, "stage": self.stage, "model": zip_path.name,
-                 "vecnormalize": norm_path.name, "best_success": self.best_success, "time": time.time()}
+                 "vecnormalize": norm_path.name, "best_success": self.best_success, "time": time.time(),
+                 "config_sha": sha}
         _atomic_json(self.ckpt_dir / "latest.json", state)
-        keep = sorted(self.ckpt_dir.glob("step_*.zip"), key=lambda p: int(p.stem.split("_")[1]))[:-2]
-        for old in keep:
+        for old in _own_checkpoints(self.ckpt_dir, sha)[:-2]:
             old.unlink(missing_ok=True)
             (self.ckpt_dir / f"{old.stem}.vecnormalize.pkl").unlink(missing_ok=True)
+            (self.ckpt_dir / f"{old.stem}.json").unlink(missing_ok=True)
 
     def evaluate(self) -> dict[str, Any]:
         t = self.cfg["train"]
@@ -483,6 +519,90 @@ class TrainingCallback(BaseCallback):
 
 
 
+def _step_of(path: Path) -> int | None:
+    m = _STEP_RE.match(path.name)
+    return int(m.group(1)) if m else None
+
+
+def _own_checkpoints(ckpt_dir: Path, sha: str) -> list[Path]:
+    """``step_<N>.zip`` files written under the config with hash ``sha``, oldest first (files without a
+    readable ``step_<N>.json`` or of another config are not the run's own and are never deleted)."""
+    own = []
+    for z in ckpt_dir.glob("step_*.zip"):
+        n = _step_of(z)
+        if n is None:
+            continue
+        try:
+            meta = json.loads((ckpt_dir / f"step_{n}.json").read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(meta, dict) and meta.get("config_sha") == sha:
+            own.append((n, z))
+    return [z for _, z in sorted(own)]
+
+
+def _checkpoint_candidates(ckpt_dir: Path) -> list[dict[str, Any]]:
+    """What to try on resume: the checkpoint named by ``latest.json``, then every ``step_<N>.zip``, newest first."""
+    out: list[dict[str, Any]] = []
+    latest = ckpt_dir / "latest.json"
+    state: dict[str, Any] | None = None
+    try:
+        state = json.loads(latest.read_text())
+        if not isinstance(state, dict) or not {"num_timesteps", "model", "vecnormalize"} <= set(state):
+            raise ValueError("it lacks num_timesteps, model or vecnormalize")
+        out.append(state)
+    except (OSError, ValueError) as e:
+        warnings.warn(f"{latest} cannot be read ({e}); trying the step_<N>.zip checkpoints", stacklevel=2)
+        state = None
+    for z in sorted(ckpt_dir.glob("step_*.zip"), key=lambda p: -(_step_of(p) or -1)):
+        n = _step_of(z)
+        if n is None or (state is not None and z.name == state["model"]):
+            continue
+        try:
+            stage = int(json.loads((ckpt_dir / f"step_{n}.json").read_text())["stage"])
+        except (OSError, ValueError, KeyError, TypeError):
+            stage = int(state["stage"]) if state is not None else 0
+        out.append({"num_timesteps": n, "stage": stage, "model": z.name,
+                    "vecnormalize": f"step_{n}.vecnormalize.pkl",
+                    "best_success": state.get("best_success", -1.0) if state is not None else -1.0})
+    return out
+
+
+def _load_checkpoint(ckpt_dir: Path, cfg: Mapping[str, Any]):
+    """(state, venv, model) of the newest readable checkpoint; a warning for each one skipped, and a
+    ``ConfigError`` naming every missing or unreadable file if none can be read."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    problems = []
+    raw = None
+    raw_stage = 0
+    for state in _checkpoint_candidates(ckpt_dir):
+        zip_path, norm_path = ckpt_dir / str(state["model"]), ckpt_dir / str(state["vecnormalize"])
+        missing = [p.name for p in (zip_path, norm_path) if not p.is_file()]
+        if missing:
+            problems.append(f"{zip_path.name}: missing {', '.join(missing)}")
+            continue
+        if raw is None:
+            raw_stage = int(state["stage"])
+            raw = build_vec_env(cfg, stage=raw_stage).venv
+        try:
+            venv = VecNormalize.load(str(norm_path), raw)
+            model = PPO.load(str(zip_path), env=venv, device="cpu")
+        except Exception as e:  # a damaged file: zipfile, pickle and torch each raise their own kind
+            problems.append(f"{zip_path.name}: cannot be read ({type(e).__name__}: {e})")
+            continue
+        if problems:
+            warnings.warn(f"resuming from {zip_path.name} (step {state['num_timesteps']}) because "
+                          + "; ".join(problems), stacklevel=2)
+        if int(state["stage"]) != raw_stage:
+            raw.env_method("set_scenario", _stage_scenario(cfg, int(state["stage"])))
+        return state, venv, model
+    if raw is not None:
+        raw.close()
+    raise ConfigError(f"no readable checkpoint in {ckpt_dir}: " + ("; ".join(problems) or "no step_<N>.zip files"))
+
+
 # ---------------------------------------------------------------------------- train
 
 
@@ -497,13 +617,9 @@ def train(cfg: dict[str, Any], run_dir: str | Path, resume: bool = False, progre
     torch.set_num_threads(t["torch_threads"])
     stage, best = 0, -1.0
     if resume:
-        state = json.loads((run_dir / "checkpoints" / "latest.json").read_text())
+        state, venv, model = _load_checkpoint(run_dir / "checkpoints", cfg)
         stage, best = int(state["stage"]), float(state.get("best_success", -1.0))
-        venv = build_vec_env(cfg, stage=stage)
-        raw = venv.venv
-        venv = VecNormalize.load(str(run_dir / "checkpoints" / state["vecnormalize"]), raw)
         venv.training = True
-        model = PPO.load(str(run_dir / "checkpoints" / state["model"]), env=venv, device="cpu")
         # new episodes after a resume: seed from the step count so they differ from the first ones
         venv.seed(t["seed"] + int(state["num_timesteps"]))
     else:
@@ -515,9 +631,21 @@ def train(cfg: dict[str, Any], run_dir: str | Path, resume: bool = False, progre
             _init_from(model, venv, t["init_from"])
     model.tensorboard_log = str(run_dir / "tb")
     cb = TrainingCallback(cfg, run_dir, stage, t["total_timesteps"], progress, best_success=best)
+    cb.init_callback(model)
     remaining = t["total_timesteps"] - model.num_timesteps
     t0 = time.time()
     steps0 = model.num_timesteps
+    if remaining <= 0:  # a finished run: nothing to learn, nothing to overwrite
+        try:
+            if not (run_dir / "final.zip").is_file():
+                cb.save_policy(run_dir / "final.zip")
+        finally:
+            venv.close()
+        return {"run_dir": str(run_dir), "resumed_from": int(steps0) if resume else None,
+                "num_timesteps": int(model.num_timesteps), "agent_steps_per_s": None, "wall_s": 0.0,
+                "final_eval": None, "stage": cb.stage,
+                "note": f"already finished: {model.num_timesteps} of train.total_timesteps = {t['total_timesteps']} "
+                        "steps; extend it with --set train.total_timesteps=N"}
     try:
         if remaining > 0:
             try:
@@ -559,15 +687,28 @@ def run(args: argparse.Namespace) -> int:
                 print(f"error: {run_dir} is not a resumable run (needs config.yaml and checkpoints/latest.json)",
                       file=sys.stderr)
                 return 2
-            stored = resolve_config(data=load_yaml(stored_path))
+            raw = load_yaml(stored_path)
+            absent = missing_keys(DEFAULTS, raw)
+            if absent:
+                shown = ", ".join(absent[:8]) + (f" and {len(absent) - 8} more" if len(absent) > 8 else "")
+                print(f"error: {stored_path} is empty or incomplete (missing {shown}); it must be the run's full "
+                      "resolved config, and a resume never trains with defaults in its place", file=sys.stderr)
+                return 2
+            stored = resolve_config(data=raw)
+            cfg = stored
             if args.config or args.set:
-                given = resolve_config(args.config, args.set)
-                diff = config_diff(stored, given)
+                # compared with the stored config: --set alone changes the stored values, not the defaults
+                given = resolve_config(args.config, args.set) if args.config else resolve_config(data=raw, sets=args.set)
+                diff = [k for k in config_diff(stored, given) if k not in RESUMABLE_KEYS]
                 if diff:
                     print(f"error: refusing to resume {run_dir}: the config differs from the stored one in "
-                          f"{', '.join(diff)}", file=sys.stderr)
+                          f"{', '.join(diff)} (only {', '.join(RESUMABLE_KEYS)} may change on resume)", file=sys.stderr)
                     return 2
-            cfg = stored
+                if given["train"]["total_timesteps"] != stored["train"]["total_timesteps"]:
+                    cfg = given
+                    tmp = stored_path.with_suffix(".yaml.tmp")
+                    tmp.write_text(yaml.safe_dump(cfg, sort_keys=False))
+                    os.replace(tmp, stored_path)
         else:
             if not args.config:
                 print("error: cabletow train needs --config FILE (or --resume RUN_DIR)", file=sys.stderr)
@@ -581,7 +722,11 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    summary = train(cfg, run_dir, resume=bool(args.resume), progress=not args.no_progress)
+    try:
+        summary = train(cfg, run_dir, resume=bool(args.resume), progress=not args.no_progress)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     print(json.dumps(summary, indent=2))
     return 0
 
