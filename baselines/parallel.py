@@ -5,7 +5,17 @@ and CasADi ``map`` with threads gave ~1.2x on 2 cores, a forked process pool
 ~1.7x; so the modes are spread over processes FORKED AFTER the solver is built
 (the children inherit the built ``nlpsol``; nothing is pickled but numbers).
 Workers are stopped by :meth:`SolverPool.close`, and the pool is rebuilt when a
-worker dies or a batch times out (the affected solves are reported as failed).
+worker dies or a task times out (the affected solves are reported as failed).
+
+Faults: each task has its own deadline, ``task_timeout`` (default: 3 x IPOPT's
+``max_cpu_time`` + 5 s, i.e. 11 s for the default 2 s; IPOPT counts CPU time,
+and wall time on a loaded 2-core machine runs up to about 3x it) times its
+place in the queue (task i of a batch waits for ``i // workers`` rounds).  A
+task past its deadline (a stopped, SIGSTOP, or stuck worker) is a failed mode
+and the workers are replaced.  Stopping workers sends SIGTERM, waits
+``TERM_GRACE`` seconds, then sends SIGKILL: a stopped process does not act on
+SIGTERM until it is continued, and would otherwise keep the interpreter from
+exiting.
 
 Caveat measured with ``cabletow bench planner``: on the shared 2-core machine
 under a load average of 3-6 (other jobs running) the pool gave no speed-up
@@ -16,6 +26,7 @@ the wall time): the pool only helps when cores are free.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import math
 import multiprocessing as mp
 import time
 from dataclasses import dataclass
@@ -88,12 +99,20 @@ def _noop() -> int:
 class SolverPool:
     """A pool of processes forked after ``nlp`` (a ``CentralNLP``) was built."""
 
-    def __init__(self, nlp: Any, workers: int, batch_timeout: float | None = None):
+    TERM_GRACE = 2.0  # s between SIGTERM and SIGKILL
+
+    def __init__(self, nlp: Any, workers: int, batch_timeout: float | None = None,
+                 task_timeout: float | None = None):
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
+        for name, v in (("batch_timeout", batch_timeout), ("task_timeout", task_timeout)):
+            if v is not None and not v > 0:
+                raise ValueError(f"{name} must be a positive number of seconds or None, got {v!r}")
         self.nlp, self.workers = nlp, workers
         self.key = id(nlp)
         self.batch_timeout = batch_timeout
+        self.task_timeout = task_timeout
+        self.replaced = 0  # how many times the workers were replaced after a fault
         _NLPS[self.key] = nlp
         self._ex: cf.ProcessPoolExecutor | None = None
         self._start()
@@ -113,6 +132,12 @@ class SolverPool:
         for p in procs:
             if p.is_alive():
                 p.terminate()
+        grace = time.monotonic() + self.TERM_GRACE
+        for p in procs:
+            p.join(timeout=max(0.0, grace - time.monotonic()))
+        for p in procs:
+            if p.is_alive():  # stopped or ignoring SIGTERM
+                p.kill()
         for p in procs:
             p.join(timeout=5)
         # The executor's manager thread may reap a worker concurrently with our join; is_alive() is then
@@ -123,9 +148,10 @@ class SolverPool:
                 time.sleep(0.005)
 
     def map(self, tasks: list[SolveTask]) -> list[dict[str, Any]]:
-        """Solve the tasks in the workers, in order; a broken or timed-out batch reports failures."""
+        """Solve the tasks in the workers, in order; a task that fails in its worker or misses its
+        deadline is reported as a failed solve (its status says which), and the workers are replaced."""
         cpu = float(self.nlp.cfg.max_cpu_time)
-        timeout = self.batch_timeout or (cpu * (len(tasks) / self.workers + 1) * 3 + 30.0)
+        per_task = self.task_timeout or (3.0 * cpu + 5.0)
         try:
             futs = self._submit(tasks)
         except Exception:  # the pool broke since the last batch (a worker died): fork new workers
@@ -133,15 +159,23 @@ class SolverPool:
             self._start()
             futs = self._submit(tasks)
         out: list[dict[str, Any]] = []
-        deadline = time.perf_counter() + timeout
+        t0 = time.perf_counter()
+        batch_end = t0 + self.batch_timeout if self.batch_timeout else math.inf
         broken = False
-        for t, f in zip(tasks, futs):
+        for i, (t, f) in enumerate(zip(tasks, futs)):
+            deadline = min(t0 + per_task * (i // self.workers + 1), batch_end)
             try:
                 out.append(f.result(timeout=max(0.0, deadline - time.perf_counter())))
+            except cf.TimeoutError:
+                broken = True
+                f.cancel()
+                out.append(_failed(self.nlp, t, f"timeout: no result within {deadline - t0:.1f} s "
+                                                "(worker stopped or stuck; workers replaced)"))
             except Exception as exc:
                 broken = True
                 out.append(_failed(self.nlp, t, f"worker error: {type(exc).__name__}: {exc}"))
         if broken:
+            self.replaced += 1
             self._kill()
             self._start()
         return out
