@@ -140,6 +140,7 @@ class ExpertPolicy(Policy):
             "fallbacks": 0, "stop_commands": 0, "global_failures": 0, "global_replans": 0,
             "decentralized_time_s": [], "decentralized_failures": 0, "decentralized_failure_status": {},
             "modes": [], "min_clearance_replans": 0, "stalls": 0,
+            "failed_run": 0, "max_failed_run": 0, "global_failed_last": False,
         }
         self._plan_load: np.ndarray | None = None  # the load's position when self.plan was made
 
@@ -192,8 +193,10 @@ class ExpertPolicy(Policy):
             path = self.global_planner.plan(snap)
             if not self.global_planner.last_info.get("cached", False):
                 self.m["global_replans"] += 1
+            self.m["global_failed_last"] = False
         except NoPathError:
             self.m["global_failures"] += 1
+            self.m["global_failed_last"] = True
             path = np.array([[snap.load.x, snap.load.y, snap.load.theta], [*snap.goal, snap.load.theta]])
         self.global_path = path
 
@@ -328,8 +331,11 @@ class ExpertPolicy(Policy):
             self.m["modes"].append(mode)
             self.plan = plan
             self._plan_load = snap.load.position
+            self.m["failed_run"] = 0
         else:
             self.m["solver_failures"] += 1
+            self.m["failed_run"] += 1
+            self.m["max_failed_run"] = max(self.m["max_failed_run"], self.m["failed_run"])
             if self.plan is not None:
                 self.m["fallbacks"] += 1  # keep the previous plan: it is indexed by time, i.e. shifted
             else:
@@ -337,8 +343,27 @@ class ExpertPolicy(Policy):
 
     # ------------------------------------------------------------------ reporting
 
+    #: consecutive replans in which every mode failed before it is named as a failure reason
+    FAILED_RUN = 3
+
+    def failure_reasons(self) -> list[str]:
+        """What went wrong in this episode that the expert can name, worst first (empty if nothing)."""
+        m, out = self.m, []
+        if m["global_failures"]:
+            total = m["global_failures"] + m["global_replans"]
+            out.append(f"no global path: A* found no path for the load to the goal in {m['global_failures']} of "
+                       f"{total} global plans" + (", including the last" if m["global_failed_last"] else ""))
+        if m["max_failed_run"] >= self.FAILED_RUN:
+            out.append(f"every mode failed: no cable mode gave a feasible plan in {m['max_failed_run']} "
+                       f"consecutive replans ({m['solver_failures']} failed replans in all)")
+        if m["stalls"]:
+            out.append(f"stalled {m['stalls']} times: the load moved less than {self.cfg['stall_ratio']:g} of "
+                       "the distance its plan predicted")
+        return out
+
     def metrics(self) -> dict[str, Any]:
         m = self.m
+        reasons = self.failure_reasons()
         rt = np.array(m["replan_time_s"], float)
         dt = np.array(m["decentralized_time_s"], float)
         return {
@@ -362,6 +387,8 @@ class ExpertPolicy(Policy):
             "decentralized_failure_status": dict(m["decentralized_failure_status"]),
             "decentralized_cold_retries": int(sum(d.n_cold_retries for d in self.decentralized)),
             "perception": self.perception.mode,
+            "failure_reason": reasons[0] if reasons else None,
+            "failure_reasons": reasons,
         }
 
     def overlay(self) -> list[Overlay]:
