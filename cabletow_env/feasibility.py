@@ -29,27 +29,65 @@ def _grid(bounds: Sequence[float], res: float) -> tuple[np.ndarray, np.ndarray]:
 
 def free_grid(obstacles: Sequence[np.ndarray], bounds: Sequence[float], radius: float,
               res: float) -> np.ndarray:
-    """Boolean grid (nx, ny) of cell centres farther than ``radius`` from every obstacle and wall."""
+    """Boolean grid (nx, ny) of cell centres farther than ``radius`` from every obstacle and wall.
+
+    Obstacles are rasterized in batches of the same vertex count, each over a window of cells as large
+    as the batch's largest bounding box (batches are cut so that a window array stays under
+    ``_BATCH_CELLS`` entries): one set of array operations per batch instead of per obstacle."""
     x0, y0, x1, y1 = bounds
     xs, ys = _grid(bounds, res)
     free = np.ones((len(xs), len(ys)), dtype=bool)
     free[(xs - x0 <= radius) | (x1 - xs <= radius), :] = False
     free[:, (ys - y0 <= radius) | (y1 - ys <= radius)] = False
+    if len(xs) == 0 or len(ys) == 0 or not len(obstacles):
+        return free
+    by_count: dict[int, list[np.ndarray]] = {}
     for o in obstacles:
-        lo, hi = o.min(axis=0) - radius, o.max(axis=0) + radius
-        i0, i1 = np.searchsorted(xs, lo[0]), np.searchsorted(xs, hi[0], side="right")
-        j0, j1 = np.searchsorted(ys, lo[1]), np.searchsorted(ys, hi[1], side="right")
-        if i0 >= i1 or j0 >= j1:
-            continue
-        gx, gy = np.meshgrid(xs[i0:i1], ys[j0:j1], indexing="ij")
-        pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
-        a, e = o, np.roll(o, -1, axis=0) - o
-        rel = pts[:, None, :] - a[None]
-        t = np.clip(np.einsum("pij,ij->pi", rel, e) / np.einsum("ij,ij->i", e, e), 0, 1)
-        d = np.linalg.norm(rel - t[..., None] * e[None], axis=2).min(axis=1)
-        inside = np.all(e[None, :, 0] * rel[:, :, 1] - e[None, :, 1] * rel[:, :, 0] >= 0, axis=1)
-        free[i0:i1, j0:j1] &= ((d > radius) & ~inside).reshape(i1 - i0, j1 - j0)
+        by_count.setdefault(len(o), []).append(np.asarray(o, dtype=float))
+    for polys in by_count.values():
+        a = np.stack(polys)  # (B, k, 2)
+        lo, hi = a.min(axis=1) - radius, a.max(axis=1) + radius
+        i0, i1 = np.searchsorted(xs, lo[:, 0]), np.searchsorted(xs, hi[:, 0], side="right")
+        j0, j1 = np.searchsorted(ys, lo[:, 1]), np.searchsorted(ys, hi[:, 1], side="right")
+        order = np.argsort((i1 - i0) * (j1 - j0))
+        start = 0
+        while start < len(order):
+            stop = start + 1
+            while stop < len(order):
+                sel = order[start:stop + 1]
+                if (stop + 1 - start) * (i1 - i0)[sel].max() * (j1 - j0)[sel].max() * a.shape[1] > _BATCH_CELLS:
+                    break
+                stop += 1
+            _rasterize(free, xs, ys, a[order[start:stop]], i0[order[start:stop]], i1[order[start:stop]],
+                       j0[order[start:stop]], j1[order[start:stop]], radius)
+            start = stop
     return free
+
+
+_BATCH_CELLS = 2_000_000
+
+
+def _rasterize(free, xs, ys, a, i0, i1, j0, j1, radius) -> None:
+    """Mark cells of ``free`` within ``radius`` of (or inside) the convex polygons ``a`` (B, k, 2)."""
+    w, h = int((i1 - i0).max()), int((j1 - j0).max())
+    if w <= 0 or h <= 0:
+        return
+    ii = i0[:, None] + np.arange(w)  # (B, w)
+    jj = j0[:, None] + np.arange(h)  # (B, h)
+    ok = (ii < i1[:, None])[:, :, None] & (jj < j1[:, None])[:, None, :]  # (B, w, h)
+    px = xs[np.minimum(ii, len(xs) - 1)][:, :, None, None]  # (B, w, 1, 1)
+    py = ys[np.minimum(jj, len(ys) - 1)][:, None, :, None]  # (B, 1, h, 1)
+    e = np.roll(a, -1, axis=1) - a  # (B, k, 2)
+    ax, ay = a[:, None, None, :, 0], a[:, None, None, :, 1]
+    ex, ey = e[:, None, None, :, 0], e[:, None, None, :, 1]
+    rx, ry = px - ax, py - ay  # (B, w, h, k)
+    t = np.clip((rx * ex + ry * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+    dx, dy = rx - t * ex, ry - t * ey
+    d2 = (dx * dx + dy * dy).min(axis=3)
+    inside = np.all(ex * ry - ey * rx >= 0, axis=3)
+    blocked = ok & ((d2 <= radius * radius) | inside)
+    b, i, j = np.nonzero(blocked)
+    free[ii[b, i], jj[b, j]] = False
 
 
 def _fill_runs(reach: np.ndarray, free: np.ndarray) -> np.ndarray:

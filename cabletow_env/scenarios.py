@@ -266,7 +266,7 @@ def _validate(data: dict[str, Any], src: str) -> ScenarioSpec:
         name=str(data["name"]), description=str(data.get("description", "")), n_robots=n, load=load,
         max_cycles=max_cycles, bounds=bounds, start=start, goal=(g["x"], g["y"]), goal_tolerance=tol,
         obstacles=tuple(obstacles), random=dict(rnd) if rnd is not None else None,
-        overrides=dict(overrides), source=src, data=copy.deepcopy(dict(data)),
+        overrides=dict(overrides), source=src, data=data,  # a fresh copy: a YAML load or a deep copy of the mapping
         start_noise={"xy": float(sn["xy"]), "theta": float(sn["theta"]), "cable": [float(cab[0]), float(cab[1])]},
     )
 
