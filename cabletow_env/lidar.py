@@ -68,14 +68,27 @@ class Lidar:
                     for j in range(c0[k, 1], c1[k, 1] + 1):
                         buckets.setdefault((i, j), []).append(k)
         self._buckets = {c: np.array(v, dtype=np.intp) for c, v in buckets.items()}
+        self._near_cache: tuple[np.ndarray, np.ndarray] | None = None
+
+    #: the near set is gathered for the range plus this margin (m) and reused until a robot has moved
+    #: farther than the margin from where it was gathered (at 1 m/s: about once per second of motion)
+    REUSE_MARGIN = 1.0
 
     def _near_static(self, xy: np.ndarray) -> np.ndarray:
         """Indices of static edges that may come within ``max_range`` of a robot at ``xy``: every edge whose
         bounding box meets the robots' bounding box grown by the range (a superset, and an edge may appear
         twice; extra edges cannot change a range, which is the nearest hit clipped at ``max_range``)."""
-        r, cell = self.max_range, self._cell
         if not np.isfinite(xy).all():
             return np.arange(self._n_static)
+        cached = self._near_cache
+        if cached is not None and cached[0].shape == xy.shape and np.abs(xy - cached[0]).max() <= self.REUSE_MARGIN:
+            return cached[1]
+        near = self._gather(xy, self.max_range + self.REUSE_MARGIN)
+        self._near_cache = (np.array(xy, dtype=float), near)
+        return near
+
+    def _gather(self, xy: np.ndarray, r: float) -> np.ndarray:
+        cell = self._cell
         x0, y0 = xy.min(axis=0) - r
         x1, y1 = xy.max(axis=0) + r
         i0, i1, j0, j1 = (int(np.floor(v / cell)) for v in (x0, x1, y0, y1))

@@ -67,5 +67,16 @@ def test_lidar_culls_far_edges_without_changing_ranges():
         lid = Lidar(1, 4, 6.0, polys, (0.25, 0.15), (0.25, 0.25))
         np.testing.assert_allclose(lid.scan(st)[0], [3.0, 5.5, 6.0, 6.0], atol=1e-5)
     lid = Lidar(1, 4, 6.0, near + far, (0.25, 0.15), (0.25, 0.25))
-    # edges 0-7 are the two boxes in range; the third box starts at 6.1 m and no far box is kept
-    assert set(lid._near_static(st[1:, :2]).tolist()) == set(range(8))
+    # edges 0-11 are the three near boxes (gathered within the 6 m range plus the 1 m reuse margin);
+    # none of the far boxes (edges 12 on) is kept
+    assert set(lid._near_static(st[1:, :2]).tolist()) == set(range(12))
+    # the robot moves 0.5 m west, inside the reuse margin: the west box (face x = -6.1) is now 5.6 m away,
+    # and the north ray at x = -0.5 passes beside the north box (x -0.2..0.2)
+    st2 = np.array([[-30.0, -30.0, 0.0], [-0.5, 0.0, 0.0]])
+    np.testing.assert_allclose(lid.scan(st2)[0], [3.5, 6.0, 5.6, 6.0], atol=1e-5)
+    # 20 m north-east, beyond the margin: the near set is gathered again (nothing there: all rays at range)
+    st3 = np.array([[-30.0, -30.0, 0.0], [20.0, 20.0, 0.0]])
+    np.testing.assert_allclose(lid.scan(st3)[0], [6.0] * 4, atol=1e-5)
+    assert len(lid._near_static(st3[1:, :2])) == 0
+    # and back: the east box is found again (face x = 3 from x = 1: 2 m)
+    np.testing.assert_allclose(lid.scan(np.array([[-30.0, -30.0, 0.0], [1.0, 0.0, 0.0]]))[0][0], 2.0, atol=1e-5)
