@@ -441,7 +441,7 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - CLI entr
     keys = ("success", "end_reason", "time_to_goal_s", "steps", "collisions", "min_clearance_m",
             "slack_taut_switches", "n_replans", "replan_time_median_s", "replan_time_max_s", "mode_switches",
             "solver_failures", "fallbacks", "decentralized_time_median_s", "decentralized_time_max_s",
-            "decentralized_failures")
+            "decentralized_failures", "failure_reason")
     try:
         for k in range(args.episodes):
             bar = tqdm(desc=f"expert {args.scenario} seed {args.seed + k}", unit="step", leave=False)
