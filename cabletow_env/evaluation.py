@@ -39,7 +39,8 @@ class EpisodeResult:
 
 def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bool = False,
                 on_step: Callable[[int], None] | None = None,
-                observer: Callable[..., None] | None = None) -> EpisodeResult:
+                observer: Callable[..., None] | None = None,
+                frame_sink: Callable[[np.ndarray], None] | None = None) -> EpisodeResult:
     """Play one episode; ``record`` keeps a snapshot per step, ``render`` keeps rgb frames.
 
     During the episode the env draws the policy's :meth:`~cabletow_env.policy.Policy.overlay` in
@@ -50,7 +51,12 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
     is called once after the reset (with the first observations only) and after every step with
     that step's actions and results, so recorders (``cabletow collect``) see exactly the episode that
     is evaluated.
+
+    With ``frame_sink`` each rendered frame goes to ``frame_sink(frame)`` as soon as it exists (e.g.
+    :meth:`cabletow_env.video.VideoWriter.append`) and ``frames`` stays empty, so an episode's memory
+    does not grow with its length (``render`` is implied).
     """
+    render = render or frame_sink is not None
     obs, infos = env.reset(seed=seed)
     policy.reset(env, seed=seed)
     if observer is not None:
@@ -59,8 +65,9 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
     base.set_overlays(policy.overlay)
     snaps = [base.snapshot()] if record else []
     frames = []
+    sink = frame_sink if frame_sink is not None else frames.append
     if render:
-        frames.append(base.render())
+        sink(base.render())
     act_times = []
     total = 0.0
     info_end: dict[str, Any] = {}
@@ -75,7 +82,7 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
         if record:
             snaps.append(base.snapshot())
         if render:
-            frames.append(base.render())
+            sink(base.render())
         if on_step is not None:
             on_step(len(act_times))
         if infos:
