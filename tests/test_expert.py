@@ -10,8 +10,9 @@ from baselines.expert import ExpertPolicy, load_expert_config, wall_boxes
 from cabletow_env import cabletow_v0
 from cabletow_env.policy import make_policy
 
-#: Measured 18/20 reached in sessions 2 and 3 (seeds 18 and 19 time out; session 1: 20/20); a drop below this fails.
-RANDOM_SUCCESS_MIN = 0.9
+#: The requirement for random worlds (issue 11, "an expert that does not stall"): at least 95 % of them reached,
+#: and as many without contact.
+RANDOM_SUCCESS_MIN = 0.95
 
 
 # --------------------------------------------------------------------------- configuration
@@ -61,7 +62,8 @@ def test_wall_boxes_surround_bounds():
     assert len(walls) == 4
     lo = np.min([w.min(axis=0) for w in walls], axis=0)
     hi = np.max([w.max(axis=0) for w in walls], axis=0)
-    np.testing.assert_allclose(lo, [-0.5, -0.5]) and np.testing.assert_allclose(hi, [4.5, 2.5])
+    np.testing.assert_allclose(lo, [-0.5, -0.5])
+    np.testing.assert_allclose(hi, [4.5, 2.5])
 
 
 # --------------------------------------------------------------------------- plumbing with a stand-in
@@ -314,7 +316,7 @@ def test_scaling_gap_reaches_goal(n):
 
 @pytest.mark.slow
 def test_random_success_rate_three_robots():
-    """20 seeded random worlds (about 10 min on this machine); the measured rate is in the report."""
+    """20 seeded random worlds (about 10 min on this machine) against the requirement RANDOM_SUCCESS_MIN."""
     from cabletow_env.evaluation import evaluate
 
     out = evaluate("expert", "random", episodes=20, seed=0, n_robots=3, progress=False)

@@ -107,11 +107,12 @@ def test_trained_with_three_runs_on_other_team_sizes(checkpoint, n):
     env = cabletow_v0.parallel_env(scenario="open_field", n_robots=n, max_cycles=20)
     obs, _ = env.reset(seed=0)
     pol.reset(env, seed=0)
-    steps = 0
     while env.agents:
-        obs, *_ = env.step(pol.act(obs))
-        steps += 1
-    assert steps == 20
+        act = pol.act(obs)
+        assert set(act) == set(env.agents)  # one action per robot of this team
+        for a in act.values():
+            assert a.shape == (3,) and np.isfinite(a).all()
+        obs, *_ = env.step(act)
     assert pol.metrics()["global_plans"] >= 1
 
 

@@ -27,14 +27,14 @@ def test_scaling_gap_works_for_every_team_size():
         assert len(obs) == n
 
 
-def _spec_with(obstacles):
-    spec = load_scenario_spec({"name": "t", "bounds": [-2, -3, 8, 3], "start": {"x": 0, "y": 0},
+def _corridor_spec():
+    """Start (0, 0), goal (6, 0) in a 10 x 6 m world; the obstacles are given to _corridor_exists."""
+    return load_scenario_spec({"name": "t", "bounds": [-2, -3, 8, 3], "start": {"x": 0, "y": 0},
                                "goal": {"x": 6, "y": 0}})
-    return spec
 
 
 def test_corridor_check_blocks_a_closed_wall_and_passes_a_load_wide_gap():
-    spec = _spec_with([])
+    spec = _corridor_spec()
     wall = [np.array([[3.0, -3.0], [3.4, -3.0], [3.4, 3.0], [3.0, 3.0]])]
     assert not _corridor_exists(wall, spec, clearance=0.3)
     # a gap of 1.0 m between y = -0.5 and 0.5: a disc of radius 0.3 passes, one of 0.6 does not

@@ -141,7 +141,9 @@ def test_run_with_curriculum_and_evaluation(tmp_path):
     assert "stage 1 (narrow_gap)" in log
     rows = [json.loads(line) for line in (tmp_path / "run" / "eval.jsonl").read_text().splitlines()]
     assert rows and "narrow_gap" in rows[-1] and "open_field" in rows[0]
-    assert 0.0 <= rows[-1]["narrow_gap"]["success_rate"] <= 1.0
+    ng = rows[-1]["narrow_gap"]
+    assert ng["episodes"] == 1 and len(ng["end_reasons"]) == 1  # SHORT: eval_episodes 1
+    assert ng["success_rate"] == float(ng["end_reasons"][0] == "success")
     assert (tmp_path / "run" / "best.zip").is_file()
 
 
