@@ -46,7 +46,8 @@ IPOPT iterations as 0.1 in ``bench planner`` (median 15-16 at n = 3); 0.01 made 
 [-90, 90] deg, ``l_i in [cable.min_length, cable.length]``; the load and the
 robots stay inside the world bounds minus a margin.  (9c) the simulator drives
 each robot through a joint whose TOTAL force is capped by the traction
-envelope, so ``|u_i| <= f_stall * (1 - |v_ri| / v_free) + m_r * u_extra_accel``
+envelope, so ``|u_i| <= RobotParams.traction(|v_ri|) + m_r * u_extra_accel``, the simulator's own
+function ``f_stall * max(f_min_fraction, 1 - |v| / v_free)``
 (``traction_envelope=False`` uses the constant ``f_stall``; ``u_extra_accel``
 defaults to 0).  Tensions ``0 <= T_i <= tension_max`` (default ``2 f_stall``).
 
@@ -593,7 +594,7 @@ class CentralNLP:
                 rows_k += add(ca.sumsqr(rvel[i]), -ca.inf, rp.v_sagittal_max**2)
                 if cfg.traction_envelope:
                     spd = ca.sqrt(ca.sumsqr(rvel[i]) + 1e-4)
-                    cap = rp.f_stall * (1.0 - spd / rp.v_free) + rp.mass * cfg.u_extra_accel
+                    cap = rp.traction(spd) + rp.mass * cfg.u_extra_accel  # the simulator's envelope
                     rows_k += add(ca.sumsqr(u[:, i]) - cap**2, -ca.inf, 0.0)
                     if rp.v_sagittal_max >= rp.v_free:  # else the speed bound already keeps cap > 0
                         rows_k += add(cap, 0.0, ca.inf)

@@ -132,10 +132,18 @@ class RobotParams:
     def moment(self) -> float:
         return self.mass * (self.length**2 + self.width**2) / 12.0
 
-    def traction(self, speed: float) -> float:
-        """Traction force available at a given speed (N): the force-speed envelope."""
-        frac = max(self.f_min_fraction, 1.0 - abs(speed) / self.v_free)
-        return self.f_stall * frac
+    def traction(self, speed):
+        """Traction force available at ``speed`` (N): ``f_stall * max(f_min_fraction, 1 - |speed| / v_free)``.
+
+        The one definition of the force-speed envelope: the simulator caps each robot's drive with it
+        (:meth:`cabletow_env.physics.World.command`, numpy arrays) and the expert's centralized planner bounds
+        its robot forces with it (``baselines.centralized``, CasADi symbols).  It is written with ``+ - * /``
+        and ``abs()`` only, which floats, numpy arrays and CasADi expressions all support, taking the maximum
+        as ``max(a, b) = (a + b + |a - b|) / 2``.
+        """
+        r = 1.0 - abs(speed) / self.v_free
+        f = self.f_min_fraction
+        return self.f_stall * 0.5 * (r + f + abs(r - f))
 
     @property
     def action_scale(self) -> tuple[float, float, float]:

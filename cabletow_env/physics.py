@@ -187,9 +187,7 @@ class World:
     # --- stepping ---
     def command(self, v_world: np.ndarray, yaw_rate: np.ndarray, speeds: np.ndarray) -> None:
         """Set each robot's velocity target (world frame) and its traction cap for this policy step."""
-        rp = self.params.robot
-        frac = np.maximum(rp.f_min_fraction, 1.0 - np.abs(speeds) / rp.v_free)
-        caps = (rp.f_stall * frac).tolist()
+        caps = self.params.robot.traction(np.asarray(speeds, dtype=float)).tolist()
         vx, vy, w = v_world[:, 0].tolist(), v_world[:, 1].tolist(), np.asarray(yaw_rate, dtype=float).tolist()
         if self._cp is not None:
             set_v, set_w, set_f = self._cp.cpBodySetVelocity, self._cp.cpBodySetAngularVelocity, \
