@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test install clean bench
+.PHONY: demo test test-slow mutation install clean bench
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,8 +21,25 @@ demo: $(STAMP)
 test: $(STAMP)
 	SDL_VIDEODRIVER=dummy $(PY) -m pytest -q -m "not slow" tests
 
+# the slow tests only (full expert episodes, training runs): long, not part of `make test`
+test-slow: $(STAMP)
+	SDL_VIDEODRIVER=dummy $(PY) -m pytest -q -m slow tests
+
+# mutation testing of the modules and tests set in pyproject.toml [tool.mutmut] (docs/testing.md); one worker,
+# stopped after MUTATION_TIMEOUT seconds (mutmut keeps what it finished; `mutmut results` lists the survivors)
+MUTATION_TIMEOUT ?= 1200
+$(VENV)/.mutation: $(STAMP)
+	$(PY) -m pip install --quiet -e '.[test,mutation]'
+	touch $@
+
+mutation: $(VENV)/.mutation
+	rm -rf mutants
+	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg timeout $(MUTATION_TIMEOUT) $(VENV)/bin/mutmut run --max-children 1 \
+		|| test $$? -eq 124
+	$(VENV)/bin/mutmut results
+
 bench: $(STAMP)
 	$(VENV)/bin/cabletow bench env --json runs/bench/env.json
 
 clean:
-	rm -rf $(VENV) runs build *.egg-info
+	rm -rf $(VENV) runs build *.egg-info mutants

@@ -309,33 +309,17 @@ def _init_from(model: Any, venv: Any, path: str) -> None:
 # ---------------------------------------------------------------------------- evaluation
 
 
-def _run_episode_fallback(env: Any, policy: Any, seed: int) -> dict[str, Any]:
-    obs, _ = env.reset(seed=seed)
-    policy.reset(env, seed=seed)
-    while env.agents:
-        obs, _, _, _, infos = env.step(policy.act(obs))
-    return dict(env.unwrapped.episode_metrics())
-
-
-def _run_episode():
-    try:
-        from cabletow_env.evaluation import run_episode
-    except ImportError:  # the shared harness is not there: same loop, same metrics
-        return _run_episode_fallback
-    return run_episode
-
-
 def evaluate_policy(policy: Any, env_cfg: Mapping[str, Any], scenario: str, seeds: Sequence[int]) -> dict[str, Any]:
     """Success rate and mean figures of ``policy`` over ``seeds`` on ``scenario``."""
+    from cabletow_env.evaluation import run_episode
+
     from .training_env import make_cabletow
 
-    run_episode = _run_episode()
     env = make_cabletow(env_cfg, scenario=scenario)
     try:
         eps = []
         for s in seeds:
-            res = run_episode(env, policy, seed=int(s))
-            eps.append(res.metrics if hasattr(res, "metrics") else res)  # EpisodeResult or a metrics dict
+            eps.append(run_episode(env, policy, seed=int(s)).metrics)
     finally:
         env.close()
     succ = [bool(e["success"]) for e in eps]

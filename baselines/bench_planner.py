@@ -40,6 +40,8 @@ from typing import Any
 
 import numpy as np
 
+from cabletow_env.geometry import wrap_angle
+
 __all__ = ["add_arguments", "run", "bench_planner"]
 
 VARIANTS = ("parallel", "sequential", "complementarity")
@@ -102,7 +104,7 @@ def _tracker_actions(snap, plan, gain: float = 1.5) -> dict[str, np.ndarray]:
         vb = np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
         yaw = 0.0
         if sp > 0.15:
-            err = (math.atan2(v[1], v[0]) - r.theta + math.pi) % (2 * math.pi) - math.pi
+            err = wrap_angle(math.atan2(v[1], v[0]) - r.theta)
             yaw = 2.0 * err
         a = np.array([vb[0] / rp.v_sagittal_max, vb[1] / rp.v_lateral_max, yaw / rp.yaw_rate_max])
         acts[f"robot_{i}"] = np.clip(a, -1, 1).astype(np.float32)

@@ -56,6 +56,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from cabletow_env.geometry import polygon_halfplanes
+
 __all__ = [
     "Separation",
     "halfspaces_from_vertices",
@@ -106,9 +108,7 @@ def halfspaces_from_vertices(V: Any, tol: float = 1e-9) -> tuple[np.ndarray, np.
     cross = E[:, 0] * np.roll(E, -1, axis=0)[:, 1] - E[:, 1] * np.roll(E, -1, axis=0)[:, 0]
     if np.any(cross < -tol * lengths * np.roll(lengths, -1)):
         raise ValueError("polygon must be convex (found a clockwise turn)")
-    A = np.stack([E[:, 1], -E[:, 0]], axis=1) / lengths[:, None]
-    b = np.einsum("ij,ij->i", A, P)
-    return A, b
+    return polygon_halfplanes(P)
 
 
 def _point_segment_distance(p: np.ndarray, a: np.ndarray, c: np.ndarray) -> float:

@@ -57,6 +57,7 @@ from baselines.global_planner import (
 )
 from baselines.perception import PERCEPTION_MODES, Perception
 from cabletow_env.config import load_yaml, merge_checked
+from cabletow_env.geometry import wrap_angle
 from cabletow_env.policy import Overlay, Policy
 from cabletow_env.snapshot import BodyState, Snapshot
 
@@ -104,10 +105,6 @@ def wall_boxes(bounds: tuple[float, float, float, float], thickness: float = 0.5
 
     return [r(xmin - t, ymin - t, xmax + t, ymin), r(xmin - t, ymax, xmax + t, ymax + t),
             r(xmin - t, ymin, xmin, ymax), r(xmax, ymin, xmax + t, ymax)]
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 class ExpertPolicy(Policy):
@@ -257,11 +254,11 @@ class ExpertPolicy(Policy):
             # face along the motion, forwards or backwards, whichever needs the smaller turn
             # (sagittal speed is limited alike both ways; a rear robot should not turn around)
             phi = math.atan2(vel[1], vel[0])
-            if abs(_wrap(phi - pose[2])) > math.pi / 2:
-                phi = _wrap(phi + math.pi)
+            if abs(wrap_angle(phi - pose[2])) > math.pi / 2:
+                phi = wrap_angle(phi + math.pi)
         else:
             phi = pose[2]
-        return np.array([g[0], g[1], pose[2] + _wrap(phi - pose[2])])
+        return np.array([g[0], g[1], pose[2] + wrap_angle(phi - pose[2])])
 
     def _local_goal(self, snap: Snapshot) -> np.ndarray:
         """The point ``local_goal_distance`` ahead of the load on the global path (x, y, theta).
@@ -330,10 +327,8 @@ class ExpertPolicy(Policy):
             self._plan_load = snap.load.position
         else:
             self.m["solver_failures"] += 1
-            if self.plan is not None:
-                self.m["fallbacks"] += 1  # keep the previous plan: it is indexed by time, i.e. shifted
-            else:
-                self.m["fallbacks"] += 1  # nothing to fall back on: act() commands stop
+            # keep the previous plan (it is indexed by time, i.e. shifted), or with none act() commands stop
+            self.m["fallbacks"] += 1
 
     # ------------------------------------------------------------------ reporting
 

@@ -30,6 +30,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from cabletow_env.geometry import box_polygon, convex_hull, polygon_halfplanes, wrap_angle
+
 __all__ = [
     "GlobalPlanner",
     "NoPathError",
@@ -37,75 +39,11 @@ __all__ = [
     "path_waypoints",
     "project_onto_path",
     "point_at_arclength",
-    "convex_hull",
-    "polygon_halfplanes",
-    "polygons_overlap",
-    "box_polygon",
 ]
 
 
 class NoPathError(RuntimeError):
     """A* found no collision-free path for the load from its pose to the goal."""
-
-
-# ---------------------------------------------------------------- geometry
-
-
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull (Andrew's monotone chain), anticlockwise, no repeated vertex. Shape (k, 2)."""
-    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 2), axis=0)
-    if len(pts) <= 2:
-        return pts
-
-    def cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[np.ndarray] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-12:
-            lower.pop()
-        lower.append(p)
-    upper: list[np.ndarray] = []
-    for p in pts[::-1]:
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-12:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
-
-
-def polygon_halfplanes(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(A, b) with unit-norm rows so that the anticlockwise convex polygon is {y : A y <= b}."""
-    p = np.asarray(poly, dtype=float)
-    e = np.roll(p, -1, axis=0) - p
-    n = np.stack([e[:, 1], -e[:, 0]], axis=1)  # outward normal of an anticlockwise polygon
-    norm = np.linalg.norm(n, axis=1)
-    keep = norm > 1e-12
-    n = n[keep] / norm[keep, None]
-    b = np.einsum("ij,ij->i", n, p[keep])
-    return n, b
-
-
-def polygons_overlap(p: np.ndarray, q: np.ndarray, tol: float = 1e-9) -> bool:
-    """Separating-axis test for two convex polygons (touching counts as no overlap)."""
-    for poly in (p, q):
-        a, _ = polygon_halfplanes(poly)
-        for n in a:
-            sp, sq = np.asarray(p) @ n, np.asarray(q) @ n
-            if sp.max() <= sq.min() + tol or sq.max() <= sp.min() + tol:
-                return False
-    return True
-
-
-def box_polygon(cx: float, cy: float, theta: float, length: float, width: float) -> np.ndarray:
-    """Corners (4, 2), anticlockwise, of a length x width box centred at (cx, cy) with heading theta."""
-    w, h = length / 2, width / 2
-    local = np.array([[w, h], [-w, h], [-w, -h], [w, -h]])
-    c, s = math.cos(theta), math.sin(theta)
-    return local @ np.array([[c, -s], [s, c]]).T + np.array([cx, cy])
-
-
-def _wrap(a: np.ndarray | float) -> np.ndarray | float:
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 # ---------------------------------------------------------------- planner
@@ -177,7 +115,7 @@ class GlobalPlanner:
     def _theta_bin(self, theta: float) -> int:
         if self.theta_bins == 1:
             return 0
-        return int(((float(_wrap(theta)) + np.pi) / (2 * np.pi) * self.theta_bins)) % self.theta_bins
+        return int(((float(wrap_angle(theta)) + np.pi) / (2 * np.pi) * self.theta_bins)) % self.theta_bins
 
     def build_grid(self, snap: Any, obstacles: Sequence[np.ndarray]) -> None:
         """Rasterize the configuration-space obstacles for every theta bin."""
@@ -365,7 +303,7 @@ class GlobalPlanner:
         if self.prune and len(pts) > 2:
             pts, bins = self._prune(pts, bins)
         # unwrap theta along the path so interpolation is meaningful, then wrap the output
-        pts[:, 2] = _wrap(pts[:, 2])
+        pts[:, 2] = wrap_angle(pts[:, 2])
         return _dedupe(pts), expansions
 
     def _segment_free(self, a: np.ndarray, ta: int, b: np.ndarray, tb: int) -> bool:
@@ -496,8 +434,8 @@ def _point_at(path: np.ndarray, s: float) -> np.ndarray:
     k = int(np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seglen) - 1))
     f = 0.0 if seglen[k] < 1e-12 else (s - cum[k]) / seglen[k]
     xy = p[k, :2] + f * (p[k + 1, :2] - p[k, :2])
-    dth = float(_wrap(p[k + 1, 2] - p[k, 2]))
-    return np.array([xy[0], xy[1], float(_wrap(p[k, 2] + f * dth))])
+    dth = float(wrap_angle(p[k + 1, 2] - p[k, 2]))
+    return np.array([xy[0], xy[1], float(wrap_angle(p[k, 2] + f * dth))])
 
 
 def project_onto_path(path: np.ndarray, position: np.ndarray) -> tuple[float, float]:

@@ -27,7 +27,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from baselines.global_planner import convex_hull, polygon_halfplanes
+from cabletow_env.geometry import convex_hull, polygon_halfplanes, wrap_angle
 
 __all__ = [
     "PERCEPTION_MODES",
@@ -189,7 +189,7 @@ class LoadKalmanFilter:
         g[:3] = 0.5 * dt**2 * np.eye(3)
         g[3:] = dt * np.eye(3)
         self.x = f @ self.x
-        self.x[2] = _wrap(self.x[2])
+        self.x[2] = wrap_angle(self.x[2])
         self.p = f @ self.p @ f.T + g @ np.diag(self.q_acc) @ g.T
 
     def update(self, z: np.ndarray) -> np.ndarray:
@@ -201,17 +201,13 @@ class LoadKalmanFilter:
         h = np.zeros((3, 6))
         h[:, :3] = np.eye(3)
         y = z - h @ self.x
-        y[2] = _wrap(y[2])
+        y[2] = wrap_angle(y[2])
         s = h @ self.p @ h.T + self.r
         k = self.p @ h.T @ np.linalg.inv(s)
         self.x = self.x + k @ y
-        self.x[2] = _wrap(self.x[2])
+        self.x[2] = wrap_angle(self.x[2])
         self.p = (np.eye(6) - k @ h) @ self.p
         return self.x.copy()
-
-
-def _wrap(a: float) -> float:
-    return float((a + np.pi) % (2 * np.pi) - np.pi)
 
 
 @dataclass
@@ -288,7 +284,7 @@ class Perception:
         sxy, sth = self.load_noise
         z = np.array([snap.load.x, snap.load.y, snap.load.theta], dtype=float)
         z = z + self.rng.normal(0.0, 1.0, 3) * np.array([sxy, sxy, sth])
-        z[2] = _wrap(z[2])
+        z[2] = wrap_angle(z[2])
         self.last_measurement = z
         if self._last_time is not None:
             self.kf.predict(t - self._last_time)

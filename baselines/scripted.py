@@ -15,13 +15,10 @@ from typing import Mapping
 
 import numpy as np
 
+from cabletow_env.geometry import wrap_angle
 from cabletow_env.policy import Policy
 
 __all__ = ["ScriptedPolicy", "RandomPolicy"]
-
-
-def _wrap(a):
-    return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 class ScriptedPolicy(Policy):
@@ -59,7 +56,7 @@ class ScriptedPolicy(Policy):
             v_world = self.gain * (target - r.position)
             c, s = np.cos(r.theta), np.sin(r.theta)
             v_robot = np.array([c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1]])
-            yaw = self.yaw_gain * _wrap(heading - r.theta)
+            yaw = self.yaw_gain * wrap_angle(heading - r.theta)
             cmd = np.array([v_robot[0], v_robot[1], yaw]) / scale
             cmd[:2] *= speed_scale
             out[agent] = np.clip(cmd, -1.0, 1.0).astype(np.float32)

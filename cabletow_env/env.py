@@ -25,7 +25,6 @@ __all__ = ["CableTowEnv", "ENV_KWARGS"]
 
 ENV_KWARGS = ("scenario", "n_robots", "load", "max_cycles", "render_mode", "lidar", "physics", "lidar_config",
               "observation", "cables", "reward", "termination")
-_SECTIONS = ("physics", "lidar", "observation", "cables", "reward", "termination")
 
 
 def _resolve_config(spec_overrides: Mapping[str, Any], kw_sections: Mapping[str, Any]) -> dict[str, Any]:

@@ -35,6 +35,7 @@ import numpy as np
 import pymunk
 import pymunk.batch as batch
 
+from .geometry import wrap_angle
 from .params import PhysicalParams
 
 __all__ = ["World", "CT_LOAD", "CT_ROBOT", "CT_OBSTACLE"]
@@ -267,8 +268,7 @@ class World:
         att = np.column_stack((lx + c * a[:, 0] - s * a[:, 1], ly + s * a[:, 0] + c * a[:, 1]))
         d = state[1:, :2] - att
         length = np.hypot(d[:, 0], d[:, 1])
-        ang = np.arctan2(d[:, 1], d[:, 0]) - lth - self._att_alpha
-        ang = (ang + np.pi) % (2 * np.pi) - np.pi
+        ang = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - lth - self._att_alpha)
         return att, length, ang
 
     def shapes_in_collision(self) -> list[str]:

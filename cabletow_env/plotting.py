@@ -24,6 +24,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .geometry import convex_hull
 from .render import ROBOT_COLOURS, slack_cable_curve
 from .snapshot import Snapshot
 
@@ -43,34 +44,12 @@ def _rgb(i: int) -> tuple[float, float, float]:
     return (r / 255.0, g / 255.0, b / 255.0)
 
 
-def _convex_hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull (anticlockwise, no repeated vertex) by Andrew's monotone chain."""
-    pts = sorted({(float(x), float(y)) for x, y in np.asarray(points, dtype=float)})
-    if len(pts) <= 2:
-        return np.array(pts).reshape(-1, 2)
-
-    def cross(o: tuple, a: tuple, b: tuple) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    upper: list[tuple[float, float]] = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
-
-
 def team_polygon(snap: Snapshot) -> np.ndarray:
     """E_rt: the convex polygon covering the robot team (hull of the robot centres), (k, 2) anticlockwise.
 
     For three robots it is the paper's triangle; two robots give a segment, one a point.
     """
-    return _convex_hull(snap.robot_positions())
+    return convex_hull(snap.robot_positions())
 
 
 def snapshot_indices_every(times: Sequence[float], every: float) -> list[int]:

@@ -39,9 +39,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .config import ConfigError, config_path, load_yaml
+from .geometry import box_polygon
 
-__all__ = ["Scenario", "ScenarioSpec", "load_scenario_spec", "scenario_names", "box_polygon",
-           "convex_polygon", "formation_poses"]
+__all__ = ["Scenario", "ScenarioSpec", "load_scenario_spec", "scenario_names", "convex_polygon", "formation_poses"]
 
 _KEYS = {"name", "description", "n_robots", "load", "max_cycles", "bounds", "start", "goal",
          "obstacles", "random", "overrides", "start_noise"}
@@ -56,13 +56,11 @@ def scenario_names() -> list[str]:
     return sorted(p.stem for p in config_path("scenarios").glob("*.yaml"))
 
 
-def box_polygon(center: Sequence[float], size: Sequence[float], angle_deg: float = 0.0) -> np.ndarray:
-    """Vertices (4, 2), anticlockwise, of a rotated box."""
-    w, h = float(size[0]) / 2, float(size[1]) / 2
-    local = np.array([[w, -h], [w, h], [-w, h], [-w, -h]])
-    a = math.radians(angle_deg)
-    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-    return local @ rot.T + np.asarray(center, dtype=float)
+def _scenario_box(center: Sequence[float], size: Sequence[float], angle_deg: float) -> np.ndarray:
+    """A scenario file's ``box``: vertices (4, 2), anticlockwise, starting at the corner (+w/2, -h/2) of its own
+    frame (geometry.box_polygon's corners rolled by one; the planners see the edges in this order)."""
+    return np.roll(box_polygon(float(center[0]), float(center[1]), math.radians(angle_deg),
+                               float(size[0]), float(size[1])), 1, axis=0)
 
 
 def convex_polygon(points: Sequence[Sequence[float]], where: str = "polygon") -> np.ndarray:
@@ -218,7 +216,7 @@ def _validate(data: dict[str, Any], src: str) -> ScenarioSpec:
                 raise ConfigError(f"{w}.box: needs center [x, y] and size [w, h]") from e
             if len(c) != 2 or len(sz) != 2:
                 raise ConfigError(f"{w}.box: center and size must have two numbers each")
-            obstacles.append(box_polygon(c, sz, _num(spec.get("angle", 0.0), f"{w}.box.angle")))
+            obstacles.append(_scenario_box(c, sz, _num(spec.get("angle", 0.0), f"{w}.box.angle")))
         else:
             obstacles.append(convex_polygon(spec, f"{w}.polygon"))
     rnd = data.get("random")

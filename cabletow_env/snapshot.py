@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import box_polygon
 from .params import PhysicalParams
 
 __all__ = ["BodyState", "CableState", "Snapshot"]
@@ -92,18 +93,10 @@ class Snapshot:
 
     def load_corners(self) -> np.ndarray:
         """The load's four corners in the world frame, anticlockwise, shape (4, 2)."""
-        w, h = self.params.load.width / 2, self.params.load.height / 2
-        local = np.array([[w, h], [-w, h], [-w, -h], [w, -h]])
-        c, s = np.cos(self.load.theta), np.sin(self.load.theta)
-        rot = np.array([[c, -s], [s, c]])
-        return local @ rot.T + self.load.position
+        lp, b = self.params.load, self.load
+        return box_polygon(b.x, b.y, b.theta, lp.width, lp.height)
 
     def robot_corners(self, i: int) -> np.ndarray:
         """Robot i's footprint corners in the world frame, anticlockwise, shape (4, 2)."""
-        rp = self.params.robot
-        r = self.robots[i]
-        w, h = rp.length / 2, rp.width / 2
-        local = np.array([[w, h], [-w, h], [-w, -h], [w, -h]])
-        c, s = np.cos(r.theta), np.sin(r.theta)
-        rot = np.array([[c, -s], [s, c]])
-        return local @ rot.T + r.position
+        rp, r = self.params.robot, self.robots[i]
+        return box_polygon(r.x, r.y, r.theta, rp.length, rp.width)

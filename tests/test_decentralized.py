@@ -7,7 +7,8 @@ import pytest
 
 from baselines.decentralized import DecentralizedConfig, DecentralizedPlanner, select_obstacles
 from baselines.duality import polygon_distance
-from baselines.global_planner import box_polygon, lookahead_point
+from baselines.global_planner import lookahead_point
+from cabletow_env.geometry import box_polygon
 from cabletow_env.params import PhysicalParams
 
 

@@ -266,15 +266,20 @@ def _episode(scenario, n, load, seed=0, **overrides):
 
 
 @pytest.mark.slow
-def test_narrow_gap_heavy_three_robots():
+def test_narrow_gap_heavy_three_robots_through_the_gap_with_a_slack_cable():
+    """The paper's manoeuvre, in one episode: the load reaches the goal through the 2.2 m gap in the wall at x = 4
+    (y from -0.9 to 1.3; the wall is at x = 3.8 .. 4.2), without collision, with a cable slack while the team
+    passes the wall."""
     res = _episode("narrow_gap", 3, "heavy")
     m = res.metrics
     assert m["success"], m
     assert m["collisions"] == 0, m["collisions_by_kind"]
     assert m["solver_failures"] <= 2 and m["decentralized_failures"] <= 10
-    # the load really went through the 2.2 m gap in the wall at x = 4 (y from -0.9 to 1.3)
     at_wall = [s for s in res.snapshots if 3.8 <= s.load.x <= 4.2]
     assert at_wall and all(-0.9 + 0.25 < s.load.y < 1.3 - 0.25 for s in at_wall)
+    in_gap = [s for s in res.snapshots if 3.0 <= s.load.x <= 5.0 or any(3.6 <= r.x <= 4.4 for r in s.robots)]
+    slack_steps = sum(any(not c.taut for c in s.cables) for s in in_gap)
+    assert slack_steps >= 0.5 * len(in_gap), (slack_steps, len(in_gap))
 
 
 @pytest.mark.slow
@@ -284,19 +289,6 @@ def test_narrow_gap_heavy_with_lidar_perception():
     assert m["perception"] == "lidar"
     assert m["success"], m
     assert m["collisions"] == 0, m["collisions_by_kind"]
-
-
-@pytest.mark.slow
-def test_narrow_gap_heavy_uses_a_slack_cable_in_the_gap():
-    """The paper's manoeuvre: the load reaches the goal through the 2.2 m gap, without collision, with a cable
-    slack while the team passes the wall (the wall is at x = 3.8 .. 4.2)."""
-    res = _episode("narrow_gap", 3, "heavy")
-    m = res.metrics
-    assert m["success"], m
-    assert m["collisions"] == 0, m["collisions_by_kind"]
-    in_gap = [s for s in res.snapshots if 3.0 <= s.load.x <= 5.0 or any(3.6 <= r.x <= 4.4 for r in s.robots)]
-    slack_steps = sum(any(not c.taut for c in s.cables) for s in in_gap)
-    assert slack_steps >= 0.5 * len(in_gap), (slack_steps, len(in_gap))
 
 
 @pytest.mark.slow

@@ -3,15 +3,8 @@
 import numpy as np
 import pytest
 
-from baselines.global_planner import (
-    GlobalPlanner,
-    NoPathError,
-    box_polygon,
-    convex_hull,
-    lookahead_point,
-    path_waypoints,
-    polygons_overlap,
-)
+from baselines.global_planner import GlobalPlanner, NoPathError, lookahead_point, path_waypoints
+from cabletow_env.geometry import box_polygon, convex_hull, polygons_overlap
 from cabletow_env.params import LoadParams, PhysicalParams
 from cabletow_env.snapshot import BodyState, Snapshot
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from baselines.global_planner import polygons_overlap
+from cabletow_env.geometry import polygons_overlap
 from baselines.perception import (
     LoadKalmanFilter,
     Perception,

@@ -1,0 +1,102 @@
+"""Plant known bugs one at a time, run the tests that must catch them, and print which did.
+
+    .venv/bin/python tests/planted_bugs.py            # every bug below, about a minute
+    .venv/bin/python tests/planted_bugs.py NAME ...   # some of them
+
+Each bug is an exact text replacement in one source file (it must match exactly once, so a refactor that
+moves the code makes the script say so instead of silently testing nothing).  The file is restored after
+each run, also on Ctrl-C.  The bugs are those of issue 15's table that the suite used to miss, with two
+variants each for the switching penalty and the wall boxes; docs/testing.md records the outcome.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+TESTS = ["tests/test_observation_table.py", "tests/test_reward.py", "tests/test_metrics_events.py",
+         "tests/test_planner_checks.py", "tests/test_traction.py"]
+
+BUGS = {
+    "teammates observed in the world frame": (
+        "cabletow_env/observation.py",
+        "block[:, :m, 0] = c[:, None] * sx + s[:, None] * sy\n"
+        "                block[:, :m, 1] = -s[:, None] * sx + c[:, None] * sy",
+        "block[:, :m, 0] = sx\n                block[:, :m, 1] = sy"),
+    "sign of the robot-frame rotation flipped": (
+        "cabletow_env/observation.py",
+        "rx = c[:, None] * vec[..., 0] + s[:, None] * vec[..., 1]\n"
+        "        ry = c[:, None] * vec[..., 1] - s[:, None] * vec[..., 0]",
+        "rx = c[:, None] * vec[..., 0] - s[:, None] * vec[..., 1]\n"
+        "        ry = c[:, None] * vec[..., 1] + s[:, None] * vec[..., 0]"),
+    "sign of the progress reward flipped": (
+        "cabletow_env/env.py",
+        'r = rw["progress"] * (self._dist - dist)', 'r = rw["progress"] * (dist - self._dist)'),
+    "load-obstacle contact callback removed": (
+        "cabletow_env/physics.py",
+        "        space.on_collision(CT_LOAD, CT_OBSTACLE, begin=self._begin_load_obstacle)\n", ""),
+    "switching penalty 0 (config default)": (
+        "baselines/centralized.py", "    switch_penalty: float = 0.5\n", "    switch_penalty: float = 0.0\n"),
+    "switching penalty 0 (in the selection)": (
+        "baselines/centralized.py",
+        "sw = modes_mod.switch_cost(eff_mode, prev_mode) * cfg.switch_penalty",
+        "sw = modes_mod.switch_cost(eff_mode, prev_mode) * 0.0"),
+    "taut/slack hysteresis removed (taut_on only)": (
+        "cabletow_env/env.py",
+        'taut = np.where(self._taut, length >= cab["slack_off"] * l0, length >= cab["taut_on"] * l0)',
+        'taut = length >= cab["taut_on"] * l0'),
+    "taut/slack hysteresis removed (slack_off only)": (
+        "cabletow_env/env.py",
+        'taut = np.where(self._taut, length >= cab["slack_off"] * l0, length >= cab["taut_on"] * l0)',
+        'taut = length >= cab["slack_off"] * l0'),
+    "expert's wall box 3x thick (default)": (
+        "baselines/expert.py",
+        "def wall_boxes(bounds: tuple[float, float, float, float], thickness: float = 0.5)",
+        "def wall_boxes(bounds: tuple[float, float, float, float], thickness: float = 1.5)"),
+    "expert's wall box 3x thick (in the function)": (
+        "baselines/expert.py", "    t = thickness\n", "    t = 3 * thickness\n"),
+    "planner's traction without the f_min_fraction floor": (
+        "baselines/centralized.py",
+        "cap = rp.traction(spd) + rp.mass * cfg.u_extra_accel",
+        "cap = rp.f_stall * (1.0 - spd / rp.v_free) + rp.mass * cfg.u_extra_accel"),
+}
+
+
+def run(name: str) -> tuple[bool, list[str]]:
+    """Plant ``name``, run TESTS; (caught, names of the failing tests)."""
+    rel, old, new = BUGS[name]
+    path = ROOT / rel
+    original = path.read_text()
+    if original.count(old) != 1:
+        raise SystemExit(f"{name!r}: the text to replace occurs {original.count(old)} times in {rel}, not once; "
+                         f"update BUGS in {Path(__file__).name}")
+    try:
+        path.write_text(original.replace(old, new))
+        env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
+        out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *TESTS],
+                             cwd=ROOT, env=env, capture_output=True, text=True)
+    finally:
+        path.write_text(original)
+    failed = [ln.split()[1].split("::", 1)[1] for ln in out.stdout.splitlines() if ln.startswith("FAILED ")]
+    return out.returncode != 0, failed
+
+
+def main(argv: list[str]) -> int:
+    names = argv or list(BUGS)
+    unknown = [n for n in names if n not in BUGS]
+    if unknown:
+        raise SystemExit(f"unknown bug(s) {unknown}; allowed: {list(BUGS)}")
+    missed = 0
+    print("| planted bug | caught | failing tests |\n|---|---|---|")
+    for name in names:
+        caught, failed = run(name)
+        missed += not caught
+        print(f"| {name} | {'yes' if caught else 'NO'} | {', '.join(f'`{t}`' for t in failed)} |", flush=True)
+    return 1 if missed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
