@@ -204,3 +204,23 @@ def test_shallow_contact_is_not_a_blow_up():
     teleport(env, 0, x=0.9, y=0.0)
     _, _, term, _, info = env.step(zero(env))
     assert not term["robot_0"] and info["robot_0"]["collision"]
+
+
+def test_metrics_at_reset():
+    env = placed_env(n=2)
+    env.reset(seed=0)
+    assert env.episode_metrics() == {
+        "success": False, "time_to_goal_s": None, "steps": 0, "end_reason": "running", "collisions": 0,
+        "collisions_by_kind": {"robot_obstacle": 0, "load_obstacle": 0, "robot_load": 0, "robot_robot": 0},
+        "cable_crossings": 0, "min_clearance_m": None, "slack_taut_switches": 0, "max_overstretch_m": 0.0,
+        "max_tension_n": 0.0, "load_path_length_m": 0.0, "effort_ns": 0.0}
+
+
+def test_min_clearance_to_a_placed_obstacle():
+    """The robot's nose at 0.25 + 0.98 + 0.25 = 1.48; the box starts at x = 3: 1.52 m, from reset on."""
+    env = placed_env(n=1, cable=0.98, obstacles=[box((3.2, 0.0), (0.4, 2.0))])
+    env.reset(seed=0)
+    assert env.episode_metrics()["min_clearance_m"] == pytest.approx(1.52)
+    for _ in range(3):
+        env.step(zero(env))
+    assert env.episode_metrics()["min_clearance_m"] == pytest.approx(1.52)

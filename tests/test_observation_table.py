@@ -30,7 +30,7 @@ def test_build_rotates_every_vector_into_the_robot_frame():
         [1.0, 2.0, 0.0, 0.3, -0.2, 0.4],
         [3.0, 2.0, math.pi / 2, 0.1, 0.5, -0.7],
         [3.0, 5.0, 0.0, 0.0, 0.0, 0.0],
-        [-0.5, 2.0, math.pi, 0.0, 0.0, 0.0],
+        [0.5, 2.0, math.pi, 0.0, 0.0, 0.0],
     ])
     att = np.array([[1.25, 2.0], [1.0, 2.25], [0.75, 2.0]])
     obs = layout.build(state, att, length=np.array([1.5, 0.9, 0.8]), angle=np.array([0.3, 0.0, -0.2]),
@@ -50,10 +50,11 @@ def test_build_rotates_every_vector_into_the_robot_frame():
         "cable_length": 1.5, "cable_angle": 0.3, "tension": 12.5, "taut": 1.0,
         "goal_dx": 4.0, "goal_dy": -3.0,     # goal - load = (3, 4) in the world
         "attach_dx": 0.0, "attach_dy": 1.75,  # (1.25 - 3, 0) in the world
-        # nearest first: robot 1 is 3 m away, straight ahead ((0, 3) in the world); robot 2 is 3.5 m away,
-        # on the left ((-3.5, 0) in the world); the two further slots are empty
-        "mate0_dx": 3.0, "mate0_dy": 0.0, "mate0_mask": 1.0,
-        "mate1_dx": 0.0, "mate1_dy": 3.5, "mate1_mask": 1.0,
+        # nearest first: robot 2 is 2.5 m away on the left ((-2.5, 0) in the world); robot 1 is 3 m away,
+        # straight ahead ((0, 3) in the world; nearer by dx^2 - dy^2, so a wrong distance swaps them);
+        # the two further slots are empty
+        "mate0_dx": 0.0, "mate0_dy": 2.5, "mate0_mask": 1.0,
+        "mate1_dx": 3.0, "mate1_dy": 0.0, "mate1_mask": 1.0,
         "mate2_dx": 0.0, "mate2_dy": 0.0, "mate2_mask": 0.0,
         "mate3_dx": 0.0, "mate3_dy": 0.0, "mate3_mask": 0.0,
         "lidar0": 0.5, "lidar1": 1.0, "lidar2": 1.0, "lidar3": 0.1,  # 7 m is clipped to the 6 m range
@@ -62,6 +63,40 @@ def test_build_rotates_every_vector_into_the_robot_frame():
     got = _names(layout, o)
     for k, v in want.items():
         assert got[k] == pytest.approx(v, abs=1e-6), k
+
+
+def test_cable_length_is_a_fraction_of_l0_and_two_robots_see_each_other():
+    """l0 = 2 m: a 1.5 m cable is observed as 0.75.  Two robots 1 m apart along x, both facing +y: each sees the
+    other 1 m to its side (robot 1 on robot 0's right, robot 0 on robot 1's left)."""
+    layout = ObservationLayout(teammates=2, lidar_rays=0)
+    state = np.array([[0.0, 0.0, 0.0, 0, 0, 0],
+                      [0.0, 2.0, math.pi / 2, 0, 0, 0],
+                      [1.0, 2.0, math.pi / 2, 0, 0, 0]])
+    obs = layout.build(state, np.array([[0.0, 0.25], [0.0, 0.25]]), np.array([1.5, 2.0]), np.zeros(2), np.zeros(2),
+                       np.zeros(2), np.array([0.0, 5.0]), 2.0, None, 6.0)
+    r0, r1 = _names(layout, obs[0]), _names(layout, obs[1])
+    assert r0["cable_length"] == pytest.approx(0.75) and r1["cable_length"] == pytest.approx(1.0)
+    assert (r0["mate0_dx"], r0["mate0_dy"], r0["mate0_mask"]) == pytest.approx((0.0, -1.0, 1.0))
+    assert (r1["mate0_dx"], r1["mate0_dy"], r1["mate0_mask"]) == pytest.approx((0.0, 1.0, 1.0))
+    assert r0["mate1_mask"] == 0.0 and r1["mate1_mask"] == 0.0
+
+
+def test_observation_space_bounds_are_the_documented_table():
+    layout = ObservationLayout(teammates=2, lidar_rays=3)
+    table = {"x": 50, "y": 50, "cos_phi": 1, "sin_phi": 1, "vx": 5, "vy": 5, "omega": 10, "load_dx": 20,
+             "load_dy": 20, "load_cos": 1, "load_sin": 1, "load_vx": 10, "load_vy": 10, "load_omega": 10,
+             "cable_angle": math.pi, "goal_dx": 50, "goal_dy": 50, "attach_dx": 20, "attach_dy": 20,
+             "mate0_dx": 50, "mate0_dy": 50, "mate1_dx": 50, "mate1_dy": 50}
+    one_sided = {"cable_length": 3.0, "tension": 200.0, "taut": 1.0, "mate0_mask": 1.0, "mate1_mask": 1.0,
+                 "lidar0": 1.0, "lidar1": 1.0, "lidar2": 1.0}
+    assert set(table) | set(one_sided) == set(layout.names) and layout.size == 22 + 6 + 3
+    for name, b in table.items():
+        i = layout.index(name)
+        assert (layout.low[i], layout.high[i]) == pytest.approx((-b, b), rel=1e-6), name
+    for name, b in one_sided.items():
+        i = layout.index(name)
+        assert (layout.low[i], layout.high[i]) == (0.0, pytest.approx(b)), name
+    assert layout.lidar_slice == slice(28, 31) and layout.teammate_slice == slice(22, 28)
 
 
 def test_build_clips_each_entry_to_its_documented_bound():
