@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from cabletow_env.params import LoadParams, PhysicalParams, RobotParams, attachment_point, default_attachment_angles
+from cabletow_env.params import (CableParams, LoadParams, PhysicalParams, RobotParams, attachment_point,
+                                 default_attachment_angles)
 
 
 @pytest.mark.parametrize("n, degrees", [
@@ -32,9 +33,16 @@ def test_attachment_points_on_the_half_metre_box():
 
 
 def test_params_round_trip_and_replace():
-    p = PhysicalParams(load=LoadParams(mass=5.0), robot=RobotParams(f_stall=20.0), n_robots=2, substeps=4)
+    p = PhysicalParams(load=LoadParams(mass=5.0), robot=RobotParams(f_stall=20.0), cable=CableParams(length=1.2),
+                       n_robots=2, attachments=((0.25, 0.1), (-0.25, 0.0)), substeps=4)
     q = PhysicalParams.from_dict(p.to_dict())
-    assert q == p and q.load.mass == 5.0 and q.robot.f_stall == 20.0 and q.attachments == ((0.0, -0.25), (0.0, 0.25))
+    assert q == p and q.load.mass == 5.0 and q.robot.f_stall == 20.0 and q.cable.length == 1.2
+    assert q.attachments == ((0.25, 0.1), (-0.25, 0.0))
+    # left-out sections and attachments take their defaults (the default layout for two robots: right, left)
+    assert PhysicalParams.from_dict({}) == PhysicalParams()
+    two = PhysicalParams.from_dict({"n_robots": 2, "attachments": None})
+    assert two.load == LoadParams() and two.robot == RobotParams() and two.cable == CableParams()
+    assert two.attachments == ((0.0, -0.25), (0.0, 0.25))
     assert p.to_dict()["robot"]["f_stall"] == 20.0 and p.to_dict()["policy_dt"] == 0.05
     r = p.replace(policy_dt=0.1)
     assert r.policy_dt == 0.1 and r.physics_dt == pytest.approx(0.025) and p.policy_dt == 0.05
