@@ -161,7 +161,7 @@ class LoadKalmanFilter:
 
     ``accel_std`` (m/s^2) and ``alpha_std`` (rad/s^2) are the white-noise
     accelerations of the motion model; ``meas_std_xy`` (m) and ``meas_std_theta``
-    (rad) the measurement noise.  Heading innovations are wrapped to (-pi, pi].
+    (rad) the measurement noise.  Heading innovations are wrapped to [-pi, pi).
     """
 
     def __init__(self, meas_std_xy: float, meas_std_theta: float, accel_std: float = 1.0,

@@ -5,8 +5,9 @@ tuples and read-only numpy arrays, never pymunk objects, so planners (the
 expert, the A* global planner, perception) can be written and tested without
 the simulator, and a snapshot can be pickled and sent to worker processes.
 
-Conventions: world frame, metres, radians, seconds; angles wrapped to
-(-pi, pi].  Robot ``i`` is agent ``robot_i`` and pulls cable ``i``.
+Conventions: world frame, metres, radians, seconds; cable angles wrapped to
+[-pi, pi), body headings as the simulator integrates them (not wrapped).
+Robot ``i`` is agent ``robot_i`` and pulls cable ``i``.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ class CableState:
     ``length`` is l_i, the distance from the attachment point to the robot's
     centre; ``angle`` is theta_i, the direction of e_ri relative to the load's
     heading minus the attachment's nominal direction (0 means the cable leaves
-    the load along the attachment's outward direction), wrapped to (-pi, pi];
+    the load along the attachment's outward direction), wrapped to [-pi, pi);
     ``tension`` is T_i in newtons (>= 0), from the cable joint's impulse in
     the last physics substep; ``taut`` is the flag the environment reports
     (with hysteresis, see the env docs).
