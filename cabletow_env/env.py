@@ -25,7 +25,6 @@ __all__ = ["CableTowEnv", "ENV_KWARGS", "UnknownArgumentError"]
 
 ENV_KWARGS = ("scenario", "n_robots", "load", "max_cycles", "render_mode", "lidar", "physics", "lidar_config",
               "observation", "cables", "reward", "termination")
-_SECTIONS = ("physics", "lidar", "observation", "cables", "reward", "termination")
 
 
 class UnknownArgumentError(ConfigError, TypeError):

@@ -35,6 +35,7 @@ import numpy as np
 import pymunk
 import pymunk.batch as batch
 
+from .geometry import wrap_angle
 from .params import PhysicalParams
 
 __all__ = ["World", "CT_LOAD", "CT_ROBOT", "CT_OBSTACLE"]
@@ -187,9 +188,7 @@ class World:
     # --- stepping ---
     def command(self, v_world: np.ndarray, yaw_rate: np.ndarray, speeds: np.ndarray) -> None:
         """Set each robot's velocity target (world frame) and its traction cap for this policy step."""
-        rp = self.params.robot
-        frac = np.maximum(rp.f_min_fraction, 1.0 - np.abs(speeds) / rp.v_free)
-        caps = (rp.f_stall * frac).tolist()
+        caps = self.params.robot.traction(np.asarray(speeds, dtype=float)).tolist()
         vx, vy, w = v_world[:, 0].tolist(), v_world[:, 1].tolist(), np.asarray(yaw_rate, dtype=float).tolist()
         if self._cp is not None:
             set_v, set_w, set_f = self._cp.cpBodySetVelocity, self._cp.cpBodySetAngularVelocity, \
@@ -269,8 +268,7 @@ class World:
         att = np.column_stack((lx + c * a[:, 0] - s * a[:, 1], ly + s * a[:, 0] + c * a[:, 1]))
         d = state[1:, :2] - att
         length = np.hypot(d[:, 0], d[:, 1])
-        ang = np.arctan2(d[:, 1], d[:, 0]) - lth - self._att_alpha
-        ang = (ang + np.pi) % (2 * np.pi) - np.pi
+        ang = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - lth - self._att_alpha)
         return att, length, ang
 
     def shapes_in_collision(self) -> list[str]:

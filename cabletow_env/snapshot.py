@@ -5,8 +5,9 @@ tuples and read-only numpy arrays, never pymunk objects, so planners (the
 expert, the A* global planner, perception) can be written and tested without
 the simulator, and a snapshot can be pickled and sent to worker processes.
 
-Conventions: world frame, metres, radians, seconds; angles wrapped to
-(-pi, pi].  Robot ``i`` is agent ``robot_i`` and pulls cable ``i``.
+Conventions: world frame, metres, radians, seconds; cable angles wrapped to
+[-pi, pi), body headings as the simulator integrates them (not wrapped).
+Robot ``i`` is agent ``robot_i`` and pulls cable ``i``.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import box_polygon
 from .params import PhysicalParams
 
 __all__ = ["BodyState", "CableState", "Snapshot"]
@@ -50,7 +52,7 @@ class CableState:
     ``length`` is l_i, the distance from the attachment point to the robot's
     centre; ``angle`` is theta_i, the direction of e_ri relative to the load's
     heading minus the attachment's nominal direction (0 means the cable leaves
-    the load along the attachment's outward direction), wrapped to (-pi, pi];
+    the load along the attachment's outward direction), wrapped to [-pi, pi);
     ``tension`` is T_i in newtons (>= 0), from the cable joint's impulse in
     the last physics substep; ``taut`` is the flag the environment reports
     (with hysteresis, see the env docs).
@@ -92,18 +94,10 @@ class Snapshot:
 
     def load_corners(self) -> np.ndarray:
         """The load's four corners in the world frame, anticlockwise, shape (4, 2)."""
-        w, h = self.params.load.width / 2, self.params.load.height / 2
-        local = np.array([[w, h], [-w, h], [-w, -h], [w, -h]])
-        c, s = np.cos(self.load.theta), np.sin(self.load.theta)
-        rot = np.array([[c, -s], [s, c]])
-        return local @ rot.T + self.load.position
+        lp, b = self.params.load, self.load
+        return box_polygon(b.x, b.y, b.theta, lp.width, lp.height)
 
     def robot_corners(self, i: int) -> np.ndarray:
         """Robot i's footprint corners in the world frame, anticlockwise, shape (4, 2)."""
-        rp = self.params.robot
-        r = self.robots[i]
-        w, h = rp.length / 2, rp.width / 2
-        local = np.array([[w, h], [-w, h], [-w, -h], [w, -h]])
-        c, s = np.cos(r.theta), np.sin(r.theta)
-        rot = np.array([[c, -s], [s, c]])
-        return local @ rot.T + r.position
+        rp, r = self.params.robot, self.robots[i]
+        return box_polygon(r.x, r.y, r.theta, rp.length, rp.width)
