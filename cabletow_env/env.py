@@ -20,6 +20,7 @@ from .params import CableParams, LoadParams, PhysicalParams, RobotParams
 from .physics import WALL_RADIUS, World
 from .scenarios import N_ROBOTS_RANGE, Scenario, formation_poses, load_scenario_spec
 from .snapshot import BodyState, CableState, Snapshot
+from .stages import Worlds
 
 __all__ = ["CableTowEnv", "ENV_KWARGS"]
 
@@ -238,119 +239,48 @@ class CableTowEnv(ParallelEnv):
             raise RuntimeError("step() called on a finished episode; call reset() first")
         a = self._check_actions(actions)
         self._replay["actions"].append(a)
-        world, st = self.world, self._state
-        cmd = a * self._scale
-        c, s = np.cos(st[1:, 2]), np.sin(st[1:, 2])
-        v_world = np.column_stack((c * cmd[:, 0] - s * cmd[:, 1], s * cmd[:, 0] + c * cmd[:, 1]))
-        speeds = np.hypot(st[1:, 3], st[1:, 4])
-        world.command(v_world, cmd[:, 2], speeds)
-        world.step(self.params.substeps)
-        self._steps += 1
-        m = self.metrics
-        m.steps = self._steps
-        m.time = self._steps * self.params.policy_dt
-        prev_xy = st[0, :2]
-        st = self._state = world.body_state()
-        att, length, angle = self._geom = world.cable_geometry(st)
-        l0 = self.params.cable.length
-        cab = self.config["cables"]
-        taut = np.where(self._taut, length >= cab["slack_off"] * l0, length >= cab["taut_on"] * l0)
-        m.switches += int(np.count_nonzero(taut != self._taut))
-        self._taut = taut
-        if self._clearance.empty:
-            crossing = self._crossing
-        else:
-            # obstacles whose circumscribed circle is farther than a cable from a robot are skipped
-            gaps = self._clearance.centre_gaps(st[:, :2])
-            near = gaps.min(axis=1)
-            crossing = world.cable_crossings(att, st[1:, :2], near[1:] < l0 + 1e-6)
-            if (near - self._body_radius).min() < m.min_clearance:
-                self._update_clearance()
-        m.cable_crossings += int(np.count_nonzero(crossing & ~self._crossing))
-        self._crossing = crossing
-        m.max_overstretch = max(m.max_overstretch, float(length.max()) - l0)
-        tension = world.tension
-        m.max_tension = max(m.max_tension, float(tension.max()))
-        m.path_length += float(math.hypot(st[0, 0] - prev_xy[0], st[0, 1] - prev_xy[1]))
-        m.effort += world.drive_impulse_sum() / world.dt * self.params.policy_dt
-        events = world.step_events
-        collided = np.zeros(self.n, dtype=bool)
-        for kind, idx in events:
-            m.collisions[kind] += 1
-            if idx >= 0:
-                collided[idx] = True
+        core = self._worlds()
+        out = core.step(a[None])
+        self._state, self._geom = core.state[0], (core.att[0], core.length[0], core.angle[0])
+        self._taut, self._crossing, self._dist = core.taut[0], core.crossing[0], float(core.dist[0])
+        self._steps = int(core.steps[0])
         if self._lidar is not None:
-            self._lidar_ranges = self._lidar.scan(st)
-
-        # termination
-        term = self.config["termination"]
-        dist = float(math.hypot(st[0, 0] - self._goal[0], st[0, 1] - self._goal[1]))
-        blowup = None
-        if not np.isfinite(st).all():
-            blowup = "blowup: non-finite body state"
-        elif np.abs(st[:, 3:5]).max() > term["max_speed"]:
-            blowup = f"blowup: body speed above {term['max_speed']} m/s"
-        elif events or self._steps % 5 == 0:
-            # penetration is read when a contact began in this step and every 5th step otherwise (a batch read
-            # of all arbiters; deep penetrations build up over several steps, so this does not miss them)
-            pen = world.max_penetration()
-            if pen > term["max_penetration"]:
-                blowup = f"blowup: contact penetration {pen:.3f} m above {term['max_penetration']} m"
-        success = blowup is None and dist <= self.scenario.goal_tolerance
-        rw = self.config["reward"]
-        r = rw["progress"] * (self._dist - dist) if blowup is None else 0.0
-        self._dist = dist
-        r -= rw["effort"] * float((a * a).sum()) / a.size + rw["time"] + rw["collision"] * len(events)
-        if success:
-            r += rw["success"]
-        ended = True
-        if blowup is not None:
-            m.end_reason = blowup
-        elif success:
-            m.success, m.time_to_goal, m.end_reason = True, m.time, "success"
-        elif term["on_collision"] and events:
-            m.end_reason = "collision"
-        else:
-            ended = False
-        truncated = not ended and self._steps >= self.max_cycles
-        if truncated:
-            m.end_reason = "max_cycles"
-        obs = self._observe(sanitize=blowup is not None)
-        rewards = dict.fromkeys(self.agents, float(r))
+            self._lidar_ranges = core.lidar_ranges[0]
+        obs = {a_: out.obs[0, i] for i, a_ in enumerate(self.possible_agents)}
+        r, ended, truncated = float(out.reward[0]), bool(out.terminated[0]), bool(out.truncated[0])
+        rewards = dict.fromkeys(self.agents, r)
         terminations = dict.fromkeys(self.agents, ended)
         truncations = dict.fromkeys(self.agents, truncated)
-        infos = self._infos(collided)
+        infos = dict(zip(self.possible_agents, core.infos(0, out.collided[0])))
         if ended or truncated:
-            ep = m.as_dict()
+            ep = self.metrics.as_dict()
             for a_ in self.agents:
                 infos[a_]["episode"] = ep
-                infos[a_]["end_reason"] = m.end_reason
+                infos[a_]["end_reason"] = self.metrics.end_reason[0]
             self.agents = []
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
 
     # ---------------------------------------------------------------- helpers
+    def _worlds(self) -> Worlds:
+        """This env's world as a :class:`Worlds` of one (the stages shared with the batched env), built once
+        per episode."""
+        core = getattr(self, "_core", None)
+        if core is None or core.worlds[0] is not self.world:
+            core = self._core = Worlds([self], metrics=self.metrics)
+        return core
+
     def _update_clearance(self) -> None:
         if self._clearance.empty:
             return
         d = self._clearance.team(self._state)
-        if d < self.metrics.min_clearance:
-            self.metrics.min_clearance = d
+        if d < self.metrics.min_clearance[0]:
+            self.metrics.min_clearance[0] = d
 
-    def _observe(self, sanitize: bool = False) -> dict[str, np.ndarray]:
-        st = self._state
-        if sanitize:
-            st = np.nan_to_num(st, nan=0.0, posinf=0.0, neginf=0.0)
-        att, length, angle = self._geom
-        if sanitize:
-            att, length, angle = (np.nan_to_num(x) for x in (att, length, angle))
-        tension = np.nan_to_num(self.world.tension) if sanitize else self.world.tension
-        o = self.layout.build(st, att, length, angle, tension, self._taut.astype(float), self._goal,
-                              self.params.cable.length,
-                              None if self._lidar_ranges is None else
-                              (np.nan_to_num(self._lidar_ranges) if sanitize else self._lidar_ranges),
-                              self.config["lidar"]["range"])
+    def _observe(self) -> dict[str, np.ndarray]:
+        o = self.layout.build(self._state, *self._geom, self.world.tension, self._taut.astype(float), self._goal,
+                              self.params.cable.length, self._lidar_ranges, self.config["lidar"]["range"])
         return {a: o[i] for i, a in enumerate(self.possible_agents) if a in self._agent_set}
 
     def _infos(self, collided: np.ndarray) -> dict[str, dict[str, Any]]:

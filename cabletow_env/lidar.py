@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Lidar"]
+__all__ = ["Lidar", "BatchLidar", "pad_static", "scan_batch"]
 
 
 class Lidar:
@@ -51,31 +51,86 @@ class Lidar:
 
     def scan(self, state: np.ndarray) -> np.ndarray:
         """Ranges (n, rays) for the body state rows [load, robot_0, ...] (x, y, theta first)."""
-        c, s = np.cos(state[:, 2:3]), np.sin(state[:, 2:3])
-        bx = (state[:, 0:1] + c * self._lx - s * self._ly)  # (n+1, 4) corners
-        by = (state[:, 1:2] + s * self._lx + c * self._ly)
-        # The (segments x rays) arithmetic runs in float32: three times faster than float64 here
-        # (measured), and its ~1e-6 m rounding is far below what a float32 observation keeps anyway.
-        f4 = np.float32
-        ax = np.concatenate((self._sax, bx.ravel())).astype(f4)[:, None]  # (S, 1)
-        ay = np.concatenate((self._say, by.ravel())).astype(f4)[:, None]
-        ex = np.concatenate((self._sex, (bx[:, self._nxt] - bx).ravel())).astype(f4)[:, None]
-        ey = np.concatenate((self._sey, (by[:, self._nxt] - by).ravel())).astype(f4)[:, None]
-        ang = (state[1:, 2:3] + self.offsets[None, :]).ravel()  # (M,) all rays of all robots
-        dx, dy = np.cos(ang).astype(f4), np.sin(ang).astype(f4)
-        ox = np.repeat(state[1:, 0].astype(f4), self.rays)
-        oy = np.repeat(state[1:, 1].astype(f4), self.rays)
-        # ray o + t d meets segment a + s e:  t = cross(a - o, e) / cross(d, e),  s = cross(a - o, d) / cross(d, e)
-        aox, aoy = ax - ox, ay - oy  # (S, M)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / (dx * ey - dy * ex)
-        t = (aox * ey - aoy * ex) * inv
-        sp = (aox * dy - aoy * dx) * inv
-        valid = (t >= 0.0) & (sp >= 0.0) & (sp <= 1.0) & self._not_own
-        rng = np.minimum(np.where(valid, t, np.float32(np.inf)).min(axis=0), np.float32(self.max_range))
-        return rng.astype(np.float64).reshape(self.n, self.rays)
+        return scan_batch(state[None], self._sax[None], self._say[None], self._sex[None], self._sey[None],
+                          self)[0]
 
     def hit_points(self, state: np.ndarray, ranges: np.ndarray) -> np.ndarray:
         """World points (n, rays, 2) at the measured ranges."""
         ang = state[1:, 2:3] + self.offsets[None, :]
         return np.stack([state[1:, 0:1] + ranges * np.cos(ang), state[1:, 1:2] + ranges * np.sin(ang)], axis=-1)
+
+
+def pad_static(lidars: list[Lidar]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The static edges of several worlds' LiDARs as arrays (B, S_max): shorter lists are padded with
+    zero-length edges at the origin, which no ray can hit (their cross product with any ray is 0, so
+    ``t`` is NaN and the hit test fails), so the padded scan gives each world's own ranges exactly."""
+    s_max = max(len(l_._sax) for l_ in lidars)
+    out = [np.zeros((len(lidars), s_max)) for _ in range(4)]
+    for b, l_ in enumerate(lidars):
+        k = len(l_._sax)
+        for arr, src in zip(out, (l_._sax, l_._say, l_._sex, l_._sey)):
+            arr[b, :k] = src
+    return tuple(out)
+
+
+class BatchLidar:
+    """The LiDAR of ``B`` worlds with the same team (same ``n``, rays, range and body sizes), scanned in one
+    vectorized computation; each world keeps its own static edges (padded, see :func:`pad_static`)."""
+
+    def __init__(self, lidars: list[Lidar]):
+        self.proto = lidars[0]
+        self.n, self.rays, self.max_range = self.proto.n, self.proto.rays, self.proto.max_range
+        self.lidars = list(lidars)
+        self._pad()
+
+    def _pad(self) -> None:
+        self.sax, self.say, self.sex, self.sey = pad_static(self.lidars)
+
+    def set_world(self, b: int, lidar: Lidar) -> None:
+        """World ``b`` has a new scene (after its reset)."""
+        self.lidars[b] = lidar
+        k = len(lidar._sax)
+        if k > self.sax.shape[1]:
+            self._pad()
+            return
+        for arr, src in zip((self.sax, self.say, self.sex, self.sey), (lidar._sax, lidar._say, lidar._sex, lidar._sey)):
+            arr[b] = 0.0
+            arr[b, :k] = src
+
+    def scan(self, states: np.ndarray) -> np.ndarray:
+        """Ranges (B, n, rays) for body states (B, n+1, 6)."""
+        return scan_batch(states, self.sax, self.say, self.sex, self.sey, self.proto)
+
+
+def scan_batch(states: np.ndarray, sax: np.ndarray, say: np.ndarray, sex: np.ndarray, sey: np.ndarray,
+               team: Lidar) -> np.ndarray:
+    """Ranges (B, n, rays) of B worlds: body states (B, n+1, 6), static edges (B, S) as start point (sax, say)
+    and edge vector (sex, sey); ``team`` gives the body sizes, ray offsets and range (the same in every world)."""
+    B = states.shape[0]
+    n, rays = team.n, team.rays
+    c, s = np.cos(states[:, :, 2:3]), np.sin(states[:, :, 2:3])
+    bx = states[:, :, 0:1] + c * team._lx - s * team._ly  # (B, n+1, 4) corners
+    by = states[:, :, 1:2] + s * team._lx + c * team._ly
+    # The (segments x rays) arithmetic runs in float32: three times faster than float64 here
+    # (measured), and its ~1e-6 m rounding is far below what a float32 observation keeps anyway.
+    f4 = np.float32
+    nxt = team._nxt
+    ax = np.concatenate((sax, bx.reshape(B, -1)), axis=1).astype(f4)[:, :, None]  # (B, S, 1)
+    ay = np.concatenate((say, by.reshape(B, -1)), axis=1).astype(f4)[:, :, None]
+    ex = np.concatenate((sex, (bx[:, :, nxt] - bx).reshape(B, -1)), axis=1).astype(f4)[:, :, None]
+    ey = np.concatenate((sey, (by[:, :, nxt] - by).reshape(B, -1)), axis=1).astype(f4)[:, :, None]
+    ang = (states[:, 1:, 2:3] + team.offsets[None, None, :]).reshape(B, 1, n * rays)  # all rays of all robots
+    dx, dy = np.cos(ang).astype(f4), np.sin(ang).astype(f4)
+    ox = np.repeat(states[:, 1:, 0].astype(f4), rays, axis=1)[:, None, :]
+    oy = np.repeat(states[:, 1:, 1].astype(f4), rays, axis=1)[:, None, :]
+    # ray o + t d meets segment a + s e:  t = cross(a - o, e) / cross(d, e),  s = cross(a - o, d) / cross(d, e)
+    aox, aoy = ax - ox, ay - oy  # (B, S, M)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / (dx * ey - dy * ex)
+        t = (aox * ey - aoy * ex) * inv
+        sp = (aox * dy - aoy * dx) * inv
+    n_team = 4 * (n + 1)
+    valid = (t >= 0.0) & (sp >= 0.0) & (sp <= 1.0)
+    valid[:, -n_team:, :] &= team._not_own[-n_team:]
+    rng = np.minimum(np.where(valid, t, np.float32(np.inf)).min(axis=1), np.float32(team.max_range))
+    return rng.astype(np.float64).reshape(B, n, rays)

@@ -31,39 +31,64 @@ import numpy as np
 
 from .physics import COLLISION_KINDS
 
-__all__ = ["EpisodeMetrics"]
+__all__ = ["BatchMetrics", "EpisodeMetrics"]
+
+_FLOAT_FIELDS = ("time", "min_clearance", "max_overstretch", "max_tension", "path_length", "effort")
+_INT_FIELDS = ("steps", "switches", "cable_crossings")
 
 
-class EpisodeMetrics:
-    def __init__(self, n_robots: int):
-        self.n = n_robots
-        self.steps = 0
-        self.time = 0.0
-        self.success = False
-        self.time_to_goal: float | None = None
-        self.end_reason = "running"
-        self.collisions = dict.fromkeys(COLLISION_KINDS, 0)
-        self.cable_crossings = 0
-        self.min_clearance = np.inf
-        self.switches = 0
-        self.max_overstretch = 0.0
-        self.max_tension = 0.0
-        self.path_length = 0.0
-        self.effort = 0.0
+class BatchMetrics:
+    """Episode metrics of ``B`` worlds as arrays ``[B]`` (``collisions`` is ``[B, 4]`` in the order of
+    :data:`COLLISION_KINDS`); the step's metrics stage (:mod:`cabletow_env.stages`) updates them in place."""
 
-    def as_dict(self) -> dict[str, Any]:
+    def __init__(self, n_worlds: int, n_robots: int):
+        self.B, self.n = int(n_worlds), int(n_robots)
+        for f in _FLOAT_FIELDS:
+            setattr(self, f, np.zeros(self.B))
+        for f in _INT_FIELDS:
+            setattr(self, f, np.zeros(self.B, dtype=np.int64))
+        self.min_clearance[:] = np.inf
+        self.success = np.zeros(self.B, dtype=bool)
+        self.time_to_goal = np.full(self.B, np.nan)
+        self.end_reason = np.full(self.B, "running", dtype=object)
+        self.collisions = np.zeros((self.B, len(COLLISION_KINDS)), dtype=np.int64)
+
+    def reset_row(self, b: int) -> None:
+        for f in _FLOAT_FIELDS + _INT_FIELDS:
+            getattr(self, f)[b] = 0
+        self.min_clearance[b] = np.inf
+        self.success[b] = False
+        self.time_to_goal[b] = np.nan
+        self.end_reason[b] = "running"
+        self.collisions[b] = 0
+
+    def copy_row(self, b: int, other: "BatchMetrics", ob: int = 0) -> None:
+        """Row ``b`` := row ``ob`` of ``other``."""
+        for f in _FLOAT_FIELDS + _INT_FIELDS + ("success", "time_to_goal", "end_reason", "collisions"):
+            getattr(self, f)[b] = getattr(other, f)[ob]
+
+    def as_dict(self, b: int = 0) -> dict[str, Any]:
+        ttg = self.time_to_goal[b]
+        mc = self.min_clearance[b]
         return {
-            "success": bool(self.success),
-            "time_to_goal_s": None if self.time_to_goal is None else float(self.time_to_goal),
-            "steps": int(self.steps),
-            "end_reason": self.end_reason,
-            "collisions": int(sum(self.collisions.values())),
-            "collisions_by_kind": {k: int(v) for k, v in self.collisions.items()},
-            "cable_crossings": int(self.cable_crossings),
-            "min_clearance_m": None if not np.isfinite(self.min_clearance) else float(self.min_clearance),
-            "slack_taut_switches": int(self.switches),
-            "max_overstretch_m": float(self.max_overstretch),
-            "max_tension_n": float(self.max_tension),
-            "load_path_length_m": float(self.path_length),
-            "effort_ns": float(self.effort),
+            "success": bool(self.success[b]),
+            "time_to_goal_s": None if not np.isfinite(ttg) else float(ttg),
+            "steps": int(self.steps[b]),
+            "end_reason": str(self.end_reason[b]),
+            "collisions": int(self.collisions[b].sum()),
+            "collisions_by_kind": {k: int(v) for k, v in zip(COLLISION_KINDS, self.collisions[b])},
+            "cable_crossings": int(self.cable_crossings[b]),
+            "min_clearance_m": None if not np.isfinite(mc) else float(mc),
+            "slack_taut_switches": int(self.switches[b]),
+            "max_overstretch_m": float(self.max_overstretch[b]),
+            "max_tension_n": float(self.max_tension[b]),
+            "load_path_length_m": float(self.path_length[b]),
+            "effort_ns": float(self.effort[b]),
         }
+
+
+class EpisodeMetrics(BatchMetrics):
+    """The metrics of one world: a :class:`BatchMetrics` with ``B = 1`` (the single env's)."""
+
+    def __init__(self, n_robots: int):
+        super().__init__(1, n_robots)

@@ -65,51 +65,60 @@ class ObservationLayout:
               tension: np.ndarray, taut: np.ndarray, goal: np.ndarray, l0: float,
               lidar_ranges: np.ndarray | None, lidar_range: float) -> np.ndarray:
         """Observations (n, size) float32 for body state rows [load, robot_0, ...]."""
-        load, rob = state[0], state[1:]
-        n = len(rob)
-        c, s = np.cos(rob[:, 2]), np.sin(rob[:, 2])
-        out = np.empty((n, self.size), dtype=np.float64)
+        return self.build_batch(state[None], att[None], length[None], angle[None], tension[None], taut[None],
+                                np.asarray(goal)[None], l0, None if lidar_ranges is None else lidar_ranges[None],
+                                lidar_range)[0]
+
+    def build_batch(self, state: np.ndarray, att: np.ndarray, length: np.ndarray, angle: np.ndarray,
+                    tension: np.ndarray, taut: np.ndarray, goal: np.ndarray, l0: float,
+                    lidar_ranges: np.ndarray | None, lidar_range: float) -> np.ndarray:
+        """Observations (B, n, size) float32 of B worlds: state (B, n+1, 6), att (B, n, 2), length, angle,
+        tension, taut (B, n), goal (B, 2), lidar_ranges (B, n, rays) or None."""
+        load, rob = state[:, 0], state[:, 1:]
+        B, n = rob.shape[0], rob.shape[1]
+        c, s = np.cos(rob[:, :, 2]), np.sin(rob[:, :, 2])
+        out = np.empty((B, n, self.size), dtype=np.float64)
         # the world-frame vectors that are observed in the robot frame, rotated in one go:
         # own velocity, load - robot, load velocity - robot velocity, goal - load, attachment - robot
-        vec = np.empty((n, 5, 2))
-        vec[:, 0] = rob[:, 3:5]
-        vec[:, 1] = load[:2] - rob[:, :2]
-        vec[:, 2] = load[3:5] - rob[:, 3:5]
-        vec[:, 3] = goal - load[:2]
-        vec[:, 4] = att - rob[:, :2]
-        rx = c[:, None] * vec[..., 0] + s[:, None] * vec[..., 1]
-        ry = c[:, None] * vec[..., 1] - s[:, None] * vec[..., 0]
-        out[:, :2] = rob[:, :2]
-        out[:, 2] = c
-        out[:, 3] = s
-        out[:, _ROT_X] = rx
-        out[:, _ROT_Y] = ry
-        out[:, 6] = rob[:, 5]
-        dth = load[2] - rob[:, 2]
-        out[:, 9] = np.cos(dth)
-        out[:, 10] = np.sin(dth)
-        out[:, 13] = load[5]
-        out[:, 14] = length / l0
-        out[:, 15] = angle
-        out[:, 16] = tension
-        out[:, 17] = taut
+        vec = np.empty((B, n, 5, 2))
+        vec[:, :, 0] = rob[:, :, 3:5]
+        vec[:, :, 1] = load[:, None, :2] - rob[:, :, :2]
+        vec[:, :, 2] = load[:, None, 3:5] - rob[:, :, 3:5]
+        vec[:, :, 3] = (goal - load[:, :2])[:, None, :]
+        vec[:, :, 4] = att - rob[:, :, :2]
+        rx = c[..., None] * vec[..., 0] + s[..., None] * vec[..., 1]
+        ry = c[..., None] * vec[..., 1] - s[..., None] * vec[..., 0]
+        out[:, :, :2] = rob[:, :, :2]
+        out[:, :, 2] = c
+        out[:, :, 3] = s
+        out[:, :, _ROT_X] = rx
+        out[:, :, _ROT_Y] = ry
+        out[:, :, 6] = rob[:, :, 5]
+        dth = load[:, None, 2] - rob[:, :, 2]
+        out[:, :, 9] = np.cos(dth)
+        out[:, :, 10] = np.sin(dth)
+        out[:, :, 13] = load[:, None, 5]
+        out[:, :, 14] = length / l0
+        out[:, :, 15] = angle
+        out[:, :, 16] = tension
+        out[:, :, 17] = taut
         k = self.teammates
         if k:
-            block = np.zeros((n, k, 3))
+            block = np.zeros((B, n, k, 3))
             if n > 1:
-                dx = rob[None, :, 0] - rob[:, None, 0]  # (i, j): j relative to i
-                dy = rob[None, :, 1] - rob[:, None, 1]
+                dx = rob[:, None, :, 0] - rob[:, :, None, 0]  # (b, i, j): j relative to i
+                dy = rob[:, None, :, 1] - rob[:, :, None, 1]
                 d2 = dx * dx + dy * dy
-                np.fill_diagonal(d2, np.inf)
+                d2[:, np.arange(n), np.arange(n)] = np.inf
                 m = min(k, n - 1)
-                order = np.argsort(d2, axis=1, kind="stable")[:, :m]
-                rows = np.arange(n)[:, None]
-                sx, sy = dx[rows, order], dy[rows, order]
-                block[:, :m, 0] = c[:, None] * sx + s[:, None] * sy
-                block[:, :m, 1] = -s[:, None] * sx + c[:, None] * sy
-                block[:, :m, 2] = 1.0
-            out[:, self.teammate_slice] = block.reshape(n, 3 * k)
+                order = np.argsort(d2, axis=2, kind="stable")[:, :, :m]
+                sx = np.take_along_axis(dx, order, axis=2)
+                sy = np.take_along_axis(dy, order, axis=2)
+                block[:, :, :m, 0] = c[..., None] * sx + s[..., None] * sy
+                block[:, :, :m, 1] = -s[..., None] * sx + c[..., None] * sy
+                block[:, :, :m, 2] = 1.0
+            out[:, :, self.teammate_slice] = block.reshape(B, n, 3 * k)
         if self.lidar_rays:
-            out[:, self.lidar_slice] = lidar_ranges / lidar_range
+            out[:, :, self.lidar_slice] = lidar_ranges / lidar_range
         np.clip(out, self.low, self.high, out=out)
         return out.astype(np.float32)

@@ -54,6 +54,11 @@ _FIELDS = (batch.BodyFields.BODY_ID | batch.BodyFields.POSITION | batch.BodyFiel
            | batch.BodyFields.VELOCITY | batch.BodyFields.ANGULAR_VELOCITY)
 
 
+def traction_caps(rp, speeds: np.ndarray) -> np.ndarray:
+    """Drive force caps (N) at the robots' speeds, any shape: the envelope of :meth:`RobotParams.traction`."""
+    return rp.f_stall * np.maximum(rp.f_min_fraction, 1.0 - np.abs(speeds) / rp.v_free)
+
+
 class World:
     """One pymunk space holding the team, the load and the obstacles."""
 
@@ -187,10 +192,12 @@ class World:
     # --- stepping ---
     def command(self, v_world: np.ndarray, yaw_rate: np.ndarray, speeds: np.ndarray) -> None:
         """Set each robot's velocity target (world frame) and its traction cap for this policy step."""
-        rp = self.params.robot
-        frac = np.maximum(rp.f_min_fraction, 1.0 - np.abs(speeds) / rp.v_free)
-        caps = (rp.f_stall * frac).tolist()
-        vx, vy, w = v_world[:, 0].tolist(), v_world[:, 1].tolist(), np.asarray(yaw_rate, dtype=float).tolist()
+        caps = traction_caps(self.params.robot, speeds)
+        self.set_commands(v_world[:, 0].tolist(), v_world[:, 1].tolist(),
+                          np.asarray(yaw_rate, dtype=float).tolist(), caps.tolist())
+
+    def set_commands(self, vx: list, vy: list, w: list, caps: list) -> None:
+        """Set the control bodies' velocities (world frame) and yaw rates and the drives' force caps (lists of n)."""
         if self._cp is not None:
             set_v, set_w, set_f = self._cp.cpBodySetVelocity, self._cp.cpBodySetAngularVelocity, \
                 self._cp.cpConstraintSetMaxForce
