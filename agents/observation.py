@@ -13,12 +13,16 @@ finds no path the straight segment from the load to the goal stands in.
 the wrapper during training and by :class:`agents.ppo_policy.PPOPolicy` at run
 time, so both see exactly the same numbers); :class:`WaypointObservation` is
 the PettingZoo parallel wrapper that appends them to every agent's
-observation, with an exact float32 ``Box`` space.
+observation, with an exact float32 ``Box`` space.  Both compute the features with
+:func:`waypoint_features_batch`, the vectorized lookup that
+:class:`BatchWaypointFeatures` runs over ``B`` worlds at once in the batched training env, so the
+features a policy is trained on and the ones :class:`agents.ppo_policy.PPOPolicy` computes at run time
+are the same numbers (``tests/test_batched_training.py``).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from gymnasium import spaces
@@ -26,7 +30,78 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from baselines.global_planner import GlobalPlanner, NoPathError, path_waypoints
 
-__all__ = ["WaypointFeatures", "WaypointObservation", "robot_index"]
+__all__ = ["WaypointFeatures", "WaypointObservation", "BatchWaypointFeatures", "robot_index", "pad_paths",
+           "project_batch", "waypoint_features_batch", "to_go_batch"]
+
+
+def pad_paths(paths: list[np.ndarray], k_max: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Paths (K_b, 3) as one array (B, K_max, 3), each padded with copies of its last point, and the
+    number of real segments per world (B,) (``K_b - 1``, at least 1: a one-point path becomes two)."""
+    ps = [np.asarray(p, dtype=float)[:, :3] if np.asarray(p).shape[1] >= 3 else
+          np.hstack([np.asarray(p, dtype=float), np.zeros((len(p), 1))]) for p in paths]
+    ps = [np.vstack([p, p]) if len(p) == 1 else p for p in ps]
+    k = max([k_max] + [len(p) for p in ps])
+    out = np.empty((len(ps), k, 3))
+    for b, p in enumerate(ps):
+        out[b, :len(p)] = p
+        out[b, len(p):] = p[-1]
+    return out, np.array([len(p) - 1 for p in ps])
+
+
+def project_batch(paths: np.ndarray, nseg: np.ndarray, xy: np.ndarray):
+    """Closest points of ``xy`` (B, 2) on padded paths (B, K, 3): arc length s (B,), distance d (B,),
+    segment index k (B,), fraction f (B,), segment lengths (B, K-1) and cumulative lengths (B, K).
+
+    The arithmetic of :func:`baselines.global_planner.project_onto_path`, world by world; padding segments
+    are excluded from the closest-point search."""
+    p = paths[:, :, :2]
+    seg = p[:, 1:] - p[:, :-1]
+    seglen = np.linalg.norm(seg, axis=2)
+    cum = np.concatenate([np.zeros((len(p), 1)), np.cumsum(seglen, axis=1)], axis=1)
+    l2 = np.maximum(seglen**2, 1e-18)
+    rel = xy[:, None, :] - p[:, :-1]
+    f = np.clip(np.einsum("bij,bij->bi", rel, seg) / l2, 0.0, 1.0)
+    closest = p[:, :-1] + f[..., None] * seg
+    d = np.linalg.norm(closest - xy[:, None, :], axis=2)
+    d[np.arange(d.shape[1])[None, :] >= nseg[:, None]] = np.inf
+    k = np.argmin(d, axis=1)
+    rows = np.arange(len(p))
+    return cum[rows, k] + f[rows, k] * seglen[rows, k], d[rows, k], k, f[rows, k], seglen, cum
+
+
+def to_go_batch(nseg: np.ndarray, proj) -> np.ndarray:
+    """Arc length (B,) of each path left after the load's closest point on it, from a :func:`project_batch`
+    result: the rest of the closest segment plus the whole segments after it (cumulative sums, so padding
+    does not change the numbers)."""
+    _, _, k, f, seglen, cum = proj
+    rows = np.arange(len(k))
+    return (1.0 - f) * seglen[rows, k] + (cum[rows, nseg] - cum[rows, k + 1])
+
+
+def waypoint_features_batch(paths: np.ndarray, nseg: np.ndarray, state: np.ndarray, k: int, spacing: float,
+                            clip: float, proj=None) -> np.ndarray:
+    """Waypoint features (B, n, 2k) float32 for body states (B, n+1, >=3) [load, robots] on padded paths.
+
+    The next ``k`` waypoints ``spacing`` m apart along each world's path ahead of its load (the arithmetic
+    of :func:`baselines.global_planner.path_waypoints`, clamped at the path's end), relative to each robot
+    in its frame (x forward), clipped to ``[-clip, clip]``.  ``proj`` reuses a :func:`project_batch` result."""
+    B = len(paths)
+    s, _, _, _, seglen, cum = proj if proj is not None else project_batch(paths, nseg, state[:, 0, :2])
+    rows = np.arange(B)[:, None]
+    total = cum[rows[:, 0], nseg]
+    sm = np.clip(s[:, None] + spacing * (np.arange(k) + 1.0)[None, :], 0.0, total[:, None])  # (B, k)
+    idx = np.minimum(np.maximum((cum[:, None, :] <= sm[:, :, None]).sum(axis=2) - 1, 0), (nseg - 1)[:, None])
+    sl = seglen[rows, idx]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.where(sl < 1e-12, 0.0, (sm - cum[rows, idx]) / sl)
+    p0, p1 = paths[rows, idx, :2], paths[rows, idx + 1, :2]
+    wps = p0 + f[..., None] * (p1 - p0)  # (B, k, 2)
+    rob = state[:, 1:]
+    c, sn = np.cos(rob[:, :, 2])[:, :, None], np.sin(rob[:, :, 2])[:, :, None]
+    dx = wps[:, None, :, 0] - rob[:, :, None, 0]  # (B, n, k)
+    dy = wps[:, None, :, 1] - rob[:, :, None, 1]
+    local = np.stack([c * dx + sn * dy, -sn * dx + c * dy], axis=3)  # (B, n, k, 2)
+    return np.clip(local, -clip, clip).reshape(B, rob.shape[1], 2 * k).astype(np.float32)
 
 
 def robot_index(agent: str) -> int:
@@ -91,14 +166,62 @@ class WaypointFeatures:
             self.reset(snap)
         else:
             self.path = self._plan(snap)  # cached unless the load left the path
-        wps = path_waypoints(self.path, np.array([snap.load.x, snap.load.y]), self.k, self.spacing)  # (k, 2)
-        out = np.empty((snap.n_robots, self.size), dtype=np.float32)
-        for i, r in enumerate(snap.robots):
-            c, s = np.cos(r.theta), np.sin(r.theta)
-            d = wps - np.array([r.x, r.y])
-            local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
-            out[i] = np.clip(local, -self.clip, self.clip).reshape(-1)
-        return out
+        paths, nseg = pad_paths([self.path])
+        rows = [snap.load] + list(snap.robots)
+        state = np.array([[[r.x, r.y, r.theta] for r in rows]])
+        return waypoint_features_batch(paths, nseg, state, self.k, self.spacing, self.clip)[0]
+
+
+class BatchWaypointFeatures:
+    """:class:`WaypointFeatures` of ``B`` worlds, from body-state arrays (no snapshots per step).
+
+    Each world plans its A* path at its reset (:meth:`reset_world`, from a snapshot) and again only when
+    its load is farther than ``replan_distance`` from the path (the test the planner's cache makes), through
+    its own :class:`WaypointFeatures` (same planner, same no-path fallback).  The next-``k`` lookup runs for
+    all worlds and robots at once (:func:`waypoint_features_batch`).
+    """
+
+    def __init__(self, B: int, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0):
+        self.items = [WaypointFeatures(k=k, spacing=spacing, clip=clip, replan_distance=replan_distance)
+                      for _ in range(B)]
+        self.k, self.spacing, self.clip = self.items[0].k, self.items[0].spacing, self.items[0].clip
+        self.replan_distance = float(replan_distance)
+        self.B = int(B)
+        self.paths: np.ndarray | None = None
+        self.nseg = np.ones(self.B, dtype=np.int64)
+        self.replans = 0  # replans after a load left its path (all worlds, all episodes)
+
+    @property
+    def size(self) -> int:
+        return 2 * self.k
+
+    def _set_path(self, b: int) -> None:
+        path = self.items[b].path
+        if self.paths is None or len(path) > self.paths.shape[1]:
+            self.paths, self.nseg = pad_paths([w.path if w.path is not None else path for w in self.items])
+            return
+        p, ns = pad_paths([path], self.paths.shape[1])
+        self.paths[b], self.nseg[b] = p[0], ns[0]
+
+    def reset_world(self, b: int, snap: Any) -> None:
+        """World ``b`` started an episode: plan its path from ``snap``."""
+        self.items[b].reset(snap)
+        self._set_path(b)
+
+    def __call__(self, state: np.ndarray, snapshot: Callable[[int], Any]):
+        """Features (B, n, 2k) float32 for body states (B, n+1, 6); ``snapshot(b)`` gives world ``b``'s
+        snapshot when its load left its path.  Also returns the :func:`project_batch` result (for the
+        path-progress shaping)."""
+        proj = project_batch(self.paths, self.nseg, state[:, 0, :2])
+        far = proj[1] > self.replan_distance
+        if far.any():
+            for b in np.flatnonzero(far).tolist():
+                self.replans += 1
+                w = self.items[b]
+                w.path = w._plan(snapshot(b))
+                self._set_path(b)
+            proj = project_batch(self.paths, self.nseg, state[:, 0, :2])
+        return waypoint_features_batch(self.paths, self.nseg, state, self.k, self.spacing, self.clip, proj), proj
 
 
 class WaypointObservation(BaseParallelWrapper):

@@ -56,16 +56,10 @@ def physics_overrides(values: Mapping[str, float], load_preset: str) -> dict[str
 
 def path_length_to_go(path: np.ndarray, position: np.ndarray) -> float:
     """Arc length of the polyline ``path`` (K, >=2) after the point closest to ``position`` (m)."""
-    p = np.asarray(path, dtype=float)[:, :2]
-    q = np.asarray(position, dtype=float)[:2]
-    if len(p) == 1:
-        return float(np.linalg.norm(q - p[0]))
-    seg = p[1:] - p[:-1]
-    seglen = np.linalg.norm(seg, axis=1)
-    f = np.clip(np.einsum("ij,ij->i", q - p[:-1], seg) / np.maximum(seglen**2, 1e-18), 0.0, 1.0)
-    d = np.linalg.norm(p[:-1] + f[:, None] * seg - q, axis=1)
-    k = int(np.argmin(d))
-    return float((1.0 - f[k]) * seglen[k] + seglen[k + 1:].sum())
+    from .observation import pad_paths, project_batch, to_go_batch
+
+    paths, nseg = pad_paths([np.asarray(path, dtype=float)])
+    return float(to_go_batch(nseg, project_batch(paths, nseg, np.asarray(position, dtype=float)[None, :2]))[0])
 
 
 def _deep_merge(a: dict[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:

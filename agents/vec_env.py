@@ -49,7 +49,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
-__all__ = ["ParallelVecEnv", "make_vec_env"]
+__all__ = ["ParallelVecEnv", "BatchedVecEnv", "make_vec_env"]
 
 EnvFn = Callable[[], Any]
 
@@ -385,6 +385,103 @@ class ParallelVecEnv(VecEnv):
             self.close()
         except Exception:
             pass
+
+
+class BatchedVecEnv(VecEnv):
+    """SB3 VecEnv over a batched multi-agent env (``B`` worlds stepped together, e.g.
+    :class:`agents.batched_training.BatchedTrainingEnv` or :class:`cabletow_env.batched.BatchedCableTowEnv`):
+    slot ``b * n + k`` is agent ``k`` of world ``b``, as in :class:`ParallelVecEnv`.
+
+    The semantics of :class:`ParallelVecEnv`: ``TimeLimit.truncated`` and ``terminal_observation`` in the
+    slot infos at an episode's end (the batch autoresets in the same step), Monitor-style ``episode``
+    (``r``, ``l``, ``t``), the env's metrics under ``env_episode``, ``is_success``; ``seed()`` gives slot
+    ``i`` ``seed + i`` and world ``b`` is reset with the seed of its first slot.  Between episode ends
+    the slot infos are empty dicts (the per-robot cable infos of the parallel env are not copied into
+    them).  ``env_method``/``get_attr``/``set_attr`` reach the world owning each slot.
+    """
+
+    def __init__(self, batch: Any):
+        self.batch = batch
+        self.B, self.n_agents = batch.B, batch.n
+        self.agents = list(batch.possible_agents)
+        super().__init__(self.B * self.n_agents, batch.single_observation_space, batch.single_action_space)
+        self._ret = np.zeros((self.B, self.n_agents))
+        self._len = np.zeros(self.B, dtype=np.int64)
+        self._t0 = np.full(self.B, time.time())
+        self._actions: np.ndarray | None = None
+        self.closed = False
+
+    def reset(self):
+        n = self.n_agents
+        seeds = [self._seeds[b * n] for b in range(self.B)]
+        opts = [self._options[b * n] for b in range(self.B)]
+        obs, _ = self.batch.reset(seed=seeds, options=opts[0] or None)
+        self._ret[:] = 0.0
+        self._len[:] = 0
+        self._t0[:] = time.time()
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return obs.reshape(self.num_envs, -1)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        n = self.n_agents
+        obs, r, term, trunc, infos = self.batch.step(self._actions.reshape(self.B, n, -1))
+        self._len += 1
+        self._ret += r[:, None]
+        done = term | trunc
+        slot_infos: list[dict] = [{} for _ in range(self.num_envs)]
+        if done.any():
+            now = time.time()
+            for b in np.flatnonzero(done).tolist():
+                ep = infos["episode"][b]
+                for k in range(n):
+                    info = slot_infos[b * n + k]
+                    info["terminal_observation"] = infos["final_obs"][b, k]
+                    info["TimeLimit.truncated"] = bool(trunc[b] and not term[b])
+                    info["env_episode"] = ep
+                    info["is_success"] = bool(ep["success"])
+                    info["episode"] = {"r": float(self._ret[b, k]), "l": int(self._len[b]),
+                                       "t": round(now - self._t0[b], 6)}
+                    self.reset_infos[b * n + k] = {}
+                self._ret[b] = 0.0
+                self._len[b] = 0
+                self._t0[b] = now
+        return (obs.reshape(self.num_envs, -1), np.repeat(r.astype(np.float32), n), np.repeat(done, n), slot_infos)
+
+    def _worlds(self, indices: VecEnvIndices) -> list[int]:
+        out: list[int] = []
+        for i in self._get_indices(indices):
+            if i // self.n_agents not in out:
+                out.append(i // self.n_agents)
+        return out
+
+    def _to_slots(self, indices: VecEnvIndices, worlds: list[int], values: list[Any]) -> list[Any]:
+        by = dict(zip(worlds, values))
+        return [by[i // self.n_agents] for i in self._get_indices(indices)]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        w = self._worlds(indices)
+        return self._to_slots(indices, w, self.batch.get_attr(attr_name, w))
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        self.batch.set_attr(attr_name, value, self._worlds(indices))
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        """Call a method once per world owning the slots in ``indices``; one result per slot."""
+        w = self._worlds(indices)
+        return self._to_slots(indices, w, self.batch.env_method(method_name, method_args, method_kwargs, w))
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def close(self) -> None:
+        if not self.closed:
+            self.batch.close()
+            self.closed = True
 
 
 def make_vec_env(env_fn: Callable[[int], Any], n_copies: int, n_processes: int = 1,

@@ -35,12 +35,12 @@ from gymnasium.vector.utils import batch_space
 from .env import CableTowEnv
 from .stages import Worlds
 
-__all__ = ["BatchedCableTowEnv", "CentralizedVectorEnv"]
+__all__ = ["BatchedCableTowEnv", "CentralizedVectorEnv", "check_compatible"]
 
 _SAME_SECTIONS = ("cables", "reward", "termination", "lidar", "observation")
 
 
-def _check_compatible(b: int, env: CableTowEnv, ref: CableTowEnv) -> None:
+def check_compatible(b: int, env: CableTowEnv, ref: CableTowEnv) -> None:
     """Worlds of one batch share the team: everything but the scene, the time limit, load mass/friction and
     cable length."""
     if env.n != ref.n:
@@ -79,7 +79,7 @@ class BatchedCableTowEnv:
         for b, e in enumerate(envs):
             if not isinstance(getattr(e, "unwrapped", e), CableTowEnv) or e is not getattr(e, "unwrapped", e):
                 raise ValueError(f"world {b}: env_fns must return plain CableTowEnv objects, got {type(e).__name__}")
-            _check_compatible(b, e, envs[0])
+            check_compatible(b, e, envs[0])
         self.envs = envs
         self.num_worlds = self.B = len(envs)
         self.n = envs[0].n
@@ -164,10 +164,7 @@ class BatchedCableTowEnv:
         return self.envs[b].snapshot()
 
     def _sync(self, b: int) -> None:
-        c, env = self.core, self.envs[b]
-        env._state, env._geom = c.state[b].copy(), (c.att[b].copy(), c.length[b].copy(), c.angle[b].copy())
-        env._taut, env._crossing, env._steps = c.taut[b].copy(), c.crossing[b].copy(), int(c.steps[b])
-        env._dist = float(c.dist[b])
+        self.core.store(b, self.envs[b])
 
     def episode_metrics(self, b: int) -> dict[str, Any]:
         return self.core.metrics.as_dict(b)

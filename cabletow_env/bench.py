@@ -6,6 +6,14 @@ metrics, infos), the other by calling ``space.step(dt)`` ``substeps`` times per
 step with the same constant commands set once.  The two are timed in
 alternating rounds in one process and the medians of the rounds are reported,
 with their ratio (env step time / bare physics time).
+
+With ``--batch B1 B2 ...`` it measures :class:`~cabletow_env.batched.BatchedCableTowEnv` instead: for
+each batch size ``B``, team size and LiDAR setting, ``B`` worlds (seeds 0..B-1) are stepped together
+with random actions in [-1, 1] (autoresetting), and ``B`` more worlds of the same seeds are stepped bare
+(their constant commands set once, then ``substeps`` ``space.step`` calls each) in alternating rounds.
+Rows: ``world_steps_per_s`` (B x batched steps per second), ``bare_physics_us`` (bare physics per world
+step), ``batched_us`` (batched step per world step) and ``ratio`` (batched_us / bare_physics_us), medians
+of the rounds.
 """
 
 from __future__ import annotations
@@ -27,6 +35,9 @@ def add_arguments(p) -> None:
     p.add_argument("--steps", type=int, default=500, help="env steps per round")
     p.add_argument("--rounds", type=int, default=7)
     p.add_argument("--json", default=None)
+    p.add_argument("--batch", type=int, nargs="+", default=None,
+                   help="batch sizes: measure the batched worlds (BatchedCableTowEnv) instead of single envs")
+    p.add_argument("--lidar", choices=["off", "on", "both"], default="both", help="LiDAR settings (with --batch)")
 
 
 def _make(scenario: str, n: int, lidar: bool):
@@ -66,6 +77,83 @@ def bench_env(scenario: str, n: int, lidar: bool, steps: int, rounds: int) -> di
             "env_steps_per_s": 1.0 / e, "bare_steps_per_s": 1.0 / b, "ratio_median": statistics.median(ratios)}
 
 
+def _bare_worlds(scenario: str, n: int, lidar: bool, B: int):
+    """B worlds (seeds 0..B-1) with the constant command of :func:`bench_env` set once."""
+    out = []
+    for b in range(B):
+        env = _make(scenario, n, lidar) if b == 0 else None
+        if env is None:
+            from . import cabletow_v0
+
+            env = cabletow_v0.parallel_env(scenario=scenario, n_robots=n, lidar=lidar, max_cycles=10**9)
+            env.reset(seed=b)
+        w = env.world
+        st = w.body_state()
+        cmd = np.array([0.3, 0.0, 0.1]) * np.array(env.params.robot.action_scale)
+        c, s = np.cos(st[1:, 2]), np.sin(st[1:, 2])
+        w.command(np.column_stack((c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1])), np.full(n, cmd[2]),
+                  np.zeros(n))
+        out.append(w)
+    return out
+
+
+def bench_batched(scenario: str, n: int, lidar: bool, B: int, steps: int, rounds: int) -> dict:
+    """Batched worlds against the bare physics of B worlds of the same seeds (see the module docstring)."""
+    from .batched import BatchedCableTowEnv
+
+    env = BatchedCableTowEnv(B, scenario=scenario, n_robots=n, lidar=lidar)
+    env.reset(seed=0)
+    bare = _bare_worlds(scenario, n, lidar, B)
+    k = env.envs[0].params.substeps
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1.0, 1.0, (64, B, n, 3))
+    steps = max(4, steps // B)  # batched steps per round: about the same number of world-steps for every B
+    bat_t, bare_t = [], []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for t in range(steps):
+            env.step(acts[t % 64])
+        bat_t.append((time.perf_counter() - t0) / (steps * B))
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            for w in bare:
+                space, dt = w.space, w.dt
+                for _ in range(k):
+                    space.step(dt)
+        bare_t.append((time.perf_counter() - t0) / (steps * B))
+    e, b = statistics.median(bat_t), statistics.median(bare_t)
+    return {"batch": B, "n_robots": n, "lidar": lidar, "scenario": scenario, "world_steps_per_s": 1.0 / e,
+            "batched_us": 1e6 * e, "bare_physics_us": 1e6 * b,
+            "ratio": statistics.median([x / y for x, y in zip(bat_t, bare_t)])}
+
+
+def run_batched(args) -> int:
+    import os
+
+    lids = {"off": [False], "on": [True], "both": [False, True]}[args.lidar]
+    rows = []
+    for n in args.n:
+        for lid in lids:
+            for B in args.batch:
+                r = bench_batched(args.scenario, n, lid, B, args.steps, args.rounds)
+                rows.append(r)
+                print(json.dumps({k: (round(v, 2) if isinstance(v, float) else v) for k, v in r.items()}), flush=True)
+    load = os.getloadavg()
+    print(f"scenario {args.scenario}, {args.rounds} rounds, medians; one process; load average "
+          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    print("| B | n | lidar | world steps/s | batched (us/world-step) | bare physics (us) | ratio |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['batch']} | {r['n_robots']} | {'on' if r['lidar'] else 'off'} | {r['world_steps_per_s']:.0f} | "
+              f"{r['batched_us']:.1f} | {r['bare_physics_us']:.1f} | {r['ratio']:.2f} |")
+    if args.json:
+        p = Path(args.json)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps({"scenario": args.scenario, "rows": rows, "load_average": load}, indent=2))
+        print(f"wrote {p}")
+    return 0
+
+
 def bench_lidar_vs_pymunk(scenario: str, n: int, rounds: int, reps: int = 200) -> dict:
     """One LiDAR scan: the env's vectorized scan against a loop of pymunk segment queries (same rays)."""
     import pymunk
@@ -96,6 +184,12 @@ def bench_lidar_vs_pymunk(scenario: str, n: int, rounds: int, reps: int = 200) -
 
 def run(args) -> int:
     from tqdm.auto import tqdm
+
+    if getattr(args, "batch", None):
+        if any(b < 1 for b in args.batch):
+            print(f"error: --batch sizes must be >= 1, got {args.batch}")
+            return 2
+        return run_batched(args)
 
     rows = []
     combos = [(n, lid) for n in args.n for lid in (False, True)]

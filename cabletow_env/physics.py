@@ -158,6 +158,11 @@ class World:
         self._cols = {f: self._layout[f][0] for f in (batch.BodyFields.POSITION, batch.BodyFields.ANGLE,
                                                        batch.BodyFields.VELOCITY,
                                                        batch.BodyFields.ANGULAR_VELOCITY)}
+        c = self._cols
+        p, v = c[batch.BodyFields.POSITION], c[batch.BodyFields.VELOCITY]
+        # (n+1, 6) indices of [x, y, theta, vx, vy, omega] of [load, robot_0, ...] in the flat float buffer
+        cols = np.array([p, p + 1, c[batch.BodyFields.ANGLE], v, v + 1, c[batch.BodyFields.ANGULAR_VELOCITY]])
+        self._flat_index = self._rows[:, None] * self._stride + cols[None, :]
         self.tension = np.zeros(self.n)
         self._obstacle_query_filter = pymunk.ShapeFilter(mask=CAT_OBSTACLE)
         # Direct Chipmunk calls for the per-step setters and getters: pymunk's property setters cost
@@ -252,12 +257,7 @@ class World:
         buf = self._buf
         buf.clear()
         batch.get_space_bodies(self.space, _FIELDS, buf)
-        f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, self._stride)[self._rows]
-        c = self._cols
-        p = c[batch.BodyFields.POSITION]
-        v = c[batch.BodyFields.VELOCITY]
-        return np.column_stack((f[:, p], f[:, p + 1], f[:, c[batch.BodyFields.ANGLE]], f[:, v], f[:, v + 1],
-                                f[:, c[batch.BodyFields.ANGULAR_VELOCITY]]))
+        return np.frombuffer(buf.float_buf(), dtype=np.float64)[self._flat_index]
 
     def max_penetration(self) -> float:
         """Deepest contact penetration (m) in the last physics substep (0 if none)."""

@@ -117,6 +117,14 @@ class Worlds:
         if env.metrics is not self.metrics:
             self.metrics.copy_row(b, env.metrics, 0)
 
+    def store(self, b: int, env: "CableTowEnv") -> None:
+        """Write world ``b``'s current state into ``env`` (its world), so ``env.snapshot()`` describes it now."""
+        env._state, env._geom = self.state[b].copy(), (self.att[b].copy(), self.length[b].copy(), self.angle[b].copy())
+        env._taut, env._crossing, env._steps = self.taut[b].copy(), self.crossing[b].copy(), int(self.steps[b])
+        env._dist = float(self.dist[b])
+        if self.lidar_on:
+            env._lidar_ranges = self.lidar_ranges[b].copy()
+
     # ---------------------------------------------------------------- stages
     def command(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Actions (B, n, 3) in [-1, 1] -> world-frame velocity targets vx, vy, yaw rates, traction caps (B, n)."""

@@ -1,0 +1,119 @@
+"""The batched training path (BatchedTrainingEnv + BatchedVecEnv) against the one-by-one path
+(TrainingEnv copies in ParallelVecEnv): the same transitions, bit for bit; and the batched waypoint
+features against the per-robot code shipped checkpoints were trained with."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.batched_training import BatchedTrainingEnv
+from agents.observation import BatchWaypointFeatures, WaypointFeatures, pad_paths, waypoint_features_batch
+from agents.train import _EnvFactory, resolve_config
+from agents.vec_env import BatchedVecEnv, ParallelVecEnv
+from baselines.global_planner import path_waypoints
+from cabletow_env import cabletow_v0
+
+
+def _cfg(**env):
+    return resolve_config(data={
+        "env": {"scenario": "cluttered", "n_robots": 3, "max_cycles": 40, "lidar": False, **env},
+        "shaping": {"path_progress": 1.0},
+        "observation": {"replan_distance": 0.03},  # small: the loads leave their paths and are replanned
+        "randomize": {"load_mass": [0.8, 1.2], "cable_length": [0.9, 1.1]},
+    })
+
+
+@pytest.mark.parametrize("env", [{}, {"mix": ["cluttered", "random"], "lidar": True}])
+def test_batched_training_vec_env_matches_the_one_by_one_path(env):
+    cfg = _cfg(**env)
+    mix = cfg["env"]["mix"]
+    scen = [mix[c % len(mix)] if mix else cfg["env"]["scenario"] for c in range(3)]
+    old = ParallelVecEnv([_EnvFactory(cfg, s) for s in scen])
+    new = BatchedVecEnv(BatchedTrainingEnv([_EnvFactory(cfg, s)() for s in scen]))
+    for v in (old, new):
+        v.seed(3)
+    o_old, o_new = old.reset(), new.reset()
+    np.testing.assert_array_equal(o_old, o_new)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for t in range(90):
+        # a sideways drift, so the loads leave their paths
+        a = np.clip(rng.uniform(-1, 1, (old.num_envs, 3)) + [0.7, 0.7, 0.0], -1, 1).astype(np.float32)
+        oa, ra, da, ia = old.step(a)
+        ob, rb, db, ib = new.step(a)
+        np.testing.assert_array_equal(oa, ob, err_msg=f"obs t={t}")
+        np.testing.assert_array_equal(ra, rb, err_msg=f"reward t={t}")
+        np.testing.assert_array_equal(da, db)
+        for x, y in zip(ia, ib):
+            assert ("terminal_observation" in x) == ("terminal_observation" in y)
+            if "terminal_observation" in x:
+                ends += 1
+                np.testing.assert_array_equal(x["terminal_observation"], y["terminal_observation"])
+                assert x["TimeLimit.truncated"] == y["TimeLimit.truncated"]
+                assert x["episode"]["r"] == y["episode"]["r"] and x["episode"]["l"] == y["episode"]["l"]
+                assert x["env_episode"] == y["env_episode"] and x["is_success"] == y["is_success"]
+    assert ends >= 9 * 2  # every slot ended at least two episodes (40-step limit)
+    assert new.batch.features.replans > 3  # paths were replanned mid-episode
+    old.close()
+    new.close()
+
+
+def test_env_method_reaches_the_world_of_each_slot():
+    cfg = _cfg()
+    venv = BatchedVecEnv(BatchedTrainingEnv([_EnvFactory(cfg, "cluttered")() for _ in range(2)]))
+    venv.env_method("set_scenario", "open_field", indices=[3])  # slot 3 = world 1, robot 0
+    assert venv.get_attr("_pending_scenario") == ["cluttered"] * 3 + ["open_field"] * 3
+    venv.close()
+
+
+def _old_features(f: WaypointFeatures, snap) -> np.ndarray:
+    """The per-robot waypoint code the shipped checkpoints were trained with."""
+    wps = path_waypoints(f.path, np.array([snap.load.x, snap.load.y]), f.k, f.spacing)
+    out = np.empty((snap.n_robots, 2 * f.k), dtype=np.float32)
+    for i, r in enumerate(snap.robots):
+        c, s = np.cos(r.theta), np.sin(r.theta)
+        d = wps - np.array([r.x, r.y])
+        local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+        out[i] = np.clip(local, -f.clip, f.clip).reshape(-1)
+    return out
+
+
+def test_batched_waypoints_equal_the_run_time_features_of_shipped_checkpoints():
+    """PPOPolicy computes WaypointFeatures(snapshot) at run time; the batched lookup over 3 worlds with
+    different paths gives the same numbers, and both equal the per-robot code of training time."""
+    from agents.ppo_policy import PPOPolicy
+
+    meta = PPOPolicy.load("agents/checkpoints/cluttered.zip").waypoint_cfg
+    # a replan distance of 0.03 m instead of the checkpoint's: the loads leave their paths and are replanned
+    kw = dict(k=meta["k"], spacing=meta["spacing"], clip=meta["clip"], replan_distance=0.03)
+    envs = [cabletow_v0.parallel_env(scenario=s, n_robots=3) for s in ("cluttered", "random", "diagonal_gap")]
+    run_time = [WaypointFeatures(**kw) for _ in envs]
+    batch = BatchWaypointFeatures(len(envs), **kw)
+    for b, e in enumerate(envs):
+        e.reset(seed=b)
+        run_time[b].reset(e.snapshot())
+        batch.reset_world(b, e.snapshot())
+    assert len({len(w.path) for w in batch.items}) > 1  # padding is exercised
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        for e in envs:
+            e.step({a: np.clip(rng.uniform(-1, 1, 3) + [0.7, 0.7, 0.0], -1, 1) for a in e.agents})
+        state = np.stack([e._state for e in envs])
+        got, _ = batch(state, lambda b: envs[b].snapshot())
+        for b, e in enumerate(envs):
+            want = run_time[b](e.snapshot())
+            np.testing.assert_array_equal(got[b], want)
+            np.testing.assert_array_equal(want, _old_features(run_time[b], e.snapshot()))
+    assert batch.replans > 0 and sum(w.n_plans for w in batch.items) > len(envs)  # replanned mid-episode
+
+
+def test_waypoint_lookup_by_hand():
+    """An L-shaped path (0,0) -> (2,0) -> (2,2); load at (0.5, 0.1), robot at (0, 0) facing +y.
+    Waypoints 1 m apart: arc lengths 1.5, 2.5, 3.5, 4.5 -> (1.5, 0), (2, 0.5), (2, 1.5), (2, 2) (clamped).
+    In the robot frame (x forward = +y world, y left = -x world): (dy, -dx)."""
+    paths, nseg = pad_paths([np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 2.0, 0.0]])], k_max=5)
+    state = np.array([[[0.5, 0.1, 0.0], [0.0, 0.0, np.pi / 2]]])
+    f = waypoint_features_batch(paths, nseg, state, 4, 1.0, 6.0)
+    want = np.array([[0.0, -1.5], [0.5, -2.0], [1.5, -2.0], [2.0, -2.0]]).ravel()
+    np.testing.assert_allclose(f[0, 0], want, atol=1e-6)
