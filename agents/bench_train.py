@@ -1,6 +1,6 @@
 """``cabletow bench train``: PPO training throughput, with env copies in one and in two processes.
 
-    cabletow bench train [--steps 30000] [--processes 1,2] [--json runs/bench/train.json]
+    cabletow bench train [--steps 30000] [--processes 1,2] [--batched 32] [--json runs/bench/train.json]
 
 For each process count the same PPO setup (``configs/train``'s defaults, the
 waypoint observation, VecNormalize) learns for ``--steps`` agent steps in a
@@ -13,7 +13,12 @@ scratch directory, without evaluation or checkpoints, and the wall time of
 
 With ``n_processes = 1`` every env copy steps in the learner's process; with
 2 the copies are split between two worker processes (the learner waits for
-them), so on a 2-core machine the gain is bounded by the update time.
+them), so on a 2-core machine the gain is bounded by the update time.  These
+rows use the copy-by-copy path (``train.batched = false``: ``ParallelVecEnv``
+over ``TrainingEnv`` copies).  ``--batched B ...`` adds rows for the batched
+worlds (``train.batched = true``: ``BatchedVecEnv`` over one
+``BatchedTrainingEnv`` of ``B`` worlds), measured in the same run.  Every row
+learns at least two full rollouts (``n_steps`` x slots agent steps each).
 """
 
 from __future__ import annotations
@@ -31,8 +36,8 @@ __all__ = ["add_arguments", "run", "measure"]
 
 
 def measure(n_processes: int, steps: int, scenario: str, n_robots: int, copies: int,
-            start_method: str, warmup: int = 2048) -> dict[str, Any]:
-    """Train ``steps`` agent steps with ``n_processes`` env processes; return throughput figures."""
+            start_method: str, warmup: int = 2048, batched: bool = False) -> dict[str, Any]:
+    """Train ``steps`` agent steps with ``n_processes`` env processes (or batched worlds); return figures."""
     import torch
 
     from .train import _make_model, build_vec_env, resolve_config
@@ -41,8 +46,9 @@ def measure(n_processes: int, steps: int, scenario: str, n_robots: int, copies: 
     cfg = resolve_config(data={
         "env": {"scenario": scenario, "n_robots": n_robots},
         "train": {"n_copies": copies, "n_processes": n_processes, "start_method": start_method,
-                  "total_timesteps": steps, "eval_every": 0},
+                  "total_timesteps": steps, "eval_every": 0, "batched": batched},
     })
+    steps = max(steps, 2 * cfg["ppo"]["n_steps"] * copies * n_robots)
     with tempfile.TemporaryDirectory() as tmp:
         venv = build_vec_env(cfg, seed=0)
         try:
@@ -56,6 +62,7 @@ def measure(n_processes: int, steps: int, scenario: str, n_robots: int, copies: 
         finally:
             venv.close()
     return {
+        "path": "batched" if batched else "copies",
         "n_processes": n_processes,
         "n_copies": copies,
         "agent_steps": int(done),
@@ -65,12 +72,44 @@ def measure(n_processes: int, steps: int, scenario: str, n_robots: int, copies: 
     }
 
 
+def measure_waypoints(B: int, scenario: str, n_robots: int, rounds: int = 5, steps: int = 100) -> dict[str, Any]:
+    """Cost of the batched waypoint features per world-step: ``B`` training worlds stepped with random
+    actions, the feature lookup (with its replan check) timed apart from the rest of the step."""
+    import statistics
+
+    import numpy as np
+
+    from .batched_training import BatchedTrainingEnv
+    from .train import _EnvFactory, resolve_config
+
+    cfg = resolve_config(data={"env": {"scenario": scenario, "n_robots": n_robots}})
+    env = BatchedTrainingEnv([_EnvFactory(cfg, scenario)() for _ in range(B)])
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    feat_t, step_t = [], []
+    for _ in range(rounds):
+        ft = 0.0
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step(rng.uniform(-1, 1, (B, n_robots, 3)))
+            t1 = time.perf_counter()
+            env.features(env.core.state, env._snapshot)
+            ft += time.perf_counter() - t1
+        step_t.append((time.perf_counter() - t0 - ft) / (steps * B))
+        feat_t.append(ft / (steps * B))
+    env.close()
+    return {"batch": B, "waypoint_features_us": 1e6 * statistics.median(feat_t),
+            "training_env_step_us": 1e6 * statistics.median(step_t)}
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=30_000, help="agent steps to learn per measurement")
     parser.add_argument("--processes", default="1,2", help="comma-separated process counts to measure")
     parser.add_argument("--scenario", default="open_field")
     parser.add_argument("--n-robots", type=int, default=3)
     parser.add_argument("--copies", type=int, default=4, help="env copies (VecEnv slots = copies x robots)")
+    parser.add_argument("--batched", type=int, nargs="*", default=[32],
+                        help="also measure batched worlds of these sizes (none: only the copy-by-copy path)")
     parser.add_argument("--start-method", default="forkserver", choices=["forkserver", "fork", "spawn"])
     parser.add_argument("--json", help="also write the results to this JSON file")
 
@@ -90,13 +129,25 @@ def run(args: argparse.Namespace) -> int:
     rows = []
     print(f"PPO training throughput: {args.scenario}, {args.n_robots} robots, {args.copies} env copies, "
           f"{args.steps} agent steps per row")
-    print(f"{'processes':>9} {'env steps/s':>12} {'agent steps/s':>14} {'wall s':>8}")
-    for p in procs:
-        r = measure(p, args.steps, args.scenario, args.n_robots, args.copies, args.start_method)
+    print(f"{'path':>8} {'copies':>6} {'processes':>9} {'env steps/s':>12} {'agent steps/s':>14} {'wall s':>8}")
+    wps: list[dict[str, Any]] = []
+    for b in args.batched or []:
+        w = measure_waypoints(b, args.scenario, args.n_robots)
+        print(f"batched waypoint features at B = {b}: {w['waypoint_features_us']:.1f} us per world-step "
+              f"(the whole training-env step: {w['training_env_step_us']:.1f} us per world-step)", flush=True)
+        wps.append(w)
+    runs = [(p, args.copies, False) for p in procs] + [(1, b, True) for b in (args.batched or [])]
+    for p, copies, batched in runs:
+        r = measure(p, args.steps, args.scenario, args.n_robots, copies, args.start_method, batched=batched)
         rows.append(r)
-        print(f"{p:>9d} {r['env_steps_per_s']:>12.1f} {r['agent_steps_per_s']:>14.1f} {r['wall_s']:>8.2f}")
+        print(f"{r['path']:>8} {copies:>6d} {p:>9d} {r['env_steps_per_s']:>12.1f} {r['agent_steps_per_s']:>14.1f} "
+              f"{r['wall_s']:>8.2f}", flush=True)
+    import os
+
+    print("load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     result = {"benchmark": "train", "scenario": args.scenario, "n_robots": args.n_robots, "steps": args.steps,
-              "python": platform.python_version(), "machine": platform.machine(), "rows": rows}
+              "python": platform.python_version(), "machine": platform.machine(), "rows": rows, "waypoints": wps,
+              "load_average": list(__import__("os").getloadavg())}
     if args.json:
         path = Path(args.json)
         path.parent.mkdir(parents=True, exist_ok=True)

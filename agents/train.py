@@ -89,6 +89,9 @@ DEFAULTS: dict[str, Any] = {
         "total_timesteps": 1_000_000,
         "n_copies": 4,
         "n_processes": 1,
+        # Step the env copies as one batch of worlds (agents.batched_training; same transitions as the
+        # copy-by-copy path, tests/test_batched_training.py); needs n_processes = 1.
+        "batched": True,
         "start_method": "forkserver",
         "seed": 0,
         "checkpoint_every": 50_000,
@@ -175,6 +178,10 @@ def _validate(cfg: dict[str, Any]) -> None:
     for key in ("total_timesteps", "n_copies", "n_processes", "checkpoint_every", "eval_every", "torch_threads"):
         need(isinstance(t[key], int) and t[key] >= (0 if key == "eval_every" else 1),
              f"train.{key} must be a positive integer, got {t[key]!r}")
+    need(isinstance(t["batched"], bool), f"train.batched must be true or false, got {t['batched']!r}")
+    need(not (t["batched"] and t["n_processes"] > 1),
+         f"train.batched steps every copy in one process; set train.n_processes = 1 (got {t['n_processes']}) "
+         "or train.batched = false")
     need(t["n_processes"] <= t["n_copies"], f"train.n_processes ({t['n_processes']}) must be <= train.n_copies ({t['n_copies']})")
     need(t["eval_episodes"] >= 1, f"train.eval_episodes must be >= 1, got {t['eval_episodes']!r}")
     need(t["start_method"] in ("forkserver", "fork", "spawn"),
@@ -247,7 +254,13 @@ def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = Non
     mix = cfg["env"]["mix"]
     scen = [mix[c % len(mix)] for c in range(t["n_copies"])] if mix else [_stage_scenario(cfg, stage)] * t["n_copies"]
     fns = [_EnvFactory(cfg, sc) for sc in scen]
-    venv = ParallelVecEnv(fns, n_processes=t["n_processes"], start_method=t["start_method"])
+    if t["batched"]:
+        from .batched_training import BatchedTrainingEnv
+        from .vec_env import BatchedVecEnv
+
+        venv = BatchedVecEnv(BatchedTrainingEnv([fn() for fn in fns]))
+    else:
+        venv = ParallelVecEnv(fns, n_processes=t["n_processes"], start_method=t["start_method"])
     venv = VecNormalize(venv, norm_obs=t["normalize_obs"], norm_reward=t["normalize_reward"],
                         gamma=cfg["ppo"]["gamma"], clip_obs=10.0)
     if seed is not None:
