@@ -112,8 +112,9 @@ class ObservationLayout:
                 d2[:, np.arange(n), np.arange(n)] = np.inf
                 m = min(k, n - 1)
                 order = np.argsort(d2, axis=2, kind="stable")[:, :, :m]
-                sx = np.take_along_axis(dx, order, axis=2)
-                sy = np.take_along_axis(dy, order, axis=2)
+                bi, ii = np.arange(B)[:, None, None], np.arange(n)[None, :, None]
+                sx = dx[bi, ii, order]
+                sy = dy[bi, ii, order]
                 block[:, :, :m, 0] = c[..., None] * sx + s[..., None] * sy
                 block[:, :, :m, 1] = -s[..., None] * sx + c[..., None] * sy
                 block[:, :, :m, 2] = 1.0

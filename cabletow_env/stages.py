@@ -87,6 +87,8 @@ class Worlds:
         self.lidar = BatchLidar([e._lidar for e in envs]) if self.lidar_on else None
         self.clearance = BatchClearance([e._clearance for e in envs])
         self._events: list[list] = [[] for _ in range(B)]
+        self._no_pen = np.full(B, np.nan)  # penetration not read (read-only; copied before a write)
+        self._running = np.full(B, "running", dtype=object)
         self.impulse = np.zeros(B)
         for b, env in enumerate(envs):
             self.load_env(b, env, rescene=False)
@@ -165,20 +167,25 @@ class Worlds:
         self._switches = np.count_nonzero(taut != self.taut, axis=1)
         self.taut = taut
         cl = self.clearance
-        # obstacles whose circumscribed circle is farther than a cable from a robot are skipped
-        near = cl.centre_gaps(st[:, :, :2]).min(axis=2)  # (B, n+1)
-        cand = (near[:, 1:] < l0 + 1e-6) & cl.has_obstacles[:, None]
-        crossing = np.where(cl.has_obstacles[:, None], False, self.crossing)
-        for b in np.flatnonzero(cand.any(axis=1)).tolist():
-            crossing[b] = self.worlds[b].cable_crossings(self.att[b], st[b, 1:, :2], cand[b])
-        self._new_crossings = np.count_nonzero(crossing & ~self.crossing, axis=1)
-        self.crossing = crossing
-        need = cl.has_obstacles & ((near - self.body_radius).min(axis=1) < m.min_clearance)
-        if need.any():
-            idx = np.flatnonzero(need)
-            d = cl.team(st, idx)
-            mc = m.min_clearance[idx]
-            m.min_clearance[idx] = np.where(d < mc, d, mc)
+        if cl.has_obstacles.any():  # worlds without obstacles keep their (all False) crossing flags
+            # obstacles whose circumscribed circle is farther than a cable from a robot are skipped
+            near = cl.centre_gaps(st[:, :, :2]).min(axis=2)  # (B, n+1)
+            cand = (near[:, 1:] < l0 + 1e-6) & cl.has_obstacles[:, None]
+            crossing = np.where(cl.has_obstacles[:, None], False, self.crossing)
+            any_cand = cand.any(axis=1)
+            if any_cand.any():
+                for b in np.flatnonzero(any_cand).tolist():
+                    crossing[b] = self.worlds[b].cable_crossings(self.att[b], st[b, 1:, :2], cand[b])
+            self._new_crossings = np.count_nonzero(crossing & ~self.crossing, axis=1)
+            self.crossing = crossing
+            need = cl.has_obstacles & ((near - self.body_radius).min(axis=1) < m.min_clearance)
+            if need.any():
+                idx = np.flatnonzero(need)
+                d = cl.team(st, idx)
+                mc = m.min_clearance[idx]
+                m.min_clearance[idx] = np.where(d < mc, d, mc)
+        else:
+            self._new_crossings = 0
         if self.lidar_on:
             self.lidar_ranges = self.lidar.scan(st)
 
@@ -214,16 +221,22 @@ class Worlds:
         st = self.state
         dist = np.hypot(st[:, 0, 0] - self.goal[:, 0], st[:, 0, 1] - self.goal[:, 1])
         code = np.zeros(self.B, dtype=np.int64)
-        nonfinite = ~np.isfinite(st).all(axis=(1, 2))
-        with np.errstate(invalid="ignore"):
-            fast = ~nonfinite & (np.abs(st[:, :, 3:5]).max(axis=(1, 2)) > term["max_speed"])
-        code[nonfinite] = BLOWUP_NONFINITE
-        code[fast] = BLOWUP_SPEED
-        pen = np.full(self.B, np.nan)
+        flat = st.reshape(self.B, -1)
+        # one test over all worlds first (the common case: none blew up), the per-world test only if needed
+        speed = np.abs(st[:, :, 3:5]).reshape(self.B, -1)
+        if not (np.isfinite(flat).all() and speed.max() <= term["max_speed"]):
+            nonfinite = ~np.isfinite(flat).all(axis=1)
+            with np.errstate(invalid="ignore"):
+                fast = ~nonfinite & (speed.max(axis=1) > term["max_speed"])
+            code[nonfinite] = BLOWUP_NONFINITE
+            code[fast] = BLOWUP_SPEED
+        pen = self._no_pen
         read = (code == BLOWUP_NONE) & ((n_events > 0) | (self.steps % 5 == 0))
-        for b in np.flatnonzero(read).tolist():
-            pen[b] = self.worlds[b].max_penetration()
-        code[read & (pen > term["max_penetration"])] = BLOWUP_PENETRATION
+        if read.any():
+            pen = pen.copy()
+            for b in np.flatnonzero(read).tolist():
+                pen[b] = self.worlds[b].max_penetration()
+            code[read & (pen > term["max_penetration"])] = BLOWUP_PENETRATION
         success = (code == BLOWUP_NONE) & (dist <= self.goal_tol)
         return code, pen, dist, success
 
@@ -264,12 +277,15 @@ class Worlds:
         if term["on_collision"]:
             ended |= n_events > 0
         truncated = ~ended & (self.steps >= self.max_cycles)
-        end_reason = np.full(self.B, "running", dtype=object)
-        for b in np.flatnonzero(ended | truncated).tolist():
-            end_reason[b] = self._end_reason(int(code[b]), float(pen[b]), bool(success[b]), bool(truncated[b]))
-            m.end_reason[b] = end_reason[b]
-        m.success |= success
-        m.time_to_goal[success] = m.time[success]
+        end_reason = self._running
+        done = ended | truncated
+        if done.any():
+            end_reason = end_reason.copy()
+            for b in np.flatnonzero(done).tolist():
+                end_reason[b] = self._end_reason(int(code[b]), float(pen[b]), bool(success[b]), bool(truncated[b]))
+                m.end_reason[b] = end_reason[b]
+            m.success |= success
+            m.time_to_goal[success] = m.time[success]
         obs = self.observe(sanitize=bool(blowup.any()))
         return StepOutput(obs, r, ended, truncated, collided, end_reason)
 
