@@ -9,8 +9,9 @@ with their ratio (env step time / bare physics time).
 
 With ``--batch B1 B2 ...`` it measures :class:`~cabletow_env.batched.BatchedCableTowEnv` instead: for
 each batch size ``B``, team size and LiDAR setting, ``B`` worlds (seeds 0..B-1) are stepped together
-with random actions in [-1, 1] (autoresetting), and ``B`` more worlds of the same seeds are stepped bare
-(their constant commands set once, then ``substeps`` ``space.step`` calls each) in alternating rounds.
+with random actions in [-1, 1] (autoresetting); in alternating rounds the same ``B`` worlds are stepped
+bare (``substeps`` ``space.step`` calls each, the last batched step's commands kept), so both see the
+same contacts.
 Rows: ``world_steps_per_s`` (B x batched steps per second), ``bare_physics_us`` (bare physics per world
 step), ``batched_us`` (batched step per world step) and ``ratio`` (batched_us / bare_physics_us), medians
 of the rounds.
@@ -77,33 +78,12 @@ def bench_env(scenario: str, n: int, lidar: bool, steps: int, rounds: int) -> di
             "env_steps_per_s": 1.0 / e, "bare_steps_per_s": 1.0 / b, "ratio_median": statistics.median(ratios)}
 
 
-def _bare_worlds(scenario: str, n: int, lidar: bool, B: int):
-    """B worlds (seeds 0..B-1) with the constant command of :func:`bench_env` set once."""
-    out = []
-    for b in range(B):
-        env = _make(scenario, n, lidar) if b == 0 else None
-        if env is None:
-            from . import cabletow_v0
-
-            env = cabletow_v0.parallel_env(scenario=scenario, n_robots=n, lidar=lidar, max_cycles=10**9)
-            env.reset(seed=b)
-        w = env.world
-        st = w.body_state()
-        cmd = np.array([0.3, 0.0, 0.1]) * np.array(env.params.robot.action_scale)
-        c, s = np.cos(st[1:, 2]), np.sin(st[1:, 2])
-        w.command(np.column_stack((c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1])), np.full(n, cmd[2]),
-                  np.zeros(n))
-        out.append(w)
-    return out
-
-
 def bench_batched(scenario: str, n: int, lidar: bool, B: int, steps: int, rounds: int) -> dict:
     """Batched worlds against the bare physics of B worlds of the same seeds (see the module docstring)."""
     from .batched import BatchedCableTowEnv
 
     env = BatchedCableTowEnv(B, scenario=scenario, n_robots=n, lidar=lidar)
     env.reset(seed=0)
-    bare = _bare_worlds(scenario, n, lidar, B)
     k = env.envs[0].params.substeps
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1.0, 1.0, (64, B, n, 3))
@@ -114,6 +94,7 @@ def bench_batched(scenario: str, n: int, lidar: bool, B: int, steps: int, rounds
         for t in range(steps):
             env.step(acts[t % 64])
         bat_t.append((time.perf_counter() - t0) / (steps * B))
+        bare = env.core.worlds  # the batch's own worlds (a reset may have replaced some), last commands kept
         t0 = time.perf_counter()
         for _ in range(steps):
             for w in bare:
