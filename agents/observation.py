@@ -155,8 +155,10 @@ class WaypointFeatures:
         return np.asarray(path, dtype=float)
 
     def reset(self, snap: Any) -> None:
-        """Plan a fresh path for a new episode (a new planner: results never depend on earlier episodes)."""
-        self.planner = GlobalPlanner(**self._planner_kwargs)
+        """Plan a fresh path for a new episode.  The planner forgets its path; it keeps its grid and
+        heuristic caches, which are functions of the scene (obstacles, bounds, load size, goal) alone, so
+        the result never depends on earlier episodes, and a repeated scene skips rebuilding them."""
+        self.planner.forget_path()
         self.path = None
         self.path = self._plan(snap)
 

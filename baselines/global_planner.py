@@ -162,6 +162,7 @@ class GlobalPlanner:
         self._grid_key: Any = None
         self._hard: np.ndarray | None = None  # (T, W, H) bool: bare footprint collides
         self._soft: np.ndarray | None = None  # (T, W, H) bool: grown footprint collides
+        self._h2d_cache: dict[Any, np.ndarray] = {}  # A* heuristic per goal cell, for the current grid
         self._origin = np.zeros(2)
         self._path_key: Any = None
         self._path: np.ndarray | None = None
@@ -205,6 +206,7 @@ class GlobalPlanner:
                     cs = convex_hull((np.asarray(obs, float)[:, None, :] + foot[None, :, :]).reshape(-1, 2))
                     self._rasterize(cs, xs, ys, out)
         self._hard, self._soft = hard, soft
+        self._h2d_cache = {}
 
     def _rasterize(self, poly: np.ndarray, xs: np.ndarray, ys: np.ndarray, out: np.ndarray) -> None:
         """Mark cells whose centre lies in the convex polygon (strictly inside, small tolerance)."""
@@ -296,11 +298,17 @@ class GlobalPlanner:
         # into a cell costing the least the 3-D search can pay there (x margin_cost only if the
         # cell is in the margin for every heading), no turning: a lower bound of the 3-D cost, so
         # admissible and consistent, and far better informed than the straight line around walls.
-        free2d = ~hard.all(axis=0)
-        if start_hard:
-            free2d[si, sj] = True
-        weight = np.where(soft.all(axis=0), mc, 1.0)
-        h2d = _grid_distance(free2d, gi, gj, r, weight)
+        # It depends only on the grid, the goal cell and (when the start collides) the start cell, so it
+        # is cached per grid: a new episode or a replan toward the same goal reuses it (one Dijkstra over
+        # the grid costs about as much as the A* search itself).
+        h_key = (gi, gj, (si, sj) if start_hard else None)
+        h2d = self._h2d_cache.get(h_key)
+        if h2d is None:
+            free2d = ~hard.all(axis=0)
+            if start_hard:
+                free2d[si, sj] = True
+            weight = np.where(soft.all(axis=0), mc, 1.0)
+            h2d = self._h2d_cache[h_key] = _grid_distance(free2d, gi, gj, r, weight)
         if not np.isfinite(h2d[si, sj]):
             raise NoPathError(
                 f"no collision-free path for the load from ({start[0]:.2f}, {start[1]:.2f}) to "

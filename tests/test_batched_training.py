@@ -117,3 +117,22 @@ def test_waypoint_lookup_by_hand():
     f = waypoint_features_batch(paths, nseg, state, 4, 1.0, 6.0)
     want = np.array([[0.0, -1.5], [0.5, -2.0], [1.5, -2.0], [2.0, -2.0]]).ravel()
     np.testing.assert_allclose(f[0, 0], want, atol=1e-6)
+
+
+def test_a_new_episode_in_the_same_scene_reuses_the_heuristic_and_plans_the_same_path(monkeypatch):
+    import baselines.global_planner as gp
+
+    calls = []
+    real = gp._grid_distance
+    monkeypatch.setattr(gp, "_grid_distance", lambda *a: calls.append(1) or real(*a))
+    env = cabletow_v0.parallel_env(scenario="cluttered", n_robots=3)
+    f = WaypointFeatures()
+    paths = []
+    for seed in (0, 1):  # the same obstacles and goal, another start pose
+        env.reset(seed=seed)
+        f.reset(env.snapshot())
+        paths.append(f.path)
+    assert len(calls) == 1  # one Dijkstra for both episodes
+    fresh = gp.GlobalPlanner(replan_distance=1.0).plan(env.snapshot())  # seed 1's scene, new planner
+    np.testing.assert_array_equal(paths[1], fresh)
+    assert len(calls) == 2
