@@ -169,6 +169,17 @@ class BatchedCableTowEnv:
     def episode_metrics(self, b: int) -> dict[str, Any]:
         return self.core.metrics.as_dict(b)
 
+    # per-world calls (what an SB3 adapter forwards for the slots it owns)
+    def env_method(self, name: str, args: tuple, kwargs: dict, worlds: Sequence[int]) -> list[Any]:
+        return [getattr(self.envs[b], name)(*args, **kwargs) for b in worlds]
+
+    def get_attr(self, name: str, worlds: Sequence[int]) -> list[Any]:
+        return [getattr(self.envs[b], name) for b in worlds]
+
+    def set_attr(self, name: str, value: Any, worlds: Sequence[int]) -> None:
+        for b in worlds:
+            setattr(self.envs[b], name, value)
+
     def close(self) -> None:
         for e in self.envs:
             e.close()

@@ -5,7 +5,7 @@
     cabletow scenarios
     cabletow run   --policy NAME --scenario S [--n-robots N] [--load L] [--seed K] [--video PATH] [--plot PATH] [--json PATH]
     cabletow eval  --policy NAME [NAME ...] --scenario S [S ...] [--n-robots N] --episodes E --seed K [--json PATH] [--plot PATH]
-    cabletow bench env [--json PATH]
+    cabletow bench env [--batch B ...] [--json PATH]
     cabletow bench planner ...          (baselines.bench_planner)
     cabletow bench train ...            (agents.bench_train)
     cabletow train --config FILE [--set key=value ...] [--resume RUN_DIR]

@@ -125,3 +125,26 @@ def test_centralized_vector_env_flattens_the_team():
     assert list(trunc) == [True, True] and infos["final_obs"].shape == (2, 3 * d)
     with pytest.raises(ValueError, match=r"shape \(2, 9\)"):
         venv.step(np.zeros((2, 3, 3)))
+
+
+def test_sb3_adapter_on_batched_worlds_seeds_slots_and_flags_time_limits():
+    """2 worlds x 3 robots = 6 slots; seed(5) gives slot i seed 5 + i and world 1 the seed of slot 3, i.e. 8.
+    With max_cycles = 3 the third step truncates: TimeLimit.truncated and the terminal observation."""
+    from agents.vec_env import BatchedVecEnv
+
+    venv = BatchedVecEnv(BatchedCableTowEnv(2, scenario="open_field", n_robots=3, lidar=False, max_cycles=3))
+    venv.seed(5)
+    obs = venv.reset()
+    single = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, lidar=False, max_cycles=3)
+    o, _ = single.reset(seed=8)
+    np.testing.assert_array_equal(obs[3:6], np.stack([o[a] for a in single.possible_agents]))
+    for _ in range(2):
+        single.step({a: np.zeros(3) for a in single.possible_agents})
+        _, _, done, infos = venv.step(np.zeros((6, 3)))
+        assert not done.any() and not any(infos)
+    o, *_ = single.step({a: np.zeros(3) for a in single.possible_agents})
+    _, rew, done, infos = venv.step(np.zeros((6, 3)))
+    assert done.all() and rew.dtype == np.float32
+    assert all(i["TimeLimit.truncated"] and i["episode"]["l"] == 3 and i["is_success"] is False for i in infos)
+    np.testing.assert_array_equal(infos[4]["terminal_observation"], o["robot_1"])
+    assert venv.get_attr("max_cycles", indices=[0, 5]) == [3, 3]
