@@ -6,6 +6,15 @@ metrics, infos), the other by calling ``space.step(dt)`` ``substeps`` times per
 step with the same constant commands set once.  The two are timed in
 alternating rounds in one process and the medians of the rounds are reported,
 with their ratio (env step time / bare physics time).
+
+With ``--batch B1 B2 ...`` it measures :class:`~cabletow_env.batched.BatchedCableTowEnv` instead: for
+each batch size ``B``, team size and LiDAR setting, ``B`` worlds (seeds 0..B-1) are stepped together
+with random actions in [-1, 1] (autoresetting); in alternating rounds the same ``B`` worlds are stepped
+bare (``substeps`` ``space.step`` calls each, the last batched step's commands kept), so both see the
+same contacts.
+Rows: ``world_steps_per_s`` (B x batched steps per second), ``bare_physics_us`` (bare physics per world
+step), ``batched_us`` (batched step per world step) and ``ratio`` (batched_us / bare_physics_us), medians
+of the rounds.
 """
 
 from __future__ import annotations
@@ -29,6 +38,9 @@ def add_arguments(p) -> None:
     p.add_argument("--json", default=None)
     p.add_argument("--obstacles", type=int, default=None, metavar="N",
                    help="instead: a world of N boxes; prints reset time, step time and peak memory")
+    p.add_argument("--batch", type=int, nargs="+", default=None,
+                   help="batch sizes: measure the batched worlds (BatchedCableTowEnv) instead of single envs")
+    p.add_argument("--lidar", choices=["off", "on", "both"], default="both", help="LiDAR settings (with --batch)")
 
 
 def _make(scenario: str, n: int, lidar: bool):
@@ -66,6 +78,63 @@ def bench_env(scenario: str, n: int, lidar: bool, steps: int, rounds: int) -> di
     ratios = [x / y for x, y in zip(env_t, bare_t)]
     return {"n_robots": n, "lidar": lidar, "substeps": k, "env_step_us": 1e6 * e, "bare_physics_us": 1e6 * b,
             "env_steps_per_s": 1.0 / e, "bare_steps_per_s": 1.0 / b, "ratio_median": statistics.median(ratios)}
+
+
+def bench_batched(scenario: str, n: int, lidar: bool, B: int, steps: int, rounds: int) -> dict:
+    """Batched worlds against the bare physics of B worlds of the same seeds (see the module docstring)."""
+    from .batched import BatchedCableTowEnv
+
+    env = BatchedCableTowEnv(B, scenario=scenario, n_robots=n, lidar=lidar)
+    env.reset(seed=0)
+    k = env.envs[0].params.substeps
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1.0, 1.0, (64, B, n, 3))
+    steps = max(4, steps // B)  # batched steps per round: about the same number of world-steps for every B
+    bat_t, bare_t = [], []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for t in range(steps):
+            env.step(acts[t % 64])
+        bat_t.append((time.perf_counter() - t0) / (steps * B))
+        bare = env.core.worlds  # the batch's own worlds (a reset may have replaced some), last commands kept
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            for w in bare:
+                space, dt = w.space, w.dt
+                for _ in range(k):
+                    space.step(dt)
+        bare_t.append((time.perf_counter() - t0) / (steps * B))
+    e, b = statistics.median(bat_t), statistics.median(bare_t)
+    return {"batch": B, "n_robots": n, "lidar": lidar, "scenario": scenario, "world_steps_per_s": 1.0 / e,
+            "batched_us": 1e6 * e, "bare_physics_us": 1e6 * b,
+            "ratio": statistics.median([x / y for x, y in zip(bat_t, bare_t)])}
+
+
+def run_batched(args) -> int:
+    import os
+
+    lids = {"off": [False], "on": [True], "both": [False, True]}[args.lidar]
+    rows = []
+    for n in args.n:
+        for lid in lids:
+            for B in args.batch:
+                r = bench_batched(args.scenario, n, lid, B, args.steps, args.rounds)
+                rows.append(r)
+                print(json.dumps({k: (round(v, 2) if isinstance(v, float) else v) for k, v in r.items()}), flush=True)
+    load = os.getloadavg()
+    print(f"scenario {args.scenario}, {args.rounds} rounds, medians; one process; load average "
+          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    print("| B | n | lidar | world steps/s | batched (us/world-step) | bare physics (us) | ratio |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['batch']} | {r['n_robots']} | {'on' if r['lidar'] else 'off'} | {r['world_steps_per_s']:.0f} | "
+              f"{r['batched_us']:.1f} | {r['bare_physics_us']:.1f} | {r['ratio']:.2f} |")
+    if args.json:
+        p = Path(args.json)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps({"scenario": args.scenario, "rows": rows, "load_average": load}, indent=2))
+        print(f"wrote {p}")
+    return 0
 
 
 def bench_lidar_vs_pymunk(scenario: str, n: int, rounds: int, reps: int = 200) -> dict:
@@ -169,6 +238,11 @@ def run(args) -> int:
             p.write_text(json.dumps({"obstacles": args.obstacles, "rows": rows}, indent=2))
             print(f"wrote {p}")
         return 0
+    if getattr(args, "batch", None):
+        if any(b < 1 for b in args.batch):
+            print(f"error: --batch sizes must be >= 1, got {args.batch}")
+            return 2
+        return run_batched(args)
 
     rows = []
     combos = [(n, lid) for n in args.n for lid in (False, True)]

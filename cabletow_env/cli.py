@@ -5,7 +5,7 @@
     cabletow scenarios
     cabletow run   --policy NAME --scenario S [--n-robots N] [--load L] [--seed K] [--video PATH] [--plot PATH] [--json PATH]
     cabletow eval  --policy NAME [NAME ...] --scenario S [S ...] [--n-robots N] --episodes E --seed K [--json PATH] [--plot PATH]
-    cabletow bench env [--json PATH]
+    cabletow bench env [--batch B ...] [--obstacles N] [--json PATH]
     cabletow report run|tables|check|list [JOB ...]   (configs/results.yaml -> docs/results, README tables)
     cabletow bench planner ...          (provided by baselines.bench_planner)
     cabletow bench train ...            (provided by agents.bench_train)

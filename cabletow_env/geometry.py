@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-__all__ = ["Clearance", "wrap_angle", "box_polygon", "convex_hull", "polygon_halfplanes", "polygons_overlap"]
+__all__ = ["Clearance", "BatchClearance", "wrap_angle", "box_polygon", "convex_hull", "polygon_halfplanes", "polygons_overlap"]
 
 
 def wrap_angle(a):
@@ -76,6 +76,10 @@ def polygons_overlap(p: np.ndarray, q: np.ndarray, tol: float = 1e-9) -> bool:
             if sp.max() <= sq.min() + tol or sq.max() <= sp.min() + tol:
                 return False
     return True
+
+
+# padding for worlds with fewer obstacles than the largest scene of a batch: far away, so never the nearest
+_FAR = 1.0e6
 
 
 class Clearance:
@@ -178,3 +182,61 @@ class Clearance:
             if best <= rest:
                 return best
             k *= 4
+
+
+class BatchClearance:
+    """:class:`Clearance` of ``B`` worlds with the same team; each world keeps its own obstacles, padded to
+    the largest count with far-away ones (``_FAR``), which are never the nearest, so every world's result is
+    the one its own :class:`Clearance` gives.  ``has_obstacles[b]`` is False for a world without obstacles."""
+
+    def __init__(self, clearances: list[Clearance]):
+        self.items = list(clearances)
+        self.proto = next((c for c in self.items if not c.empty and hasattr(c, "_lx")), None)
+        self._pad()
+
+    def _pad(self) -> None:
+        B = len(self.items)
+        nv = max([len(c.obs_verts) for c in self.items if not c.empty] or [1])
+        no = max([len(c.centres) for c in self.items if not c.empty] or [1])
+        self.verts = np.full((B, nv, 2), _FAR)
+        self.edges = np.zeros((B, nv, 2))
+        self.edges[:, :, 0] = 1.0
+        self.centres = np.full((B, no, 2), _FAR)
+        self.radii = np.zeros((B, no))
+        self.has_obstacles = np.zeros(B, dtype=bool)
+        for b, c in enumerate(self.items):
+            self._fill(b, c)
+
+    def _fill(self, b: int, c: Clearance) -> None:
+        self.verts[b], self.edges[b] = _FAR, (1.0, 0.0)
+        self.centres[b], self.radii[b] = _FAR, 0.0
+        self.has_obstacles[b] = not c.empty
+        if c.empty:
+            return
+        if self.proto is None:
+            self.proto = c
+        k, o = len(c.obs_verts), len(c.centres)
+        self.verts[b, :k], self.edges[b, :k] = c.obs_verts, c.obs_edges
+        self.centres[b, :o], self.radii[b, :o] = c.centres, c.radii
+
+    def set_world(self, b: int, c: Clearance) -> None:
+        self.items[b] = c
+        if not c.empty and (len(c.obs_verts) > self.verts.shape[1] or len(c.centres) > self.centres.shape[1]):
+            self._pad()
+        else:
+            self._fill(b, c)
+
+    def centre_gaps(self, centres: np.ndarray) -> np.ndarray:
+        """Distance (B, m, O) from each point (B, m, 2) to each obstacle's circumscribed circle."""
+        dx = centres[:, :, None, 0] - self.centres[:, None, :, 0]
+        dy = centres[:, :, None, 1] - self.centres[:, None, :, 1]
+        return np.sqrt(dx * dx + dy * dy) - self.radii[:, None, :]
+
+    def team(self, states: np.ndarray, worlds: np.ndarray) -> np.ndarray:
+        """Team clearance (len(worlds),) of the given worlds (indices) from their body states (B, m, 6).
+
+        One :meth:`Clearance.team` per world: it measures only the obstacles near the team, so the cost
+        follows the obstacles near each team rather than all vertex pairs of the padded batch (a
+        2,000-box world would need an (8,000 x 8,000) array per world).  The env asks for it only when
+        a body's circle bound comes below the clearance seen so far, so the loop is rare."""
+        return np.array([self.items[int(b)].team(states[int(b)]) for b in np.atleast_1d(worlds)], dtype=float)

@@ -55,6 +55,11 @@ _FIELDS = (batch.BodyFields.BODY_ID | batch.BodyFields.POSITION | batch.BodyFiel
            | batch.BodyFields.VELOCITY | batch.BodyFields.ANGULAR_VELOCITY)
 
 
+def traction_caps(rp, speeds: np.ndarray) -> np.ndarray:
+    """Drive force caps (N) at the robots' speeds, any shape: :meth:`RobotParams.traction`, the one envelope."""
+    return np.asarray(rp.traction(np.asarray(speeds, dtype=float)), dtype=float)
+
+
 class World:
     """One pymunk space holding the team, the load and the obstacles."""
 
@@ -154,6 +159,11 @@ class World:
         self._cols = {f: self._layout[f][0] for f in (batch.BodyFields.POSITION, batch.BodyFields.ANGLE,
                                                        batch.BodyFields.VELOCITY,
                                                        batch.BodyFields.ANGULAR_VELOCITY)}
+        c = self._cols
+        p, v = c[batch.BodyFields.POSITION], c[batch.BodyFields.VELOCITY]
+        # (n+1, 6) indices of [x, y, theta, vx, vy, omega] of [load, robot_0, ...] in the flat float buffer
+        cols = np.array([p, p + 1, c[batch.BodyFields.ANGLE], v, v + 1, c[batch.BodyFields.ANGULAR_VELOCITY]])
+        self._flat_index = self._rows[:, None] * self._stride + cols[None, :]
         self.tension = np.zeros(self.n)
         self._obstacle_query_filter = pymunk.ShapeFilter(mask=CAT_OBSTACLE)
         # Direct Chipmunk calls for the per-step setters and getters: pymunk's property setters cost
@@ -188,8 +198,12 @@ class World:
     # --- stepping ---
     def command(self, v_world: np.ndarray, yaw_rate: np.ndarray, speeds: np.ndarray) -> None:
         """Set each robot's velocity target (world frame) and its traction cap for this policy step."""
-        caps = self.params.robot.traction(np.asarray(speeds, dtype=float)).tolist()
-        vx, vy, w = v_world[:, 0].tolist(), v_world[:, 1].tolist(), np.asarray(yaw_rate, dtype=float).tolist()
+        caps = traction_caps(self.params.robot, speeds)
+        self.set_commands(v_world[:, 0].tolist(), v_world[:, 1].tolist(),
+                          np.asarray(yaw_rate, dtype=float).tolist(), caps.tolist())
+
+    def set_commands(self, vx: list, vy: list, w: list, caps: list) -> None:
+        """Set the control bodies' velocities (world frame) and yaw rates and the drives' force caps (lists of n)."""
         if self._cp is not None:
             set_v, set_w, set_f = self._cp.cpBodySetVelocity, self._cp.cpBodySetAngularVelocity, \
                 self._cp.cpConstraintSetMaxForce
@@ -244,12 +258,7 @@ class World:
         buf = self._buf
         buf.clear()
         batch.get_space_bodies(self.space, _FIELDS, buf)
-        f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, self._stride)[self._rows]
-        c = self._cols
-        p = c[batch.BodyFields.POSITION]
-        v = c[batch.BodyFields.VELOCITY]
-        return np.column_stack((f[:, p], f[:, p + 1], f[:, c[batch.BodyFields.ANGLE]], f[:, v], f[:, v + 1],
-                                f[:, c[batch.BodyFields.ANGULAR_VELOCITY]]))
+        return np.frombuffer(buf.float_buf(), dtype=np.float64)[self._flat_index]
 
     def max_penetration(self) -> float:
         """Deepest contact penetration (m) in the last physics substep (0 if none)."""
