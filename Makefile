@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow mutation install clean bench
+.PHONY: demo test test-slow mutation install clean bench results
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,10 @@ mutation: $(VENV)/.mutation
 	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg timeout $(MUTATION_TIMEOUT) $(VENV)/bin/mutmut run --max-children 1 \
 		|| test $$? -eq 124
 	$(VENV)/bin/mutmut results
+
+# every published result: the jobs of configs/results.yaml (docs/results/*.json, figures), then the README tables
+results: $(STAMP)
+	SDL_VIDEODRIVER=dummy $(VENV)/bin/cabletow report run
 
 bench: $(STAMP)
 	$(VENV)/bin/cabletow bench env --json runs/bench/env.json
