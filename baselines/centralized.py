@@ -27,20 +27,32 @@ attachment's outward direction ``alpha_i = atan2(a_i)`` in the load frame, so
 
 *Dynamics* (eqs. 1-3), collocated with the trapezoidal rule (9d)::
 
-    m_l r_l''     = sum_i T_i e_ri - mu_tan m_l g  v_l / sqrt(|v_l|^2 + eps_v^2)
-    I_l theta_l'' = sum_i (R a_i) x T_i e_ri - mu_tor m_l g tanh(omega_l / eps_w)
+    m_l r_l''     = sum_i T_i e_ri + f            (f: ground friction, |f| <= F_c = mu_tan m_l g)
+    I_l theta_l'' = sum_i (R a_i) x T_i e_ri + t_f  (|t_f| <= T_c = mu_tor m_l g)
     m_r r_ri''    = u_i - T_i e_ri
 
-The sign functions of the friction terms are SMOOTHED as written
-(``friction_eps_v`` = 0.03 m/s, ``friction_eps_w`` = 0.3 rad/s by default).
-Consequence: the model has no stiction, a pull ``F`` below the Coulomb limit
-``F_c = mu_tan m_l g`` makes the load creep at ``eps_v F / sqrt(F_c^2 - F^2)``
-(the simulator's friction joint holds it still).  With the former 0.1 m/s a lone robot pulling 17 N
-on the heavy load (F_c = 24.5 N) crept it at 0.1 m/s in the plan: at the narrow gap the planner chose
-"two cables taut" but let one of them carry no tension, the real load did not move, and the team
-stalled for the rest of the episode (seed 0 with ``warm_max_mismatch`` 0.3).  With 0.03 m/s that pull
-creeps it at 0.03 m/s, which no longer pays (narrow_gap seed 0 passed again).  0.03 took about as many
-IPOPT iterations as 0.1 in ``bench planner`` (median 15-16 at n = 3); 0.01 made seed 4 fail.
+*Friction* (``friction="coulomb"``, the default; not the paper's smoothed sign): stick/slip is exact up to
+``friction_comp``.  The load's velocities use a time-stepping scheme (Stewart-Trinkle / Anitescu-Potra):
+over interval k the cable force is the trapezoid mean ``F_k+1/2`` and the friction ``f_k`` a decision
+variable, with::
+
+    v_k+1 = v_k + dt (F_k+1/2 + f_k) / m_l,      |f_k| <= F_c,
+    v_k+1 = -gamma_k f_k / F_c,   gamma_k >= 0,   gamma_k (1 - |f_k|^2 / F_c^2) <= friction_comp
+
+(and the same for the spin with ``t_f``, ``T_c``, ``gamma_w``).  Friction opposes the velocity at the END of
+the interval, and the load slides (``gamma > 0``) only with the friction at its limit.  Hence: from rest a
+pull ``|F| <= F_c`` leaves the load at rest (any ``v_k+1 != 0`` would need ``m |v_k+1| = dt (F.v^ - F_c) < 0``);
+a pull above accelerates it at exactly ``(|F| - F_c) / m``; a load coasting with no pull stops within the
+interval as Coulomb friction stops it.  The relaxation bounds creep by ``friction_comp r / (1 - r^2)`` at
+``r = |F| / F_c`` (1e-4 m/s: 0.7 mm/s at 22.9 N on the heavy load's 24.5 N).  Positions stay trapezoidal.
+
+``friction="smooth"`` instead writes ``f = -F_c v / sqrt(|v|^2 + eps_v^2)`` and ``t_f = -T_c tanh(omega /
+eps_w)`` into the trapezoidal dynamics (``friction_eps_v`` 0.03 m/s, ``friction_eps_w`` 0.3 rad/s).  That
+model has no stiction: a pull ``F < F_c`` creeps the load at ``eps_v F / sqrt(F_c^2 - F^2)`` (22.9 N on the
+heavy load: 0.08 m/s), while the simulator's friction joint holds it still.  At narrow_gap seed 1 the team
+held a side robot pulling 70 degrees off the motion for 45 s while every plan predicted 0.3-0.4 m of
+progress.  (Judging each plan afterwards by a replay with exact friction did not help: from rest every
+mode's plan leaned on creep while its tensions built up, so every mode scored alike.)
 
 *Limits.*  (9b) robot speed ``|v_ri| <= v_sagittal_max``, ``theta_i`` in
 [-90, 90] deg, ``l_i in [cable.min_length, cable.length]``; the load and the
@@ -53,7 +65,8 @@ defaults to 0).  Tensions ``0 <= T_i <= tension_max`` (default ``2 f_stall``).
 *Modes* (9e): slack ``T_i = 0, l_i <= l0``; taut ``T_i >= 0, l_i = l0``.  A mode
 whose taut robots together pull less than the load's Coulomb friction
 (``sum f_stall < mu_tan m_l g``) also fixes the load's velocity at zero: it
-cannot move, whatever the smoothed friction model would say.  The
+cannot move (the Coulomb model says so too; the bounds make that solve cheaper, and they keep the
+smooth model honest).  The
 mode only changes variable bounds (``T``) and constraint bounds (``l_i^2``),
 so ONE built ``nlpsol`` serves every mode, cold and warm starts alike.  ``modes="complementarity"``
 builds the paper's comparison baseline instead: every cable free, with the
@@ -117,13 +130,6 @@ current state: a plan the team did not follow is a worse start than the cold gue
 Session-3 runs of ``bench planner --n 3`` one after another: always warm 0.30-0.50 s (eps_v 0.1) and
 0.51-0.54 s (eps_v 0.03); gated at 0.3, 0.21-0.27 s and 0.18-0.22 s (medians of 10 replans).  (In session 2 it made the team stall at the narrow gap; the cause was the
 friction creep described above, not the warm start.)
-
-*Creep*: however small ``eps_v``, a pull just below ``F_c`` creeps in the model (at 22.9 N on the
-heavy load's 24.5 N, 0.08 m/s with 0.03 m/s).  At narrow_gap seed 1 the team held a side robot pulling
-70 degrees off the motion for 45 s while every plan predicted 0.3-0.4 m of progress.  Tried and
-reverted: judging each plan by a replay of its cable forces with exact Coulomb friction (metric (12)
-plus the lost goal progress).  From rest every mode's plan, all-taut included, leans on creep while its
-tensions build up, so every mode scored alike and the team never started (seed 1, t = 0).
 
 *Tautening* (not in the paper): (9e) holds a taut cable at ``l0`` over the whole horizon.  For a cable that
 is slack now, the soft initial condition then "moves" the robot out to ``l0`` at knot 0 for a price
@@ -191,7 +197,10 @@ class CentralizedConfig:
     w_vel: Q_x on all velocities.  w_u: R.  w_tension: Q_t.  w_length: weight of (l0 - l_i)^2.
     w_slack: K on the collision slacks eps^2.  w_progress: stage goal tracking (0 = the paper's cost).
     switch_penalty: metric penalty per cable whose mode differs from the previous best.
-    friction_eps_v (m/s), friction_eps_w (rad/s): smoothing of the friction sign functions.
+    friction: "coulomb" (exact stick/slip, time-stepping with a complementarity per interval; see "Friction") or
+        "smooth" (the sign functions smoothed with friction_eps_v / friction_eps_w: no stiction, a pull below the
+        limit creeps the load).  friction_comp: relaxation s of the stick/slip complementarity (m/s).
+    friction_eps_v (m/s), friction_eps_w (rad/s): smoothing of the friction sign functions (friction="smooth").
     traction_envelope: bound |u_i| by the force-speed envelope (else by f_stall).  u_extra_accel: m/s^2 added to the bound (times m_r).
     tension_max_factor: T_i <= factor * f_stall.  omega_max: bound on the load's yaw rate (rad/s).
     bounds_margin: m kept from the world bounds by the robots (the load centre keeps at least its half-diagonal + 5 cm).
@@ -244,6 +253,10 @@ class CentralizedConfig:
     w_slack: float = 1e4
     w_progress: float = 0.0
     switch_penalty: float = 0.5
+    friction: str = "coulomb"
+    friction_comp: float = 1e-4
+    friction_delta: float = 0.02
+    friction_spin: str = "coulomb"
     friction_eps_v: float = 0.03
     friction_eps_w: float = 0.3
     traction_envelope: bool = True
@@ -293,6 +306,8 @@ class CentralizedConfig:
             ("modes", self.modes in ("enumerate", "complementarity"), "'enumerate' or 'complementarity'"),
             ("team_polygon", self.team_polygon in ("fan", "hull"), "'fan' or 'hull'"),
             ("warm_shift", self.warm_shift in ("interpolate", "knot"), "'interpolate' or 'knot'"),
+            ("friction", self.friction in ("coulomb", "prox", "smooth"), "'coulomb', 'prox' or 'smooth'"),
+            ("friction_spin", self.friction_spin in ("coulomb", "smooth"), "'coulomb' or 'smooth'"),
             ("mode_budget", self.mode_budget >= 1, "an integer >= 1"),
             ("workers", self.workers >= 1, "an integer >= 1"),
             ("max_iter", self.max_iter >= 1, "an integer >= 1"),
@@ -304,7 +319,7 @@ class CentralizedConfig:
         for f in dataclasses.fields(self):
             if f.name.startswith(("w_", "d_")) or f.name in ("switch_penalty", "u_extra_accel", "bounds_margin", "min_progress", "relax_eps"):
                 checks.append((f.name, getattr(self, f.name) >= 0, ">= 0"))
-            if f.name in ("friction_eps_v", "friction_eps_w", "tension_max_factor", "omega_max", "obstacle_radius",
+            if f.name in ("friction_eps_v", "friction_eps_w", "friction_comp", "friction_delta", "tension_max_factor", "omega_max", "obstacle_radius",
                           "tol", "acceptable_tol", "feasibility_tol", "mu_init", "bound_push",
                           "complementarity_max_time"):
                 checks.append((f.name, getattr(self, f.name) > 0, "> 0"))
@@ -497,10 +512,18 @@ class CentralNLP:
         self.neighbour_pairs = neighbour_pairs(self.att)
         S = len(self.shapes)
         self.n_dual_obs = (E + 4 + 1) + S * (E + 1)
-        self.nk = self.nx + 3 * n + M * self.n_dual_obs
+        self.coulomb = cfg.friction == "coulomb"
+        self.prox = cfg.friction == "prox"
+        # per knot k < N-1, the friction of interval k: force (2), slide rate gamma (m/s), torque, spin rate gamma_w
+        self.spin_coulomb = self.coulomb and cfg.friction_spin == "coulomb"
+        self.n_fric = (5 if self.spin_coulomb else 3) if self.coulomb else 0
+        self.fric0 = self.nx + 3 * n + M * self.n_dual_obs  # first friction column of a knot block
+        self.nk = self.fric0 + self.n_fric
         self.nw = N * self.nk
         lp, rp, cp = params.load, params.robot, params.cable
         l0, lmin, g0 = cp.length, cp.min_length, params.g
+        Fc, Tc = lp.mu_tan * lp.mass * g0, lp.mu_tor * lp.mass * g0  # Coulomb force (N) and torque (N m) limits
+        dlt = cfg.friction_delta * Fc  # smoothing of the shrinkage (friction="prox"), N
 
         w = ca.SX.sym("w", self.nw)
         npar = self.nx + 3 + 1 + M * E * 3 + 1 + 1
@@ -551,9 +574,14 @@ class CentralNLP:
                 arm = ra[i] - x[0:2]
                 tau += T[i] * (arm[0] * e[1] - arm[1] * e[0])
                 racc.append((u[:, i] - T[i] * e) / rp.mass)
-            fric = lp.mu_tan * lp.mass * g0 * v_l / ca.sqrt(ca.sumsqr(v_l) + cfg.friction_eps_v**2)
-            a_l = (F - fric) / lp.mass
-            alpha = (tau - lp.mu_tor * lp.mass * g0 * ca.tanh(om / cfg.friction_eps_w)) / lp.moment
+            if self.coulomb or self.prox:  # the ground friction enters per interval (see "Friction"), not per knot
+                a_l, alpha = F / lp.mass, tau / lp.moment
+                if not self.spin_coulomb or self.prox:
+                    alpha = (tau - Tc * ca.tanh(om / cfg.friction_eps_w)) / lp.moment
+            else:
+                fric = lp.mu_tan * lp.mass * g0 * v_l / ca.sqrt(ca.sumsqr(v_l) + cfg.friction_eps_v**2)
+                a_l = (F - fric) / lp.mass
+                alpha = (tau - lp.mu_tor * lp.mass * g0 * ca.tanh(om / cfg.friction_eps_w)) / lp.moment
             # order must match the state: [x, y, th, vx, vy, om, (px, py, vx, vy)_i]
             return ca.vertcat(v_l, om, a_l, alpha, *[ca.vertcat(rvel[i], racc[i]) for i in range(n)])
 
@@ -644,8 +672,34 @@ class CentralNLP:
             if k == N - 1:
                 J += cfg.w_goal_pos * ca.sumsqr(x[0:2] - goal[0:2]) + w_th * (x[2] - goal[2]) ** 2
             if k >= 1:
-                _, xp, _, _ = unpack(k - 1)
-                self.dyn_idx.append(add(x - xp - cfg.dt / 2 * (fk[k - 1] + fk[k]), 0.0, 0.0))
+                zp, xp, _, _ = unpack(k - 1)
+                res = x - xp - cfg.dt / 2 * (fk[k - 1] + fk[k])
+                if self.prox:
+                    # time-stepping Coulomb friction in closed form: v_k = dt/m shrink(m v_k-1 / dt + F_mean)
+                    pv = lp.mass * xp[3:5] / cfg.dt + lp.mass * (fk[k - 1][3:5] + fk[k][3:5]) / 2
+                    pn = ca.sqrt(ca.sumsqr(pv) + dlt**2)
+                    z = pn - Fc
+                    v_new = cfg.dt / lp.mass * pv / pn * (z + ca.sqrt(z**2 + dlt**2)) / 2
+                    res = ca.vertcat(res[0:3], x[3:5] - v_new, res[5:])
+                if not self.coulomb:
+                    self.dyn_idx.append(add(res, 0.0, 0.0))
+                    continue
+                # time-stepping Coulomb friction of interval k-1 (see "Friction"): the friction force f and
+                # torque tf act over the interval and oppose the velocity at its END (maximum dissipation)
+                fr = zp[self.fric0: self.fric0 + self.n_fric]
+                f, gam = fr[0:2], fr[2]  # friction / F_c, slide rate (m/s)
+                res = ca.vertcat(res[0:3], res[3:5] - cfg.dt * Fc * f / lp.mass, res[5:])
+                if self.spin_coulomb:
+                    tf, gam_w = fr[3], fr[4]  # friction torque / T_c, spin rate (rad/s)
+                    res = ca.vertcat(res[0:5], res[5] - cfg.dt * Tc * tf / lp.moment, res[6:])
+                rows = add(res, 0.0, 0.0)
+                rows += add(x[3:5] + gam * f, 0.0, 0.0)  # v_k = -gamma f: sliding against the friction
+                rows += add(ca.sumsqr(f), -ca.inf, 1.0)  # |friction| <= mu_tan m g (the circular cone)
+                rows += add(gam * (1.0 - ca.sumsqr(f)), -ca.inf, cfg.friction_comp)  # slides only at the limit
+                if self.spin_coulomb:
+                    rows += add(x[5] + gam_w * tf, 0.0, 0.0)
+                    rows += add(gam_w * (1.0 - tf**2), -ca.inf, cfg.friction_comp)
+                self.dyn_idx.append(rows)
         eps_all = ca.vertcat(*eps_terms)
         J += cfg.w_slack * ca.sumsqr(eps_all)
         G = ca.vertcat(*g_rows)
@@ -659,6 +713,11 @@ class CentralNLP:
                   + cfg.w_goal_pos * ca.sumsqr(xN[0:2] - goal[0:2]) + w_th * (xN[2] - goal[2]) ** 2
                   + cfg.w_slack * ca.sumsqr(eps_all))
         self.eval_fn = ca.Function("eval", [w, p], [J, G, metric, eps_all])
+        zs = ca.SX.sym("z", self.nk)
+        xs, us = zs[: self.nx], ca.reshape(zs[self.nx: self.nx + 2 * n], 2, n)
+        Ts = zs[self.nx + 2 * n: self.nx + 3 * n]
+        # the load's accelerations from the cables alone (friction="coulomb"), one knot block
+        self._cable_acc_fn = ca.Function("cable_acc", [zs], [dyn(xs, us, Ts)[3:6]])
 
         # variable bounds (mode-independent part)
         lbx = np.full((N, self.nk), -np.inf)
@@ -667,8 +726,15 @@ class CentralNLP:
         self.T_cols = np.arange(self.nx + 2 * n, self.nx + 3 * n)
         lbx[:, self.T_cols] = 0.0
         ubx[:, self.T_cols] = cfg.tension_max_factor * rp.f_stall
-        self.dual_cols = np.arange(self.nx + 3 * n, self.nk)
+        self.dual_cols = np.arange(self.nx + 3 * n, self.fric0)
         lbx[:, self.dual_cols] = 0.0
+        if self.coulomb:
+            c = self.fric0
+            lbx[:, c + 2] = 0.0  # gamma >= 0
+            if self.spin_coulomb:
+                lbx[:, c + 4] = 0.0  # gamma_w >= 0
+                lbx[:, c + 3], ubx[:, c + 3] = -1.0, 1.0  # friction torque / its limit
+            lbx[-1, c:c + self.n_fric], ubx[-1, c:c + self.n_fric] = 0.0, 0.0  # the last knot starts no interval
         self.lbx0, self.ubx0 = lbx, ubx
 
         nlp = {"x": w, "p": p, "f": J, "g": G}
@@ -693,6 +759,37 @@ class CentralNLP:
         ipopt.update(cfg.ipopt)
         opts = {"print_time": False, "error_on_fail": False}
         self.solver = ca.nlpsol("central", "ipopt", nlp, dict(opts, ipopt=ipopt))
+        if self.coulomb:
+            # cold starts go through the smooth model first (see "Friction": homotopy)
+            self.smooth = CentralNLP(params, dataclasses.replace(cfg, friction="smooth"), complementarity)
+            self.solver = _HomotopySolver(self, self.solver)
+
+    def _cable_acc(self, xk: np.ndarray, p: np.ndarray) -> np.ndarray:
+        z = np.zeros(self.nk)
+        z[: len(xk)] = xk
+        return np.asarray(self._cable_acc_fn(z)).ravel()
+
+    def friction_guess(self, X: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Friction variables (N, n_fric) consistent with knot blocks ``X`` (N, fric0) of a plan: per interval,
+        the friction the velocity change leaves over after the cables' mean pull, put at the limit against the
+        end velocity where the load moves (gamma = the speed), else clipped into the cone (gamma = 0)."""
+        lp, cfg, N = self.params.load, self.cfg, self.N
+        Fc, Tc = lp.mu_tan * lp.mass * self.params.g, lp.mu_tor * lp.mass * self.params.g
+        acc = np.array([np.asarray(self._cable_acc(X[k], p)).ravel() for k in range(N)])  # (N, 3)
+        V = X[:, 3:6]
+        out = np.zeros((N, self.n_fric))
+        for k in range(N - 1):
+            f = lp.mass * ((V[k + 1, :2] - V[k, :2]) / cfg.dt - (acc[k, :2] + acc[k + 1, :2]) / 2) / Fc
+            spd = float(np.hypot(*V[k + 1, :2]))
+            if spd > 1e-3:
+                out[k, 0:2], out[k, 2] = -V[k + 1, :2] / spd, spd
+            else:
+                out[k, 0:2] = f / max(1.0, float(np.hypot(*f)))
+            if self.spin_coulomb:
+                tf = lp.moment * ((V[k + 1, 2] - V[k, 2]) / cfg.dt - (acc[k, 2] + acc[k + 1, 2]) / 2) / Tc
+                w = float(V[k + 1, 2])
+                out[k, 3], out[k, 4] = (-math.copysign(1.0, w), abs(w)) if abs(w) > 1e-3 else (float(np.clip(tf, -1, 1)), 0.0)
+        return out
 
     # --- bounds -------------------------------------------------------------------------------
     def bounds(self, mode: Sequence[int] | None, world_bounds: Sequence[float] | None,
@@ -729,8 +826,14 @@ class CentralNLP:
                 # the taut robots together cannot overcome the load's Coulomb friction: it stays put (stiction).
                 # Without this the smoothed friction lets the model creep the load (a lone robot on the heavy
                 # load at about 0.07 m/s), and a team at the narrow gap chose that mode over and over and stalled.
-                lbx[:, 3:6] = 0.0
-                ubx[:, 3:6] = 0.0
+                k1 = 1 if self.coulomb or self.prox else 0  # Coulomb: knot 0 holds the measured velocity (see _task)
+                lbx[k1:, 3:6] = 0.0
+                ubx[k1:, 3:6] = 0.0
+                if self.coulomb:  # stuck: no slide or spin rate either (else v = -gamma f leaves them degenerate)
+                    c = self.fric0
+                    ubx[:, c + 2] = 0.0
+                    if self.spin_coulomb:
+                        ubx[:, c + 4] = 0.0
         return lbx.ravel(), ubx.ravel(), lbg, ubg
 
     # --- parameters ---------------------------------------------------------------------------
@@ -793,8 +896,14 @@ class CentralNLP:
         length = np.linalg.norm(d, axis=-1)
         ang = np.arctan2(d[..., 1], d[..., 0]) - load[:, 2:3] - self.alpha[None, :]
         ang = (ang + np.pi) % (2 * np.pi) - np.pi
-        return {"state": X, "load": load, "load_vel": load_vel, "robots": robots, "robot_vel": robot_vel,
-                "force": u, "tension": T, "cable_length": length, "cable_angle": ang, "attach": ra}
+        out = {"state": X, "load": load, "load_vel": load_vel, "robots": robots, "robot_vel": robot_vel,
+               "force": u, "tension": T, "cable_length": length, "cable_angle": ang, "attach": ra}
+        if self.coulomb:  # ground friction of each interval (the last knot's is unused): N and N m
+            lp, g0 = self.params.load, self.params.g
+            out["friction"] = W[:, self.fric0:self.fric0 + 2] * lp.mu_tan * lp.mass * g0
+            if self.spin_coulomb:
+                out["friction_torque"] = W[:, self.fric0 + 3] * lp.mu_tor * lp.mass * g0
+        return out
 
     def pack_state(self, load_pose, load_vel, robots, robot_vel) -> np.ndarray:
         x = np.zeros(self.nx)
@@ -813,6 +922,45 @@ class CentralNLP:
             float(np.max(np.maximum(lbg - G, 0.0), initial=0.0)), float(np.max(np.maximum(G - ubg, 0.0), initial=0.0)),
         )
         return viol, float(J), float(metric)
+
+
+class _HomotopySolver:
+    """The Coulomb NLP's solver with the calling interface of a CasADi ``nlpsol`` (``solver(**args)``, ``stats()``).
+
+    A warm start (``lam_x0`` given) goes straight to the Coulomb problem.  A cold start first solves the smooth
+    model (``friction="smooth"``, same parameters and bounds), then starts the Coulomb problem from that plan
+    with its friction variables read off the plan.  From the static cold guess alone the relaxed
+    complementarity stopped at a stuck plan: 0.04 m of load motion where the smooth model went 1.5 m
+    (test_two_clearances' 1.4 m opening).
+    """
+
+    def __init__(self, nlp: "CentralNLP", solver: Any) -> None:
+        self.nlp, self.exact, self._stats = nlp, solver, {}
+
+    def stats(self) -> dict:
+        return self._stats
+
+    def __call__(self, x0, p, lbx, ubx, lbg, ubg, **warm):
+        nlp, sm = self.nlp, self.nlp.smooth
+        if warm:
+            out = self.exact(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
+            self._stats = dict(self.exact.stats())
+            return out
+        N, c = nlp.N, nlp.fric0
+        cut = lambda a: np.asarray(a, float).reshape(N, nlp.nk)[:, :c].ravel()  # noqa: E731
+        lbg_s, ubg_s = sm.lbg0.copy(), sm.ubg0.copy()
+        lbg_s[sm.len_rows.ravel()] = np.asarray(lbg, float)[nlp.len_rows.ravel()]  # the mode's cable bounds
+        ubg_s[sm.len_rows.ravel()] = np.asarray(ubg, float)[nlp.len_rows.ravel()]
+        pre = sm.solver(x0=cut(x0), p=p, lbx=cut(lbx), ubx=cut(ubx), lbg=lbg_s, ubg=ubg_s)
+        it_pre = int(sm.solver.stats().get("iter_count", 0))
+        W = np.asarray(x0, float).reshape(N, nlp.nk).copy()
+        W[:, :c] = np.asarray(pre["x"]).reshape(N, c)
+        W[:, c:] = nlp.friction_guess(W[:, :c], p)
+        W = np.clip(W.ravel(), np.asarray(lbx, float), np.asarray(ubx, float))
+        out = self.exact(x0=W, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        self._stats = dict(self.exact.stats())
+        self._stats["iter_count"] = int(self._stats.get("iter_count", 0)) + it_pre
+        return out
 
 
 # ----------------------------------------------------------------------------- the planner
@@ -838,6 +986,7 @@ class CentralizedPlanner:
         self._last_mode: tuple[int, ...] | None = None
         self._last_iters: dict[tuple[int, ...], int] = {}
         self.n_relaxed = 0  # replans solved with d_team_min (second rounds and held ones)
+        self._fixed_tension: np.ndarray | None = None  # set only inside solve_mode(tension=...)
         self._relax_left = 0  # replans still to start directly with d_team_min (relax_hold)
         self._pool: SolverPool | None = None
         #: why the process pool could not be started (then the modes are solved in this process), else None
@@ -969,7 +1118,17 @@ class CentralizedPlanner:
                 blk[o:o + E] = lam
                 blk[o + E] = max(0.0, cfg.d_team - lb)
                 o += E + 1
-        return np.tile(blk, N)
+        W = np.tile(blk, (N, 1))
+        if nlp.coulomb:
+            # friction at its limit against the way to the goal, not sliding yet (gamma = 0): at f = 0 the load
+            # velocity v = -gamma f has no derivative in gamma, the stuck start is a stationary point of the
+            # relaxed complementarity, and IPOPT stopped there (bench planner n = 3: median 4 iterations, the
+            # load moved 1.1 m in 10 replans against 5.9 m with the smooth model).
+            d = goal[:2] - pos
+            dist = float(np.hypot(*d))
+            if dist > 1e-9:
+                W[: N - 1, nlp.fric0: nlp.fric0 + 2] = -d / dist
+        return W.ravel()
 
     # --- planning -------------------------------------------------------------------------------
     def plan(self, snap: Snapshot, local_goal: np.ndarray, obstacles: Sequence[np.ndarray],
@@ -984,14 +1143,27 @@ class CentralizedPlanner:
         return self._run(snap, local_goal, obstacles, prev, None)
 
     def solve_mode(self, snap: Snapshot, local_goal: np.ndarray, obstacles: Sequence[np.ndarray],
-                   mode: Sequence[int]) -> CentralPlan:
-        """Solve problem (9) for ONE fixed mode (0 slack / 1 taut per cable); same record as :meth:`plan`."""
+                   mode: Sequence[int], tension: Sequence[float] | None = None) -> CentralPlan:
+        """Solve problem (9) for ONE fixed mode (0 slack / 1 taut per cable); same record as :meth:`plan`.
+
+        ``tension`` (N per cable, optional) fixes every taut cable's tension at every knot to that value,
+        so that the model's response to a given pull can be checked (the robots still have to produce it).
+        """
         if self.cfg.modes != "enumerate":
             raise ValueError("solve_mode needs modes='enumerate' (the complementarity planner has no fixed modes)")
         m = tuple(int(v) for v in mode)
         if len(m) != self.n or any(v not in (0, 1) for v in m):
             raise ValueError(f"mode must be {self.n} values each 0 (slack) or 1 (taut), got {tuple(mode)!r}")
-        return self._run(snap, local_goal, obstacles, None, [m])
+        if tension is not None:
+            T = np.asarray(tension, float).ravel()
+            T_max = self.cfg.tension_max_factor * self.params.robot.f_stall
+            if T.shape != (self.n,) or not np.all((T >= 0) & (T <= T_max)):
+                raise ValueError(f"tension must be {self.n} values in [0, {T_max:g}] N, got {tuple(tension)!r}")
+            self._fixed_tension = T
+        try:
+            return self._run(snap, local_goal, obstacles, None, [m])
+        finally:
+            self._fixed_tension = None
 
     def _run(self, snap, local_goal, obstacles, prev, fixed_modes) -> CentralPlan:
         t_start = time.perf_counter()
@@ -1130,6 +1302,22 @@ class CentralizedPlanner:
 
     def _task(self, snap, goal, mode, p, A, b) -> SolveTask:
         lbx, ubx, lbg, ubg = self.nlp.bounds(mode, snap.bounds, [not c.taut for c in snap.cables])
+        lbx, ubx = lbx.reshape(self.nlp.N, -1), ubx.reshape(self.nlp.N, -1)
+        if self.nlp.coulomb or self.nlp.prox:
+            # the load starts with its measured velocity (a hard condition, not the soft Q_init): with the soft
+            # one a stuck load "started" at 0.46 m/s for a price of 21 and coasted towards the goal on a pull
+            # just below friction.  Any initial velocity is feasible: friction stops a load at up to
+            # dt mu_tan g = 1.47 m/s within one interval.
+            v0 = self._x_init(snap)[3:6].copy()
+            v0[2] = float(np.clip(v0[2], -self.cfg.omega_max, self.cfg.omega_max))
+            lbx[0, 3:6] = ubx[0, 3:6] = v0
+        if self._fixed_tension is not None:  # solve_mode(tension=...): taut cables pull exactly that much
+            for i, taut in enumerate(mode):
+                cols = self.nlp.T_cols[i]
+                if taut:
+                    live = ubx[:, cols] > 0  # knots where the mode lets the cable pull
+                    lbx[live, cols] = ubx[live, cols] = self._fixed_tension[i]
+        lbx, ubx = lbx.ravel(), ubx.ravel()
         w0, lam_x, lam_g, warm = self._initial(snap, goal, tuple(mode), A, b, mode)
         w0 = np.clip(w0, lbx, ubx)
         return SolveTask(mode=tuple(mode), w0=w0, lam_x0=lam_x, lam_g0=lam_g, p=p, lbx=lbx, ubx=ubx, lbg=lbg,

@@ -28,7 +28,9 @@ def make_snap(n=3, mass=1.0, l_start=0.95, obstacles=(), taut=False):
 
 
 def numpy_dynamics(prm, cfg, load, load_vel, robots, robot_vel, force, tension):
-    """Eqs. (1)-(3) with the documented smoothing, written again in numpy: d/dt of the state at one knot."""
+    """Eqs. (1)-(3) written again in numpy: d/dt of the state at one knot.  With ``friction="smooth"`` the load's
+    accelerations include the documented smoothed friction; with "coulomb" they are the cables' alone (the
+    friction acts per interval and is checked by ``check_coulomb``)."""
     lp, rp = prm.load, prm.robot
     att = np.asarray(prm.attachments)
     c, s = math.cos(load[2]), math.sin(load[2])
@@ -43,10 +45,32 @@ def numpy_dynamics(prm, cfg, load, load_vel, robots, robot_vel, force, tension):
         tau += tension[i] * (arm[0] * e[1] - arm[1] * e[0])
         racc.append((force[i] - tension[i] * e) / rp.mass)
     v = load_vel[:2]
-    fric = lp.mu_tan * lp.mass * prm.g * v / math.sqrt(v @ v + cfg.friction_eps_v**2)
-    a_l = (F - fric) / lp.mass
-    alpha = (tau - lp.mu_tor * lp.mass * prm.g * math.tanh(load_vel[2] / cfg.friction_eps_w)) / lp.moment
+    if cfg.friction == "smooth":
+        fric = lp.mu_tan * lp.mass * prm.g * v / math.sqrt(v @ v + cfg.friction_eps_v**2)
+        a_l = (F - fric) / lp.mass
+        alpha = (tau - lp.mu_tor * lp.mass * prm.g * math.tanh(load_vel[2] / cfg.friction_eps_w)) / lp.moment
+    else:
+        a_l, alpha = F / lp.mass, tau / lp.moment
     return np.concatenate([load_vel, a_l, [alpha], robot_vel.ravel(), np.ravel(racc)])
+
+
+def check_coulomb(plan, prm, cfg, f):
+    """Coulomb's law on every interval, from the plan's trajectory alone: the friction force and torque that the
+    load's velocity change leaves over after the cables' mean pull are within the limits mu_tan m g and
+    mu_tor m g, and where the load moves at the end of the interval they are AT the limit and oppose the motion."""
+    lp = prm.load
+    Fc, Tc = lp.mu_tan * lp.mass * prm.g, lp.mu_tor * lp.mass * prm.g
+    v = plan.load_vel
+    fric = lp.mass * ((v[1:, :2] - v[:-1, :2]) / cfg.dt - (f[1:, 3:5] + f[:-1, 3:5]) / 2)
+    torq = lp.moment * ((v[1:, 2] - v[:-1, 2]) / cfg.dt - (f[1:, 5] + f[:-1, 5]) / 2)
+    assert np.linalg.norm(fric, axis=1).max() <= Fc * (1 + 1e-3) + 1e-3
+    assert np.abs(torq).max() <= Tc * (1 + 1e-3) + 1e-3
+    for k in range(len(fric)):
+        speed = float(np.linalg.norm(v[k + 1, :2]))
+        if speed > 0.02:  # sliding: friction at the limit, against the velocity
+            np.testing.assert_allclose(fric[k], -Fc * v[k + 1, :2] / speed, atol=0.02 * Fc)
+        if abs(v[k + 1, 2]) > 0.02:
+            np.testing.assert_allclose(torq[k], -Tc * np.sign(v[k + 1, 2]), atol=0.02 * Tc)
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +94,9 @@ def check_plan(plan: CentralPlan, prm: PhysicalParams, cfg: CentralizedConfig, o
     f = np.array([numpy_dynamics(prm, cfg, plan.load[k], plan.load_vel[k], plan.robots[k], plan.robot_vel[k],
                                  plan.force[k], plan.tension[k]) for k in range(N)])
     res = X[1:] - X[:-1] - cfg.dt / 2 * (f[1:] + f[:-1])
+    if cfg.friction == "coulomb":
+        check_coulomb(plan, prm, cfg, f)
+        res[:, 3:6] = 0.0  # the load's velocities: checked against Coulomb's law there
     assert np.abs(res).max() < tol, f"dynamics residual {np.abs(res).max():.2e}"
     # cable modes (9e)
     for i, taut in enumerate(plan.mode):
@@ -307,7 +334,9 @@ def test_modes_too_weak_for_the_heavy_load_keep_it_still():
         one = pl.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [], (0, 1, 0))
         assert np.abs(one.load_vel).max() == 0.0 and np.ptp(one.load[:, 0]) < 1e-9
         two = pl.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [], (1, 1, 0))
-        assert two.success and two.load[-1, 0] - two.load[0, 0] > 0.1
+        # two robots move it, slowly: at most 0.149 m/s in line (2 x 14 (1 - v / 1.2) = 24.5), less with the
+        # right robot swung forward, and only once the slack cables are taut (knot 2); creep would be < 1 mm
+        assert two.success and two.load[-1, 0] - two.load[0, 0] > 0.05
 
 
 def test_warm_start_shift_interpolates_between_knots(planner3):
