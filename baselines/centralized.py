@@ -164,7 +164,7 @@ from cabletow_env.snapshot import Snapshot
 from . import modes as modes_mod
 from .duality import (halfspaces_from_vertices, initial_duals, polygon_distance, separation_hform, separation_vertices,
                       signed_area)
-from .parallel import SolveTask, SolverPool, solve_task
+from .parallel import CONVERGED, SolveTask, SolverPool, solve_task
 
 __all__ = ["CentralizedConfig", "CentralizedPlanner", "CentralPlan", "CentralNLP", "team_shapes", "neighbour_pairs"]
 
@@ -249,6 +249,7 @@ class CentralizedConfig:
     w_vel: float = 0.5
     w_u: float = 1e-3
     w_tension: float = 1e-3
+    w_tension_rate: float = 0.01
     w_length: float = 1.0
     w_slack: float = 1e4
     w_progress: float = 0.0
@@ -660,6 +661,8 @@ class CentralNLP:
             self.path_idx.append(rows_k)
             # cost
             J += cfg.w_u * ca.sumsqr(u) + cfg.w_tension * ca.sumsqr(T)
+            if k >= 1 and cfg.w_tension_rate > 0:
+                J += cfg.w_tension_rate * ca.sumsqr(T - unpack(k - 1)[3])
             if k >= 1:
                 J += cfg.w_vel * ca.sumsqr(vel_mask * x)
                 for i in range(n):
@@ -931,7 +934,9 @@ class _HomotopySolver:
     model (``friction="smooth"``, same parameters and bounds), then starts the Coulomb problem from that plan
     with its friction variables read off the plan.  From the static cold guess alone the relaxed
     complementarity stopped at a stuck plan: 0.04 m of load motion where the smooth model went 1.5 m
-    (test_two_clearances' 1.4 m opening).
+    (test_two_clearances' 1.4 m opening).  When that start does not converge (a smooth plan that creeps where
+    the truth is a load at rest: 4.8 N on the nominal load's 4.905 N hit max_iter), the Coulomb problem is
+    solved again from the static cold guess.
     """
 
     def __init__(self, nlp: "CentralNLP", solver: Any) -> None:
@@ -959,7 +964,13 @@ class _HomotopySolver:
         W = np.clip(W.ravel(), np.asarray(lbx, float), np.asarray(ubx, float))
         out = self.exact(x0=W, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         self._stats = dict(self.exact.stats())
-        self._stats["iter_count"] = int(self._stats.get("iter_count", 0)) + it_pre
+        iters = int(self._stats.get("iter_count", 0)) + it_pre
+        if self._stats.get("return_status") not in CONVERGED:
+            # a smooth plan that creeps is a poor start where the truth is a load at rest: start from rest
+            out = self.exact(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            self._stats = dict(self.exact.stats())
+            iters += int(self._stats.get("iter_count", 0))
+        self._stats["iter_count"] = iters
         return out
 
 

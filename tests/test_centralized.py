@@ -1,5 +1,6 @@
 """Centralized trajectory optimization (problem 9): constraints checked independently of the solver."""
 
+import dataclasses
 import math
 import multiprocessing as mp
 
@@ -355,3 +356,122 @@ def test_warm_start_shift_interpolates_between_knots(planner3):
     np.testing.assert_allclose(nlp.shift_primal(W.ravel(), 2, extrapolate=False).reshape(N, nk)[:, 7],
                                np.minimum(np.arange(N) + 2, N - 1))
 
+
+
+# --------------------------------------------------------------------------- stick/slip (friction="coulomb")
+
+
+@pytest.fixture(scope="module")
+def one_robot_nominal():
+    """One robot ahead of the 1 kg load (friction 0.5 x 1 x 9.81 = 4.905 N), cable taut along +x.  A constant
+    traction bound (14 N) and 8 knots (2.1 s) let the robot keep up with a load accelerating at 0.3 m/s^2."""
+    cfg = CentralizedConfig(parallel=False, horizon=8, max_obstacles=1, traction_envelope=False)
+    with CentralizedPlanner(PhysicalParams(n_robots=1, load=LoadParams(mass=1.0)), cfg) as pl:
+        yield pl
+
+
+def test_pull_just_below_friction_predicts_no_motion(one_robot_nominal):
+    """4.8 N < 4.905 N: the load stays at rest.  The relaxation bounds the creep by s r / (1 - r^2) with
+    s = 1e-4 m/s, r = 4.8 / 4.905: 0.0023 m/s; the smooth model creeps 0.03 x 4.8 / sqrt(4.905^2 - 4.8^2) = 0.14 m/s."""
+    pl = one_robot_nominal
+    plan = pl.solve_mode(make_snap(1, l_start=1.0, taut=True), np.array([3.0, 0.0, 0.0]), [], (1,), tension=[4.8])
+    assert plan.success, plan.status
+    np.testing.assert_allclose(plan.tension[:, 0], 4.8)
+    r = 4.8 / 4.905
+    assert np.abs(plan.load_vel[:, :2]).max() <= 1e-4 * r / (1 - r * r) + 1e-4
+    assert abs(plan.load[-1, 0] - plan.load[0, 0]) < 0.01
+
+
+def test_pull_just_above_friction_predicts_the_coulomb_acceleration(one_robot_nominal):
+    """5.205 N on 4.905 N of friction: a = (5.205 - 4.905) / 1 kg = 0.3 m/s^2 from rest, so v_k = 0.09 k m/s at
+    the knots (dt = 0.3 s) and the load goes 0.5 x 0.3 x 2.1^2 = 0.66 m along the pull."""
+    pl = one_robot_nominal
+    plan = pl.solve_mode(make_snap(1, l_start=1.0, taut=True), np.array([3.0, 0.0, 0.0]), [], (1,), tension=[5.205])
+    assert plan.success, plan.status
+    k = np.arange(8)
+    np.testing.assert_allclose(plan.load_vel[:, 0], 0.09 * k, atol=0.005)
+    np.testing.assert_allclose(plan.load_vel[:, 1], 0.0, atol=0.005)
+    assert plan.load[-1, 0] - plan.load[0, 0] == pytest.approx(0.66, abs=0.02)
+
+
+def test_smooth_friction_creeps_below_the_limit():
+    """The contrast: friction="smooth" (eps_v 0.03 m/s) lets the 4.8 N pull creep the load at about 0.14 m/s."""
+    cfg = CentralizedConfig(parallel=False, horizon=8, max_obstacles=1, traction_envelope=False, friction="smooth")
+    with CentralizedPlanner(PhysicalParams(n_robots=1, load=LoadParams(mass=1.0)), cfg) as pl:
+        plan = pl.solve_mode(make_snap(1, l_start=1.0, taut=True), np.array([3.0, 0.0, 0.0]), [], (1,), tension=[4.8])
+    assert plan.success and plan.load[-1, 0] - plan.load[0, 0] > 0.1
+
+
+def test_friction_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="friction=.*'coulomb'"):
+        CentralizedConfig(friction="stiction")
+    with pytest.raises(ValueError, match="friction_comp"):
+        CentralizedConfig(friction_comp=0.0)
+    with CentralizedPlanner(PhysicalParams(n_robots=1), CentralizedConfig(parallel=False, horizon=4)) as pl:
+        with pytest.raises(ValueError, match="tension must be 1 values in"):
+            pl.solve_mode(make_snap(1), np.array([1.0, 0.0]), [], (1,), tension=[-1.0])
+
+
+def _replay_on_simulated_load(plan, prm, substeps_per_knot=60):
+    """Apply the plan's cable forces T_i e_i (interpolated between knots) at the attachment points of the
+    simulator's load (cabletow_env.physics.World, its Coulomb friction joints; robots and cables removed) and
+    return the simulated load pose at the plan's knots."""
+    from cabletow_env.physics import World
+
+    x0 = plan.load[0]
+    world = World(prm, (-20.0, -20.0, 20.0, 20.0), [], x0, np.array([[10.0 + 2 * i, 10.0, 0.0] for i in range(prm.n_robots)]))
+    sp = world.space
+    for i in range(prm.n_robots):
+        sp.remove(world.cables[i], world.drives[i], world.steers[i], world.robots[i], world.robot_shapes[i],
+                  world.controls[i])
+    load = world.load
+    load.velocity = tuple(plan.load_vel[0, :2])
+    load.angular_velocity = float(plan.load_vel[0, 2])
+    h = (plan.t[1] - plan.t[0]) / substeps_per_knot
+    att = np.asarray(prm.attachments, float)
+    out = [np.array([load.position.x, load.position.y, load.angle])]
+    for k in range(len(plan.t) - 1):
+        for j in range(substeps_per_knot):
+            tau = plan.t[k] + (j + 0.5) * h
+            T = plan.sample(tau, plan.tension)
+            robots = plan.sample(tau, plan.robots)
+            c, s = math.cos(load.angle), math.sin(load.angle)
+            for i in range(prm.n_robots):
+                if T[i] <= 0:
+                    continue
+                a = np.array([load.position.x, load.position.y]) + np.array([[c, -s], [s, c]]) @ att[i]
+                e = (robots[i] - a) / np.linalg.norm(robots[i] - a)
+                load.apply_force_at_world_point(tuple(T[i] * e), tuple(a))
+            sp.step(h)
+        out.append(np.array([load.position.x, load.position.y, load.angle]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("friction, expect_close", [("coulomb", True), ("smooth", False)])
+def test_plan_replayed_on_the_simulated_load(friction, expect_close):
+    """The heavy load (24.5 N of friction) and three robots, all cables taut, from rest: the plan's cable forces,
+    applied to the simulator's load, move it as the plan says within 1 cm over the 3.3 s horizon (errors:
+    the model's friction acts per 0.3 s interval, the simulator's per substep, and forces are interpolated
+    linearly between knots).  The smooth model's plan, whose pull dips below friction while it predicts motion,
+    is off by more than 3 cm."""
+    prm = PhysicalParams(n_robots=3, load=LoadParams(mass=5.0))
+    cfg = CentralizedConfig(parallel=False, max_obstacles=1, friction=friction)
+    snap = make_snap(3, mass=5.0, l_start=1.0, taut=True)
+    # a towing formation: the side cables swung 45 degrees forward (pull along x up to 14 + 2 x 14 cos 45 = 33.8 N)
+    robots = []
+    for r, a in zip(snap.robots, prm.attachments):
+        al = math.atan2(a[1], a[0])
+        al -= math.copysign(math.radians(45), al) if abs(al) > 1e-6 else 0.0
+        robots.append(BodyState(a[0] + math.cos(al), a[1] + math.sin(al), 0.0, 0.0, 0.0, 0.0))
+    snap = dataclasses.replace(snap, robots=tuple(robots))
+    with CentralizedPlanner(prm, cfg) as pl:
+        plan = pl.solve_mode(snap, np.array([2.5, 0.0, 0.0]), [], (1, 1, 1))
+    assert plan.success, plan.status
+    sim = _replay_on_simulated_load(plan, prm)
+    err = np.linalg.norm(sim[:, :2] - plan.load[:, :2], axis=1)
+    moved = np.linalg.norm(plan.load[-1, :2] - plan.load[0, :2])
+    assert moved > 0.3  # it is a towing plan, not a standstill
+    if expect_close:
+        assert err.max() < 0.01, (err.max(), moved)
+    else:
+        assert err.max() > 0.03, (err.max(), moved)
