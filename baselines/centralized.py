@@ -1143,15 +1143,33 @@ class CentralizedPlanner:
 
     # --- planning -------------------------------------------------------------------------------
     def plan(self, snap: Snapshot, local_goal: np.ndarray, obstacles: Sequence[np.ndarray],
-             prev: CentralPlan | None = None) -> CentralPlan:
+             prev: CentralPlan | None = None, exclude: Sequence[Sequence[int]] = ()) -> CentralPlan:
         """Plan from ``snap`` to the load pose ``local_goal`` ((x, y) or (x, y, theta)) around ``obstacles``.
 
         Solves every candidate mode (``modes.candidate_modes``), or the
         complementarity problem, and returns the plan chosen by metric (12).
         ``prev`` (the caller's previous plan) sets the mode the switching
         penalty refers to; warm starts come from the planner's own memory.
+        ``exclude``: modes not to solve this time (the expert's escape from a stall); when it would leave
+        no candidate, the all-taut mode is solved.  Ignored by the complementarity planner.
         """
-        return self._run(snap, local_goal, obstacles, prev, None)
+        ex = {tuple(int(v) for v in m) for m in exclude}
+        if any(len(m) != self.n or any(v not in (0, 1) for v in m) for m in ex):
+            raise ValueError(f"exclude must hold modes of {self.n} values each 0 or 1, got {sorted(ex)!r}")
+        fixed = None
+        if ex and self.cfg.modes == "enumerate":
+            prev_mode = tuple(prev.mode) if prev is not None else self._last_mode
+            cands = modes_mod.candidate_modes(self.n, prev_mode, self.cfg.enumerate_max_n, self.cfg.mode_budget,
+                                              self.rng)
+            fixed = [m for m in cands if m not in ex]
+            if len(fixed) < len(cands) and self.n > self.cfg.enumerate_max_n:  # top the budget up with new modes
+                for m in modes_mod.all_modes(self.n):  # all-taut first, then more taut cables before fewer
+                    if len(fixed) >= len(cands):
+                        break
+                    if m not in ex and m not in fixed:
+                        fixed.append(m)
+            fixed = fixed or [(1,) * self.n]
+        return self._run(snap, local_goal, obstacles, prev, fixed, escape=fixed is not None)
 
     def solve_mode(self, snap: Snapshot, local_goal: np.ndarray, obstacles: Sequence[np.ndarray],
                    mode: Sequence[int], tension: Sequence[float] | None = None) -> CentralPlan:
@@ -1176,7 +1194,7 @@ class CentralizedPlanner:
         finally:
             self._fixed_tension = None
 
-    def _run(self, snap, local_goal, obstacles, prev, fixed_modes) -> CentralPlan:
+    def _run(self, snap, local_goal, obstacles, prev, fixed_modes, escape: bool = False) -> CentralPlan:
         t_start = time.perf_counter()
         if snap.n_robots != self.n:
             raise ValueError(f"snapshot has {snap.n_robots} robots, this planner was built for n_robots={self.n}")
@@ -1205,7 +1223,8 @@ class CentralizedPlanner:
         else:
             mode_list = fixed_modes or modes_mod.candidate_modes(self.n, prev_mode, cfg.enumerate_max_n,
                                                                   cfg.mode_budget, self.rng)
-            held = fixed_modes is None and self._relax_left > 0  # the last replans needed the minimum clearance
+            normal = fixed_modes is None or escape  # a replan (not a solve_mode call)
+            held = normal and self._relax_left > 0  # the last replans needed the minimum clearance
             if held:
                 self._relax_left -= 1  # solve_mode calls (fixed modes) neither use nor spend the hold
             p = nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team_min if held else cfg.d_team)
@@ -1223,7 +1242,7 @@ class CentralizedPlanner:
                 if best2["success"] or not best["success"]:
                     records, best = records2, best2
                     self.n_relaxed += 1
-                    if fixed_modes is None:
+                    if normal:
                         self._relax_left = cfg.relax_hold
         out = best["out"]
         sol = nlp.unpack(out["x"])

@@ -87,6 +87,8 @@ def load_expert_config(config: str | Path | Mapping[str, Any] | None = None, **o
     for key in ("replan_period", "local_goal_distance", "obstacle_radius"):
         if not base[key] > 0:
             raise ValueError(f"expert config.{key}: must be > 0, got {base[key]!r}")
+    if not isinstance(base["escape_modes"], bool):
+        raise ValueError(f"expert config.escape_modes: must be true or false, got {base['escape_modes']!r}")
     if not base["stall_planned"] >= 0 or not 0 <= base["stall_ratio"] <= 1:
         raise ValueError(f"expert config: stall_planned must be >= 0 m and stall_ratio in [0, 1], got "
                          f"{base['stall_planned']!r} and {base['stall_ratio']!r}")
@@ -139,8 +141,9 @@ class ExpertPolicy(Policy):
             "replan_time_s": [], "mode_switches": 0, "solver_failures": 0, "centralized_mode_failures": 0,
             "fallbacks": 0, "stop_commands": 0, "global_failures": 0, "global_replans": 0,
             "decentralized_time_s": [], "decentralized_failures": 0, "decentralized_failure_status": {},
-            "modes": [], "min_clearance_replans": 0, "stalls": 0,
+            "modes": [], "min_clearance_replans": 0, "stalls": 0, "escapes": 0,
         }
+        self._banned: set[tuple[int, ...]] = set()  # modes the load did not follow in the current stall
         self._plan_load: np.ndarray | None = None  # the load's position when self.plan was made
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -289,12 +292,12 @@ class ExpertPolicy(Policy):
 
     def _stalled(self, snap: Snapshot) -> bool:
         """The last plan had the load move at least ``stall_planned`` m by now, and it moved less than
-        ``stall_ratio`` of that.  The model's smoothed friction lets a pull just below the Coulomb limit creep
-        the load (see baselines.centralized, "Creep"): at narrow_gap seed 1 the plans kept predicting
-        0.3-0.4 m per replan for a team whose side robot pulled 70 degrees off the motion, and the load did
-        not move for 45 s.  A stall makes the next replans use the minimum team clearance, so that the robots
-        may line up closer to the obstacles.  Measured: it fired 2-5 times in the narrow_gap episodes that
-        succeeded, and it did not rescue seed 1 (51 stalls, still stuck)."""
+        ``stall_ratio`` of that: the real load did not follow the plan.  With the planner's exact stick/slip
+        (baselines.centralized, "Friction") a plan no longer predicts motion from a pull below friction, so a
+        stall means that the team did not execute the plan (robots lagging, a cable not yet taut, the load
+        against an obstacle).  The escape (``_replan``): the next replans use the minimum team clearance, so
+        that the robots may line up closer to the obstacles, and (``escape_modes``) do not solve the modes the
+        load did not follow while the stall lasts."""
         if self.plan is None or self._plan_load is None or not self.cfg["stall_planned"] > 0:
             return False
         tau = snap.time - self.plan.start_time
@@ -310,11 +313,20 @@ class ExpertPolicy(Policy):
         radius = self.cfg["obstacle_radius"]
         lp = np.array([snap.load.x, snap.load.y])
         obstacles = [o for o in snap.obstacles if polygon_distance(lp[None, :], np.asarray(o, float)) <= radius]
-        if self._stalled(snap) and hasattr(self.centralized, "hold_min_clearance"):
+        kw: dict[str, Any] = {}
+        if self._stalled(snap):
             self.m["stalls"] += 1
-            self.centralized.hold_min_clearance()
+            if hasattr(self.centralized, "hold_min_clearance"):
+                self.centralized.hold_min_clearance()
+            # escape: the mode the load did not follow is not solved again while the stall lasts; each further
+            # stall in a row adds its mode, so the team tries other formations instead of repeating one
+            if self.plan is not None and self.cfg["escape_modes"]:
+                self._banned.add(tuple(int(v) for v in self.plan.mode))
+                kw["exclude"] = sorted(self._banned)
+        else:
+            self._banned.clear()
         t0 = time.perf_counter()
-        plan = self.centralized.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan)
+        plan = self.centralized.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan, **kw)
         self.m["replan_time_s"].append(time.perf_counter() - t0)
         self.m["centralized_mode_failures"] += int(getattr(plan, "n_failed", 0))
         d_pref = getattr(getattr(self.centralized, "cfg", None), "d_team", math.nan)
@@ -322,6 +334,8 @@ class ExpertPolicy(Policy):
             self.m["min_clearance_replans"] += 1  # the preferred team clearance blocked the way
         if plan.success:
             mode = tuple(int(v) for v in plan.mode)
+            if kw and mode not in self._banned:
+                self.m["escapes"] += 1  # the stalled formation was replaced by another one
             if self._last_mode is not None and mode != self._last_mode:
                 self.m["mode_switches"] += 1
             self._last_mode = mode
@@ -353,6 +367,7 @@ class ExpertPolicy(Policy):
             "fallbacks": int(m["fallbacks"]),
             "min_clearance_replans": int(m["min_clearance_replans"]),
             "stalls": int(m["stalls"]),
+            "escapes": int(m["escapes"]),
             "stop_commands": int(m["stop_commands"]),
             "global_failures": int(m["global_failures"]),
             "global_replans": int(m["global_replans"]),

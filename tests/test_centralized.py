@@ -475,3 +475,15 @@ def test_plan_replayed_on_the_simulated_load(friction, expect_close):
         assert err.max() < 0.01, (err.max(), moved)
     else:
         assert err.max() > 0.03, (err.max(), moved)
+
+
+def test_plan_excludes_the_modes_it_is_told_to(planner3):
+    """The expert's escape: with (1, 1, 1) and (0, 1, 1) excluded, 6 of the 8 modes are solved (12 with the second
+    clearance round) and the choice is one of them; a malformed mode is named in the error."""
+    planner3.reset()
+    plan = planner3.plan(make_snap(3, l_start=1.0, taut=True), np.array([2.0, 0.0]), [],
+                         exclude=[(1, 1, 1), (0, 1, 1)])
+    assert plan.n_solves in (6, 12) and plan.mode not in ((1, 1, 1), (0, 1, 1))
+    assert {r["mode"] for r in plan.per_mode} == set(all_modes(3)) - {(1, 1, 1), (0, 1, 1)}
+    with pytest.raises(ValueError, match="exclude must hold modes of 3 values"):
+        planner3.plan(make_snap(3), np.array([2.0, 0.0]), [], exclude=[(1, 1)])

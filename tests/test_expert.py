@@ -209,6 +209,58 @@ def test_stall_detector_hand_numbers():
     env.close()
 
 
+class _RecordingPlanner(_TranslatingPlanner):
+    """The stand-in, taking ``exclude`` like the real planner: it records it and answers with the first mode of
+    (1,1,1), (0,1,1), (1,1,0), ... that is not excluded."""
+
+    ORDER = [(1, 1, 1), (0, 1, 1), (1, 1, 0), (1, 0, 1)]
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.excluded = []
+
+    def plan(self, snap, local_goal, obstacles, prev=None, exclude=()):
+        self.excluded.append(sorted(tuple(m) for m in exclude))
+        p = super().plan(snap, local_goal, obstacles, prev)
+        p.mode = next(m for m in self.ORDER if m not in set(map(tuple, exclude)))
+        return p
+
+
+def test_escape_from_a_constructed_stall():
+    """The plan moves the load 0.3 m/s and the load stays where it was: at the next replan the stalled mode is
+    excluded and another one chosen (an escape); a second stall in a row excludes both modes; once the load
+    follows its plan again (0.25 m of 0.3 m), nothing is excluded."""
+    import dataclasses
+
+    from cabletow_env.snapshot import BodyState
+
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3)
+    env.reset(seed=0)
+    pol = _StubExpert(_RecordingPlanner(speed=0.3))
+    pol.reset(env, seed=0)
+    snap = env.unwrapped.snapshot()
+    x0, y0 = snap.load.position
+
+    def at(t, dx):
+        return dataclasses.replace(snap, time=snap.time + t, load=BodyState(x0 + dx, y0, 0.0, 0.0, 0.0, 0.0))
+
+    planner = pol.centralized
+    pol._replan(at(0.0, 0.0))
+    assert pol.plan.mode == (1, 1, 1) and planner.excluded[-1] == []
+    pol._replan(at(1.0, 0.0))  # planned 0.3 m, moved 0: stalled
+    assert planner.excluded[-1] == [(1, 1, 1)] and pol.plan.mode == (0, 1, 1)
+    pol._replan(at(2.0, 0.0))  # stalled again
+    assert planner.excluded[-1] == [(0, 1, 1), (1, 1, 1)] and pol.plan.mode == (1, 1, 0)
+    m = pol.metrics()
+    assert m["stalls"] == 2 and m["escapes"] == 2
+    pol._replan(at(3.0, 0.25))  # followed the plan: the stall is over
+    assert planner.excluded[-1] == [] and pol.plan.mode == (1, 1, 1)
+    assert pol.metrics()["escapes"] == 2
+    with pytest.raises(ValueError, match="escape_modes"):
+        load_expert_config(escape_modes="yes")
+    env.close()
+
+
 def test_failed_first_plan_commands_stop():
     pol = _StubExpert(_TranslatingPlanner(fail={0}), replan_period=1.0)
     _, _, acts = _run(pol, 10)
