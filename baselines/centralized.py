@@ -46,6 +46,18 @@ a pull above accelerates it at exactly ``(|F| - F_c) / m``; a load coasting with
 interval as Coulomb friction stops it.  The relaxation bounds creep by ``friction_comp r / (1 - r^2)`` at
 ``r = |F| / F_c`` (1e-4 m/s: 0.7 mm/s at 22.9 N on the heavy load's 24.5 N).  Positions stay trapezoidal.
 
+The complementarity has a stationary point at rest with zero friction (``v = -gamma f`` has no derivative in
+``gamma`` at ``f = 0``), where IPOPT stopped from the static cold guess.  A cold start therefore solves the smooth
+model first and starts the Coulomb problem from that plan, with the friction variables read off it
+(``_HomotopySolver``, ``CentralNLP.friction_guess``); should that not converge, from the static guess with the
+friction at its limit against the goal.  Warm starts go straight to the Coulomb problem.  The load's velocity at
+knot 0 is held at the measured one (not the soft ``Q_init``): with the soft condition the 1 kg load pulled 4.8 N
+"started" at 0.46 m/s for a price of 21 and coasted on.  A mode that cannot move the load (below) fixes
+``gamma = 0`` too.  The comparison with the closed form of the same time step,
+``v_k+1 = dt/m shrink(m v_k / dt + F, F_c)`` smoothed (no extra variables): 22 IPOPT iterations per mode (median,
+``bench planner --n 3``) against 33, but its plans stalled (metric (12) median 29.9 against 1.4: the smoothed
+shrinkage is flat below the limit), so it was dropped.
+
 ``friction="smooth"`` instead writes ``f = -F_c v / sqrt(|v|^2 + eps_v^2)`` and ``t_f = -T_c tanh(omega /
 eps_w)`` into the trapezoidal dynamics (``friction_eps_v`` 0.03 m/s, ``friction_eps_w`` 0.3 rad/s).  That
 model has no stiction: a pull ``F < F_c`` creeps the load at ``eps_v F / sqrt(F_c^2 - F^2)`` (22.9 N on the
@@ -195,11 +207,16 @@ class CentralizedConfig:
     w_init_pos, w_init_vel: Q_init on positions/angles and on velocities.
     w_goal_pos, w_goal_theta: Q_goal on the load position and heading at the last knot.
     w_vel: Q_x on all velocities.  w_u: R.  w_tension: Q_t.  w_length: weight of (l0 - l_i)^2.
+    w_tension_rate: weight of (T_i,k - T_i,k-1)^2 (not in the paper): the Coulomb model sees only each interval's
+        mean pull, so without it the plans' tensions zigzagged between knots (17-48 N on the heavy load) and the
+        simulated load, pulled by those forces interpolated in time, ended 4.4 cm off the plan's 0.85 m; with
+        0.01, 1 mm (test_plan_replayed_on_the_simulated_load).
     w_slack: K on the collision slacks eps^2.  w_progress: stage goal tracking (0 = the paper's cost).
     switch_penalty: metric penalty per cable whose mode differs from the previous best.
     friction: "coulomb" (exact stick/slip, time-stepping with a complementarity per interval; see "Friction") or
         "smooth" (the sign functions smoothed with friction_eps_v / friction_eps_w: no stiction, a pull below the
         limit creeps the load).  friction_comp: relaxation s of the stick/slip complementarity (m/s).
+        friction_spin: "coulomb" (the spin too has exact stick/slip) or "smooth" (tanh with friction_eps_w).
     friction_eps_v (m/s), friction_eps_w (rad/s): smoothing of the friction sign functions (friction="smooth").
     traction_envelope: bound |u_i| by the force-speed envelope (else by f_stall).  u_extra_accel: m/s^2 added to the bound (times m_r).
     tension_max_factor: T_i <= factor * f_stall.  omega_max: bound on the load's yaw rate (rad/s).
@@ -256,7 +273,6 @@ class CentralizedConfig:
     switch_penalty: float = 0.5
     friction: str = "coulomb"
     friction_comp: float = 1e-4
-    friction_delta: float = 0.02
     friction_spin: str = "coulomb"
     friction_eps_v: float = 0.03
     friction_eps_w: float = 0.3
@@ -307,7 +323,7 @@ class CentralizedConfig:
             ("modes", self.modes in ("enumerate", "complementarity"), "'enumerate' or 'complementarity'"),
             ("team_polygon", self.team_polygon in ("fan", "hull"), "'fan' or 'hull'"),
             ("warm_shift", self.warm_shift in ("interpolate", "knot"), "'interpolate' or 'knot'"),
-            ("friction", self.friction in ("coulomb", "prox", "smooth"), "'coulomb', 'prox' or 'smooth'"),
+            ("friction", self.friction in ("coulomb", "smooth"), "'coulomb' or 'smooth'"),
             ("friction_spin", self.friction_spin in ("coulomb", "smooth"), "'coulomb' or 'smooth'"),
             ("mode_budget", self.mode_budget >= 1, "an integer >= 1"),
             ("workers", self.workers >= 1, "an integer >= 1"),
@@ -320,7 +336,7 @@ class CentralizedConfig:
         for f in dataclasses.fields(self):
             if f.name.startswith(("w_", "d_")) or f.name in ("switch_penalty", "u_extra_accel", "bounds_margin", "min_progress", "relax_eps"):
                 checks.append((f.name, getattr(self, f.name) >= 0, ">= 0"))
-            if f.name in ("friction_eps_v", "friction_eps_w", "friction_comp", "friction_delta", "tension_max_factor", "omega_max", "obstacle_radius",
+            if f.name in ("friction_eps_v", "friction_eps_w", "friction_comp", "tension_max_factor", "omega_max", "obstacle_radius",
                           "tol", "acceptable_tol", "feasibility_tol", "mu_init", "bound_push",
                           "complementarity_max_time"):
                 checks.append((f.name, getattr(self, f.name) > 0, "> 0"))
@@ -514,7 +530,6 @@ class CentralNLP:
         S = len(self.shapes)
         self.n_dual_obs = (E + 4 + 1) + S * (E + 1)
         self.coulomb = cfg.friction == "coulomb"
-        self.prox = cfg.friction == "prox"
         # per knot k < N-1, the friction of interval k: force (2), slide rate gamma (m/s), torque, spin rate gamma_w
         self.spin_coulomb = self.coulomb and cfg.friction_spin == "coulomb"
         self.n_fric = (5 if self.spin_coulomb else 3) if self.coulomb else 0
@@ -524,7 +539,6 @@ class CentralNLP:
         lp, rp, cp = params.load, params.robot, params.cable
         l0, lmin, g0 = cp.length, cp.min_length, params.g
         Fc, Tc = lp.mu_tan * lp.mass * g0, lp.mu_tor * lp.mass * g0  # Coulomb force (N) and torque (N m) limits
-        dlt = cfg.friction_delta * Fc  # smoothing of the shrinkage (friction="prox"), N
 
         w = ca.SX.sym("w", self.nw)
         npar = self.nx + 3 + 1 + M * E * 3 + 1 + 1
@@ -575,9 +589,9 @@ class CentralNLP:
                 arm = ra[i] - x[0:2]
                 tau += T[i] * (arm[0] * e[1] - arm[1] * e[0])
                 racc.append((u[:, i] - T[i] * e) / rp.mass)
-            if self.coulomb or self.prox:  # the ground friction enters per interval (see "Friction"), not per knot
+            if self.coulomb:  # the ground friction enters per interval (see "Friction"), not per knot
                 a_l, alpha = F / lp.mass, tau / lp.moment
-                if not self.spin_coulomb or self.prox:
+                if not self.spin_coulomb:
                     alpha = (tau - Tc * ca.tanh(om / cfg.friction_eps_w)) / lp.moment
             else:
                 fric = lp.mu_tan * lp.mass * g0 * v_l / ca.sqrt(ca.sumsqr(v_l) + cfg.friction_eps_v**2)
@@ -677,13 +691,6 @@ class CentralNLP:
             if k >= 1:
                 zp, xp, _, _ = unpack(k - 1)
                 res = x - xp - cfg.dt / 2 * (fk[k - 1] + fk[k])
-                if self.prox:
-                    # time-stepping Coulomb friction in closed form: v_k = dt/m shrink(m v_k-1 / dt + F_mean)
-                    pv = lp.mass * xp[3:5] / cfg.dt + lp.mass * (fk[k - 1][3:5] + fk[k][3:5]) / 2
-                    pn = ca.sqrt(ca.sumsqr(pv) + dlt**2)
-                    z = pn - Fc
-                    v_new = cfg.dt / lp.mass * pv / pn * (z + ca.sqrt(z**2 + dlt**2)) / 2
-                    res = ca.vertcat(res[0:3], x[3:5] - v_new, res[5:])
                 if not self.coulomb:
                     self.dyn_idx.append(add(res, 0.0, 0.0))
                     continue
@@ -829,7 +836,7 @@ class CentralNLP:
                 # the taut robots together cannot overcome the load's Coulomb friction: it stays put (stiction).
                 # Without this the smoothed friction lets the model creep the load (a lone robot on the heavy
                 # load at about 0.07 m/s), and a team at the narrow gap chose that mode over and over and stalled.
-                k1 = 1 if self.coulomb or self.prox else 0  # Coulomb: knot 0 holds the measured velocity (see _task)
+                k1 = 1 if self.coulomb else 0  # Coulomb: knot 0 holds the measured velocity (see _task)
                 lbx[k1:, 3:6] = 0.0
                 ubx[k1:, 3:6] = 0.0
                 if self.coulomb:  # stuck: no slide or spin rate either (else v = -gamma f leaves them degenerate)
@@ -1333,7 +1340,7 @@ class CentralizedPlanner:
     def _task(self, snap, goal, mode, p, A, b) -> SolveTask:
         lbx, ubx, lbg, ubg = self.nlp.bounds(mode, snap.bounds, [not c.taut for c in snap.cables])
         lbx, ubx = lbx.reshape(self.nlp.N, -1), ubx.reshape(self.nlp.N, -1)
-        if self.nlp.coulomb or self.nlp.prox:
+        if self.nlp.coulomb:
             # the load starts with its measured velocity (a hard condition, not the soft Q_init): with the soft
             # one a stuck load "started" at 0.46 m/s for a price of 21 and coasted towards the goal on a pull
             # just below friction.  Any initial velocity is feasible: friction stops a load at up to
