@@ -49,7 +49,7 @@ interval as Coulomb friction stops it.  The relaxation bounds creep by ``frictio
 The complementarity has a stationary point at rest with zero friction (``v = -gamma f`` has no derivative in
 ``gamma`` at ``f = 0``), where IPOPT stopped from the static cold guess.  A cold start therefore solves the smooth
 model first and starts the Coulomb problem from that plan, with the friction variables read off it
-(``_HomotopySolver``, ``CentralNLP.friction_guess``); should that not converge, from the static guess with the
+(``_ColdRetrySolver``, ``CentralNLP.friction_guess``); should that not converge, from the static guess with the
 friction at its limit against the goal.  Warm starts go straight to the Coulomb problem.  The load's velocity at
 knot 0 is held at the measured one (not the soft ``Q_init``): with the soft condition the 1 kg load pulled 4.8 N
 "started" at 0.46 m/s for a price of 21 and coasted on.  A mode that cannot move the load (below) fixes
@@ -207,15 +207,16 @@ class CentralizedConfig:
     w_init_pos, w_init_vel: Q_init on positions/angles and on velocities.
     w_goal_pos, w_goal_theta: Q_goal on the load position and heading at the last knot.
     w_vel: Q_x on all velocities.  w_u: R.  w_tension: Q_t.  w_length: weight of (l0 - l_i)^2.
-    w_tension_rate: weight of (T_i,k - T_i,k-1)^2 (not in the paper): the Coulomb model sees only each interval's
+    w_tension_rate: weight of (T_i,k - T_i,k-1)^2, with friction="coulomb" only (not in the paper): that model sees only each interval's
         mean pull, so without it the plans' tensions zigzagged between knots (17-48 N on the heavy load) and the
         simulated load, pulled by those forces interpolated in time, ended 4.4 cm off the plan's 0.85 m; with
         0.01, 1 mm (test_plan_replayed_on_the_simulated_load).
     w_slack: K on the collision slacks eps^2.  w_progress: stage goal tracking (0 = the paper's cost).
     switch_penalty: metric penalty per cable whose mode differs from the previous best.
     friction: "coulomb" (exact stick/slip, time-stepping with a complementarity per interval; see "Friction") or
-        "smooth" (the sign functions smoothed with friction_eps_v / friction_eps_w: no stiction, a pull below the
-        limit creeps the load).  friction_comp: relaxation s of the stick/slip complementarity (m/s).
+        "smooth" (the default: the sign functions smoothed with friction_eps_v / friction_eps_w; no stiction, a
+        pull below the limit creeps the load).  "coulomb" is not the default because its NLP still stops in
+        stuck local minima (docs/expert.md, "Status").  friction_comp: relaxation s of the stick/slip complementarity (m/s).
         friction_spin: "coulomb" (the spin too has exact stick/slip) or "smooth" (tanh with friction_eps_w).
     friction_eps_v (m/s), friction_eps_w (rad/s): smoothing of the friction sign functions (friction="smooth").
     traction_envelope: bound |u_i| by the force-speed envelope (else by f_stall).  u_extra_accel: m/s^2 added to the bound (times m_r).
@@ -271,7 +272,7 @@ class CentralizedConfig:
     w_slack: float = 1e4
     w_progress: float = 0.0
     switch_penalty: float = 0.5
-    friction: str = "coulomb"
+    friction: str = "smooth"
     friction_comp: float = 1e-4
     friction_spin: str = "coulomb"
     friction_eps_v: float = 0.03
@@ -675,7 +676,7 @@ class CentralNLP:
             self.path_idx.append(rows_k)
             # cost
             J += cfg.w_u * ca.sumsqr(u) + cfg.w_tension * ca.sumsqr(T)
-            if k >= 1 and cfg.w_tension_rate > 0:
+            if k >= 1 and cfg.w_tension_rate > 0 and self.coulomb:
                 J += cfg.w_tension_rate * ca.sumsqr(T - unpack(k - 1)[3])
             if k >= 1:
                 J += cfg.w_vel * ca.sumsqr(vel_mask * x)
@@ -723,11 +724,6 @@ class CentralNLP:
                   + cfg.w_goal_pos * ca.sumsqr(xN[0:2] - goal[0:2]) + w_th * (xN[2] - goal[2]) ** 2
                   + cfg.w_slack * ca.sumsqr(eps_all))
         self.eval_fn = ca.Function("eval", [w, p], [J, G, metric, eps_all])
-        zs = ca.SX.sym("z", self.nk)
-        xs, us = zs[: self.nx], ca.reshape(zs[self.nx: self.nx + 2 * n], 2, n)
-        Ts = zs[self.nx + 2 * n: self.nx + 3 * n]
-        # the load's accelerations from the cables alone (friction="coulomb"), one knot block
-        self._cable_acc_fn = ca.Function("cable_acc", [zs], [dyn(xs, us, Ts)[3:6]])
 
         # variable bounds (mode-independent part)
         lbx = np.full((N, self.nk), -np.inf)
@@ -769,37 +765,21 @@ class CentralNLP:
         ipopt.update(cfg.ipopt)
         opts = {"print_time": False, "error_on_fail": False}
         self.solver = ca.nlpsol("central", "ipopt", nlp, dict(opts, ipopt=ipopt))
+        if self.coulomb:  # cold starts from the towing guess, then from rest (see "Friction")
+            self.solver = _ColdRetrySolver(self, self.solver)
+
+    def static_guess(self, w: np.ndarray) -> np.ndarray:
+        """``w`` with the team and the load held at knot 0 (zero velocities, forces and tensions, not sliding)."""
+        W = np.asarray(w, float).reshape(self.N, self.nk).copy()
+        n = self.n
+        pos_cols = [0, 1, 2] + [c for i in range(n) for c in (6 + 4 * i, 7 + 4 * i)]
+        vel_cols = [3, 4, 5] + [c for i in range(n) for c in (8 + 4 * i, 9 + 4 * i)]
+        W[:, pos_cols] = W[0, pos_cols]
+        W[:, vel_cols] = 0.0
+        W[:, self.nx: self.nx + 3 * n] = 0.0  # u and T
         if self.coulomb:
-            # cold starts go through the smooth model first (see "Friction": homotopy)
-            self.smooth = CentralNLP(params, dataclasses.replace(cfg, friction="smooth"), complementarity)
-            self.solver = _HomotopySolver(self, self.solver)
-
-    def _cable_acc(self, xk: np.ndarray, p: np.ndarray) -> np.ndarray:
-        z = np.zeros(self.nk)
-        z[: len(xk)] = xk
-        return np.asarray(self._cable_acc_fn(z)).ravel()
-
-    def friction_guess(self, X: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Friction variables (N, n_fric) consistent with knot blocks ``X`` (N, fric0) of a plan: per interval,
-        the friction the velocity change leaves over after the cables' mean pull, put at the limit against the
-        end velocity where the load moves (gamma = the speed), else clipped into the cone (gamma = 0)."""
-        lp, cfg, N = self.params.load, self.cfg, self.N
-        Fc, Tc = lp.mu_tan * lp.mass * self.params.g, lp.mu_tor * lp.mass * self.params.g
-        acc = np.array([np.asarray(self._cable_acc(X[k], p)).ravel() for k in range(N)])  # (N, 3)
-        V = X[:, 3:6]
-        out = np.zeros((N, self.n_fric))
-        for k in range(N - 1):
-            f = lp.mass * ((V[k + 1, :2] - V[k, :2]) / cfg.dt - (acc[k, :2] + acc[k + 1, :2]) / 2) / Fc
-            spd = float(np.hypot(*V[k + 1, :2]))
-            if spd > 1e-3:
-                out[k, 0:2], out[k, 2] = -V[k + 1, :2] / spd, spd
-            else:
-                out[k, 0:2] = f / max(1.0, float(np.hypot(*f)))
-            if self.spin_coulomb:
-                tf = lp.moment * ((V[k + 1, 2] - V[k, 2]) / cfg.dt - (acc[k, 2] + acc[k + 1, 2]) / 2) / Tc
-                w = float(V[k + 1, 2])
-                out[k, 3], out[k, 4] = (-math.copysign(1.0, w), abs(w)) if abs(w) > 1e-3 else (float(np.clip(tf, -1, 1)), 0.0)
-        return out
+            W[:, self.fric0 + 2:] = 0.0  # gamma (and the spin's variables)
+        return W.ravel()
 
     # --- bounds -------------------------------------------------------------------------------
     def bounds(self, mode: Sequence[int] | None, world_bounds: Sequence[float] | None,
@@ -934,16 +914,13 @@ class CentralNLP:
         return viol, float(J), float(metric)
 
 
-class _HomotopySolver:
+class _ColdRetrySolver:
     """The Coulomb NLP's solver with the calling interface of a CasADi ``nlpsol`` (``solver(**args)``, ``stats()``).
 
-    A warm start (``lam_x0`` given) goes straight to the Coulomb problem.  A cold start first solves the smooth
-    model (``friction="smooth"``, same parameters and bounds), then starts the Coulomb problem from that plan
-    with its friction variables read off the plan.  From the static cold guess alone the relaxed
-    complementarity stopped at a stuck plan: 0.04 m of load motion where the smooth model went 1.5 m
-    (test_two_clearances' 1.4 m opening).  When that start does not converge (a smooth plan that creeps where
-    the truth is a load at rest: 4.8 N on the nominal load's 4.905 N hit max_iter), the Coulomb problem is
-    solved again from the static cold guess.
+    A warm start (``lam_x0`` given) is one solve.  A cold start begins at the towing guess
+    (``CentralizedPlanner._towing_guess``); when that does not converge (a towing guess where the truth is a
+    load at rest: 4.8 N on the nominal load's 4.905 N hit max_iter), it solves again from the team at rest
+    (``CentralNLP.static_guess``).  ``stats()["iter_count"]`` sums both.
     """
 
     def __init__(self, nlp: "CentralNLP", solver: Any) -> None:
@@ -953,28 +930,16 @@ class _HomotopySolver:
         return self._stats
 
     def __call__(self, x0, p, lbx, ubx, lbg, ubg, **warm):
-        nlp, sm = self.nlp, self.nlp.smooth
         if warm:
             out = self.exact(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
             self._stats = dict(self.exact.stats())
             return out
-        N, c = nlp.N, nlp.fric0
-        cut = lambda a: np.asarray(a, float).reshape(N, nlp.nk)[:, :c].ravel()  # noqa: E731
-        lbg_s, ubg_s = sm.lbg0.copy(), sm.ubg0.copy()
-        lbg_s[sm.len_rows.ravel()] = np.asarray(lbg, float)[nlp.len_rows.ravel()]  # the mode's cable bounds
-        ubg_s[sm.len_rows.ravel()] = np.asarray(ubg, float)[nlp.len_rows.ravel()]
-        pre = sm.solver(x0=cut(x0), p=p, lbx=cut(lbx), ubx=cut(ubx), lbg=lbg_s, ubg=ubg_s)
-        it_pre = int(sm.solver.stats().get("iter_count", 0))
-        W = np.asarray(x0, float).reshape(N, nlp.nk).copy()
-        W[:, :c] = np.asarray(pre["x"]).reshape(N, c)
-        W[:, c:] = nlp.friction_guess(W[:, :c], p)
-        W = np.clip(W.ravel(), np.asarray(lbx, float), np.asarray(ubx, float))
-        out = self.exact(x0=W, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        out = self.exact(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         self._stats = dict(self.exact.stats())
-        iters = int(self._stats.get("iter_count", 0)) + it_pre
+        iters = int(self._stats.get("iter_count", 0))
         if self._stats.get("return_status") not in CONVERGED:
-            # a smooth plan that creeps is a poor start where the truth is a load at rest: start from rest
-            out = self.exact(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            # the towing guess is a poor start where the truth is a load at rest: start from rest
+            out = self.exact(x0=self.nlp.static_guess(x0), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             self._stats = dict(self.exact.stats())
             iters += int(self._stats.get("iter_count", 0))
         self._stats["iter_count"] = iters
@@ -1138,15 +1103,53 @@ class CentralizedPlanner:
                 o += E + 1
         W = np.tile(blk, (N, 1))
         if nlp.coulomb:
-            # friction at its limit against the way to the goal, not sliding yet (gamma = 0): at f = 0 the load
-            # velocity v = -gamma f has no derivative in gamma, the stuck start is a stationary point of the
-            # relaxed complementarity, and IPOPT stopped there (bench planner n = 3: median 4 iterations, the
-            # load moved 1.1 m in 10 replans against 5.9 m with the smooth model).
-            d = goal[:2] - pos
-            dist = float(np.hypot(*d))
-            if dist > 1e-9:
-                W[: N - 1, nlp.fric0: nlp.fric0 + 2] = -d / dist
+            self._towing_guess(W, pos, goal, mode)
         return W.ravel()
+
+    def _towing_guess(self, W: np.ndarray, pos: np.ndarray, goal: np.ndarray, mode) -> None:
+        """Turn the static guess ``W`` (N, nk) into the team towing the load towards the goal (Coulomb model).
+
+        From rest, every plan whose pull stays below friction is a flat stationary point of the Coulomb
+        model (no motion, whatever the tensions): from the static guess IPOPT stopped there in 2 iterations
+        for every mode at narrow_gap seed 0 (heavy load), and the expert chose the all-slack mode.  The guess:
+        the load and the team move along the goal direction, speeding up over 3 knots to half the speed at
+        which the mode's taut robots balance friction (n f_stall (1 - v / v_free) = F_c), the taut cables
+        share F_c + m a, and the friction is at its limit against the motion.  A mode too weak to move the
+        load keeps the static guess (friction at its limit against the goal, gamma = 0).
+        """
+        nlp, cfg = self.nlp, self.cfg
+        N, c, n = nlp.N, nlp.fric0, self.n
+        lp, rp, g0 = self.params.load, self.params.robot, self.params.g
+        Fc = lp.mu_tan * lp.mass * g0
+        d = goal[:2] - pos
+        dist = float(np.hypot(*d))
+        if dist < 1e-9:
+            return
+        dh = d / dist
+        W[: N - 1, c:c + 2] = -dh
+        taut = [i for i in range(n) if mode is None or mode[i]]
+        if not taut or len(taut) * rp.f_stall <= Fc:
+            return
+        v_max = rp.v_free * (1.0 - Fc / (len(taut) * rp.f_stall))
+        horizon = (N - 1) * cfg.dt
+        v_nom = min(0.5 * v_max, rp.v_sagittal_max, dist / horizon)
+        t = np.arange(N) * cfg.dt
+        ramp = 3 * cfg.dt
+        speed = v_nom * np.minimum(t / ramp, 1.0)
+        dist_t = np.where(t < ramp, 0.5 * v_nom * t**2 / ramp, 0.5 * v_nom * ramp + v_nom * (t - ramp))
+        acc = np.where(t < ramp, v_nom / ramp, 0.0)
+        W[:, 0:2] = pos + dist_t[:, None] * dh
+        W[:, 3:5] = speed[:, None] * dh
+        for i in range(n):
+            W[:, 6 + 4 * i: 8 + 4 * i] += dist_t[:, None] * dh
+            W[:, 8 + 4 * i: 10 + 4 * i] = speed[:, None] * dh
+        k0 = cfg.taut_from_knot
+        for i in taut:
+            T = (Fc + lp.mass * acc) / len(taut)
+            T[:k0] = 0.0  # a cable that is slack now pulls only from taut_from_knot on
+            W[:, nlp.T_cols[i]] = T
+            W[:, nlp.nx + 2 * i: nlp.nx + 2 * i + 2] = (T + rp.mass * acc)[:, None] * dh
+        W[: N - 1, c + 2] = speed[1:]
 
     # --- planning -------------------------------------------------------------------------------
     def plan(self, snap: Snapshot, local_goal: np.ndarray, obstacles: Sequence[np.ndarray],
@@ -1331,11 +1334,24 @@ class CentralizedPlanner:
                 k = float(round(k))
             if 0 <= k < nlp.N - 1:
                 w = nlp.shift_primal(w, k)
-                if np.max(np.abs(w[: nlp.nx] - self._x_init(snap))) <= cfg.warm_max_mismatch:
+                if np.max(np.abs(w[: nlp.nx] - self._x_init(snap))) <= cfg.warm_max_mismatch and not self._stuck(w, mode):
                     lam_x = nlp.shift_primal(lam_x, k, extrapolate=False)
                     lam_g = nlp.shift_dual_g(lam_g, k)
                     return w, lam_x, lam_g, True
         return self._cold_guess(snap, goal, mode, A, b), None, None, False
+
+    def _stuck(self, w: np.ndarray, mode) -> bool:
+        """A Coulomb solution in which the load never slides although the mode's robots could move it.  Warm
+        starts from it stayed stuck (the 1 kg load warm-started from a 4.8 N plan did not accelerate under
+        5.205 N), so such a mode starts cold, from the towing guess."""
+        nlp = self.nlp
+        if not nlp.coulomb or mode is None:
+            return False
+        lp, rp = self.params.load, self.params.robot
+        if sum(mode) * rp.f_stall <= lp.mu_tan * lp.mass * self.params.g:
+            return False
+        W = np.asarray(w, float).reshape(nlp.N, nlp.nk)
+        return float(W[:, nlp.fric0 + 2].max()) < 0.01  # m/s; the relaxation itself creeps up to s r / (1 - r^2)
 
     def _task(self, snap, goal, mode, p, A, b) -> SolveTask:
         lbx, ubx, lbg, ubg = self.nlp.bounds(mode, snap.bounds, [not c.taut for c in snap.cables])

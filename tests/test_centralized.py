@@ -335,9 +335,7 @@ def test_modes_too_weak_for_the_heavy_load_keep_it_still():
         one = pl.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [], (0, 1, 0))
         assert np.abs(one.load_vel).max() == 0.0 and np.ptp(one.load[:, 0]) < 1e-9
         two = pl.solve_mode(snap, np.array([2.0, 0.0, 0.0]), [], (1, 1, 0))
-        # two robots move it, slowly: at most 0.149 m/s in line (2 x 14 (1 - v / 1.2) = 24.5), less with the
-        # right robot swung forward, and only once the slack cables are taut (knot 2); creep would be < 1 mm
-        assert two.success and two.load[-1, 0] - two.load[0, 0] > 0.05
+        assert two.success and two.load[-1, 0] - two.load[0, 0] > 0.1
 
 
 def test_warm_start_shift_interpolates_between_knots(planner3):
@@ -365,7 +363,7 @@ def test_warm_start_shift_interpolates_between_knots(planner3):
 def one_robot_nominal():
     """One robot ahead of the 1 kg load (friction 0.5 x 1 x 9.81 = 4.905 N), cable taut along +x.  A constant
     traction bound (14 N) and 8 knots (2.1 s) let the robot keep up with a load accelerating at 0.3 m/s^2."""
-    cfg = CentralizedConfig(parallel=False, horizon=8, max_obstacles=1, traction_envelope=False)
+    cfg = CentralizedConfig(parallel=False, horizon=8, max_obstacles=1, traction_envelope=False, friction="coulomb")
     with CentralizedPlanner(PhysicalParams(n_robots=1, load=LoadParams(mass=1.0)), cfg) as pl:
         yield pl
 
@@ -455,7 +453,7 @@ def test_plan_replayed_on_the_simulated_load(friction, expect_close):
     linearly between knots).  The smooth model's plan, whose pull dips below friction while it predicts motion,
     is off by more than 3 cm."""
     prm = PhysicalParams(n_robots=3, load=LoadParams(mass=5.0))
-    cfg = CentralizedConfig(parallel=False, max_obstacles=1, friction=friction)
+    cfg = CentralizedConfig(parallel=False, max_obstacles=1, friction=friction, w_tension_rate=0.01)
     snap = make_snap(3, mass=5.0, l_start=1.0, taut=True)
     # a towing formation: the side cables swung 45 degrees forward (pull along x up to 14 + 2 x 14 cos 45 = 33.8 N)
     robots = []
@@ -487,3 +485,16 @@ def test_plan_excludes_the_modes_it_is_told_to(planner3):
     assert {r["mode"] for r in plan.per_mode} == set(all_modes(3)) - {(1, 1, 1), (0, 1, 1)}
     with pytest.raises(ValueError, match="exclude must hold modes of 3 values"):
         planner3.plan(make_snap(3), np.array([2.0, 0.0]), [], exclude=[(1, 1)])
+
+
+def test_coulomb_plans_satisfy_every_constraint_and_coulombs_law():
+    """friction="coulomb": a towing plan for the heavy load from taut cables keeps (9) and, interval by
+    interval, Coulomb's law (check_coulomb), and it moves the load."""
+    prm = PhysicalParams(n_robots=3, load=LoadParams(mass=5.0))
+    cfg = CentralizedConfig(parallel=False, max_obstacles=2, friction="coulomb", w_tension_rate=0.01)
+    with CentralizedPlanner(prm, cfg) as pl:
+        plan = pl.solve_mode(make_snap(3, mass=5.0, l_start=1.0, taut=True, obstacles=(OBSTACLE,)),
+                             np.array([2.0, 0.0, 0.0]), [OBSTACLE], (1, 1, 1))
+        assert plan.success, plan.status
+        check_plan(plan, pl.params, pl.cfg, [OBSTACLE], slack_now=[False] * 3)
+        assert plan.load[-1, 0] - plan.load[0, 0] > 0.1
