@@ -46,17 +46,15 @@ a pull above accelerates it at exactly ``(|F| - F_c) / m``; a load coasting with
 interval as Coulomb friction stops it.  The relaxation bounds creep by ``friction_comp r / (1 - r^2)`` at
 ``r = |F| / F_c`` (1e-4 m/s: 0.7 mm/s at 22.9 N on the heavy load's 24.5 N).  Positions stay trapezoidal.
 
-The complementarity has a stationary point at rest with zero friction (``v = -gamma f`` has no derivative in
-``gamma`` at ``f = 0``), where IPOPT stopped from the static cold guess.  A cold start therefore solves the smooth
-model first and starts the Coulomb problem from that plan, with the friction variables read off it
-(``_ColdRetrySolver``, ``CentralNLP.friction_guess``); should that not converge, from the static guess with the
-friction at its limit against the goal.  Warm starts go straight to the Coulomb problem.  The load's velocity at
-knot 0 is held at the measured one (not the soft ``Q_init``): with the soft condition the 1 kg load pulled 4.8 N
-"started" at 0.46 m/s for a price of 21 and coasted on.  A mode that cannot move the load (below) fixes
-``gamma = 0`` too.  The comparison with the closed form of the same time step,
-``v_k+1 = dt/m shrink(m v_k / dt + F, F_c)`` smoothed (no extra variables): 22 IPOPT iterations per mode (median,
-``bench planner --n 3``) against 33, but its plans stalled (metric (12) median 29.9 against 1.4: the smoothed
-shrinkage is flat below the limit), so it was dropped.
+From rest, a plan whose pull stays below friction is a flat stationary point (no motion whatever the
+tensions), and the relaxed complementarity has another at ``f = 0`` (``v = -gamma f`` has no derivative in
+``gamma``); from the static cold guess IPOPT stopped at once.  A cold start therefore begins at a towing guess
+(``CentralizedPlanner._towing_guess``) and, should that not converge, starts again from the team at rest
+(``_ColdRetrySolver``, ``CentralNLP.static_guess``); a mode whose previous plan never slides although its
+robots could move the load starts cold, not warm (``_stuck``).  The load's velocity at knot 0 is held at the
+measured one (not the soft ``Q_init``): with the soft condition the 1 kg load pulled 4.8 N "started" at
+0.46 m/s for a price of 21 and coasted on.  A mode that cannot move the load (below) fixes ``gamma = 0`` too.
+Measurements and what is still missing: docs/expert.md.
 
 ``friction="smooth"`` instead writes ``f = -F_c v / sqrt(|v|^2 + eps_v^2)`` and ``t_f = -T_c tanh(omega /
 eps_w)`` into the trapezoidal dynamics (``friction_eps_v`` 0.03 m/s, ``friction_eps_w`` 0.3 rad/s).  That
