@@ -31,7 +31,7 @@ attachment's outward direction ``alpha_i = atan2(a_i)`` in the load frame, so
     I_l theta_l'' = sum_i (R a_i) x T_i e_ri + t_f  (|t_f| <= T_c = mu_tor m_l g)
     m_r r_ri''    = u_i - T_i e_ri
 
-*Friction* (``friction="coulomb"``, the default; not the paper's smoothed sign): stick/slip is exact up to
+*Friction* (``friction="coulomb"``; the default is "smooth", see below): stick/slip is exact up to
 ``friction_comp``.  The load's velocities use a time-stepping scheme (Stewart-Trinkle / Anitescu-Potra):
 over interval k the cable force is the trapezoid mean ``F_k+1/2`` and the friction ``f_k`` a decision
 variable, with::
@@ -62,7 +62,9 @@ model has no stiction: a pull ``F < F_c`` creeps the load at ``eps_v F / sqrt(F_
 heavy load: 0.08 m/s), while the simulator's friction joint holds it still.  At narrow_gap seed 1 the team
 held a side robot pulling 70 degrees off the motion for 45 s while every plan predicted 0.3-0.4 m of
 progress.  (Judging each plan afterwards by a replay with exact friction did not help: from rest every
-mode's plan leaned on creep while its tensions built up, so every mode scored alike.)
+mode's plan leaned on creep while its tensions built up, so every mode scored alike.)  The smooth model is
+still the default: the Coulomb one cost 4.4x its replan wall time (6.8x CPU) in ``bench planner --n 3`` and
+still stops in stuck local minima (two taut cables from slack on the heavy load: no motion planned).
 
 *Limits.*  (9b) robot speed ``|v_ri| <= v_sagittal_max``, ``theta_i`` in
 [-90, 90] deg, ``l_i in [cable.min_length, cable.length]``; the load and the
