@@ -27,20 +27,44 @@ attachment's outward direction ``alpha_i = atan2(a_i)`` in the load frame, so
 
 *Dynamics* (eqs. 1-3), collocated with the trapezoidal rule (9d)::
 
-    m_l r_l''     = sum_i T_i e_ri - mu_tan m_l g  v_l / sqrt(|v_l|^2 + eps_v^2)
-    I_l theta_l'' = sum_i (R a_i) x T_i e_ri - mu_tor m_l g tanh(omega_l / eps_w)
+    m_l r_l''     = sum_i T_i e_ri + f            (f: ground friction, |f| <= F_c = mu_tan m_l g)
+    I_l theta_l'' = sum_i (R a_i) x T_i e_ri + t_f  (|t_f| <= T_c = mu_tor m_l g)
     m_r r_ri''    = u_i - T_i e_ri
 
-The sign functions of the friction terms are SMOOTHED as written
-(``friction_eps_v`` = 0.03 m/s, ``friction_eps_w`` = 0.3 rad/s by default).
-Consequence: the model has no stiction, a pull ``F`` below the Coulomb limit
-``F_c = mu_tan m_l g`` makes the load creep at ``eps_v F / sqrt(F_c^2 - F^2)``
-(the simulator's friction joint holds it still).  With the former 0.1 m/s a lone robot pulling 17 N
-on the heavy load (F_c = 24.5 N) crept it at 0.1 m/s in the plan: at the narrow gap the planner chose
-"two cables taut" but let one of them carry no tension, the real load did not move, and the team
-stalled for the rest of the episode (seed 0 with ``warm_max_mismatch`` 0.3).  With 0.03 m/s that pull
-creeps it at 0.03 m/s, which no longer pays (narrow_gap seed 0 passed again).  0.03 took about as many
-IPOPT iterations as 0.1 in ``bench planner`` (median 15-16 at n = 3); 0.01 made seed 4 fail.
+*Friction* (``friction="coulomb"``; the default is "smooth", see below): stick/slip is exact up to
+``friction_comp``.  The load's velocities use a time-stepping scheme (Stewart-Trinkle / Anitescu-Potra):
+over interval k the cable force is the trapezoid mean ``F_k+1/2`` and the friction ``f_k`` a decision
+variable, with::
+
+    v_k+1 = v_k + dt (F_k+1/2 + f_k) / m_l,      |f_k| <= F_c,
+    v_k+1 = -gamma_k f_k / F_c,   gamma_k >= 0,   gamma_k (1 - |f_k|^2 / F_c^2) <= friction_comp
+
+(and the same for the spin with ``t_f``, ``T_c``, ``gamma_w``).  Friction opposes the velocity at the END of
+the interval, and the load slides (``gamma > 0``) only with the friction at its limit.  Hence: from rest a
+pull ``|F| <= F_c`` leaves the load at rest (any ``v_k+1 != 0`` would need ``m |v_k+1| = dt (F.v^ - F_c) < 0``);
+a pull above accelerates it at exactly ``(|F| - F_c) / m``; a load coasting with no pull stops within the
+interval as Coulomb friction stops it.  The relaxation bounds creep by ``friction_comp r / (1 - r^2)`` at
+``r = |F| / F_c`` (1e-4 m/s: 0.7 mm/s at 22.9 N on the heavy load's 24.5 N).  Positions stay trapezoidal.
+
+From rest, a plan whose pull stays below friction is a flat stationary point (no motion whatever the
+tensions), and the relaxed complementarity has another at ``f = 0`` (``v = -gamma f`` has no derivative in
+``gamma``); from the static cold guess IPOPT stopped at once.  A cold start therefore begins at a towing guess
+(``CentralizedPlanner._towing_guess``) and, should that not converge, starts again from the team at rest
+(``_ColdRetrySolver``, ``CentralNLP.static_guess``); a mode whose previous plan never slides although its
+robots could move the load starts cold, not warm (``_stuck``).  The load's velocity at knot 0 is held at the
+measured one (not the soft ``Q_init``): with the soft condition the 1 kg load pulled 4.8 N "started" at
+0.46 m/s for a price of 21 and coasted on.  A mode that cannot move the load (below) fixes ``gamma = 0`` too.
+Measurements and what is still missing: docs/expert.md.
+
+``friction="smooth"`` instead writes ``f = -F_c v / sqrt(|v|^2 + eps_v^2)`` and ``t_f = -T_c tanh(omega /
+eps_w)`` into the trapezoidal dynamics (``friction_eps_v`` 0.03 m/s, ``friction_eps_w`` 0.3 rad/s).  That
+model has no stiction: a pull ``F < F_c`` creeps the load at ``eps_v F / sqrt(F_c^2 - F^2)`` (22.9 N on the
+heavy load: 0.08 m/s), while the simulator's friction joint holds it still.  At narrow_gap seed 1 the team
+held a side robot pulling 70 degrees off the motion for 45 s while every plan predicted 0.3-0.4 m of
+progress.  (Judging each plan afterwards by a replay with exact friction did not help: from rest every
+mode's plan leaned on creep while its tensions built up, so every mode scored alike.)  The smooth model is
+still the default: the Coulomb one cost 4.4x its replan wall time (6.8x CPU) in ``bench planner --n 3`` and
+still stops in stuck local minima (two taut cables from slack on the heavy load: no motion planned).
 
 *Limits.*  (9b) robot speed ``|v_ri| <= v_sagittal_max``, ``theta_i`` in
 [-90, 90] deg, ``l_i in [cable.min_length, cable.length]``; the load and the
@@ -54,7 +78,8 @@ defaults to 0).  Tensions ``0 <= T_i <= tension_max`` (default ``2 f_stall``).
 *Modes* (9e): slack ``T_i = 0, l_i <= l0``; taut ``T_i >= 0, l_i = l0``.  A mode
 whose taut robots together pull less than the load's Coulomb friction
 (``sum f_stall < mu_tan m_l g``) also fixes the load's velocity at zero: it
-cannot move, whatever the smoothed friction model would say.  The
+cannot move (the Coulomb model says so too; the bounds make that solve cheaper, and they keep the
+smooth model honest).  The
 mode only changes variable bounds (``T``) and constraint bounds (``l_i^2``),
 so ONE built ``nlpsol`` serves every mode, cold and warm starts alike.  ``modes="complementarity"``
 builds the paper's comparison baseline instead: every cable free, with the
@@ -119,13 +144,6 @@ Session-3 runs of ``bench planner --n 3`` one after another: always warm 0.30-0.
 0.51-0.54 s (eps_v 0.03); gated at 0.3, 0.21-0.27 s and 0.18-0.22 s (medians of 10 replans).  (In session 2 it made the team stall at the narrow gap; the cause was the
 friction creep described above, not the warm start.)
 
-*Creep*: however small ``eps_v``, a pull just below ``F_c`` creeps in the model (at 22.9 N on the
-heavy load's 24.5 N, 0.08 m/s with 0.03 m/s).  At narrow_gap seed 1 the team held a side robot pulling
-70 degrees off the motion for 45 s while every plan predicted 0.3-0.4 m of progress.  Tried and
-reverted: judging each plan by a replay of its cable forces with exact Coulomb friction (metric (12)
-plus the lost goal progress).  From rest every mode's plan, all-taut included, leans on creep while its
-tensions build up, so every mode scored alike and the team never started (seed 1, t = 0).
-
 *Tautening* (not in the paper): (9e) holds a taut cable at ``l0`` over the whole horizon.  For a cable that
 is slack now, the soft initial condition then "moves" the robot out to ``l0`` at knot 0 for a price
 (``w_init_pos`` x the gap^2) instead of planning the move: a slack robot 0.2 m short made the all-taut mode
@@ -159,7 +177,7 @@ from cabletow_env.snapshot import Snapshot
 from . import modes as modes_mod
 from .duality import (halfspaces_from_vertices, initial_duals, polygon_distance, separation_hform, separation_vertices,
                       signed_area)
-from .parallel import SolveTask, SolverPool, solve_task
+from .parallel import CONVERGED, SolveTask, SolverPool, solve_task
 
 __all__ = ["CentralizedConfig", "CentralizedPlanner", "CentralPlan", "CentralNLP", "team_shapes", "neighbour_pairs"]
 
@@ -190,9 +208,18 @@ class CentralizedConfig:
     w_init_pos, w_init_vel: Q_init on positions/angles and on velocities.
     w_goal_pos, w_goal_theta: Q_goal on the load position and heading at the last knot.
     w_vel: Q_x on all velocities.  w_u: R.  w_tension: Q_t.  w_length: weight of (l0 - l_i)^2.
+    w_tension_rate: weight of (T_i,k - T_i,k-1)^2, with friction="coulomb" only (not in the paper): that model sees only each interval's
+        mean pull, so without it the plans' tensions zigzagged between knots (17-48 N on the heavy load) and the
+        simulated load, pulled by those forces interpolated in time, ended 4.4 cm off the plan's 0.85 m; with
+        0.01, 1 mm (test_plan_replayed_on_the_simulated_load).
     w_slack: K on the collision slacks eps^2.  w_progress: stage goal tracking (0 = the paper's cost).
     switch_penalty: metric penalty per cable whose mode differs from the previous best.
-    friction_eps_v (m/s), friction_eps_w (rad/s): smoothing of the friction sign functions.
+    friction: "coulomb" (exact stick/slip, time-stepping with a complementarity per interval; see "Friction") or
+        "smooth" (the default: the sign functions smoothed with friction_eps_v / friction_eps_w; no stiction, a
+        pull below the limit creeps the load).  "coulomb" is not the default because its NLP still stops in
+        stuck local minima (docs/expert.md, "Status").  friction_comp: relaxation s of the stick/slip complementarity (m/s).
+        friction_spin: "coulomb" (the spin too has exact stick/slip) or "smooth" (tanh with friction_eps_w).
+    friction_eps_v (m/s), friction_eps_w (rad/s): smoothing of the friction sign functions (friction="smooth").
     traction_envelope: bound |u_i| by the force-speed envelope (else by f_stall).  u_extra_accel: m/s^2 added to the bound (times m_r).
     tension_max_factor: T_i <= factor * f_stall.  omega_max: bound on the load's yaw rate (rad/s).
     bounds_margin: m kept from the world bounds by the robots (the load centre keeps at least its half-diagonal + 5 cm).
@@ -241,10 +268,14 @@ class CentralizedConfig:
     w_vel: float = 0.5
     w_u: float = 1e-3
     w_tension: float = 1e-3
+    w_tension_rate: float = 0.01
     w_length: float = 1.0
     w_slack: float = 1e4
     w_progress: float = 0.0
     switch_penalty: float = 0.5
+    friction: str = "smooth"
+    friction_comp: float = 1e-4
+    friction_spin: str = "coulomb"
     friction_eps_v: float = 0.03
     friction_eps_w: float = 0.3
     traction_envelope: bool = True
@@ -294,6 +325,8 @@ class CentralizedConfig:
             ("modes", self.modes in ("enumerate", "complementarity"), "'enumerate' or 'complementarity'"),
             ("team_polygon", self.team_polygon in ("fan", "hull"), "'fan' or 'hull'"),
             ("warm_shift", self.warm_shift in ("interpolate", "knot"), "'interpolate' or 'knot'"),
+            ("friction", self.friction in ("coulomb", "smooth"), "'coulomb' or 'smooth'"),
+            ("friction_spin", self.friction_spin in ("coulomb", "smooth"), "'coulomb' or 'smooth'"),
             ("mode_budget", self.mode_budget >= 1, "an integer >= 1"),
             ("workers", self.workers >= 1, "an integer >= 1"),
             ("max_iter", self.max_iter >= 1, "an integer >= 1"),
@@ -305,7 +338,7 @@ class CentralizedConfig:
         for f in dataclasses.fields(self):
             if f.name.startswith(("w_", "d_")) or f.name in ("switch_penalty", "u_extra_accel", "bounds_margin", "min_progress", "relax_eps"):
                 checks.append((f.name, getattr(self, f.name) >= 0, ">= 0"))
-            if f.name in ("friction_eps_v", "friction_eps_w", "tension_max_factor", "omega_max", "obstacle_radius",
+            if f.name in ("friction_eps_v", "friction_eps_w", "friction_comp", "tension_max_factor", "omega_max", "obstacle_radius",
                           "tol", "acceptable_tol", "feasibility_tol", "mu_init", "bound_push",
                           "complementarity_max_time"):
                 checks.append((f.name, getattr(self, f.name) > 0, "> 0"))
@@ -498,10 +531,16 @@ class CentralNLP:
         self.neighbour_pairs = neighbour_pairs(self.att)
         S = len(self.shapes)
         self.n_dual_obs = (E + 4 + 1) + S * (E + 1)
-        self.nk = self.nx + 3 * n + M * self.n_dual_obs
+        self.coulomb = cfg.friction == "coulomb"
+        # per knot k < N-1, the friction of interval k: force (2), slide rate gamma (m/s), torque, spin rate gamma_w
+        self.spin_coulomb = self.coulomb and cfg.friction_spin == "coulomb"
+        self.n_fric = (5 if self.spin_coulomb else 3) if self.coulomb else 0
+        self.fric0 = self.nx + 3 * n + M * self.n_dual_obs  # first friction column of a knot block
+        self.nk = self.fric0 + self.n_fric
         self.nw = N * self.nk
         lp, rp, cp = params.load, params.robot, params.cable
         l0, lmin, g0 = cp.length, cp.min_length, params.g
+        Fc, Tc = lp.mu_tan * lp.mass * g0, lp.mu_tor * lp.mass * g0  # Coulomb force (N) and torque (N m) limits
 
         w = ca.SX.sym("w", self.nw)
         npar = self.nx + 3 + 1 + M * E * 3 + 1 + 1
@@ -552,9 +591,14 @@ class CentralNLP:
                 arm = ra[i] - x[0:2]
                 tau += T[i] * (arm[0] * e[1] - arm[1] * e[0])
                 racc.append((u[:, i] - T[i] * e) / rp.mass)
-            fric = lp.mu_tan * lp.mass * g0 * v_l / ca.sqrt(ca.sumsqr(v_l) + cfg.friction_eps_v**2)
-            a_l = (F - fric) / lp.mass
-            alpha = (tau - lp.mu_tor * lp.mass * g0 * ca.tanh(om / cfg.friction_eps_w)) / lp.moment
+            if self.coulomb:  # the ground friction enters per interval (see "Friction"), not per knot
+                a_l, alpha = F / lp.mass, tau / lp.moment
+                if not self.spin_coulomb:
+                    alpha = (tau - Tc * ca.tanh(om / cfg.friction_eps_w)) / lp.moment
+            else:
+                fric = lp.mu_tan * lp.mass * g0 * v_l / ca.sqrt(ca.sumsqr(v_l) + cfg.friction_eps_v**2)
+                a_l = (F - fric) / lp.mass
+                alpha = (tau - lp.mu_tor * lp.mass * g0 * ca.tanh(om / cfg.friction_eps_w)) / lp.moment
             # order must match the state: [x, y, th, vx, vy, om, (px, py, vx, vy)_i]
             return ca.vertcat(v_l, om, a_l, alpha, *[ca.vertcat(rvel[i], racc[i]) for i in range(n)])
 
@@ -633,6 +677,8 @@ class CentralNLP:
             self.path_idx.append(rows_k)
             # cost
             J += cfg.w_u * ca.sumsqr(u) + cfg.w_tension * ca.sumsqr(T)
+            if k >= 1 and cfg.w_tension_rate > 0 and self.coulomb:
+                J += cfg.w_tension_rate * ca.sumsqr(T - unpack(k - 1)[3])
             if k >= 1:
                 J += cfg.w_vel * ca.sumsqr(vel_mask * x)
                 for i in range(n):
@@ -645,8 +691,27 @@ class CentralNLP:
             if k == N - 1:
                 J += cfg.w_goal_pos * ca.sumsqr(x[0:2] - goal[0:2]) + w_th * (x[2] - goal[2]) ** 2
             if k >= 1:
-                _, xp, _, _ = unpack(k - 1)
-                self.dyn_idx.append(add(x - xp - cfg.dt / 2 * (fk[k - 1] + fk[k]), 0.0, 0.0))
+                zp, xp, _, _ = unpack(k - 1)
+                res = x - xp - cfg.dt / 2 * (fk[k - 1] + fk[k])
+                if not self.coulomb:
+                    self.dyn_idx.append(add(res, 0.0, 0.0))
+                    continue
+                # time-stepping Coulomb friction of interval k-1 (see "Friction"): the friction force f and
+                # torque tf act over the interval and oppose the velocity at its END (maximum dissipation)
+                fr = zp[self.fric0: self.fric0 + self.n_fric]
+                f, gam = fr[0:2], fr[2]  # friction / F_c, slide rate (m/s)
+                res = ca.vertcat(res[0:3], res[3:5] - cfg.dt * Fc * f / lp.mass, res[5:])
+                if self.spin_coulomb:
+                    tf, gam_w = fr[3], fr[4]  # friction torque / T_c, spin rate (rad/s)
+                    res = ca.vertcat(res[0:5], res[5] - cfg.dt * Tc * tf / lp.moment, res[6:])
+                rows = add(res, 0.0, 0.0)
+                rows += add(x[3:5] + gam * f, 0.0, 0.0)  # v_k = -gamma f: sliding against the friction
+                rows += add(ca.sumsqr(f), -ca.inf, 1.0)  # |friction| <= mu_tan m g (the circular cone)
+                rows += add(gam * (1.0 - ca.sumsqr(f)), -ca.inf, cfg.friction_comp)  # slides only at the limit
+                if self.spin_coulomb:
+                    rows += add(x[5] + gam_w * tf, 0.0, 0.0)
+                    rows += add(gam_w * (1.0 - tf**2), -ca.inf, cfg.friction_comp)
+                self.dyn_idx.append(rows)
         eps_all = ca.vertcat(*eps_terms)
         J += cfg.w_slack * ca.sumsqr(eps_all)
         G = ca.vertcat(*g_rows)
@@ -668,8 +733,15 @@ class CentralNLP:
         self.T_cols = np.arange(self.nx + 2 * n, self.nx + 3 * n)
         lbx[:, self.T_cols] = 0.0
         ubx[:, self.T_cols] = cfg.tension_max_factor * rp.f_stall
-        self.dual_cols = np.arange(self.nx + 3 * n, self.nk)
+        self.dual_cols = np.arange(self.nx + 3 * n, self.fric0)
         lbx[:, self.dual_cols] = 0.0
+        if self.coulomb:
+            c = self.fric0
+            lbx[:, c + 2] = 0.0  # gamma >= 0
+            if self.spin_coulomb:
+                lbx[:, c + 4] = 0.0  # gamma_w >= 0
+                lbx[:, c + 3], ubx[:, c + 3] = -1.0, 1.0  # friction torque / its limit
+            lbx[-1, c:c + self.n_fric], ubx[-1, c:c + self.n_fric] = 0.0, 0.0  # the last knot starts no interval
         self.lbx0, self.ubx0 = lbx, ubx
 
         nlp = {"x": w, "p": p, "f": J, "g": G}
@@ -694,6 +766,21 @@ class CentralNLP:
         ipopt.update(cfg.ipopt)
         opts = {"print_time": False, "error_on_fail": False}
         self.solver = ca.nlpsol("central", "ipopt", nlp, dict(opts, ipopt=ipopt))
+        if self.coulomb:  # cold starts from the towing guess, then from rest (see "Friction")
+            self.solver = _ColdRetrySolver(self, self.solver)
+
+    def static_guess(self, w: np.ndarray) -> np.ndarray:
+        """``w`` with the team and the load held at knot 0 (zero velocities, forces and tensions, not sliding)."""
+        W = np.asarray(w, float).reshape(self.N, self.nk).copy()
+        n = self.n
+        pos_cols = [0, 1, 2] + [c for i in range(n) for c in (6 + 4 * i, 7 + 4 * i)]
+        vel_cols = [3, 4, 5] + [c for i in range(n) for c in (8 + 4 * i, 9 + 4 * i)]
+        W[:, pos_cols] = W[0, pos_cols]
+        W[:, vel_cols] = 0.0
+        W[:, self.nx: self.nx + 3 * n] = 0.0  # u and T
+        if self.coulomb:
+            W[:, self.fric0 + 2:] = 0.0  # gamma (and the spin's variables)
+        return W.ravel()
 
     # --- bounds -------------------------------------------------------------------------------
     def bounds(self, mode: Sequence[int] | None, world_bounds: Sequence[float] | None,
@@ -730,8 +817,14 @@ class CentralNLP:
                 # the taut robots together cannot overcome the load's Coulomb friction: it stays put (stiction).
                 # Without this the smoothed friction lets the model creep the load (a lone robot on the heavy
                 # load at about 0.07 m/s), and a team at the narrow gap chose that mode over and over and stalled.
-                lbx[:, 3:6] = 0.0
-                ubx[:, 3:6] = 0.0
+                k1 = 1 if self.coulomb else 0  # Coulomb: knot 0 holds the measured velocity (see _task)
+                lbx[k1:, 3:6] = 0.0
+                ubx[k1:, 3:6] = 0.0
+                if self.coulomb:  # stuck: no slide or spin rate either (else v = -gamma f leaves them degenerate)
+                    c = self.fric0
+                    ubx[:, c + 2] = 0.0
+                    if self.spin_coulomb:
+                        ubx[:, c + 4] = 0.0
         return lbx.ravel(), ubx.ravel(), lbg, ubg
 
     # --- parameters ---------------------------------------------------------------------------
@@ -794,8 +887,14 @@ class CentralNLP:
         length = np.linalg.norm(d, axis=-1)
         ang = np.arctan2(d[..., 1], d[..., 0]) - load[:, 2:3] - self.alpha[None, :]
         ang = (ang + np.pi) % (2 * np.pi) - np.pi
-        return {"state": X, "load": load, "load_vel": load_vel, "robots": robots, "robot_vel": robot_vel,
-                "force": u, "tension": T, "cable_length": length, "cable_angle": ang, "attach": ra}
+        out = {"state": X, "load": load, "load_vel": load_vel, "robots": robots, "robot_vel": robot_vel,
+               "force": u, "tension": T, "cable_length": length, "cable_angle": ang, "attach": ra}
+        if self.coulomb:  # ground friction of each interval (the last knot's is unused): N and N m
+            lp, g0 = self.params.load, self.params.g
+            out["friction"] = W[:, self.fric0:self.fric0 + 2] * lp.mu_tan * lp.mass * g0
+            if self.spin_coulomb:
+                out["friction_torque"] = W[:, self.fric0 + 3] * lp.mu_tor * lp.mass * g0
+        return out
 
     def pack_state(self, load_pose, load_vel, robots, robot_vel) -> np.ndarray:
         x = np.zeros(self.nx)
@@ -814,6 +913,38 @@ class CentralNLP:
             float(np.max(np.maximum(lbg - G, 0.0), initial=0.0)), float(np.max(np.maximum(G - ubg, 0.0), initial=0.0)),
         )
         return viol, float(J), float(metric)
+
+
+class _ColdRetrySolver:
+    """The Coulomb NLP's solver with the calling interface of a CasADi ``nlpsol`` (``solver(**args)``, ``stats()``).
+
+    A warm start (``lam_x0`` given) is one solve.  A cold start begins at the towing guess
+    (``CentralizedPlanner._towing_guess``); when that does not converge (a towing guess where the truth is a
+    load at rest: 4.8 N on the nominal load's 4.905 N hit max_iter), it solves again from the team at rest
+    (``CentralNLP.static_guess``).  ``stats()["iter_count"]`` sums both.
+    """
+
+    def __init__(self, nlp: "CentralNLP", solver: Any) -> None:
+        self.nlp, self.exact, self._stats = nlp, solver, {}
+
+    def stats(self) -> dict:
+        return self._stats
+
+    def __call__(self, x0, p, lbx, ubx, lbg, ubg, **warm):
+        if warm:
+            out = self.exact(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
+            self._stats = dict(self.exact.stats())
+            return out
+        out = self.exact(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        self._stats = dict(self.exact.stats())
+        iters = int(self._stats.get("iter_count", 0))
+        if self._stats.get("return_status") not in CONVERGED:
+            # the towing guess is a poor start where the truth is a load at rest: start from rest
+            out = self.exact(x0=self.nlp.static_guess(x0), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            self._stats = dict(self.exact.stats())
+            iters += int(self._stats.get("iter_count", 0))
+        self._stats["iter_count"] = iters
+        return out
 
 
 # ----------------------------------------------------------------------------- the planner
@@ -839,6 +970,7 @@ class CentralizedPlanner:
         self._last_mode: tuple[int, ...] | None = None
         self._last_iters: dict[tuple[int, ...], int] = {}
         self.n_relaxed = 0  # replans solved with d_team_min (second rounds and held ones)
+        self._fixed_tension: np.ndarray | None = None  # set only inside solve_mode(tension=...)
         self._relax_left = 0  # replans still to start directly with d_team_min (relax_hold)
         self._pool: SolverPool | None = None
         #: why the process pool could not be started (then the modes are solved in this process), else None
@@ -970,31 +1102,110 @@ class CentralizedPlanner:
                 blk[o:o + E] = lam
                 blk[o + E] = max(0.0, cfg.d_team - lb)
                 o += E + 1
-        return np.tile(blk, N)
+        W = np.tile(blk, (N, 1))
+        if nlp.coulomb:
+            self._towing_guess(W, pos, goal, mode)
+        return W.ravel()
+
+    def _towing_guess(self, W: np.ndarray, pos: np.ndarray, goal: np.ndarray, mode) -> None:
+        """Turn the static guess ``W`` (N, nk) into the team towing the load towards the goal (Coulomb model).
+
+        From rest, every plan whose pull stays below friction is a flat stationary point of the Coulomb
+        model (no motion, whatever the tensions): from the static guess IPOPT stopped there in 2 iterations
+        for every mode at narrow_gap seed 0 (heavy load), and the expert chose the all-slack mode.  The guess:
+        the load and the team move along the goal direction, speeding up over 3 knots to half the speed at
+        which the mode's taut robots balance friction (n f_stall (1 - v / v_free) = F_c), the taut cables
+        share F_c + m a, and the friction is at its limit against the motion.  A mode too weak to move the
+        load keeps the static guess (friction at its limit against the goal, gamma = 0).
+        """
+        nlp, cfg = self.nlp, self.cfg
+        N, c, n = nlp.N, nlp.fric0, self.n
+        lp, rp, g0 = self.params.load, self.params.robot, self.params.g
+        Fc = lp.mu_tan * lp.mass * g0
+        d = goal[:2] - pos
+        dist = float(np.hypot(*d))
+        if dist < 1e-9:
+            return
+        dh = d / dist
+        W[: N - 1, c:c + 2] = -dh
+        taut = [i for i in range(n) if mode is None or mode[i]]
+        if not taut or len(taut) * rp.f_stall <= Fc:
+            return
+        v_max = rp.v_free * (1.0 - Fc / (len(taut) * rp.f_stall))
+        horizon = (N - 1) * cfg.dt
+        v_nom = min(0.5 * v_max, rp.v_sagittal_max, dist / horizon)
+        t = np.arange(N) * cfg.dt
+        ramp = 3 * cfg.dt
+        speed = v_nom * np.minimum(t / ramp, 1.0)
+        dist_t = np.where(t < ramp, 0.5 * v_nom * t**2 / ramp, 0.5 * v_nom * ramp + v_nom * (t - ramp))
+        acc = np.where(t < ramp, v_nom / ramp, 0.0)
+        W[:, 0:2] = pos + dist_t[:, None] * dh
+        W[:, 3:5] = speed[:, None] * dh
+        for i in range(n):
+            W[:, 6 + 4 * i: 8 + 4 * i] += dist_t[:, None] * dh
+            W[:, 8 + 4 * i: 10 + 4 * i] = speed[:, None] * dh
+        k0 = cfg.taut_from_knot
+        for i in taut:
+            T = (Fc + lp.mass * acc) / len(taut)
+            T[:k0] = 0.0  # a cable that is slack now pulls only from taut_from_knot on
+            W[:, nlp.T_cols[i]] = T
+            W[:, nlp.nx + 2 * i: nlp.nx + 2 * i + 2] = (T + rp.mass * acc)[:, None] * dh
+        W[: N - 1, c + 2] = speed[1:]
 
     # --- planning -------------------------------------------------------------------------------
     def plan(self, snap: Snapshot, local_goal: np.ndarray, obstacles: Sequence[np.ndarray],
-             prev: CentralPlan | None = None) -> CentralPlan:
+             prev: CentralPlan | None = None, exclude: Sequence[Sequence[int]] = ()) -> CentralPlan:
         """Plan from ``snap`` to the load pose ``local_goal`` ((x, y) or (x, y, theta)) around ``obstacles``.
 
         Solves every candidate mode (``modes.candidate_modes``), or the
         complementarity problem, and returns the plan chosen by metric (12).
         ``prev`` (the caller's previous plan) sets the mode the switching
         penalty refers to; warm starts come from the planner's own memory.
+        ``exclude``: modes not to solve this time (the expert's escape from a stall); when it would leave
+        no candidate, the all-taut mode is solved.  Ignored by the complementarity planner.
         """
-        return self._run(snap, local_goal, obstacles, prev, None)
+        ex = {tuple(int(v) for v in m) for m in exclude}
+        if any(len(m) != self.n or any(v not in (0, 1) for v in m) for m in ex):
+            raise ValueError(f"exclude must hold modes of {self.n} values each 0 or 1, got {sorted(ex)!r}")
+        fixed = None
+        if ex and self.cfg.modes == "enumerate":
+            prev_mode = tuple(prev.mode) if prev is not None else self._last_mode
+            cands = modes_mod.candidate_modes(self.n, prev_mode, self.cfg.enumerate_max_n, self.cfg.mode_budget,
+                                              self.rng)
+            fixed = [m for m in cands if m not in ex]
+            if len(fixed) < len(cands) and self.n > self.cfg.enumerate_max_n:  # top the budget up with new modes
+                for m in modes_mod.all_modes(self.n):  # all-taut first, then more taut cables before fewer
+                    if len(fixed) >= len(cands):
+                        break
+                    if m not in ex and m not in fixed:
+                        fixed.append(m)
+            fixed = fixed or [(1,) * self.n]
+        return self._run(snap, local_goal, obstacles, prev, fixed, escape=fixed is not None)
 
     def solve_mode(self, snap: Snapshot, local_goal: np.ndarray, obstacles: Sequence[np.ndarray],
-                   mode: Sequence[int]) -> CentralPlan:
-        """Solve problem (9) for ONE fixed mode (0 slack / 1 taut per cable); same record as :meth:`plan`."""
+                   mode: Sequence[int], tension: Sequence[float] | None = None) -> CentralPlan:
+        """Solve problem (9) for ONE fixed mode (0 slack / 1 taut per cable); same record as :meth:`plan`.
+
+        ``tension`` (N per cable, optional) fixes every taut cable's tension at every knot to that value,
+        so that the model's response to a given pull can be checked (the robots still have to produce it).
+        """
         if self.cfg.modes != "enumerate":
             raise ValueError("solve_mode needs modes='enumerate' (the complementarity planner has no fixed modes)")
         m = tuple(int(v) for v in mode)
         if len(m) != self.n or any(v not in (0, 1) for v in m):
             raise ValueError(f"mode must be {self.n} values each 0 (slack) or 1 (taut), got {tuple(mode)!r}")
-        return self._run(snap, local_goal, obstacles, None, [m])
+        if tension is not None:
+            T = np.asarray(tension, float).ravel()
+            T_max = self.cfg.tension_max_factor * self.params.robot.f_stall
+            if T.shape != (self.n,) or not np.all((T >= 0) & (T <= T_max)):
+                raise ValueError(f"tension must be {self.n} values in [0, {T_max:g}] N, got {tuple(tension)!r}")
+            self._fixed_tension = T
+        try:
+            return self._run(snap, local_goal, obstacles, None, [m])
+        finally:
+            self._fixed_tension = None
 
-    def _run(self, snap, local_goal, obstacles, prev, fixed_modes) -> CentralPlan:
+    def _run(self, snap, local_goal, obstacles, prev, fixed_modes, escape: bool = False) -> CentralPlan:
         t_start = time.perf_counter()
         if snap.n_robots != self.n:
             raise ValueError(f"snapshot has {snap.n_robots} robots, this planner was built for n_robots={self.n}")
@@ -1023,7 +1234,8 @@ class CentralizedPlanner:
         else:
             mode_list = fixed_modes or modes_mod.candidate_modes(self.n, prev_mode, cfg.enumerate_max_n,
                                                                   cfg.mode_budget, self.rng)
-            held = fixed_modes is None and self._relax_left > 0  # the last replans needed the minimum clearance
+            normal = fixed_modes is None or escape  # a replan (not a solve_mode call)
+            held = normal and self._relax_left > 0  # the last replans needed the minimum clearance
             if held:
                 self._relax_left -= 1  # solve_mode calls (fixed modes) neither use nor spend the hold
             p = nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team_min if held else cfg.d_team)
@@ -1041,7 +1253,7 @@ class CentralizedPlanner:
                 if best2["success"] or not best["success"]:
                     records, best = records2, best2
                     self.n_relaxed += 1
-                    if fixed_modes is None:
+                    if normal:
                         self._relax_left = cfg.relax_hold
         out = best["out"]
         sol = nlp.unpack(out["x"])
@@ -1123,14 +1335,43 @@ class CentralizedPlanner:
                 k = float(round(k))
             if 0 <= k < nlp.N - 1:
                 w = nlp.shift_primal(w, k)
-                if np.max(np.abs(w[: nlp.nx] - self._x_init(snap))) <= cfg.warm_max_mismatch:
+                if np.max(np.abs(w[: nlp.nx] - self._x_init(snap))) <= cfg.warm_max_mismatch and not self._stuck(w, mode):
                     lam_x = nlp.shift_primal(lam_x, k, extrapolate=False)
                     lam_g = nlp.shift_dual_g(lam_g, k)
                     return w, lam_x, lam_g, True
         return self._cold_guess(snap, goal, mode, A, b), None, None, False
 
+    def _stuck(self, w: np.ndarray, mode) -> bool:
+        """A Coulomb solution in which the load never slides although the mode's robots could move it.  Warm
+        starts from it stayed stuck (the 1 kg load warm-started from a 4.8 N plan did not accelerate under
+        5.205 N), so such a mode starts cold, from the towing guess."""
+        nlp = self.nlp
+        if not nlp.coulomb or mode is None:
+            return False
+        lp, rp = self.params.load, self.params.robot
+        if sum(mode) * rp.f_stall <= lp.mu_tan * lp.mass * self.params.g:
+            return False
+        W = np.asarray(w, float).reshape(nlp.N, nlp.nk)
+        return float(W[:, nlp.fric0 + 2].max()) < 0.01  # m/s; the relaxation itself creeps up to s r / (1 - r^2)
+
     def _task(self, snap, goal, mode, p, A, b) -> SolveTask:
         lbx, ubx, lbg, ubg = self.nlp.bounds(mode, snap.bounds, [not c.taut for c in snap.cables])
+        lbx, ubx = lbx.reshape(self.nlp.N, -1), ubx.reshape(self.nlp.N, -1)
+        if self.nlp.coulomb:
+            # the load starts with its measured velocity (a hard condition, not the soft Q_init): with the soft
+            # one a stuck load "started" at 0.46 m/s for a price of 21 and coasted towards the goal on a pull
+            # just below friction.  Any initial velocity is feasible: friction stops a load at up to
+            # dt mu_tan g = 1.47 m/s within one interval.
+            v0 = self._x_init(snap)[3:6].copy()
+            v0[2] = float(np.clip(v0[2], -self.cfg.omega_max, self.cfg.omega_max))
+            lbx[0, 3:6] = ubx[0, 3:6] = v0
+        if self._fixed_tension is not None:  # solve_mode(tension=...): taut cables pull exactly that much
+            for i, taut in enumerate(mode):
+                cols = self.nlp.T_cols[i]
+                if taut:
+                    live = ubx[:, cols] > 0  # knots where the mode lets the cable pull
+                    lbx[live, cols] = ubx[live, cols] = self._fixed_tension[i]
+        lbx, ubx = lbx.ravel(), ubx.ravel()
         w0, lam_x, lam_g, warm = self._initial(snap, goal, tuple(mode), A, b, mode)
         w0 = np.clip(w0, lbx, ubx)
         return SolveTask(mode=tuple(mode), w0=w0, lam_x0=lam_x, lam_g0=lam_g, p=p, lbx=lbx, ubx=ubx, lbg=lbg,

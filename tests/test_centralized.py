@@ -1,5 +1,6 @@
 """Centralized trajectory optimization (problem 9): constraints checked independently of the solver."""
 
+import dataclasses
 import math
 import multiprocessing as mp
 
@@ -28,7 +29,9 @@ def make_snap(n=3, mass=1.0, l_start=0.95, obstacles=(), taut=False):
 
 
 def numpy_dynamics(prm, cfg, load, load_vel, robots, robot_vel, force, tension):
-    """Eqs. (1)-(3) with the documented smoothing, written again in numpy: d/dt of the state at one knot."""
+    """Eqs. (1)-(3) written again in numpy: d/dt of the state at one knot.  With ``friction="smooth"`` the load's
+    accelerations include the documented smoothed friction; with "coulomb" they are the cables' alone (the
+    friction acts per interval and is checked by ``check_coulomb``)."""
     lp, rp = prm.load, prm.robot
     att = np.asarray(prm.attachments)
     c, s = math.cos(load[2]), math.sin(load[2])
@@ -43,10 +46,32 @@ def numpy_dynamics(prm, cfg, load, load_vel, robots, robot_vel, force, tension):
         tau += tension[i] * (arm[0] * e[1] - arm[1] * e[0])
         racc.append((force[i] - tension[i] * e) / rp.mass)
     v = load_vel[:2]
-    fric = lp.mu_tan * lp.mass * prm.g * v / math.sqrt(v @ v + cfg.friction_eps_v**2)
-    a_l = (F - fric) / lp.mass
-    alpha = (tau - lp.mu_tor * lp.mass * prm.g * math.tanh(load_vel[2] / cfg.friction_eps_w)) / lp.moment
+    if cfg.friction == "smooth":
+        fric = lp.mu_tan * lp.mass * prm.g * v / math.sqrt(v @ v + cfg.friction_eps_v**2)
+        a_l = (F - fric) / lp.mass
+        alpha = (tau - lp.mu_tor * lp.mass * prm.g * math.tanh(load_vel[2] / cfg.friction_eps_w)) / lp.moment
+    else:
+        a_l, alpha = F / lp.mass, tau / lp.moment
     return np.concatenate([load_vel, a_l, [alpha], robot_vel.ravel(), np.ravel(racc)])
+
+
+def check_coulomb(plan, prm, cfg, f):
+    """Coulomb's law on every interval, from the plan's trajectory alone: the friction force and torque that the
+    load's velocity change leaves over after the cables' mean pull are within the limits mu_tan m g and
+    mu_tor m g, and where the load moves at the end of the interval they are AT the limit and oppose the motion."""
+    lp = prm.load
+    Fc, Tc = lp.mu_tan * lp.mass * prm.g, lp.mu_tor * lp.mass * prm.g
+    v = plan.load_vel
+    fric = lp.mass * ((v[1:, :2] - v[:-1, :2]) / cfg.dt - (f[1:, 3:5] + f[:-1, 3:5]) / 2)
+    torq = lp.moment * ((v[1:, 2] - v[:-1, 2]) / cfg.dt - (f[1:, 5] + f[:-1, 5]) / 2)
+    assert np.linalg.norm(fric, axis=1).max() <= Fc * (1 + 1e-3) + 1e-3
+    assert np.abs(torq).max() <= Tc * (1 + 1e-3) + 1e-3
+    for k in range(len(fric)):
+        speed = float(np.linalg.norm(v[k + 1, :2]))
+        if speed > 0.02:  # sliding: friction at the limit, against the velocity
+            np.testing.assert_allclose(fric[k], -Fc * v[k + 1, :2] / speed, atol=0.02 * Fc)
+        if abs(v[k + 1, 2]) > 0.02:
+            np.testing.assert_allclose(torq[k], -Tc * np.sign(v[k + 1, 2]), atol=0.02 * Tc)
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +95,9 @@ def check_plan(plan: CentralPlan, prm: PhysicalParams, cfg: CentralizedConfig, o
     f = np.array([numpy_dynamics(prm, cfg, plan.load[k], plan.load_vel[k], plan.robots[k], plan.robot_vel[k],
                                  plan.force[k], plan.tension[k]) for k in range(N)])
     res = X[1:] - X[:-1] - cfg.dt / 2 * (f[1:] + f[:-1])
+    if cfg.friction == "coulomb":
+        check_coulomb(plan, prm, cfg, f)
+        res[:, 3:6] = 0.0  # the load's velocities: checked against Coulomb's law there
     assert np.abs(res).max() < tol, f"dynamics residual {np.abs(res).max():.2e}"
     # cable modes (9e)
     for i, taut in enumerate(plan.mode):
@@ -326,3 +354,147 @@ def test_warm_start_shift_interpolates_between_knots(planner3):
     np.testing.assert_allclose(nlp.shift_primal(W.ravel(), 2, extrapolate=False).reshape(N, nk)[:, 7],
                                np.minimum(np.arange(N) + 2, N - 1))
 
+
+
+# --------------------------------------------------------------------------- stick/slip (friction="coulomb")
+
+
+@pytest.fixture(scope="module")
+def one_robot_nominal():
+    """One robot ahead of the 1 kg load (friction 0.5 x 1 x 9.81 = 4.905 N), cable taut along +x.  A constant
+    traction bound (14 N) and 8 knots (2.1 s) let the robot keep up with a load accelerating at 0.3 m/s^2."""
+    cfg = CentralizedConfig(parallel=False, horizon=8, max_obstacles=1, traction_envelope=False, friction="coulomb")
+    with CentralizedPlanner(PhysicalParams(n_robots=1, load=LoadParams(mass=1.0)), cfg) as pl:
+        yield pl
+
+
+def test_pull_just_below_friction_predicts_no_motion(one_robot_nominal):
+    """4.8 N < 4.905 N: the load stays at rest.  The relaxation bounds the creep by s r / (1 - r^2) with
+    s = 1e-4 m/s, r = 4.8 / 4.905: 0.0023 m/s; the smooth model creeps 0.03 x 4.8 / sqrt(4.905^2 - 4.8^2) = 0.14 m/s."""
+    pl = one_robot_nominal
+    plan = pl.solve_mode(make_snap(1, l_start=1.0, taut=True), np.array([3.0, 0.0, 0.0]), [], (1,), tension=[4.8])
+    assert plan.success, plan.status
+    np.testing.assert_allclose(plan.tension[:, 0], 4.8)
+    r = 4.8 / 4.905
+    assert np.abs(plan.load_vel[:, :2]).max() <= 1e-4 * r / (1 - r * r) + 1e-4
+    assert abs(plan.load[-1, 0] - plan.load[0, 0]) < 0.01
+
+
+def test_pull_just_above_friction_predicts_the_coulomb_acceleration(one_robot_nominal):
+    """5.205 N on 4.905 N of friction: a = (5.205 - 4.905) / 1 kg = 0.3 m/s^2 from rest, so v_k = 0.09 k m/s at
+    the knots (dt = 0.3 s) and the load goes 0.5 x 0.3 x 2.1^2 = 0.66 m along the pull."""
+    pl = one_robot_nominal
+    plan = pl.solve_mode(make_snap(1, l_start=1.0, taut=True), np.array([3.0, 0.0, 0.0]), [], (1,), tension=[5.205])
+    assert plan.success, plan.status
+    k = np.arange(8)
+    np.testing.assert_allclose(plan.load_vel[:, 0], 0.09 * k, atol=0.005)
+    np.testing.assert_allclose(plan.load_vel[:, 1], 0.0, atol=0.005)
+    assert plan.load[-1, 0] - plan.load[0, 0] == pytest.approx(0.66, abs=0.02)
+
+
+def test_smooth_friction_creeps_below_the_limit():
+    """The contrast: friction="smooth" (eps_v 0.03 m/s) lets the 4.8 N pull creep the load at about 0.14 m/s."""
+    cfg = CentralizedConfig(parallel=False, horizon=8, max_obstacles=1, traction_envelope=False, friction="smooth")
+    with CentralizedPlanner(PhysicalParams(n_robots=1, load=LoadParams(mass=1.0)), cfg) as pl:
+        plan = pl.solve_mode(make_snap(1, l_start=1.0, taut=True), np.array([3.0, 0.0, 0.0]), [], (1,), tension=[4.8])
+    assert plan.success and plan.load[-1, 0] - plan.load[0, 0] > 0.1
+
+
+def test_friction_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="friction=.*'coulomb'"):
+        CentralizedConfig(friction="stiction")
+    with pytest.raises(ValueError, match="friction_comp"):
+        CentralizedConfig(friction_comp=0.0)
+    with CentralizedPlanner(PhysicalParams(n_robots=1), CentralizedConfig(parallel=False, horizon=4)) as pl:
+        with pytest.raises(ValueError, match="tension must be 1 values in"):
+            pl.solve_mode(make_snap(1), np.array([1.0, 0.0]), [], (1,), tension=[-1.0])
+
+
+def _replay_on_simulated_load(plan, prm, substeps_per_knot=60):
+    """Apply the plan's cable forces T_i e_i (interpolated between knots) at the attachment points of the
+    simulator's load (cabletow_env.physics.World, its Coulomb friction joints; robots and cables removed) and
+    return the simulated load pose at the plan's knots."""
+    from cabletow_env.physics import World
+
+    x0 = plan.load[0]
+    world = World(prm, (-20.0, -20.0, 20.0, 20.0), [], x0, np.array([[10.0 + 2 * i, 10.0, 0.0] for i in range(prm.n_robots)]))
+    sp = world.space
+    for i in range(prm.n_robots):
+        sp.remove(world.cables[i], world.drives[i], world.steers[i], world.robots[i], world.robot_shapes[i],
+                  world.controls[i])
+    load = world.load
+    load.velocity = tuple(plan.load_vel[0, :2])
+    load.angular_velocity = float(plan.load_vel[0, 2])
+    h = (plan.t[1] - plan.t[0]) / substeps_per_knot
+    att = np.asarray(prm.attachments, float)
+    out = [np.array([load.position.x, load.position.y, load.angle])]
+    for k in range(len(plan.t) - 1):
+        for j in range(substeps_per_knot):
+            tau = plan.t[k] + (j + 0.5) * h
+            T = plan.sample(tau, plan.tension)
+            robots = plan.sample(tau, plan.robots)
+            c, s = math.cos(load.angle), math.sin(load.angle)
+            for i in range(prm.n_robots):
+                if T[i] <= 0:
+                    continue
+                a = np.array([load.position.x, load.position.y]) + np.array([[c, -s], [s, c]]) @ att[i]
+                e = (robots[i] - a) / np.linalg.norm(robots[i] - a)
+                load.apply_force_at_world_point(tuple(T[i] * e), tuple(a))
+            sp.step(h)
+        out.append(np.array([load.position.x, load.position.y, load.angle]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("friction, expect_close", [("coulomb", True), ("smooth", False)])
+def test_plan_replayed_on_the_simulated_load(friction, expect_close):
+    """The heavy load (24.5 N of friction) and three robots, all cables taut, from rest: the plan's cable forces,
+    applied to the simulator's load, move it as the plan says within 1 cm over the 3.3 s horizon (errors:
+    the model's friction acts per 0.3 s interval, the simulator's per substep, and forces are interpolated
+    linearly between knots).  The smooth model's plan, whose pull dips below friction while it predicts motion,
+    is off by more than 3 cm."""
+    prm = PhysicalParams(n_robots=3, load=LoadParams(mass=5.0))
+    cfg = CentralizedConfig(parallel=False, max_obstacles=1, friction=friction, w_tension_rate=0.01)
+    snap = make_snap(3, mass=5.0, l_start=1.0, taut=True)
+    # a towing formation: the side cables swung 45 degrees forward (pull along x up to 14 + 2 x 14 cos 45 = 33.8 N)
+    robots = []
+    for r, a in zip(snap.robots, prm.attachments):
+        al = math.atan2(a[1], a[0])
+        al -= math.copysign(math.radians(45), al) if abs(al) > 1e-6 else 0.0
+        robots.append(BodyState(a[0] + math.cos(al), a[1] + math.sin(al), 0.0, 0.0, 0.0, 0.0))
+    snap = dataclasses.replace(snap, robots=tuple(robots))
+    with CentralizedPlanner(prm, cfg) as pl:
+        plan = pl.solve_mode(snap, np.array([2.5, 0.0, 0.0]), [], (1, 1, 1))
+    assert plan.success, plan.status
+    sim = _replay_on_simulated_load(plan, prm)
+    err = np.linalg.norm(sim[:, :2] - plan.load[:, :2], axis=1)
+    moved = np.linalg.norm(plan.load[-1, :2] - plan.load[0, :2])
+    assert moved > 0.3  # it is a towing plan, not a standstill
+    if expect_close:
+        assert err.max() < 0.01, (err.max(), moved)
+    else:
+        assert err.max() > 0.03, (err.max(), moved)
+
+
+def test_plan_excludes_the_modes_it_is_told_to(planner3):
+    """The expert's escape: with (1, 1, 1) and (0, 1, 1) excluded, 6 of the 8 modes are solved (12 with the second
+    clearance round) and the choice is one of them; a malformed mode is named in the error."""
+    planner3.reset()
+    plan = planner3.plan(make_snap(3, l_start=1.0, taut=True), np.array([2.0, 0.0]), [],
+                         exclude=[(1, 1, 1), (0, 1, 1)])
+    assert plan.n_solves in (6, 12) and plan.mode not in ((1, 1, 1), (0, 1, 1))
+    assert {r["mode"] for r in plan.per_mode} == set(all_modes(3)) - {(1, 1, 1), (0, 1, 1)}
+    with pytest.raises(ValueError, match="exclude must hold modes of 3 values"):
+        planner3.plan(make_snap(3), np.array([2.0, 0.0]), [], exclude=[(1, 1)])
+
+
+def test_coulomb_plans_satisfy_every_constraint_and_coulombs_law():
+    """friction="coulomb": a towing plan for the heavy load from taut cables keeps (9) and, interval by
+    interval, Coulomb's law (check_coulomb), and it moves the load."""
+    prm = PhysicalParams(n_robots=3, load=LoadParams(mass=5.0))
+    cfg = CentralizedConfig(parallel=False, max_obstacles=2, friction="coulomb", w_tension_rate=0.01)
+    with CentralizedPlanner(prm, cfg) as pl:
+        plan = pl.solve_mode(make_snap(3, mass=5.0, l_start=1.0, taut=True, obstacles=(OBSTACLE,)),
+                             np.array([2.0, 0.0, 0.0]), [OBSTACLE], (1, 1, 1))
+        assert plan.success, plan.status
+        check_plan(plan, pl.params, pl.cfg, [OBSTACLE], slack_now=[False] * 3)
+        assert plan.load[-1, 0] - plan.load[0, 0] > 0.1
