@@ -8,5 +8,5 @@
 * :mod:`agents.ppo_policy` — :class:`~agents.ppo_policy.PPOPolicy`, a checkpoint as a team policy.
 * :mod:`agents.bench_train` — ``cabletow bench train`` (training throughput).
 * :mod:`agents.plugins` — the ``ppo:PATH`` policy factory, declared as an entry point (``docs/plugins.md``).
-* ``agents/checkpoints/`` — shipped policies (``cabletow run --policy ppo:agents/checkpoints/open_field.zip``).
+* ``agents/checkpoints/`` — shipped policies (``cabletow run --policy ppo:generalist``).
 """

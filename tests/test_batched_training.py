@@ -84,7 +84,7 @@ def test_batched_waypoints_equal_the_run_time_features_of_shipped_checkpoints():
     different paths gives the same numbers, and both equal the per-robot code of training time."""
     from agents.ppo_policy import PPOPolicy
 
-    meta = PPOPolicy.load("agents/checkpoints/cluttered.zip").waypoint_cfg
+    meta = PPOPolicy.load("agents/checkpoints/generalist.zip").waypoint_cfg
     # a replan distance of 0.03 m instead of the checkpoint's: the loads leave their paths and are replanned
     kw = dict(k=meta["k"], spacing=meta["spacing"], clip=meta["clip"], replan_distance=0.03)
     envs = [cabletow_v0.parallel_env(scenario=s, n_robots=3) for s in ("cluttered", "random", "diagonal_gap")]

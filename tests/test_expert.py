@@ -96,7 +96,7 @@ class _TranslatingPlanner:
     def __init__(self, speed=0.3, fail=()):
         self.speed, self.fail, self.calls, self.closed = speed, set(fail), 0, False
 
-    def plan(self, snap, local_goal, obstacles, prev=None):
+    def plan(self, snap, local_goal, obstacles, prev=None, exclude=()):  # exclude: modes the escape skips
         k = self.calls
         self.calls += 1
         t = np.arange(16) * 0.25

@@ -20,9 +20,8 @@ def test_checkpoint_labels_by_hand():
 
 @pytest.fixture
 def shipped():
-    path = SHIPPED_DIR / "open_field.zip"
-    if not path.is_file():
-        pytest.skip("no shipped open_field checkpoint")
+    path = SHIPPED_DIR / "generalist.zip"
+    assert path.is_file(), "the shipped generalist checkpoint is missing"
     return path
 
 

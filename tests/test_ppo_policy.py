@@ -186,12 +186,11 @@ def test_sampling_mode_is_seeded(checkpoint):
 def test_shipped_checkpoint_resolves_from_any_directory(tmp_path, monkeypatch):
     from agents.ppo_policy import SHIPPED_DIR
 
-    if not (SHIPPED_DIR / "open_field.zip").is_file():
-        pytest.skip("no shipped open_field checkpoint")
+    assert (SHIPPED_DIR / "generalist.zip").is_file(), "the shipped generalist checkpoint is missing"
     monkeypatch.chdir(tmp_path)
-    for name in ("agents/checkpoints/open_field.zip", "open_field", "open_field.zip"):
+    for name in ("agents/checkpoints/generalist.zip", "generalist", "generalist.zip"):
         pol = make_policy(f"ppo:{name}")
-        assert pol.path == str(SHIPPED_DIR / "open_field.zip")
+        assert pol.path == str(SHIPPED_DIR / "generalist.zip")
     with pytest.raises(ValueError, match="not found"):
         make_policy("ppo:agents/checkpoints/no_such_policy.zip")
 

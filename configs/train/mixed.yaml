@@ -1,6 +1,6 @@
 # One policy for open_field and cluttered: half the env copies run each scenario.
 # Reward weights through the env's config as in cluttered_finetune.yaml.
-# `cabletow train --config configs/train/mixed.yaml --set train.init_from=agents/checkpoints/cluttered.zip`
+# `cabletow train --config configs/train/mixed.yaml --set train.init_from=agents/checkpoints/generalist.zip`
 name: mixed
 env:
   scenario: cluttered

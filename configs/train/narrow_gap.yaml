@@ -2,7 +2,7 @@
 # (5 kg: one robot cannot move it, three can). Curriculum: tow the heavy load in the open field
 # first (until 90 % eval success or 600k steps), then narrow_gap. Reward weights through the
 # env's config: a small time cost against stalling, a lighter collision cost.
-# `cabletow train --config configs/train/narrow_gap.yaml [--set train.init_from=agents/checkpoints/open_field.zip]`
+# `cabletow train --config configs/train/narrow_gap.yaml [--set train.init_from=agents/checkpoints/generalist.zip]`
 name: narrow_gap
 env:
   scenario: narrow_gap

@@ -1,7 +1,7 @@
 # narrow_gap with the nominal (1 kg) load instead of the scenario's heavy one: the 2.2 m gap
 # (narrower than the 3 m taut team) without the three-robots-must-pull constraint.
 # Reward weights through the env's config as in cluttered_finetune.yaml.
-# `cabletow train --config configs/train/narrow_gap_nominal.yaml --set train.init_from=agents/checkpoints/cluttered.zip`
+# `cabletow train --config configs/train/narrow_gap_nominal.yaml --set train.init_from=agents/checkpoints/generalist.zip`
 name: narrow_gap_nominal
 env:
   scenario: narrow_gap
