@@ -117,7 +117,7 @@ keeps its collision slacks below ``relax_eps`` and brings the load at least
 (0.35 m), and that round's choice is used.  With the minimum alone, the
 three-robot team passed ``narrow_gap`` with all cables taut and the side cables
 swung forward, robots 0.1 m from the wall and close to each other (robot-robot
-contacts in 3 of 5 seeds in session 1); with the preferred clearance alone, it
+contacts in 3 of 5 seeds); with the preferred clearance alone, it
 could not pass 1.6 m openings of ``random`` worlds.  With both, the team passes
 the 2.2 m gap with a slack cable, as the paper's team does, and still squeezes
 through narrow openings.  After a replan that needed the second round, the next
@@ -140,9 +140,8 @@ guess: the team at rest where it is (taut robots moved out to ``l0``) with
 feasible duals from ``duality.initial_duals``.  A mode's own previous solution
 is used only when its shifted first knot is within ``warm_max_mismatch`` (0.3) of the
 current state: a plan the team did not follow is a worse start than the cold guess.
-Session-3 runs of ``bench planner --n 3`` one after another: always warm 0.30-0.50 s (eps_v 0.1) and
-0.51-0.54 s (eps_v 0.03); gated at 0.3, 0.21-0.27 s and 0.18-0.22 s (medians of 10 replans).  (In session 2 it made the team stall at the narrow gap; the cause was the
-friction creep described above, not the warm start.)
+Runs of ``bench planner --n 3`` one after another: always warm 0.30-0.50 s (eps_v 0.1) and
+0.51-0.54 s (eps_v 0.03); gated at 0.3, 0.21-0.27 s and 0.18-0.22 s (medians of 10 replans).
 
 *Tautening* (not in the paper): (9e) holds a taut cable at ``l0`` over the whole horizon.  For a cable that
 is slack now, the soft initial condition then "moves" the robot out to ``l0`` at knot 0 for a price

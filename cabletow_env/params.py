@@ -42,8 +42,8 @@ force, so "barely" can only mean "well below the commanded speed", which the
 envelope's ``v_free`` sets.  ``F_stall = 14 N, v_free = 1.2 m/s`` keeps the
 single robot on the nominal load at about 0.78 m/s and still lets two robots
 move the heavy one at about 0.15 m/s (a larger ``F_stall`` would speed both up).
-(Until session 2 the defaults were 10 N and 1.5 m/s, with which two robots
-could NOT move the heavy load, so no cable could go slack in the narrow gap.)
+With ``F_stall = 10 N, v_free = 1.5 m/s`` two robots could NOT move the heavy
+load (20 N < 24.5 N), so no cable could go slack in the narrow gap.
 
 Torsional friction follows the paper's eq. (2): a resisting torque of
 ``mu_tor * m * g`` (so ``mu_tor`` is in metres, an effective friction radius;

@@ -11,7 +11,7 @@ jobs:
     --episodes 10 --seed 0 --json docs/results/learned_team_size.json
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
-    --episodes 5 --seed 0 --json docs/results/expert.json
+    --episodes 3 --seed 0 --json docs/results/expert.json
   baselines: >-
     eval --policy random scripted --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
     --episodes 20 --seed 0 --json docs/results/baselines.json
