@@ -21,7 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from cabletow_env.batched import check_compatible
+from cabletow_env.batched import PerWorldCalls, check_compatible
 from cabletow_env.stages import Worlds
 
 from .observation import BatchWaypointFeatures, to_go_batch
@@ -30,7 +30,7 @@ from .training_env import TrainingEnv
 __all__ = ["BatchedTrainingEnv"]
 
 
-class BatchedTrainingEnv:
+class BatchedTrainingEnv(PerWorldCalls):
     """See the module docstring; ``trainers`` are fresh ``TrainingEnv`` objects, one per world."""
 
     def __init__(self, trainers: Sequence[TrainingEnv]):
@@ -121,17 +121,7 @@ class BatchedTrainingEnv:
         self.core.store(b, env)
         return env.snapshot()
 
-    # ---------------------------------------------------------------- per-world calls (SB3 env_method)
-    def env_method(self, name: str, args: tuple, kwargs: dict, worlds: Sequence[int]) -> list[Any]:
-        return [getattr(self.trainers[b], name)(*args, **kwargs) for b in worlds]
-
-    def get_attr(self, name: str, worlds: Sequence[int]) -> list[Any]:
-        return [getattr(self.trainers[b], name) for b in worlds]
-
-    def set_attr(self, name: str, value: Any, worlds: Sequence[int]) -> None:
-        for b in worlds:
-            setattr(self.trainers[b], name, value)
-
-    def close(self) -> None:
-        for t in self.trainers:
-            t.close()
+    # per-world calls (SB3 env_method, get_attr, set_attr, close) go to the trainers (PerWorldCalls)
+    @property
+    def envs(self) -> list[TrainingEnv]:
+        return self.trainers

@@ -35,7 +35,7 @@ from gymnasium.vector.utils import batch_space
 from .env import CableTowEnv
 from .stages import Worlds
 
-__all__ = ["BatchedCableTowEnv", "CentralizedVectorEnv", "check_compatible"]
+__all__ = ["BatchedCableTowEnv", "CentralizedVectorEnv", "PerWorldCalls", "check_compatible"]
 
 _SAME_SECTIONS = ("cables", "reward", "termination", "lidar", "observation")
 
@@ -53,7 +53,27 @@ def check_compatible(b: int, env: CableTowEnv, ref: CableTowEnv) -> None:
         if getattr(p, name) != getattr(q, name):
             raise ValueError(f"world {b}: physics {name} differs from world 0's; a batch shares it")
 
-class BatchedCableTowEnv:
+class PerWorldCalls:
+    """Per-world calls an SB3 adapter forwards for the slots it owns, on the objects in ``self.envs``."""
+
+    envs: Sequence[Any]
+
+    def env_method(self, name: str, args: tuple, kwargs: dict, worlds: Sequence[int]) -> list[Any]:
+        return [getattr(self.envs[b], name)(*args, **kwargs) for b in worlds]
+
+    def get_attr(self, name: str, worlds: Sequence[int]) -> list[Any]:
+        return [getattr(self.envs[b], name) for b in worlds]
+
+    def set_attr(self, name: str, value: Any, worlds: Sequence[int]) -> None:
+        for b in worlds:
+            setattr(self.envs[b], name, value)
+
+    def close(self) -> None:
+        for e in self.envs:
+            e.close()
+
+
+class BatchedCableTowEnv(PerWorldCalls):
     """``B`` cable-tow worlds stepped together (see the module docstring).
 
     :param num_worlds: ``B`` (>= 1) copies of ``CableTowEnv(**env_kwargs)``; or
@@ -169,20 +189,6 @@ class BatchedCableTowEnv:
     def episode_metrics(self, b: int) -> dict[str, Any]:
         return self.core.metrics.as_dict(b)
 
-    # per-world calls (what an SB3 adapter forwards for the slots it owns)
-    def env_method(self, name: str, args: tuple, kwargs: dict, worlds: Sequence[int]) -> list[Any]:
-        return [getattr(self.envs[b], name)(*args, **kwargs) for b in worlds]
-
-    def get_attr(self, name: str, worlds: Sequence[int]) -> list[Any]:
-        return [getattr(self.envs[b], name) for b in worlds]
-
-    def set_attr(self, name: str, value: Any, worlds: Sequence[int]) -> None:
-        for b in worlds:
-            setattr(self.envs[b], name, value)
-
-    def close(self) -> None:
-        for e in self.envs:
-            e.close()
 
 
 class CentralizedVectorEnv(gym.vector.VectorEnv):
