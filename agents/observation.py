@@ -31,7 +31,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 from baselines.global_planner import GlobalPlanner, NoPathError, path_waypoints
 
 __all__ = ["WaypointFeatures", "WaypointObservation", "BatchWaypointFeatures", "robot_index", "pad_paths",
-           "project_batch", "waypoint_features_batch", "to_go_batch"]
+           "path_geometry", "project_batch", "waypoint_features_batch", "to_go_batch"]
 
 
 def pad_paths(paths: list[np.ndarray], k_max: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -48,24 +48,33 @@ def pad_paths(paths: list[np.ndarray], k_max: int = 0) -> tuple[np.ndarray, np.n
     return out, np.array([len(p) - 1 for p in ps])
 
 
-def project_batch(paths: np.ndarray, nseg: np.ndarray, xy: np.ndarray):
+def path_geometry(paths: np.ndarray, nseg: np.ndarray) -> tuple[np.ndarray, ...]:
+    """What :func:`project_batch` needs of padded paths (B, K, 3) that does not depend on the query point:
+    start points (B, K-1, 2), segment vectors, squared lengths (at least 1e-18), lengths (B, K-1),
+    cumulative lengths (B, K) and the padding mask (B, K-1).  A path changes only at a replan, so
+    :class:`BatchWaypointFeatures` computes this then, not every step."""
+    p = paths[:, :, :2]
+    seg = p[:, 1:] - p[:, :-1]
+    seglen = np.sqrt(np.einsum("bkj,bkj->bk", seg, seg))
+    cum = np.concatenate([np.zeros((len(p), 1)), np.cumsum(seglen, axis=1)], axis=1)
+    pad = np.arange(seg.shape[1])[None, :] >= nseg[:, None]
+    return p[:, :-1], seg, np.maximum(seglen**2, 1e-18), seglen, cum, pad
+
+
+def project_batch(paths: np.ndarray, nseg: np.ndarray, xy: np.ndarray, geom: tuple[np.ndarray, ...] | None = None):
     """Closest points of ``xy`` (B, 2) on padded paths (B, K, 3): arc length s (B,), distance d (B,),
     segment index k (B,), fraction f (B,), segment lengths (B, K-1) and cumulative lengths (B, K).
 
     The arithmetic of :func:`baselines.global_planner.project_onto_path`, world by world; padding segments
-    are excluded from the closest-point search."""
-    p = paths[:, :, :2]
-    seg = p[:, 1:] - p[:, :-1]
-    seglen = np.linalg.norm(seg, axis=2)
-    cum = np.concatenate([np.zeros((len(p), 1)), np.cumsum(seglen, axis=1)], axis=1)
-    l2 = np.maximum(seglen**2, 1e-18)
-    rel = xy[:, None, :] - p[:, :-1]
-    f = np.clip(np.einsum("bij,bij->bi", rel, seg) / l2, 0.0, 1.0)
-    closest = p[:, :-1] + f[..., None] * seg
-    d = np.linalg.norm(closest - xy[:, None, :], axis=2)
-    d[np.arange(d.shape[1])[None, :] >= nseg[:, None]] = np.inf
+    are excluded from the closest-point search.  ``geom`` reuses :func:`path_geometry` of the same paths."""
+    p0, seg, l2, seglen, cum, pad = geom if geom is not None else path_geometry(paths, nseg)
+    rel = xy[:, None, :] - p0
+    f = np.minimum(np.maximum(np.einsum("bij,bij->bi", rel, seg) / l2, 0.0), 1.0)
+    diff = p0 + f[..., None] * seg - xy[:, None, :]
+    d = np.sqrt(np.einsum("bij,bij->bi", diff, diff))
+    d[pad] = np.inf
     k = np.argmin(d, axis=1)
-    rows = np.arange(len(p))
+    rows = np.arange(len(p0))
     return cum[rows, k] + f[rows, k] * seglen[rows, k], d[rows, k], k, f[rows, k], seglen, cum
 
 
@@ -89,7 +98,7 @@ def waypoint_features_batch(paths: np.ndarray, nseg: np.ndarray, state: np.ndarr
     s, _, _, _, seglen, cum = proj if proj is not None else project_batch(paths, nseg, state[:, 0, :2])
     rows = np.arange(B)[:, None]
     total = cum[rows[:, 0], nseg]
-    sm = np.clip(s[:, None] + spacing * (np.arange(k) + 1.0)[None, :], 0.0, total[:, None])  # (B, k)
+    sm = np.minimum(np.maximum(s[:, None] + spacing * (np.arange(k) + 1.0)[None, :], 0.0), total[:, None])  # (B, k)
     idx = np.minimum(np.maximum((cum[:, None, :] <= sm[:, :, None]).sum(axis=2) - 1, 0), (nseg - 1)[:, None])
     sl = seglen[rows, idx]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -100,8 +109,11 @@ def waypoint_features_batch(paths: np.ndarray, nseg: np.ndarray, state: np.ndarr
     c, sn = np.cos(rob[:, :, 2])[:, :, None], np.sin(rob[:, :, 2])[:, :, None]
     dx = wps[:, None, :, 0] - rob[:, :, None, 0]  # (B, n, k)
     dy = wps[:, None, :, 1] - rob[:, :, None, 1]
-    local = np.stack([c * dx + sn * dy, -sn * dx + c * dy], axis=3)  # (B, n, k, 2)
-    return np.clip(local, -clip, clip).reshape(B, rob.shape[1], 2 * k).astype(np.float32)
+    local = np.empty(dx.shape + (2,))
+    local[..., 0] = c * dx + sn * dy
+    local[..., 1] = c * dy - sn * dx
+    np.minimum(np.maximum(local, -clip, out=local), clip, out=local)
+    return local.reshape(B, rob.shape[1], 2 * k).astype(np.float32)
 
 
 def robot_index(agent: str) -> int:
@@ -191,6 +203,7 @@ class BatchWaypointFeatures:
         self.B = int(B)
         self.paths: np.ndarray | None = None
         self.nseg = np.ones(self.B, dtype=np.int64)
+        self._geom: tuple[np.ndarray, ...] | None = None  # path_geometry(paths), recomputed after a path changes
         self.replans = 0  # replans after a load left its path (all worlds, all episodes)
 
     @property
@@ -198,6 +211,7 @@ class BatchWaypointFeatures:
         return 2 * self.k
 
     def _set_path(self, b: int) -> None:
+        self._geom = None
         path = self.items[b].path
         if self.paths is None or len(path) > self.paths.shape[1]:
             self.paths, self.nseg = pad_paths([w.path if w.path is not None else path for w in self.items])
@@ -214,7 +228,9 @@ class BatchWaypointFeatures:
         """Features (B, n, 2k) float32 for body states (B, n+1, 6); ``snapshot(b)`` gives world ``b``'s
         snapshot when its load left its path.  Also returns the :func:`project_batch` result (for the
         path-progress shaping)."""
-        proj = project_batch(self.paths, self.nseg, state[:, 0, :2])
+        if self._geom is None:
+            self._geom = path_geometry(self.paths, self.nseg)
+        proj = project_batch(self.paths, self.nseg, state[:, 0, :2], self._geom)
         far = proj[1] > self.replan_distance
         if far.any():
             for b in np.flatnonzero(far).tolist():
@@ -222,7 +238,8 @@ class BatchWaypointFeatures:
                 w = self.items[b]
                 w.path = w._plan(snapshot(b))
                 self._set_path(b)
-            proj = project_batch(self.paths, self.nseg, state[:, 0, :2])
+            self._geom = path_geometry(self.paths, self.nseg)
+            proj = project_batch(self.paths, self.nseg, state[:, 0, :2], self._geom)
         return waypoint_features_batch(self.paths, self.nseg, state, self.k, self.spacing, self.clip, proj), proj
 
 

@@ -11,12 +11,17 @@ as ``cabletow_meta`` (saved inside the zip):
 * ``normalize``: VecNormalize's observation mean / variance / clip, or None.
 
 The policy accepts either the plain env observation (it then appends the
-waypoints itself from ``env.unwrapped.snapshot()``, with the same code the
-training wrapper uses) or an observation already carrying them (an env wrapped
+waypoints itself, with the lookup the batched training env uses: the A* path
+from a snapshot at reset and when the load leaves it, the next-k lookup from
+``env.unwrapped.body_states()`` every step) or an observation already carrying them (an env wrapped
 in :class:`agents.observation.WaypointObservation`).  Any other size raises a
 ``ValueError`` naming both sizes.  The env's teammate part of the observation
 does not depend on the team size, so a policy trained with 3 robots runs on
 other team sizes.
+
+The network runs in numpy (:class:`agents.numpy_actor.NumpyActor`, ~25x cheaper
+than ``model.predict`` for a team's few rows); a policy it does not support
+runs through torch.
 """
 
 from __future__ import annotations
@@ -29,7 +34,8 @@ import numpy as np
 
 from cabletow_env.policy import Policy
 
-from .observation import WaypointFeatures, robot_index
+from .numpy_actor import NumpyActor
+from .observation import BatchWaypointFeatures, robot_index
 
 __all__ = ["PPOPolicy", "META_KEY"]
 
@@ -93,7 +99,12 @@ class PPOPolicy(Policy):
         else:
             self._mean = None
         self.meta = meta
-        self.features: WaypointFeatures | None = None
+        try:
+            self.actor: NumpyActor | None = NumpyActor(model.policy, self.actor_dim if self.actor_dim < self.obs_dim
+                                                       else None)
+        except ValueError:
+            self.actor = None  # an architecture NumpyActor does not cover runs through torch
+        self.features: BatchWaypointFeatures | None = None
         self.env: Any = None
         self._augment = True
 
@@ -150,15 +161,15 @@ class PPOPolicy(Policy):
         self.env = env
         self._rng = np.random.default_rng(seed)
         wp = self.waypoint_cfg
-        self.features = WaypointFeatures(k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
-                                         replan_distance=wp["replan_distance"])
+        self.features = BatchWaypointFeatures(1, k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
+                                              replan_distance=wp["replan_distance"])
         agent = env.possible_agents[0]
         size = int(np.prod(env.observation_space(agent).shape))
         if size == self.actor_dim:
             self._augment = False
         elif size + self.features.size == self.actor_dim:
             self._augment = True
-            self.features.reset(env.unwrapped.snapshot())
+            self.features.reset_world(0, env.unwrapped.snapshot())
         else:
             raise ValueError(
                 f"observation size mismatch: the env gives {size} values per agent "
@@ -174,8 +185,9 @@ class PPOPolicy(Policy):
         if self._augment:
             if self.env is None or self.features is None:
                 raise RuntimeError("PPOPolicy.reset(env) must be called before act()")
-            feats = self.features(self.env.unwrapped.snapshot())
-            obs = np.concatenate([obs, feats[[robot_index(a) for a in agents]]], axis=1)
+            base = self.env.unwrapped
+            feats, _ = self.features(base.body_states()[None], lambda b: base.snapshot())
+            obs = np.concatenate([obs, feats[0][[robot_index(a) for a in agents]]], axis=1)
         if obs.shape[1] != self.actor_dim:
             raise ValueError(f"observation size mismatch: got {obs.shape[1]} values per agent, checkpoint expects {self.actor_dim}")
         if self.actor_dim < self.obs_dim:  # CTDE: the critic's global part, unused by the actor
@@ -188,6 +200,16 @@ class PPOPolicy(Policy):
         if not observations:
             return {}
         agents, batch = self.observation_batch(observations)
+        if self.actor is not None:
+            actions = self.actor.mean(batch)
+            if not self.deterministic:
+                actions = actions + self.actor.std * self._rng.standard_normal(actions.shape)
+        else:
+            actions = self._act_torch(batch)
+        actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
+        return {a: actions[k] for k, a in enumerate(agents)}
+
+    def _act_torch(self, batch: np.ndarray) -> np.ndarray:
         # A few rows through a small MLP: torch's intra-op threads only add overhead, and on a busy
         # machine they cost 30-60 ms per call instead of ~1 ms (measured), so run it single-threaded.
         import torch
@@ -197,23 +219,22 @@ class PPOPolicy(Policy):
         try:
             if self.deterministic:
                 actions, _ = self.model.predict(batch, deterministic=True)
-            else:
-                with torch.no_grad():
-                    obs_t, _ = self.model.policy.obs_to_tensor(batch)
-                    dist = self.model.policy.get_distribution(obs_t).distribution
-                    mean, std = dist.mean.numpy(), dist.stddev.numpy()
-                actions = mean + std * self._rng.standard_normal(mean.shape)
+                return np.asarray(actions)
+            with torch.no_grad():
+                obs_t, _ = self.model.policy.obs_to_tensor(batch)
+                dist = self.model.policy.get_distribution(obs_t).distribution
+                mean, std = dist.mean.numpy(), dist.stddev.numpy()
+            return mean + std * self._rng.standard_normal(mean.shape)
         finally:
             torch.set_num_threads(threads)
-        actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
-        return {a: actions[k] for k, a in enumerate(agents)}
 
     def metrics(self) -> dict[str, Any]:
         if self.features is None:
             return {}
-        return {"global_plans": self.features.n_plans, "global_plan_time_s": self.features.plan_time_s}
+        w = self.features.items[0]
+        return {"global_plans": w.n_plans, "global_plan_time_s": w.plan_time_s}
 
     def overlay(self) -> list[dict[str, Any]]:
-        if self.features is None or self.features.path is None:
+        if self.features is None or self.features.items[0].path is None:
             return []
-        return [{"kind": "polyline", "points": np.asarray(self.features.path)[:, :2], "color": (90, 160, 255), "width": 2}]
+        return [{"kind": "polyline", "points": np.asarray(self.features.items[0].path)[:, :2], "color": (90, 160, 255), "width": 2}]

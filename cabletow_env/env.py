@@ -363,6 +363,13 @@ class CableTowEnv(ParallelEnv):
         v = np.concatenate([rows.ravel(), cab.ravel(), self._goal, [self._steps / self.max_cycles]])
         return np.clip(v, self.state_space.low, self.state_space.high).astype(np.float32)
 
+    def body_states(self) -> np.ndarray:
+        """Body states ``(n + 1, 6)`` float64, rows [load, robot_0, ...], columns x, y, theta (world, m and
+        rad), vx, vy (world, m/s), omega (rad/s): a copy, the cheap per-step readout (a few us, where
+        :meth:`snapshot` builds ~100-400 us of records) for code that needs only poses."""
+        self._require_reset("body_states()")
+        return np.array(self._state, dtype=float)
+
     def snapshot(self) -> Snapshot:
         """A plain, read-only record of the world for planners (no pymunk objects)."""
         self._require_reset("snapshot()")

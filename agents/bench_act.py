@@ -1,0 +1,110 @@
+"""``cabletow bench act``: a policy's compute per env step, for each team size.
+
+    cabletow bench act [--policy ppo:generalist expert] [--n 1 3 6 12] [--scenario cluttered]
+                       [--steps 200] [--expert-steps 40] [--json runs/bench/act.json]
+
+Each policy drives one episode of ``--steps`` steps (``--expert-steps`` for the expert, whose
+step costs ~0.1 s) from ``reset(seed=0)``; every ``act`` call is timed and the median and 90th
+percentile of the wall time are printed in microseconds, with the median CPU time of the
+calling thread (``time.thread_time``: what the call computed, without the time a busy machine
+made it wait; for the expert, whose mode solves run in worker processes, it leaves those out).  For a ``ppo:`` policy the same episode also runs
+through SB3's ``model.predict`` (the torch path), so the speed-up of the numpy actor is a ratio
+measured in one run; the two paths' actions are compared too (they agree to float32 rounding).
+The time is what the team policy costs per step: the waypoint lookup, the network for all robots
+and, for the expert, its planners.  The env's own step is not included.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["add_arguments", "run", "measure"]
+
+
+def _episode(policy: Any, scenario: str, n: int, steps: int) -> tuple[list[float], list[float], list[np.ndarray]]:
+    from cabletow_env.evaluation import make_env
+
+    env = make_env(scenario, n)
+    obs, _ = env.reset(seed=0)
+    policy.reset(env, seed=0)
+    times, cpu, acts = [], [], []
+    for _ in range(steps):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        a = policy.act(obs)
+        times.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
+        acts.append(np.stack([a[k] for k in sorted(a)]))
+        obs, *_ = env.step(a)
+        if not env.agents:
+            obs, _ = env.reset(seed=1)
+            policy.reset(env, seed=1)
+    env.close()
+    return times, cpu, acts
+
+
+def measure(spec: str, scenario: str, n: int, steps: int) -> dict[str, Any]:
+    """Median and p90 act time (us) of policy ``spec`` with ``n`` robots; for ``ppo:`` also the torch path."""
+    from cabletow_env.policy import make_policy
+
+    policy = make_policy(spec)
+    times, cpu, acts = _episode(policy, scenario, n, steps)
+    row: dict[str, Any] = {"policy": spec, "n_robots": n, "steps": len(times),
+                           "act_us_median": 1e6 * statistics.median(times),
+                           "act_cpu_us_median": 1e6 * statistics.median(cpu),
+                           "act_us_p90": 1e6 * float(np.percentile(times, 90))}
+    if getattr(policy, "actor", None) is not None:
+        policy.actor = None  # the same policy through SB3's model.predict
+        t_times, _, t_acts = _episode(policy, scenario, n, steps)
+        row["torch_act_us_median"] = 1e6 * statistics.median(t_times)
+        row["speedup_vs_torch"] = row["torch_act_us_median"] / row["act_us_median"]
+        row["max_action_diff_vs_torch"] = float(max(np.abs(a - b).max() for a, b in zip(acts, t_acts)))
+    return row
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy", nargs="+", default=["ppo:generalist"], help="policies to time")
+    parser.add_argument("--n", type=int, nargs="+", default=[1, 3, 6, 12], help="team sizes")
+    parser.add_argument("--scenario", default="cluttered")
+    parser.add_argument("--steps", type=int, default=200, help="timed steps per policy and team size")
+    parser.add_argument("--expert-steps", type=int, default=40, help="timed steps for the expert")
+    parser.add_argument("--json", help="also write the results to this JSON file")
+
+
+def run(args: argparse.Namespace) -> int:
+    bad = [n for n in args.n if not 1 <= n <= 12]
+    if bad:
+        print(f"error: --n must be team sizes from 1 to 12, got {bad}", file=sys.stderr)
+        return 2
+    if args.steps < 1 or args.expert_steps < 1:
+        print("error: --steps and --expert-steps must be >= 1", file=sys.stderr)
+        return 2
+    print(f"act time per env step: {args.scenario}, median (p90) over the timed steps, us")
+    print(f"{'policy':>22} {'n':>3} {'act us':>10} {'p90 us':>10} {'cpu us':>10} {'torch us':>10} {'ratio':>7}")
+    rows = []
+    for spec in args.policy:
+        steps = args.expert_steps if spec.split(":")[0] == "expert" else args.steps
+        for n in args.n:
+            r = measure(spec, args.scenario, n, steps)
+            rows.append(r)
+            torch_us = f"{r['torch_act_us_median']:10.0f}" if "torch_act_us_median" in r else f"{'-':>10}"
+            ratio = f"{r['speedup_vs_torch']:7.1f}" if "speedup_vs_torch" in r else f"{'-':>7}"
+            print(f"{spec:>22} {n:>3d} {r['act_us_median']:10.0f} {r['act_us_p90']:10.0f} {r['act_cpu_us_median']:10.0f} {torch_us} {ratio}",
+                  flush=True)
+    load = os.getloadavg()
+    print("load average {:.2f} {:.2f} {:.2f}".format(*load))
+    if args.json:
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"benchmark": "act", "scenario": args.scenario, "rows": rows,
+                                    "load_average": list(load)}, indent=2))
+        print(f"wrote {path}")
+    return 0
