@@ -43,7 +43,7 @@ from .observation import WaypointFeatures
 
 HELP = "record episodes of a policy into an HDF5 dataset"
 
-__all__ = ["EpisodeRecorder", "LabelledPolicy", "collect", "dataset_header", "add_arguments", "run"]
+__all__ = ["EpisodeRecorder", "LabelledPolicy", "CollectUnit", "collect", "collect_unit", "dataset_header", "add_arguments", "run"]
 
 
 def package_version() -> str:
@@ -171,16 +171,81 @@ def _policy_config(policy: Policy) -> dict[str, Any]:
     return {}
 
 
+def _record(env: Any, pol: Policy, actor: Policy, labeler: "LabelledPolicy | None", wp_cfg: Any, key: str, s: int,
+            tag: str, fp_hash: str, extra_attrs: Mapping[str, Any] | None) -> tuple[EpisodeBuffer, dict[str, Any], float]:
+    """Play unit ``key`` (seed ``s``) on ``env``: its buffer, its attributes and the labelling time."""
+    rec = EpisodeRecorder(wp_cfg, labeler)
+    res = run_episode(env, pol, seed=s, observer=rec)
+    base = env.unwrapped
+    attrs = {"unit": key, "scenario": base.spec_.name, "scenario_spec": _spec_dict(base.spec_),
+             "n_robots": base.n, "load": base.load_name, "seed": int(s), "policy": pol.name,
+             "actor": actor.name, "labeler": labeler.labeler.name if labeler else "",
+             "policy_config": _policy_config(actor), "package_version": package_version(),
+             "fingerprint_hash": fp_hash, "metrics": res.metrics, "tag": tag, **dict(extra_attrs or {})}
+    return rec.buf, attrs, (labeler.label_time_s if labeler is not None else 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class CollectUnit:
+    """One episode of a collection as plain data, for a worker process (``--backend ray``)."""
+
+    key: str
+    policy: str
+    label_with: str | None
+    beta: float
+    scenario: str
+    n_robots: int | None
+    load: str | None
+    max_cycles: int | None
+    lidar: bool
+    seed: int
+    waypoints: Any
+    tag: str
+    fp_hash: str
+    extra_attrs: Mapping[str, Any]
+    cpus: int = 1
+
+
+def collect_unit(u: CollectUnit) -> tuple[EpisodeBuffer, dict[str, Any], float]:
+    """Build the env and the policies of ``u`` and record its episode (a Ray task's body)."""
+    actor = make_policy(u.policy)
+    pol: Policy = actor
+    labeler = None
+    if u.label_with is not None:
+        labeler = LabelledPolicy(actor, make_policy(u.label_with), u.beta)
+        pol = labeler
+    (labeler.labeler if labeler is not None else actor).set_cpu_budget(u.cpus)
+    env = make_env(u.scenario, n_robots=u.n_robots, load=u.load, max_cycles=u.max_cycles, lidar=u.lidar)
+    try:
+        return _record(env, pol, actor, labeler, u.waypoints, u.key, u.seed, u.tag, u.fp_hash, u.extra_attrs)
+    finally:
+        pol.close()
+        env.close()
+
+
 def collect(policy: str | Policy, scenarios: Sequence[str], out: str | Path, episodes: int, seed: int = 0,
             n_robots: Sequence[int | None] = (None,), load: str | None = None, lidar: bool = True,
             waypoints: Mapping[str, Any] | None | bool = True, max_cycles: int | None = None,
             label_with: str | Policy | None = None, beta: float = 0.0, tag: str = "",
-            progress: bool = True, extra_attrs: Mapping[str, Any] | None = None) -> dict[str, Any]:
+            progress: bool = True, extra_attrs: Mapping[str, Any] | None = None, backend: str = "local",
+            address: str | None = None, cpus: int = 1) -> dict[str, Any]:
     """Record the missing units of the sweep into ``out``; returns counts and timings.
 
     ``tag`` distinguishes sweeps of the same scenes and seeds in one file (DAgger rounds use
     ``round=<k>``); it is part of every unit key.
+
+    ``backend="ray"`` plays every missing unit as one Ray task (``cpus`` CPUs each, the budget of
+    the expert's mode pool) at ``address`` (see :mod:`cabletow_env.backends`), and this process
+    writes each episode as its task finishes (file order is completion order; the unit keys are what
+    resume uses).  A unit whose task fails twice is not written: ``stats["failed"]`` lists it with
+    its reason, and rerunning the command retries it.  Policies must then be spec strings.
     """
+    if backend not in ("local", "ray"):
+        raise ValueError(f"unknown backend {backend!r}; allowed: local, ray")
+    if backend == "ray" and not (isinstance(policy, str) and (label_with is None or isinstance(label_with, str))):
+        raise ValueError("backend 'ray' needs the policies as spec strings (e.g. 'expert', 'ppo:PATH')")
+    if not isinstance(cpus, int) or cpus < 1:
+        raise ValueError(f"cpus must be a positive integer, got {cpus!r}")
     if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     if not scenarios:
@@ -212,7 +277,7 @@ def collect(policy: str | Policy, scenarios: Sequence[str], out: str | Path, epi
     done = writer.units()
     todo = [u for u in units if u[0] not in done]
     stats = {"out": str(out), "units": len(units), "skipped": len(units) - len(todo), "recorded": 0,
-             "steps": 0, "wall_s": 0.0, "label_time_s": 0.0, "successes": 0}
+             "steps": 0, "wall_s": 0.0, "label_time_s": 0.0, "successes": 0, "failed": []}
     bar = None
     if progress and todo:
         from tqdm.auto import tqdm
@@ -235,30 +300,28 @@ def collect(policy: str | Policy, scenarios: Sequence[str], out: str | Path, epi
     old = signal.signal(signal.SIGTERM, _on_signal) if _main_thread() else None
     t_start = time.perf_counter()
     try:
-        for key, sc, n, s in todo:
-            env = envs[(sc, n)]
-            rec = EpisodeRecorder(wp_cfg, labeler)
-            res = run_episode(env, pol, seed=s, observer=rec)
-            base = env.unwrapped
-            attrs = {"unit": key, "scenario": base.spec_.name, "scenario_spec": _spec_dict(base.spec_),
-                     "n_robots": base.n, "load": base.load_name, "seed": int(s), "policy": pol.name,
-                     "actor": actor.name, "labeler": labeler.labeler.name if labeler else "",
-                     "policy_config": _policy_config(actor), "package_version": package_version(),
-                     "fingerprint_hash": writer.header["fingerprint_hash"], "metrics": res.metrics,
-                     "tag": tag, **dict(extra_attrs or {})}
+        def write(buf: EpisodeBuffer, attrs: dict[str, Any], label_s: float) -> None:
             stop["writing"] = True
-            writer.append(rec.buf, attrs)
+            writer.append(buf, attrs)
             stop["writing"] = False
             stats["recorded"] += 1
-            stats["steps"] += len(rec.buf.actions)
-            stats["successes"] += int(bool(res.metrics.get("success")))
-            if labeler is not None:
-                stats["label_time_s"] += labeler.label_time_s
+            stats["steps"] += len(buf.actions)
+            stats["successes"] += int(bool(attrs["metrics"].get("success")))
+            stats["label_time_s"] += label_s
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(steps=stats["steps"], success=f"{stats['successes']}/{stats['recorded']}")
             if stop["flag"]:
                 raise KeyboardInterrupt
+
+        fp_hash = writer.header["fingerprint_hash"]
+        if backend == "ray":
+            jobs = [CollectUnit(key, policy, label_with, float(beta), sc, n, load, max_cycles, lidar, s, wp_cfg, tag,
+                                fp_hash, dict(extra_attrs or {}), cpus) for key, sc, n, s in todo]
+            _collect_ray(jobs, address, write, stats)
+        else:
+            for key, sc, n, s in todo:
+                write(*_record(envs[(sc, n)], pol, actor, labeler, wp_cfg, key, s, tag, fp_hash, extra_attrs))
     finally:
         stats["wall_s"] = time.perf_counter() - t_start
         if bar is not None:
@@ -269,6 +332,37 @@ def collect(policy: str | Policy, scenarios: Sequence[str], out: str | Path, epi
         for env in envs.values():
             env.close()
     return stats
+
+
+def _collect_ray(jobs: Sequence[CollectUnit], address: str | None, write: Any, stats: dict[str, Any]) -> None:
+    """Run ``jobs`` as Ray tasks (retried once), handing each finished episode to ``write``."""
+    from cabletow_env.backends import _ray, _reason
+
+    ray = _ray()
+    started = False
+    if not ray.is_initialized():
+        ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False,
+                 **({"address": address} if address else {}))
+        started = address is None
+    fn = ray.remote(max_retries=1, retry_exceptions=True)(collect_unit)
+    pending = [fn.options(num_cpus=j.cpus).remote(j) for j in jobs]
+    refs = {r.hex(): j for r, j in zip(pending, jobs)}
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1, timeout=1.0)
+            for ref in done:
+                job = refs[ref.hex()]
+                try:
+                    out = ray.get(ref)
+                except Exception as e:  # noqa: BLE001 - recorded, retried by a rerun
+                    stats["failed"].append({"unit": job.key, "reason": _reason(e)})
+                    continue
+                write(*out)
+    finally:
+        for ref in pending or []:
+            ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
 
 
 def _main_thread() -> bool:
@@ -293,6 +387,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--beta", type=float, default=0.0,
                    help="with --label-with: probability that the labeler drives an episode")
     p.add_argument("--tag", default="", help="a name for this sweep, part of every unit key")
+    p.add_argument("--backend", default="local", choices=["local", "ray"],
+                   help="play the episodes here one by one (local) or as one Ray task each (ray)")
+    p.add_argument("--address", default=None,
+                   help="with --backend ray: 'auto' (a running cluster) or HOST:PORT; default: start a local Ray")
+    p.add_argument("--task-cpus", type=int, default=1,
+                   help="with --backend ray: CPUs per episode (the expert's mode-solving pool)")
     p.add_argument("--no-progress", action="store_true")
 
 
@@ -301,7 +401,8 @@ def run(args: argparse.Namespace) -> int:
         stats = collect(args.policy, args.scenario, args.out, args.episodes, seed=args.seed,
                         n_robots=args.n_robots or [None], load=args.load, lidar=not args.no_lidar,
                         waypoints=not args.no_waypoints, max_cycles=args.max_cycles, label_with=args.label_with,
-                        beta=args.beta, tag=args.tag, progress=not args.no_progress)
+                        beta=args.beta, tag=args.tag, progress=not args.no_progress, backend=args.backend,
+                        address=args.address, cpus=args.task_cpus)
     except KeyboardInterrupt:
         print(f"interrupted: the finished episodes are in {args.out}; rerun the same command to resume",
               file=sys.stderr)
@@ -311,4 +412,6 @@ def run(args: argparse.Namespace) -> int:
         return 2
     print(f"{args.out}: recorded {stats['recorded']} episodes ({stats['steps']} steps, "
           f"{stats['successes']} successes) in {stats['wall_s']:.1f} s; {stats['skipped']} already there")
-    return 0
+    for f in stats["failed"]:
+        print(f"failed (not written; rerun the command to retry): {f['unit']}: {f['reason']}", file=sys.stderr)
+    return 1 if stats["failed"] else 0

@@ -416,6 +416,20 @@ class ExpertPolicy(Policy):
             out.append({"kind": "points", "points": self.robot_goals[:, :2].copy(), "color": (40, 80, 220), "width": 4})
         return out
 
+    def set_cpu_budget(self, cpus: int) -> None:
+        """Size the centralized planner's mode-solving pool to ``cpus`` processes (1: solve the modes
+        in this process).  Takes effect at the next :meth:`reset`; an already built planner with another
+        pool size is closed."""
+        cpus = int(cpus)
+        if cpus < 1:
+            raise ValueError(f"cpu budget must be an integer >= 1, got {cpus!r}")
+        central = dict(self.cfg.get("centralized") or {})
+        if central.get("workers") == cpus:
+            return
+        central["workers"] = cpus
+        self.cfg["centralized"] = central
+        self.close()
+
     def close(self) -> None:
         if self.centralized is not None:
             try:

@@ -5,6 +5,7 @@
     cabletow scenarios
     cabletow run   --policy NAME --scenario S [--n-robots N] [--load L] [--seed K] [--video PATH] [--plot PATH] [--json PATH]
     cabletow eval  --policy NAME [NAME ...] --scenario S [S ...] [--n-robots N] --episodes E --seed K [--json PATH] [--plot PATH]
+                   [--backend local|ray] [--address auto|HOST:PORT] [--task-cpus POLICY=CPUS]
     cabletow bench env [--batch B ...] [--obstacles N] [--json PATH]
     cabletow report run|tables|check|list [JOB ...]   (configs/results.yaml -> docs/results, README tables)
     cabletow bench planner ...          (provided by baselines.bench_planner)
@@ -143,6 +144,20 @@ def _distinct_labels(specs: Sequence[str], runs: list[dict]) -> None:
                 ep["policy"] = spec
 
 
+def _task_cpus(items, policies) -> dict[str, int]:
+    """``--task-cpus expert=2 ...`` as {policy name: CPUs per episode}."""
+    out = {}
+    names = {p.split(":")[0] for p in policies}
+    for item in items or []:
+        name, _, num = item.rpartition("=")
+        if not name or not num.isdigit() or int(num) < 1:
+            raise ValueError(f"--task-cpus expects POLICY=CPUS with CPUS >= 1 (e.g. expert=2), got {item!r}")
+        if name not in names:
+            raise ValueError(f"--task-cpus names {name!r}, which is not among --policy ({', '.join(sorted(names))})")
+        out[name] = int(num)
+    return out
+
+
 def cmd_eval(args) -> int:
     from .evaluation import evaluate, markdown_table
 
@@ -157,12 +172,14 @@ def cmd_eval(args) -> int:
     unknown = set(per) - set(args.policy)
     if unknown:
         raise ValueError(f"--episodes-for names {', '.join(sorted(unknown))}, which is not among --policy")
+    cpus = _task_cpus(args.task_cpus, args.policy)
     out = {"runs": []}
     summaries = []
     for pol in args.policy:
         for sc in args.scenario:
             for n in args.n_robots or [None]:
-                r = evaluate(pol, sc, per.get(pol, args.episodes), seed=args.seed, n_robots=n, load=args.load)
+                r = evaluate(pol, sc, per.get(pol, args.episodes), seed=args.seed, n_robots=n, load=args.load,
+                             backend=args.backend, address=args.address, cpus=cpus.get(pol.split(":")[0]))
                 out["runs"].append(r)
                 summaries.append(r["summary"])
     _distinct_labels(args.policy, out["runs"])
@@ -263,6 +280,12 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--json", default=None)
     e.add_argument("--plot", default=None, help="bar plot of success rate and time to goal")
+    e.add_argument("--backend", default="local", choices=["local", "ray"],
+                   help="run episodes here one by one (local) or as one Ray task each (ray)")
+    e.add_argument("--address", default=None,
+                   help="with --backend ray: 'auto' (a running cluster) or HOST:PORT; default: start a local Ray")
+    e.add_argument("--task-cpus", action="append", metavar="POLICY=CPUS",
+                   help="CPUs per episode for one policy (e.g. expert=2: the expert's mode pool); repeatable")
     e.set_defaults(func=cmd_eval)
 
     b = sub.add_parser("bench", help="benchmarks")

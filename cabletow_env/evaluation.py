@@ -103,11 +103,34 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
 
 def evaluate(policy: str | Policy, scenario: str, episodes: int, seed: int = 0, n_robots: int | None = None,
              load: str | None = None, progress: bool = True, env_kwargs: dict | None = None,
-             policy_kwargs: dict | None = None) -> dict[str, Any]:
-    """Run ``episodes`` seeded episodes; returns {"episodes": [...], "summary": {...}}."""
+             policy_kwargs: dict | None = None, backend: str = "local", address: str | None = None,
+             cpus: int | None = None) -> dict[str, Any]:
+    """Run ``episodes`` seeded episodes (seeds ``seed``, ``seed + 1``, ...); returns {"episodes": [...],
+    "summary": {...}}.
+
+    ``backend``: ``local`` (this process) or ``ray`` (one Ray task per episode at ``address``; see
+    :mod:`cabletow_env.backends`); ``cpus``: CPUs per episode (the policy's budget).  A policy given
+    as an object runs locally only: Ray tasks build theirs from the spec string.
+    """
+    from .backends import BACKENDS, EpisodeTask, run_tasks
+
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    pol = make_policy(policy, **(policy_kwargs or {})) if isinstance(policy, str) else policy
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}")
+    if cpus is not None and (not isinstance(cpus, int) or cpus < 1):
+        raise ValueError(f"cpus must be a positive integer or None, got {cpus!r}")
+    if isinstance(policy, str):
+        tasks = [EpisodeTask(policy, scenario, seed + k, n_robots, load, dict(policy_kwargs or {}),
+                             dict(env_kwargs or {}), cpus) for k in range(episodes)]
+        rows = run_tasks(tasks, backend, address, progress, desc=f"{policy} on {scenario}")
+        return {"episodes": rows, "summary": summarize(rows)}
+    if backend != "local":
+        raise ValueError(f"backend {backend!r} needs the policy as a spec string (e.g. 'expert', 'ppo:PATH'), "
+                         f"got a {type(policy).__name__} object")
+    pol = policy
+    if cpus is not None:
+        pol.set_cpu_budget(cpus)
     env = make_env(scenario, n_robots=n_robots, load=load, **(env_kwargs or {}))
     rows = []
     bar = None

@@ -98,6 +98,10 @@ class Policy(abc.ABC):
         """
         return []
 
+    def set_cpu_budget(self, cpus: int) -> None:
+        """The number of CPUs this policy may use (a Ray task's ``num_cpus``); called before
+        :meth:`reset`.  The default ignores it; a policy with worker processes sizes them to it."""
+
     def close(self) -> None:
         """Release resources (worker processes, solvers)."""
 

@@ -1,0 +1,138 @@
+"""Evaluation backends (cabletow_env.backends): episodes as independent tasks, here or on Ray."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from cabletow_env.backends import EpisodeTask, failed_episode, run_local, run_task, run_tasks
+from cabletow_env.evaluation import evaluate, summarize
+from cabletow_env.policy import make_policy
+
+# metrics that depend on the machine's speed, not on the episode
+_TIMING = {"act_time_s_median", "act_time_s_max", "global_plan_time_s"}
+
+
+def _same(a: dict, b: dict) -> None:
+    assert {k: v for k, v in a.items() if k not in _TIMING} == {k: v for k, v in b.items() if k not in _TIMING}
+
+
+def _tasks(policy="scripted", seeds=(0, 1, 2), **kw):
+    return [EpisodeTask(policy, "open_field", s, n_robots=2, env_kwargs={"max_cycles": 60}, **kw) for s in seeds]
+
+
+def test_a_task_does_not_depend_on_the_episodes_before_it():
+    """run_local shares one policy and env across a group; each task alone in a fresh process-state
+    (run_task) gives the same metrics, in any order."""
+    tasks = _tasks("random")
+    together = run_local(tasks, progress=False)
+    alone = [run_task(t) for t in reversed(tasks)][::-1]
+    for a, b in zip(together, alone):
+        _same(a, b)
+    assert [r["seed"] for r in together] == [0, 1, 2]
+
+
+def test_evaluate_local_is_the_task_sweep():
+    r = evaluate("scripted", "open_field", 2, seed=5, n_robots=2, progress=False, env_kwargs={"max_cycles": 60})
+    assert [e["seed"] for e in r["episodes"]] == [5, 6]
+    for a, b in zip(r["episodes"], [run_task(t) for t in _tasks(seeds=(5, 6))]):
+        _same(a, b)
+
+
+def test_bad_backend_arguments_are_named():
+    with pytest.raises(ValueError, match="unknown backend 'dask'; allowed: local, ray"):
+        run_tasks(_tasks(), backend="dask")
+    with pytest.raises(ValueError, match="address 'auto' is for backend 'ray'"):
+        run_tasks(_tasks(), backend="local", address="auto")
+    with pytest.raises(ValueError, match="unknown policy 'scriptd'; allowed: .*scripted"):
+        run_tasks(_tasks("scriptd"), progress=False)
+    with pytest.raises(ValueError, match="needs the policy as a spec string"):
+        evaluate(make_policy("scripted"), "open_field", 1, backend="ray")
+    with pytest.raises(ValueError, match="cpus must be a positive integer"):
+        evaluate("scripted", "open_field", 1, cpus=0)
+
+
+def test_a_failed_episode_counts_as_a_failure_with_its_reason():
+    t = _tasks()[0]
+    row = failed_episode(t, "WorkerCrashedError: the worker died")
+    assert row["success"] is False and row["failed"] is True
+    assert row["end_reason"] == "error: WorkerCrashedError: the worker died"
+    ok = run_task(EpisodeTask("scripted", "open_field", 1, n_robots=2))
+    assert ok["success"]
+    s = summarize([ok, row])
+    assert s["episodes"] == 2 and s["success_rate"] == 0.5  # the lost episode is not dropped from the rate
+
+
+def test_expert_sizes_its_pool_to_the_cpu_budget():
+    pol = make_policy("expert")
+    pol.set_cpu_budget(3)
+    assert pol.cfg["centralized"]["workers"] == 3
+    with pytest.raises(ValueError, match="cpu budget must be an integer >= 1"):
+        pol.set_cpu_budget(0)
+
+
+# ------------------------------------------------------------------ Ray (optional dependency)
+
+@pytest.fixture(scope="module")
+def ray_local():
+    ray = pytest.importorskip("ray", reason="the Ray backend is optional: pip install 'cabletow[ray]'")
+    import sys
+
+    from ray import cloudpickle
+
+    # the workers cannot import this test module: ship its functions (flaky) by value
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    yield
+    ray.shutdown()
+
+
+def flaky(task: EpisodeTask) -> dict:
+    """Fails on seed 1 every time; kills its worker on seed 2 every time; else runs the episode."""
+    if task.seed == 1:
+        raise RuntimeError("planted failure on seed 1")
+    if task.seed == 2:
+        os._exit(3)
+    return run_task(task)
+
+
+def test_ray_gives_the_local_metrics_per_episode(ray_local):
+    tasks = _tasks("random", seeds=(0, 1, 2, 3))
+    local = run_tasks(tasks, progress=False)
+    remote = run_tasks(tasks, backend="ray", progress=False)
+    assert [r["seed"] for r in remote] == [0, 1, 2, 3]
+    for a, b in zip(local, remote):
+        _same(a, b)
+
+
+def test_ray_failures_become_failed_episodes_and_the_sweep_goes_on(ray_local):
+    from cabletow_env.backends import run_ray
+
+    rows = run_ray(_tasks(seeds=(0, 1, 2, 3)), progress=False, task_fn=flaky)
+    assert [r["seed"] for r in rows] == [0, 1, 2, 3]
+    assert not rows[0].get("failed") and not rows[3].get("failed") and rows[0]["steps"] == 60
+    assert rows[1]["failed"] and "planted failure on seed 1" in rows[1]["end_reason"]
+    assert rows[2]["failed"] and rows[2]["end_reason"].startswith("error: ")
+
+
+def test_ray_collection_writes_the_local_episodes(ray_local, tmp_path):
+    """The same units collected here and as Ray tasks hold the same actions and observations."""
+    import numpy as np
+
+    from agents.collect import collect
+    from agents.dataset import EpisodeReader
+
+    kw = dict(n_robots=[2], max_cycles=40, lidar=False, progress=False)
+    a = collect("scripted", ["open_field"], tmp_path / "local.h5", 3, seed=4, **kw)
+    b = collect("scripted", ["open_field"], tmp_path / "ray.h5", 3, seed=4, backend="ray", **kw)
+    assert a["recorded"] == b["recorded"] == 3 and b["failed"] == []
+    with EpisodeReader(tmp_path / "local.h5") as ra, EpisodeReader(tmp_path / "ray.h5") as rb:
+        ea = {e.attrs["unit"]: e for e in ra.episodes()}
+        eb = {e.attrs["unit"]: e for e in rb.episodes()}
+        assert sorted(ea) == sorted(eb)
+        for k in ea:
+            np.testing.assert_array_equal(ea[k]["actions"], eb[k]["actions"])
+            np.testing.assert_array_equal(ea[k]["observations"], eb[k]["observations"])
+    again = collect("scripted", ["open_field"], tmp_path / "ray.h5", 3, seed=4, backend="ray", **kw)
+    assert again["recorded"] == 0 and again["skipped"] == 3  # resume: nothing duplicated
