@@ -316,6 +316,10 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
     the env observation plus the waypoint features when ``with_waypoints`` (the learned agents' input).
     ``labels``: ``"actions"`` (what was applied), ``"expert"`` (DAgger labels; error if absent) or
     ``"auto"`` (expert labels where an episode has them, else the applied actions).
+    ``successful_only`` drops the failed episodes whose targets are their applied actions (a failed
+    demonstration teaches the failure); an episode trained on its expert labels is kept whatever
+    its outcome, since DAgger's labels are the expert's answers at the states where the learner
+    went wrong, the data DAgger exists to collect.
     """
     if isinstance(paths, (str, Path)):
         paths = [paths]
@@ -327,7 +331,8 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
     for p in paths:
         with EpisodeReader(p) as r:
             for ep in r.episodes():
-                if successful_only and not ep.attrs.get("metrics", {}).get("success", False):
+                use_labels = labels == "expert" or (labels == "auto" and "expert_actions" in ep)
+                if successful_only and not use_labels and not ep.attrs.get("metrics", {}).get("success", False):
                     continue
                 o = ep["observations"][:-1]  # [T, n, D]
                 if with_waypoints:
@@ -335,7 +340,7 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
                         raise DatasetError(f"{p}: episode {ep.attrs['id']} has no waypoint features "
                                            "(recorded without them); load with with_waypoints=False")
                     o = np.concatenate([o, ep["features/waypoints"][:-1]], axis=2)
-                if labels == "expert" or (labels == "auto" and "expert_actions" in ep):
+                if use_labels:
                     a = ep["expert_actions"]
                 else:
                     a = ep["actions"]

@@ -201,3 +201,21 @@ def test_another_observation_layout_is_refused_when_appending(tmp_path):
         _collect(other, episodes=1, lidar=False)
         load_transitions([path, other])
     assert os.path.getsize(path) > 0
+
+
+def test_successful_only_keeps_failed_dagger_episodes(tmp_path):
+    """40 steps never reach the goal: both files hold failures.  Plain demonstrations that failed are
+    dropped; the DAgger-labelled ones are the learner's mistakes with the expert's answers, so they stay."""
+    plain, dagger = tmp_path / "plain.h5", tmp_path / "dagger.h5"
+    _collect(plain, episodes=2)
+    collect("random", ["open_field"], dagger, 1, seed=5, max_cycles=CYCLES, progress=False, label_with="scripted")
+    n = 3  # the scenario's team
+    with pytest.raises(DatasetError, match="no successful episodes"):
+        load_transitions([plain], successful_only=True)
+    got = load_transitions([plain, dagger], successful_only=True)
+    assert len(got["obs"]) == CYCLES * n and got["env_steps"] == CYCLES  # only the labelled episode
+    with EpisodeReader(dagger) as r:
+        ep = next(r.episodes())
+        np.testing.assert_array_equal(got["actions"], ep["expert_actions"].reshape(-1, 3))
+        assert not np.array_equal(ep["expert_actions"], ep["actions"])  # the labels, not what random did
+    assert len(load_transitions([plain, dagger])["obs"]) == 3 * CYCLES * n
