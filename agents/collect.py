@@ -336,14 +336,10 @@ def collect(policy: str | Policy, scenarios: Sequence[str], out: str | Path, epi
 
 def _collect_ray(jobs: Sequence[CollectUnit], address: str | None, write: Any, stats: dict[str, Any]) -> None:
     """Run ``jobs`` as Ray tasks (retried once), handing each finished episode to ``write``."""
-    from cabletow_env.backends import _ray, _reason
+    from cabletow_env.backends import _ray, _reason, connect
 
     ray = _ray()
-    started = False
-    if not ray.is_initialized():
-        ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False,
-                 **({"address": address} if address else {}))
-        started = address is None
+    started = connect(address)
     fn = ray.remote(max_retries=1, retry_exceptions=True)(collect_unit)
     pending = [fn.options(num_cpus=j.cpus).remote(j) for j in jobs]
     refs = {r.hex(): j for r, j in zip(pending, jobs)}

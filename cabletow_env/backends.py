@@ -29,11 +29,20 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping, Sequence
 
-__all__ = ["BackendUnavailable", "EpisodeTask", "run_task", "run_local", "run_ray", "run_tasks", "failed_episode", "BACKENDS",
+__all__ = ["BackendUnavailable", "SweepInterrupted", "connect", "EpisodeTask", "run_task", "run_local", "run_ray", "run_tasks", "failed_episode", "BACKENDS",
            "RAY_INSTALL_HINT"]
 
 BACKENDS = ("local", "ray")
 RAY_INSTALL_HINT = "install Ray with: pip install 'cabletow[ray]' (or pip install 'ray[default]>=2.61,<3')"
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGINT) during a sweep: the pending tasks were cancelled; ``rows`` holds the
+    episodes that had finished, in task order."""
+
+    def __init__(self, rows: list[dict[str, Any]]):
+        super().__init__(f"interrupted after {len(rows)} finished episodes")
+        self.rows = rows
 
 
 class BackendUnavailable(ValueError):
@@ -118,7 +127,10 @@ def run_local(tasks: Sequence[EpisodeTask], progress: bool = True, desc: str = "
                     env.close()
                 policy, env = _build(t)
                 key = k
-            rows.append(run_episode(env, policy, t.seed).metrics)
+            try:
+                rows.append(run_episode(env, policy, t.seed).metrics)
+            except KeyboardInterrupt:
+                raise SweepInterrupted(rows) from None
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(success=f"{sum(bool(r['success']) for r in rows) / len(rows):.2f}")
@@ -139,6 +151,46 @@ def _ray():
     return ray
 
 
+def _parse_address(address: str) -> tuple[str, int]:
+    """``HOST:PORT`` (optionally ``ray://HOST:PORT``) as (host, port); ValueError naming the format."""
+    rest = address[len("ray://"):] if address.startswith("ray://") else address
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"Ray address {address!r} is not 'auto' or HOST:PORT (e.g. 10.0.0.5:6379)")
+    return host, int(port)
+
+
+def connect(address: str | None = None, timeout_s: float = 3.0) -> bool:
+    """Join or start Ray; True when this call started a local Ray (the caller then shuts it down).
+
+    ``None`` starts a local Ray with this machine's CPUs; ``"auto"`` joins the cluster ``ray start``
+    left on this machine; ``HOST:PORT`` is checked with a TCP connection first (``timeout_s``), so an
+    unreachable address is an error within seconds instead of Ray's minute-long retries.
+    """
+    ray = _ray()
+    if ray.is_initialized():
+        return False
+    opts = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
+    if address is None:
+        ray.init(**opts)
+        return True
+    if address != "auto":
+        import socket
+
+        host, port = _parse_address(address)
+        try:
+            socket.create_connection((host, port), timeout=timeout_s).close()
+        except OSError as e:
+            raise BackendUnavailable(f"cannot reach a Ray cluster at {address}: {e}; start one there with "
+                                     "'ray start --head', or leave --address out to start a local Ray") from e
+    try:
+        ray.init(address=address, **opts)
+    except ConnectionError as e:
+        raise BackendUnavailable(f"no Ray cluster at address {address!r} ({e}); start one with 'ray start --head', "
+                                 "or leave --address out to start a local Ray") from e
+    return False
+
+
 def run_ray(tasks: Sequence[EpisodeTask], address: str | None = None, progress: bool = True,
             desc: str = "episodes", retries: int = 1, task_fn: Callable[[EpisodeTask], dict] | None = None,
             poll_s: float = 1.0) -> list[dict[str, Any]]:
@@ -148,11 +200,7 @@ def run_ray(tasks: Sequence[EpisodeTask], address: str | None = None, progress: 
     the workers (a module-level function).
     """
     ray = _ray()
-    started = False
-    if not ray.is_initialized():
-        kwargs: dict[str, Any] = {"address": address} if address else {}
-        ray.init(include_dashboard=False, log_to_driver=False, configure_logging=False, **kwargs)
-        started = address is None
+    started = connect(address)
     fn = ray.remote(max_retries=int(retries), retry_exceptions=True)(task_fn or run_task)
     bar = _bar(len(tasks), desc, progress)
     try:
@@ -162,7 +210,12 @@ def run_ray(tasks: Sequence[EpisodeTask], address: str | None = None, progress: 
         rows: list[dict[str, Any] | None] = [None] * len(tasks)
         pending = list(refs)
         while pending:
-            done, pending = ray.wait(pending, num_returns=1, timeout=poll_s)
+            try:
+                done, pending = ray.wait(pending, num_returns=1, timeout=poll_s)
+            except KeyboardInterrupt:
+                for ref in pending:
+                    ray.cancel(ref, force=True)
+                raise SweepInterrupted([r for r in rows if r is not None]) from None
             for ref in done:
                 i = index[ref.hex()]
                 try:
@@ -197,13 +250,14 @@ def run_tasks(tasks: Sequence[EpisodeTask], backend: str = "local", address: str
         raise ValueError(f"unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}")
     if address is not None and backend != "ray":
         raise ValueError(f"address {address!r} is for backend 'ray', not {backend!r}")
-    from .policy import policy_names
+    from .policy import make_policy
 
-    known = {n.split(":", 1)[0] for n in policy_names()}
-    for t in tasks:  # a misspelt policy fails here, not in every remote task
-        name = t.policy.split(":", 1)[0]
-        if name not in known:
-            raise ValueError(f"unknown policy {t.policy!r}; allowed: {', '.join(policy_names())}")
+    checked = set()
+    for t in tasks:  # a misspelt policy or a missing checkpoint fails here, not in every remote task
+        key = (t.policy, repr(sorted(t.policy_kwargs.items())))
+        if key not in checked:
+            make_policy(t.policy, **dict(t.policy_kwargs)).close()
+            checked.add(key)
     if backend == "ray":
         return run_ray(tasks, address, progress, desc)
     return run_local(tasks, progress, desc)

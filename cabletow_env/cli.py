@@ -159,7 +159,7 @@ def _task_cpus(items, policies) -> dict[str, int]:
 
 
 def cmd_eval(args) -> int:
-    from .evaluation import evaluate, markdown_table
+    from .evaluation import evaluate, markdown_table, summarize
 
     _check_outputs(args)
 
@@ -175,13 +175,26 @@ def cmd_eval(args) -> int:
     cpus = _task_cpus(args.task_cpus, args.policy)
     out = {"runs": []}
     summaries = []
-    for pol in args.policy:
-        for sc in args.scenario:
-            for n in args.n_robots or [None]:
-                r = evaluate(pol, sc, per.get(pol, args.episodes), seed=args.seed, n_robots=n, load=args.load,
-                             backend=args.backend, address=args.address, cpus=cpus.get(pol.split(":")[0]))
-                out["runs"].append(r)
-                summaries.append(r["summary"])
+    from .backends import SweepInterrupted
+
+    try:
+        for pol in args.policy:
+            for sc in args.scenario:
+                for n in args.n_robots or [None]:
+                    r = evaluate(pol, sc, per.get(pol, args.episodes), seed=args.seed, n_robots=n, load=args.load,
+                                 backend=args.backend, address=args.address, cpus=cpus.get(pol.split(":")[0]))
+                    out["runs"].append(r)
+                    summaries.append(r["summary"])
+    except SweepInterrupted as stop:  # keep what finished
+        if stop.rows:
+            out["runs"].append({"episodes": stop.rows, "summary": summarize(stop.rows), "interrupted": True})
+        out["summary"] = summaries + ([out["runs"][-1]["summary"]] if stop.rows else [])
+        out["interrupted"] = True
+        _write_json(args.json, out)
+        done = sum(len(r["episodes"]) for r in out["runs"])
+        print(f"interrupted: {done} finished episodes" + (f" kept in {args.json}" if args.json else ""),
+              file=sys.stderr)
+        return 130
     _distinct_labels(args.policy, out["runs"])
     out["summary"] = summaries
     table = markdown_table(summaries)

@@ -47,10 +47,39 @@ def test_bad_backend_arguments_are_named():
         run_tasks(_tasks(), backend="local", address="auto")
     with pytest.raises(ValueError, match="unknown policy 'scriptd'; allowed: .*scripted"):
         run_tasks(_tasks("scriptd"), progress=False)
+    with pytest.raises(ValueError, match="PPO checkpoint not found"):
+        run_tasks(_tasks("ppo:/nowhere/x.zip"), backend="ray", progress=False)  # checked before any task
+    rows = run_tasks(_tasks("tests_helpers_module:MyPolicy", seeds=(0,)), progress=False)  # module:Class specs
+    assert rows[0]["policy"] == "tests_helpers_module:MyPolicy"
     with pytest.raises(ValueError, match="needs the policy as a spec string"):
         evaluate(make_policy("scripted"), "open_field", 1, backend="ray")
     with pytest.raises(ValueError, match="cpus must be a positive integer"):
         evaluate("scripted", "open_field", 1, cpus=0)
+
+
+def test_ctrl_c_keeps_the_finished_episodes_in_the_json(tmp_path, monkeypatch):
+    """Ctrl-C in the third episode of a local sweep: exit status 130 and the first two in the JSON."""
+    import json
+
+    from cabletow_env import cli
+    from cabletow_env import evaluation as ev
+
+    real, calls = ev.run_episode, {"n": 0}
+
+    def interrupted(env, policy, seed, **kw):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(env, policy, seed, **kw)
+
+    monkeypatch.setattr(ev, "run_episode", interrupted)
+    out = tmp_path / "eval.json"
+    code = cli.main(["eval", "--policy", "scripted", "--scenario", "open_field", "--episodes", "5",
+                     "--seed", "3", "--json", str(out)])
+    assert code == 130
+    data = json.loads(out.read_text())
+    assert data["interrupted"] is True
+    assert [e["seed"] for e in data["runs"][0]["episodes"]] == [3, 4]
 
 
 def test_a_failed_episode_counts_as_a_failure_with_its_reason():
@@ -73,6 +102,24 @@ def test_expert_sizes_its_pool_to_the_cpu_budget():
 
 
 # ------------------------------------------------------------------ Ray (optional dependency)
+
+def test_an_unreachable_or_malformed_address_is_a_quick_clear_error():
+    import socket
+    import time
+
+    pytest.importorskip("ray", reason="the Ray backend is optional: pip install 'cabletow[ray]'")
+    from cabletow_env.backends import BackendUnavailable, connect
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.monotonic()
+    with pytest.raises(BackendUnavailable, match=f"cannot reach a Ray cluster at 127.0.0.1:{port}"):
+        connect(f"127.0.0.1:{port}")
+    assert time.monotonic() - t0 < 10  # not Ray's minute of retries
+    with pytest.raises(ValueError, match="is not 'auto' or HOST:PORT"):
+        connect("localhost")
+
 
 @pytest.fixture(scope="module")
 def ray_local():

@@ -1,0 +1,50 @@
+"""A two-node Ray cluster on this machine (ray.cluster_utils.Cluster): an eval sweep's tasks run on
+both nodes and return the metrics of the local backend."""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+
+from cabletow_env.backends import EpisodeTask, run_ray, run_tasks
+
+ray = pytest.importorskip("ray", reason="the Ray backend is optional: pip install 'cabletow[ray]'")
+
+_TIMING = {"act_time_s_median", "act_time_s_max", "global_plan_time_s"}
+
+
+def on_node(task: EpisodeTask) -> dict:
+    """The episode's metrics and the id of the node that ran it."""
+    from cabletow_env.backends import run_task
+
+    out = run_task(task)
+    out["node"] = ray.get_runtime_context().get_node_id()
+    return out
+
+
+@pytest.fixture()
+def two_nodes():
+    from ray import cloudpickle
+    from ray.cluster_utils import Cluster
+
+    if ray.is_initialized():
+        ray.shutdown()
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    cluster.add_node(num_cpus=1)
+    cluster.wait_for_nodes()
+    ray.init(address=cluster.address, log_to_driver=False, configure_logging=False)
+    yield cluster
+    ray.shutdown()
+    cluster.shutdown()
+
+
+def test_a_sweep_runs_on_both_nodes_with_the_local_results(two_nodes):
+    assert len([n for n in ray.nodes() if n["Alive"]]) == 2
+    tasks = [EpisodeTask("random", "open_field", s, n_robots=2, env_kwargs={"max_cycles": 200}) for s in range(6)]
+    remote = run_ray(tasks, progress=False, task_fn=on_node)
+    assert len({r.pop("node") for r in remote}) == 2  # both nodes ran episodes
+    local = run_tasks(tasks, progress=False)
+    for a, b in zip(local, remote):
+        assert {k: v for k, v in a.items() if k not in _TIMING} == {k: v for k, v in b.items() if k not in _TIMING}
