@@ -26,6 +26,7 @@ raises an error that says how to install it.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping, Sequence
 
@@ -172,6 +173,11 @@ def connect(address: str | None = None, timeout_s: float = 3.0) -> bool:
         return False
     opts = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
     if address is None:
+        # Ray starts its workers at niceness 15 by default; beside any other busy process they starve
+        # (measured on this 2-core machine under load: a 250-step scripted episode took 21 s of wall
+        # time for 0.85 s of CPU in a worker, 0.8 s at niceness 0).  A sweep is the job the user asked
+        # for, so its workers run at the command's priority.  RAY_worker_niceness set by the user wins.
+        os.environ.setdefault("RAY_worker_niceness", "0")
         ray.init(**opts)
         return True
     if address != "auto":
