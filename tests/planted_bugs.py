@@ -39,7 +39,7 @@ BUGS = {
         "cabletow_env/physics.py",
         "        space.on_collision(CT_LOAD, CT_OBSTACLE, begin=self._begin_load_obstacle)\n", ""),
     "switching penalty 0 (config default)": (
-        "baselines/centralized.py", "    switch_penalty: float = 0.5\n", "    switch_penalty: float = 0.0\n"),
+        "baselines/central_config.py", "    switch_penalty: float = 0.5\n", "    switch_penalty: float = 0.0\n"),
     "switching penalty 0 (in the selection)": (
         "baselines/centralized.py",
         "sw = modes_mod.switch_cost(eff_mode, prev_mode) * cfg.switch_penalty",
@@ -59,7 +59,7 @@ BUGS = {
     "expert's wall box 3x thick (in the function)": (
         "baselines/expert.py", "    t = thickness\n", "    t = 3 * thickness\n"),
     "planner's traction without the f_min_fraction floor": (
-        "baselines/centralized.py",
+        "baselines/central_nlp.py",
         "cap = rp.traction(spd) + rp.mass * cfg.u_extra_accel",
         "cap = rp.f_stall * (1.0 - spd / rp.v_free) + rp.mass * cfg.u_extra_accel"),
 }
