@@ -293,7 +293,7 @@ class ExpertPolicy(Policy):
     def _stalled(self, snap: Snapshot) -> bool:
         """The last plan had the load move at least ``stall_planned`` m by now, and it moved less than
         ``stall_ratio`` of that: the real load did not follow the plan.  With the planner's exact stick/slip
-        (baselines.centralized, "Friction") a plan no longer predicts motion from a pull below friction, so a
+        (baselines.central_nlp, "Friction") a plan no longer predicts motion from a pull below friction, so a
         stall means that the team did not execute the plan (robots lagging, a cable not yet taut, the load
         against an obstacle).  The escape (``_replan``): the next replans use the minimum team clearance, so
         that the robots may line up closer to the obstacles, and (``escape_modes``) do not solve the modes the

@@ -137,7 +137,7 @@ class RobotParams:
 
         The one definition of the force-speed envelope: the simulator caps each robot's drive with it
         (:meth:`cabletow_env.physics.World.command`, numpy arrays) and the expert's centralized planner bounds
-        its robot forces with it (``baselines.centralized``, CasADi symbols).  It is written with ``+ - * /``
+        its robot forces with it (``baselines.central_nlp``, CasADi symbols).  It is written with ``+ - * /``
         and ``abs()`` only, which floats, numpy arrays and CasADi expressions all support, taking the maximum
         as ``max(a, b) = (a + b + |a - b|) / 2``.
         """

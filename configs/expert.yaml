@@ -18,7 +18,7 @@ global_planner:              # baselines.global_planner.GlobalPlanner
   theta_weight: 0.3
   replan_distance: 1.0
   prune: true
-centralized: {}              # baselines.centralized.CentralizedConfig fields (validated there)
+centralized: {}              # baselines.central_config.CentralizedConfig fields (validated there)
 decentralized:               # baselines.decentralized.DecentralizedConfig
   horizon: 6
   dt: 0.1
