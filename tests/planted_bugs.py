@@ -23,18 +23,18 @@ TESTS = ["tests/test_observation_table.py", "tests/test_reward.py", "tests/test_
 BUGS = {
     "teammates observed in the world frame": (
         "cabletow_env/observation.py",
-        "block[:, :m, 0] = c[:, None] * sx + s[:, None] * sy\n"
-        "                block[:, :m, 1] = -s[:, None] * sx + c[:, None] * sy",
-        "block[:, :m, 0] = sx\n                block[:, :m, 1] = sy"),
+        "block[:, :, :m, 0] = c[..., None] * sx + s[..., None] * sy\n"
+        "                block[:, :, :m, 1] = -s[..., None] * sx + c[..., None] * sy",
+        "block[:, :, :m, 0] = sx\n                block[:, :, :m, 1] = sy"),
     "sign of the robot-frame rotation flipped": (
         "cabletow_env/observation.py",
-        "rx = c[:, None] * vec[..., 0] + s[:, None] * vec[..., 1]\n"
-        "        ry = c[:, None] * vec[..., 1] - s[:, None] * vec[..., 0]",
-        "rx = c[:, None] * vec[..., 0] - s[:, None] * vec[..., 1]\n"
-        "        ry = c[:, None] * vec[..., 1] + s[:, None] * vec[..., 0]"),
+        "rx = c[..., None] * vec[..., 0] + s[..., None] * vec[..., 1]\n"
+        "        ry = c[..., None] * vec[..., 1] - s[..., None] * vec[..., 0]",
+        "rx = c[..., None] * vec[..., 0] - s[..., None] * vec[..., 1]\n"
+        "        ry = c[..., None] * vec[..., 1] + s[..., None] * vec[..., 0]"),
     "sign of the progress reward flipped": (
-        "cabletow_env/env.py",
-        'r = rw["progress"] * (self._dist - dist)', 'r = rw["progress"] * (dist - self._dist)'),
+        "cabletow_env/stages.py",
+        'rw["progress"] * (self.dist - dist)', 'rw["progress"] * (dist - self.dist)'),
     "load-obstacle contact callback removed": (
         "cabletow_env/physics.py",
         "        space.on_collision(CT_LOAD, CT_OBSTACLE, begin=self._begin_load_obstacle)\n", ""),
@@ -45,13 +45,13 @@ BUGS = {
         "sw = modes_mod.switch_cost(eff_mode, prev_mode) * cfg.switch_penalty",
         "sw = modes_mod.switch_cost(eff_mode, prev_mode) * 0.0"),
     "taut/slack hysteresis removed (taut_on only)": (
-        "cabletow_env/env.py",
-        'taut = np.where(self._taut, length >= cab["slack_off"] * l0, length >= cab["taut_on"] * l0)',
-        'taut = length >= cab["taut_on"] * l0'),
+        "cabletow_env/stages.py",
+        'taut = np.where(self.taut, self.length >= cab["slack_off"] * l0, self.length >= cab["taut_on"] * l0)',
+        'taut = self.length >= cab["taut_on"] * l0'),
     "taut/slack hysteresis removed (slack_off only)": (
-        "cabletow_env/env.py",
-        'taut = np.where(self._taut, length >= cab["slack_off"] * l0, length >= cab["taut_on"] * l0)',
-        'taut = length >= cab["slack_off"] * l0'),
+        "cabletow_env/stages.py",
+        'taut = np.where(self.taut, self.length >= cab["slack_off"] * l0, self.length >= cab["taut_on"] * l0)',
+        'taut = self.length >= cab["slack_off"] * l0'),
     "expert's wall box 3x thick (default)": (
         "baselines/expert.py",
         "def wall_boxes(bounds: tuple[float, float, float, float], thickness: float = 0.5)",
