@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-__all__ = ["make_ppo", "checkpoint_label", "RUN_FILE_STEMS"]
+__all__ = ["make_ppo", "make_rllib", "checkpoint_label", "RUN_FILE_STEMS"]
 
 #: Checkpoint stems that ``cabletow train`` writes in every run directory.
 RUN_FILE_STEMS = re.compile(r"^(best|final|step_\d+)$")
@@ -39,3 +39,17 @@ def make_ppo(arg: str | None = None, **kwargs: Any):
 
 
 make_ppo.forms = ("ppo:PATH",)  # type: ignore[attr-defined]
+
+
+def make_rllib(arg: str | None = None, **kwargs: Any):
+    """``rllib:PATH``: a checkpoint directory written by ``cabletow train`` with ``train.framework: rllib``."""
+    if not arg:
+        raise ValueError("policy 'rllib:PATH' needs a checkpoint directory after 'rllib:'")
+    if kwargs:
+        raise ValueError(f"policy 'rllib:PATH' takes no options, got {sorted(kwargs)}")
+    from .rllib_train import RLlibPolicy
+
+    return RLlibPolicy.load(arg)
+
+
+make_rllib.forms = ("rllib:PATH",)  # type: ignore[attr-defined]

@@ -119,6 +119,15 @@ DEFAULTS: dict[str, Any] = {
         # Start from the network (and observation statistics) of a policy zip written by
         # `cabletow train` (fine-tuning under a changed config, which --resume refuses); "" = fresh.
         "init_from": "",
+        # "sb3": stable-baselines3 PPO (everything above); "rllib": RLlib PPO on its new API stack with one
+        # module shared by the robots (agents.rllib_train; needs ray[rllib]; no resume, no init_from, no
+        # observation normalization, curriculum stage 0 / env.scenario only)
+        "framework": "sb3",
+    },
+    # RLlib-only settings (train.framework: rllib)
+    "rllib": {
+        "num_env_runners": 0,          # 0: sample in the driver process
+        "num_envs_per_env_runner": 1,
     },
 }
 
@@ -205,6 +214,14 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(t["eval_episodes"] >= 1, f"train.eval_episodes must be >= 1, got {t['eval_episodes']!r}")
     need(isinstance(t["critic_warmup"], int) and t["critic_warmup"] >= 0,
          f"train.critic_warmup must be an integer >= 0 (agent steps), got {t['critic_warmup']!r}")
+    need(t["framework"] in ("sb3", "rllib"), f"train.framework must be 'sb3' or 'rllib', got {t['framework']!r}")
+    if t["framework"] == "rllib":
+        r = cfg["rllib"]
+        for key in ("num_env_runners", "num_envs_per_env_runner"):
+            need(isinstance(r[key], int) and r[key] >= (0 if key == "num_env_runners" else 1),
+                 f"rllib.{key} must be an integer >= {0 if key == 'num_env_runners' else 1}, got {r[key]!r}")
+        need(p["policy"] == "mlp", "train.framework 'rllib' trains the shared MLP module; ppo.policy must be 'mlp'")
+        need(not t["init_from"], "train.framework 'rllib' cannot start from train.init_from (an SB3 checkpoint)")
     need(t["start_method"] in ("forkserver", "fork", "spawn"),
          f"train.start_method must be forkserver, fork or spawn, got {t['start_method']!r}")
     need(isinstance(p["net_arch"], list) and p["net_arch"] and all(isinstance(h, int) and h > 0 for h in p["net_arch"]),
@@ -803,7 +820,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     try:
-        summary = train(cfg, run_dir, resume=bool(args.resume), progress=not args.no_progress)
+        if cfg["train"]["framework"] == "rllib":
+            if args.resume:
+                raise ConfigError("train.framework 'rllib' runs cannot be resumed; start a new run")
+            from .rllib_train import train_rllib
+
+            summary = train_rllib(cfg, run_dir, progress=not args.no_progress)
+        else:
+            summary = train(cfg, run_dir, resume=bool(args.resume), progress=not args.no_progress)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -1,0 +1,309 @@
+"""PPO on RLlib's new API stack for the cabletow team: one RLModule shared by every robot.
+
+``cabletow train --config X --set train.framework=rllib`` (or ``train.framework: rllib`` in the YAML)
+trains from the same config file as the SB3 path: the same env (``agents.training_env.TrainingEnv``:
+the waypoint observation, curriculum stage 0's scenario, domain randomization, reward overrides), the
+same PPO hyperparameters mapped to RLlib's names, and the section ``rllib`` for what only RLlib has.
+
+=====================================  =============================================
+config key                             RLlib
+=====================================  =============================================
+``ppo.learning_rate``                  ``lr``
+``ppo.gamma``, ``ppo.gae_lambda``      ``gamma``, ``lambda_``
+``ppo.clip_range``                     ``clip_param``
+``ppo.ent_coef``, ``ppo.vf_coef``      ``entropy_coeff``, ``vf_loss_coeff``
+``ppo.n_epochs``, ``ppo.batch_size``   ``num_epochs``, ``minibatch_size`` (env steps: / team size)
+``ppo.n_steps`` x ``train.n_copies``   ``train_batch_size_per_learner`` (env steps, as SB3's rollout)
+``ppo.net_arch``                       ``DefaultModelConfig(fcnet_hiddens=...)``
+``train.total_timesteps``              agent steps, as in SB3: the run stops when RLlib's
+                                       ``num_env_steps_sampled_lifetime`` x team size reaches it
+``rllib.num_env_runners``              ``env_runners(num_env_runners=...)`` (0: sample in the driver)
+``rllib.num_envs_per_env_runner``      ``env_runners(num_envs_per_env_runner=...)``
+=====================================  =============================================
+
+The env is :class:`CableTowMultiAgentEnv`: RLlib's ``ParallelPettingZooEnv`` with two fixes.
+``render()`` calls the env's ``render()`` without arguments (the wrapper passes ``render_mode`` as
+a positional argument, which PettingZoo's ``render(self)`` does not take), and ``__all__`` is true
+as soon as every robot is done, terminated or truncated (the wrapper sets each ``__all__`` only when
+every robot has that same flag; a team whose robots end with different flags would never reset).
+The team reward is one shared number that RLlib adds up over the robots, so its
+``episode_return_mean`` is n times the team's return; the run reports ``team_return_mean`` (the
+sum divided by the team size) beside it.
+
+A run directory holds ``config.yaml``, ``checkpoints/iter_<k>`` (RLlib checkpoints, the last two
+kept), ``final`` (the last one), ``tb/`` (TensorBoard scalars: team return, episode length, losses,
+evaluations) and ``eval.jsonl`` (the evaluations of :func:`agents.train.evaluate_policy` every
+``train.eval_every`` agent steps, the same hook as the SB3 path).  ``rllib:PATH`` runs a checkpoint
+through the shared policy interface (:class:`RLlibPolicy`).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from cabletow_env.policy import Policy
+
+__all__ = ["CableTowMultiAgentEnv", "env_creator", "build_config", "train_rllib", "RLlibPolicy", "MODULE_ID",
+           "ENV_NAME"]
+
+MODULE_ID = "shared"
+ENV_NAME = "cabletow_training"
+INSTALL_HINT = "install RLlib with: pip install 'cabletow[rllib]' (ray[rllib] 2.61)"
+
+
+def _rllib():
+    try:
+        import ray.rllib  # noqa: F401
+    except ImportError as e:  # pragma: no cover - depends on the installation
+        raise ValueError(f"train.framework 'rllib' needs RLlib, which is not installed; {INSTALL_HINT}") from e
+
+
+def _wrapper_class():
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+    class _Env(ParallelPettingZooEnv):
+        def step(self, action_dict):
+            obs, rew, term, trunc, infos = self.par_env.step(action_dict)
+            done = all(term.get(a, False) or trunc.get(a, False) for a in action_dict)
+            term["__all__"] = bool(term) and all(term.values())
+            trunc["__all__"] = done and not term["__all__"]
+            return obs, rew, term, trunc, infos
+
+        def render(self):
+            return self.par_env.render()
+
+    return _Env
+
+
+def CableTowMultiAgentEnv(par_env: Any):  # noqa: N802 - a class factory: RLlib is imported only when used
+    """``par_env`` (a PettingZoo parallel env) as an RLlib ``MultiAgentEnv`` (see module docs)."""
+    return _wrapper_class()(par_env)
+
+
+def env_creator(config: Mapping[str, Any]):
+    """RLlib env creator: ``config`` is the resolved training config (``cabletow train``'s schema)."""
+    from .train import _EnvFactory, _stage_scenario
+
+    cfg = dict(config)
+    return CableTowMultiAgentEnv(_EnvFactory(cfg, _stage_scenario(cfg, 0))())
+
+
+def team_size(cfg: Mapping[str, Any]) -> int:
+    """Robots in the training env of ``cfg`` (the scenario's team when ``env.n_robots`` is not set)."""
+    probe = env_creator(cfg)
+    try:
+        return len(probe.possible_agents)
+    finally:
+        probe.close()
+
+
+def build_config(cfg: Mapping[str, Any], n: int | None = None):
+    """RLlib ``PPOConfig`` for the resolved training config ``cfg`` (see the module's table); ``n``:
+    the team size (default: :func:`team_size`)."""
+    _rllib()
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+    from ray.tune.registry import register_env
+
+    register_env(ENV_NAME, env_creator)
+    p, t, r = cfg["ppo"], cfg["train"], cfg["rllib"]
+    n = int(n or team_size(cfg))
+    arch = p["net_arch"]
+    hidden = list(arch["pi"]) if isinstance(arch, Mapping) else list(arch)
+    return (
+        PPOConfig()
+        .environment(ENV_NAME, env_config=dict(cfg))
+        .env_runners(num_env_runners=int(r["num_env_runners"]), num_envs_per_env_runner=int(r["num_envs_per_env_runner"]))
+        .multi_agent(policies={MODULE_ID}, policy_mapping_fn=lambda agent_id, *a, **kw: MODULE_ID)
+        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={MODULE_ID: RLModuleSpec()}),
+                   model_config=DefaultModelConfig(fcnet_hiddens=hidden, fcnet_activation="tanh",
+                                                   vf_share_layers=False))
+        .training(lr=float(p["learning_rate"]), gamma=float(p["gamma"]), lambda_=float(p["gae_lambda"]),
+                  clip_param=float(p["clip_range"]), entropy_coeff=float(p["ent_coef"]),
+                  vf_loss_coeff=float(p["vf_coef"]), num_epochs=int(p["n_epochs"]),
+                  minibatch_size=max(1, int(p["batch_size"]) // n),
+                  train_batch_size_per_learner=int(p["n_steps"]) * int(t["n_copies"]))
+        .debugging(seed=int(t["seed"]))
+    )
+
+
+def _scalar(result: Mapping[str, Any], *path: str) -> float | None:
+    x: Any = result
+    for k in path:
+        if not isinstance(x, Mapping) or k not in x:
+            return None
+        x = x[k]
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return None
+
+
+def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True) -> dict[str, Any]:
+    """Train ``cfg`` with RLlib into ``run_dir`` (see module docs); returns a summary dict."""
+    import ray
+    import yaml
+    from torch.utils.tensorboard import SummaryWriter
+
+    from cabletow_env.backends import connect
+
+    from .train import _stage_scenario, evaluate_policy
+
+    _rllib()
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+    ckpt_dir = run_dir / "checkpoints"
+    ckpt_dir.mkdir(exist_ok=True)
+    t = cfg["train"]
+    n = team_size(cfg)
+    started = connect(None) if not ray.is_initialized() else False
+    algo = build_config(cfg, n).build_algo()
+    writer = SummaryWriter(str(run_dir / "tb"))
+    kept: list[Path] = []
+    steps, it, last_eval, t0 = 0, 0, 0, time.time()
+    final_eval, interrupted = None, False
+    try:
+        while steps < t["total_timesteps"]:
+            try:
+                res = algo.train()
+            except KeyboardInterrupt:
+                interrupted = True
+                break
+            it += 1
+            env_steps = (_scalar(res, "num_env_steps_sampled_lifetime") or
+                         _scalar(res, "env_runners", "num_env_steps_sampled_lifetime"))
+            steps = int(env_steps) * n if env_steps is not None else steps  # agent steps, SB3's unit
+            ret = _scalar(res, "env_runners", "episode_return_mean")
+            scalars = {"rollout/team_return_mean": None if ret is None else ret / n,
+                       "rollout/episode_return_mean_summed_over_robots": ret,
+                       "rollout/ep_len_mean": _scalar(res, "env_runners", "episode_len_mean"),
+                       "train/policy_loss": _scalar(res, "learners", MODULE_ID, "policy_loss"),
+                       "train/vf_loss": _scalar(res, "learners", MODULE_ID, "vf_loss"),
+                       "train/entropy": _scalar(res, "learners", MODULE_ID, "entropy"),
+                       "time/agent_steps_per_s": steps / max(time.time() - t0, 1e-9)}
+            for k, v in scalars.items():
+                if v is not None:
+                    writer.add_scalar(k, v, steps)
+            if progress:
+                tr = scalars["rollout/team_return_mean"]
+                print(f"iter {it}: {steps}/{t['total_timesteps']} agent steps, team return "
+                      f"{'-' if tr is None else f'{tr:.2f}'}", file=sys.stderr, flush=True)
+            if t["checkpoint_every"] and (steps // t["checkpoint_every"] != (steps - 1) // t["checkpoint_every"]
+                                          or it == 1):
+                p = ckpt_dir / f"iter_{it}"
+                algo.save_to_path(str(p.resolve()))
+                kept.append(p)
+                while len(kept) > 2:
+                    shutil.rmtree(kept.pop(0), ignore_errors=True)
+            if t["eval_every"] and steps - last_eval >= t["eval_every"]:
+                last_eval = steps
+                final_eval = _evaluate(algo, cfg, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
+        final = run_dir / "final"
+        algo.save_to_path(str(final.resolve()))
+        if t["eval_every"] and not interrupted:
+            final_eval = _evaluate(algo, cfg, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
+    finally:
+        writer.close()
+        algo.stop()
+        if started:
+            ray.shutdown()
+    wall = time.time() - t0
+    return {"run_dir": str(run_dir), "framework": "rllib", "num_timesteps": steps, "iterations": it,
+            "agent_steps_per_s": steps / max(wall, 1e-9), "wall_s": wall, "final_eval": final_eval,
+            "interrupted": interrupted, "checkpoint": str(run_dir / "final")}
+
+
+def _evaluate(algo: Any, cfg: Mapping[str, Any], scenario: str, steps: int, writer: Any, run_dir: Path,
+              evaluate_policy: Any) -> dict[str, Any]:
+    t = cfg["train"]
+    policy = RLlibPolicy(algo.get_module(MODULE_ID), name="rllib")
+    seeds = range(t["eval_seed"], t["eval_seed"] + t["eval_episodes"])
+    res = evaluate_policy(policy, cfg["env"], scenario, seeds)
+    writer.add_scalar(f"eval/{scenario}/success_rate", res["success_rate"], steps)
+    with (run_dir / "eval.jsonl").open("a") as f:
+        f.write(json.dumps({"step": steps, "stage": 0, scenario: res}, default=float) + "\n")
+    return res
+
+
+class RLlibPolicy(Policy):
+    """A trained RLlib module as a team policy: every robot runs the shared module on its observation.
+
+    The module's action distribution is a diagonal Gaussian (mean | log std); the deterministic
+    action is its mean, clipped to [-1, 1].  The observation is the one the module was trained on:
+    the env observation plus the next A* waypoints, computed here as :class:`agents.ppo_policy.PPOPolicy`
+    does (the waypoint settings of ``configs/train``'s ``observation`` section).
+    """
+
+    name = "rllib"
+
+    def __init__(self, module: Any, name: str = "rllib", waypoints: Mapping[str, Any] | None = None):
+        from .observation import BatchWaypointFeatures
+        from .ppo_policy import DEFAULT_WAYPOINTS
+
+        self.module = module
+        self.name = name
+        wp = {**DEFAULT_WAYPOINTS, **dict(waypoints or {})}
+        self._wp = wp
+        self._features_cls = BatchWaypointFeatures
+        self.features = None
+        self.env = None
+        self._augment = True
+
+    @classmethod
+    def load(cls, path: str | Path) -> "RLlibPolicy":
+        """A checkpoint directory written by ``cabletow train`` with ``train.framework: rllib``."""
+        _rllib()
+        from ray.rllib.core.rl_module.rl_module import RLModule
+
+        root = Path(path)
+        sub = root / "learner_group" / "learner" / "rl_module" / MODULE_ID
+        if not sub.is_dir():
+            raise ValueError(f"RLlib checkpoint not found: {str(path)!r} (expected a directory written by "
+                             f"'cabletow train' with train.framework: rllib, holding {sub.relative_to(root)})")
+        return cls(RLModule.from_checkpoint(str(sub)), name=f"rllib:{root.name}")
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        self.env = env
+        wp = self._wp
+        self.features = self._features_cls(1, k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
+                                           replan_distance=wp["replan_distance"])
+        size = int(np.prod(env.observation_space(env.possible_agents[0]).shape))
+        want = int(self.module.observation_space.shape[0])
+        if size == want:
+            self._augment = False
+        elif size + self.features.size == want:
+            self._augment = True
+            self.features.reset_world(0, env.unwrapped.snapshot())
+        else:
+            raise ValueError(f"observation size mismatch: the env gives {size} values per agent, the RLlib module "
+                             f"takes {want}")
+
+    def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        import torch
+
+        from .observation import robot_index
+
+        if not observations:
+            return {}
+        agents = list(observations)
+        obs = np.stack([np.asarray(observations[a], np.float32).reshape(-1) for a in agents])
+        if self._augment:
+            base = self.env.unwrapped
+            feats, _ = self.features(base.body_states()[None], lambda b: base.snapshot())
+            obs = np.concatenate([obs, feats[0][[robot_index(a) for a in agents]]], axis=1)
+        with torch.no_grad():
+            out = self.module.forward_inference({"obs": torch.as_tensor(obs, dtype=torch.float32)})
+        logits = out["action_dist_inputs"].numpy()
+        mean = logits[:, : logits.shape[1] // 2]
+        actions = np.clip(mean, -1.0, 1.0).astype(np.float32)
+        return {a: actions[k] for k, a in enumerate(agents)}

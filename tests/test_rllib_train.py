@@ -1,0 +1,78 @@
+"""RLlib PPO (agents.rllib_train): a tiny run end to end, its checkpoint through the shared harness, and
+the fixes to RLlib's PettingZoo wrapper (episode end flags, render)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents import train as T
+
+pytest.importorskip("ray.rllib", reason="the RLlib path is optional: pip install 'cabletow[rllib]'")
+
+TINY = {
+    "env": {"scenario": "open_field", "max_cycles": 30},
+    "ppo": {"n_steps": 32, "batch_size": 64, "n_epochs": 1, "net_arch": [16, 16]},
+    "train": {"total_timesteps": 192, "n_copies": 1, "checkpoint_every": 10_000, "eval_every": 96,
+              "eval_episodes": 1, "framework": "rllib"},
+}
+
+
+class _Flags:
+    """A two-robot parallel env whose robots end in one step with different flags."""
+
+    possible_agents = ["robot_0", "robot_1"]
+    agents = ["robot_0", "robot_1"]
+
+    def reset(self, seed=None, options=None):
+        return {a: np.zeros(2, np.float32) for a in self.agents}, {}
+
+    def observation_space(self, agent):
+        import gymnasium as gym
+        return gym.spaces.Box(-1, 1, (2,), np.float32)
+
+    def action_space(self, agent):
+        import gymnasium as gym
+        return gym.spaces.Box(-1, 1, (3,), np.float32)
+
+    def step(self, actions):
+        obs = {a: np.zeros(2, np.float32) for a in actions}
+        return obs, dict.fromkeys(actions, 1.0), {"robot_0": True, "robot_1": False}, \
+            {"robot_0": False, "robot_1": True}, {a: {} for a in actions}
+
+    def render(self):
+        return "frame"
+
+    def close(self):
+        pass
+
+
+def test_a_team_that_ends_with_mixed_flags_ends_the_episode():
+    from agents.rllib_train import CableTowMultiAgentEnv
+
+    env = CableTowMultiAgentEnv(_Flags())
+    _, _, term, trunc, _ = env.step({"robot_0": np.zeros(3), "robot_1": np.zeros(3)})
+    assert term["__all__"] is False and trunc["__all__"] is True  # RLlib resets: the episode is over
+    assert env.render() == "frame"  # render() without arguments (PettingZoo's signature)
+
+
+def test_a_tiny_run_trains_checkpoints_and_runs_through_the_harness(tmp_path):
+    from cabletow_env.evaluation import make_env, run_episode
+    from cabletow_env.policy import make_policy
+
+    cfg = T.resolve_config(data=TINY)
+    s = __import__("agents.rllib_train", fromlist=["train_rllib"]).train_rllib(cfg, tmp_path / "run", progress=False)
+    assert s["num_timesteps"] >= 192 and s["num_timesteps"] % 3 == 0  # agent steps: env steps x 3 robots
+    assert (tmp_path / "run" / "eval.jsonl").is_file() and s["final_eval"]["episodes"] == 1
+    pol = make_policy(f"rllib:{tmp_path / 'run' / 'final'}")
+    res = run_episode(make_env("open_field", n_robots=2, max_cycles=10), pol, seed=0)
+    assert res.metrics["steps"] == 10 and res.metrics["policy"] == "rllib:final"
+    with pytest.raises(ValueError, match="RLlib checkpoint not found"):
+        make_policy(f"rllib:{tmp_path}")
+
+
+def test_rllib_config_errors_are_named():
+    with pytest.raises(T.ConfigError, match="train.framework must be 'sb3' or 'rllib'"):
+        T.resolve_config(data={"train": {"framework": "jax"}})
+    with pytest.raises(T.ConfigError, match="ppo.policy must be 'mlp'"):
+        T.resolve_config(data={"train": {"framework": "rllib"}, "ppo": {"policy": "ctde"}})
