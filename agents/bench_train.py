@@ -19,6 +19,8 @@ over ``TrainingEnv`` copies).  ``--batched B ...`` adds rows for the batched
 worlds (``train.batched = true``: ``BatchedVecEnv`` over one
 ``BatchedTrainingEnv`` of ``B`` worlds), measured in the same run.  Every row
 learns at least two full rollouts (``n_steps`` x slots agent steps each).
+``--rllib K ...`` adds rows for RLlib's PPO (``train.framework: rllib``) with ``K`` env runners
+(0: sampling in the learner's process), the same PPO settings, after one warm-up iteration.
 """
 
 from __future__ import annotations
@@ -72,6 +74,46 @@ def measure(n_processes: int, steps: int, scenario: str, n_robots: int, copies: 
     }
 
 
+def measure_rllib(num_env_runners: int, steps: int, scenario: str, n_robots: int, copies: int) -> dict[str, Any]:
+    """RLlib PPO (``train.framework: rllib``) with ``num_env_runners`` runners: env steps per second of
+    ``algo.train()`` after a first (warm-up) iteration, the same PPO settings as the SB3 rows."""
+    import ray
+    import torch
+
+    from cabletow_env.backends import connect
+
+    from .rllib_train import build_config
+    from .train import resolve_config
+
+    torch.set_num_threads(1)
+    cfg = resolve_config(data={
+        "env": {"scenario": scenario, "n_robots": n_robots},
+        "train": {"n_copies": copies, "total_timesteps": steps, "eval_every": 0, "framework": "rllib"},
+        "rllib": {"num_env_runners": num_env_runners},
+    })
+    started = connect(None) if not ray.is_initialized() else False
+    algo = build_config(cfg, n_robots).build_algo()
+    try:
+        def sampled(res):
+            return float(res.get("num_env_steps_sampled_lifetime")
+                         or res["env_runners"]["num_env_steps_sampled_lifetime"])
+
+        n0 = sampled(algo.train())  # warm-up: runner start-up, first compile of the module
+        t0 = time.perf_counter()
+        done = n0
+        while (done - n0) * n_robots < steps:
+            done = sampled(algo.train())
+        wall = time.perf_counter() - t0
+    finally:
+        algo.stop()
+        if started:
+            ray.shutdown()
+    env_steps = done - n0
+    return {"path": f"rllib-{num_env_runners}", "n_processes": num_env_runners, "n_copies": copies,
+            "agent_steps": int(env_steps * n_robots), "wall_s": round(wall, 3),
+            "agent_steps_per_s": round(env_steps * n_robots / wall, 1), "env_steps_per_s": round(env_steps / wall, 1)}
+
+
 def measure_waypoints(B: int, scenario: str, n_robots: int, rounds: int = 5, steps: int = 100) -> dict[str, Any]:
     """Cost of the batched waypoint features per world-step: ``B`` training worlds stepped with random
     actions, the feature lookup (with its replan check) timed apart from the rest of the step."""
@@ -110,6 +152,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--copies", type=int, default=4, help="env copies (VecEnv slots = copies x robots)")
     parser.add_argument("--batched", type=int, nargs="*", default=[32],
                         help="also measure batched worlds of these sizes (none: only the copy-by-copy path)")
+    parser.add_argument("--rllib", type=int, nargs="*", default=[],
+                        help="also measure RLlib PPO with these numbers of env runners (e.g. 0 1 2)")
     parser.add_argument("--start-method", default="forkserver", choices=["forkserver", "fork", "spawn"])
     parser.add_argument("--json", help="also write the results to this JSON file")
 
@@ -141,6 +185,11 @@ def run(args: argparse.Namespace) -> int:
         r = measure(p, args.steps, args.scenario, args.n_robots, copies, args.start_method, batched=batched)
         rows.append(r)
         print(f"{r['path']:>8} {copies:>6d} {p:>9d} {r['env_steps_per_s']:>12.1f} {r['agent_steps_per_s']:>14.1f} "
+              f"{r['wall_s']:>8.2f}", flush=True)
+    for k in args.rllib or []:
+        r = measure_rllib(k, args.steps, args.scenario, args.n_robots, args.copies)
+        rows.append(r)
+        print(f"{r['path']:>8} {args.copies:>6d} {k:>9d} {r['env_steps_per_s']:>12.1f} {r['agent_steps_per_s']:>14.1f} "
               f"{r['wall_s']:>8.2f}", flush=True)
     import os
 
