@@ -45,9 +45,27 @@ def load_jobs(path: str | Path | None = None) -> dict[str, list[str]]:
     return out
 
 
+def _act_table(rows: Sequence[dict]) -> str:
+    """``cabletow bench act`` rows as Markdown: per policy and team size, the act time per env step."""
+    def ms(v):
+        return "-" if v is None else f"{v / 1000:.2f}"
+
+    lines = ["| policy | n | act (ms/step, median) | p90 (ms) | CPU (ms) | torch path (ms) | numpy speed-up |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        sp = r.get("speedup_vs_torch")
+        lines.append(f"| {r['policy']} | {r['n_robots']} | {ms(r['act_us_median'])} | {ms(r['act_us_p90'])} | "
+                     f"{ms(r.get('act_cpu_us_median'))} | {ms(r.get('torch_act_us_median'))} | "
+                     f"{'-' if sp is None else f'{sp:.1f}x'} |")
+    return "\n".join(lines)
+
+
 def table_for(json_path: str | Path) -> str:
-    """The Markdown table of an ``eval`` JSON file (its summaries recomputed from the episodes)."""
+    """The Markdown table of an ``eval`` JSON file (its summaries recomputed from the episodes), or of a
+    ``bench act`` JSON file."""
     data = json.loads(Path(json_path).read_text())
+    if data.get("benchmark") == "act":
+        return _act_table(data["rows"])
     runs = data.get("runs")
     if not isinstance(runs, list) or not runs:
         raise ConfigError(f"{json_path}: not an evaluation result (no 'runs' list)")

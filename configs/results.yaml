@@ -7,13 +7,16 @@ jobs:
     eval --policy ppo:agents/checkpoints/generalist.zip --scenario open_field cluttered diagonal_gap narrow_gap random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned.json --plot docs/learned.png
   learned_team_size: >-
-    eval --policy ppo:agents/checkpoints/generalist.zip --scenario open_field cluttered --n-robots 2 4 6
-    --episodes 10 --seed 0 --json docs/results/learned_team_size.json
+    eval --policy ppo:agents/checkpoints/generalist.zip --scenario open_field cluttered --n-robots 1 2 4 6
+    --episodes 20 --seed 0 --json docs/results/learned_team_size.json
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
     --episodes 3 --seed 0 --json docs/results/expert.json
   baselines: >-
     eval --policy random scripted --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
     --episodes 20 --seed 0 --json docs/results/baselines.json
+  bench_act: >-
+    bench act --policy ppo:agents/checkpoints/generalist.zip expert --n 1 3 6 12 --scenario cluttered
+    --steps 200 --expert-steps 30 --json docs/results/bench_act.json
   bench_env: bench env --json docs/results/bench_env.json
   bench_planner: bench planner --json docs/results/bench_planner.json --plot docs/planner_times.png

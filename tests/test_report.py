@@ -46,3 +46,14 @@ def test_every_readme_table_is_a_job():
     for name in names:
         assert f"docs/results/{name}.json" in " ".join(jobs[name]), f"job {name} must write docs/results/{name}.json"
     assert table_for  # the same renderer the CLI uses
+
+
+def test_bench_act_json_becomes_a_table_in_milliseconds(tmp_path):
+    p = tmp_path / "bench_act.json"
+    p.write_text(json.dumps({"benchmark": "act", "rows": [
+        {"policy": "ppo:x", "n_robots": 3, "act_us_median": 450.0, "act_us_p90": 900.0, "act_cpu_us_median": 440.0,
+         "torch_act_us_median": 1800.0, "speedup_vs_torch": 4.0},
+        {"policy": "expert", "n_robots": 12, "act_us_median": 1.25e6, "act_us_p90": 2.0e6, "act_cpu_us_median": 3.0e5}]}))
+    lines = table_for(p).splitlines()
+    assert lines[2] == "| ppo:x | 3 | 0.45 | 0.90 | 0.44 | 1.80 | 4.0x |"
+    assert lines[3] == "| expert | 12 | 1250.00 | 2000.00 | 300.00 | - | - |"
