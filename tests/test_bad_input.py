@@ -155,7 +155,7 @@ def test_scenario_yaml_path_loads(tmp_path):
 
 
 def test_unknown_policy_name():
-    with pytest.raises(ValueError, match="unknown policy 'greedy'; allowed: best, expert, expert:PATH, ppo:PATH, random, "
+    with pytest.raises(ValueError, match="unknown policy 'greedy'; allowed: best, expert, expert:PATH, ppo:PATH, random, rllib:PATH, "
                                          "scripted, or module:Class"):
         make_policy("greedy")
 
