@@ -21,7 +21,8 @@ import numpy as np
 
 from cabletow_env.evaluation import bootstrap_ci, evaluate
 
-__all__ = ["evaluate_point", "ppo_points", "plot_learning_curve", "load_curve", "save_curve"]
+__all__ = ["evaluate_point", "ppo_points", "point_from_eval", "plot_learning_curve", "load_curve", "save_curve",
+           "add_arguments", "run"]
 
 PHASE_COLOURS = {"bc": "#1f77b4", "dagger": "#ff7f0e", "ppo": "#2ca02c"}
 
@@ -115,3 +116,71 @@ def plot_learning_curve(points: Sequence[Mapping[str, Any]], path: str | Path, t
     fig.tight_layout()
     fig.savefig(path)
     return path
+
+
+def point_from_eval(path: str | Path, phase: str, label: str, env_steps: int) -> dict[str, Any]:
+    """A point from a ``cabletow eval --json`` file: its per-scene summaries and every episode's success."""
+    data = json.loads(Path(path).read_text())
+    runs = data.get("runs")
+    if not isinstance(runs, list) or not runs:
+        raise ValueError(f"{path}: not a 'cabletow eval --json' result (no 'runs' list)")
+    return {"phase": phase, "label": label, "env_steps": int(env_steps), "checkpoint": str(path),
+            "scenarios": {r["summary"]["scenario"]: r["summary"] for r in runs},
+            "episodes": [{"scenario": e["scenario"], "seed": e["seed"], "success": bool(e["success"])}
+                         for r in runs for e in r["episodes"]]}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``cabletow curve``: draw a learning curve from evaluation files (see :func:`add_arguments`)."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="cabletow curve", description=main.__doc__)
+    add_arguments(p)
+    return run(p.parse_args(argv))
+
+
+HELP = "draw a learning curve (success vs environment steps, phases marked) from evaluation files"
+
+
+def add_arguments(p: Any) -> None:
+    p.add_argument("--point", action="append", default=[], metavar="PHASE:LABEL:ENV_STEPS:EVAL_JSON",
+                   help="a checkpoint's 'cabletow eval --json' result (phase bc, dagger or ppo); repeatable")
+    p.add_argument("--ppo-eval", default=None, metavar="EVAL_JSONL",
+                   help="a 'cabletow train' run's eval.jsonl: one PPO point per evaluation")
+    p.add_argument("--ppo-offset", type=int, default=0, help="env steps before the PPO run (its BC data)")
+    p.add_argument("--n-robots", type=int, default=3, help="team size of the PPO run (agent steps / n = env steps)")
+    p.add_argument("--expert", type=float, default=None, help="the expert's success rate, drawn as a line")
+    p.add_argument("--title", default="")
+    p.add_argument("--out", required=True, help="figure path (png/pdf/svg)")
+    p.add_argument("--json", default=None, help="also write the curve's points")
+
+
+def run(args: Any) -> int:
+    import sys
+
+    pts = []
+    for item in args.point:
+        parts = item.split(":", 3)
+        if len(parts) != 4 or parts[0] not in PHASE_COLOURS or not parts[2].isdigit():
+            print(f"error: --point expects PHASE:LABEL:ENV_STEPS:EVAL_JSON with PHASE in "
+                  f"{', '.join(PHASE_COLOURS)}, got {item!r}", file=sys.stderr)
+            return 2
+        pts.append(point_from_eval(parts[3], parts[0], parts[1], int(parts[2])))
+    if args.ppo_eval:
+        p = Path(args.ppo_eval)
+        if not p.is_file():
+            print(f"error: --ppo-eval {p} does not exist", file=sys.stderr)
+            return 2
+        rows = p.read_text().splitlines()
+        pts += [{"phase": "ppo", "label": f"ppo {json.loads(line)['step']}",
+                 "env_steps": int(args.ppo_offset + json.loads(line)["step"] // max(1, args.n_robots)),
+                 "checkpoint": "", "scenarios": {k: v for k, v in json.loads(line).items()
+                                                 if isinstance(v, Mapping) and "success_rate" in v},
+                 "episodes": []} for line in rows if line.strip()]
+    if not pts:
+        print("error: give at least one --point or --ppo-eval", file=sys.stderr)
+        return 2
+    print(f"wrote {plot_learning_curve(pts, args.out, title=args.title, expert=args.expert)}")
+    if args.json:
+        save_curve(args.json, pts)
+    return 0

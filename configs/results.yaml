@@ -9,6 +9,9 @@ jobs:
   learned_team_size: >-
     eval --policy ppo:agents/checkpoints/generalist.zip --scenario open_field cluttered --n-robots 1 2 4 6
     --episodes 20 --seed 0 --json docs/results/learned_team_size.json
+  learned_ctde: >-
+    eval --policy ppo:agents/checkpoints/ctde_open.zip --scenario open_field cluttered diagonal_gap narrow_gap random
+    --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned_ctde.json
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
     --episodes 3 --seed 0 --json docs/results/expert.json

@@ -1,0 +1,43 @@
+"""cabletow curve (agents.learning_curve.run): points from eval files and a PPO run's eval.jsonl."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from agents.learning_curve import _mean_success, add_arguments, point_from_eval, run
+
+
+def _eval_file(path, successes):
+    runs = [{"summary": {"scenario": sc, "success_rate": sum(v) / len(v)},
+             "episodes": [{"scenario": sc, "seed": k, "success": s} for k, s in enumerate(v)]}
+            for sc, v in successes.items()]
+    path.write_text(json.dumps({"runs": runs}))
+    return path
+
+
+def _args(argv):
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    return p.parse_args(argv)
+
+
+def test_a_point_pools_the_episodes_of_every_scene(tmp_path):
+    f = _eval_file(tmp_path / "e.json", {"open_field": [True, False], "narrow_gap": [True, True]})
+    pt = point_from_eval(f, "bc", "BC", 100)
+    assert pt["env_steps"] == 100 and sorted(pt["scenarios"]) == ["narrow_gap", "open_field"]
+    mean, ci = _mean_success(pt)
+    assert mean == 0.75 and ci[0] <= 0.75 <= ci[1]
+
+
+def test_curve_from_points_and_a_ppo_run(tmp_path):
+    f = _eval_file(tmp_path / "e.json", {"open_field": [True, True]})
+    log = tmp_path / "eval.jsonl"
+    log.write_text(json.dumps({"step": 300, "open_field": {"success_rate": 0.5}}) + "\n")
+    out = tmp_path / "curve.png"
+    assert run(_args(["--point", f"bc:BC:100:{f}", "--ppo-eval", str(log), "--ppo-offset", "100",
+                      "--n-robots", "3", "--out", str(out), "--json", str(tmp_path / "c.json")])) == 0
+    pts = json.loads((tmp_path / "c.json").read_text())
+    assert [(p["phase"], p["env_steps"]) for p in pts] == [("bc", 100), ("ppo", 200)]  # 100 + 300 / 3
+    assert out.stat().st_size > 0
+    assert run(_args(["--point", "bc:BC:x:nope.json", "--out", str(out)])) == 2
