@@ -143,6 +143,9 @@ class LabelledPolicy(Policy):
         self.labeler.reset(env, seed)
         rng = np.random.default_rng(None if seed is None else [int(seed), 7919])
         self.expert_drives = bool(rng.random() < self.beta)
+        # only the driver's actions reach the env: the other one must not judge its plans by their effect
+        self.labeler.set_acting(self.expert_drives)
+        self.actor.set_acting(not self.expert_drives)
         self.label_time_s = 0.0
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:

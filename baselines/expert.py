@@ -143,6 +143,7 @@ class ExpertPolicy(Policy):
         }
         self._banned: set[tuple[int, ...]] = set()  # modes the load did not follow in the current stall
         self._plan_load: np.ndarray | None = None  # the load's position when self.plan was made
+        self._acting = True  # every episode starts acting; a DAgger labeller is told otherwise (set_acting)
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         super().reset(env, seed)
@@ -300,6 +301,8 @@ class ExpertPolicy(Policy):
         load did not follow while the stall lasts."""
         if self.plan is None or self._plan_load is None or not self.cfg["stall_planned"] > 0:
             return False
+        if not self._acting:  # a labeller: the load follows another policy (set_acting)
+            return False
         tau = snap.time - self.plan.start_time
         planned = float(np.hypot(*(self.plan.sample(tau, self.plan.load)[:2] - self.plan.load[0, :2])))
         moved = float(np.hypot(*(snap.load.position - self._plan_load)))
@@ -415,6 +418,16 @@ class ExpertPolicy(Policy):
         if self.robot_goals is not None:
             out.append({"kind": "points", "points": self.robot_goals[:, :2].copy(), "color": (40, 80, 220), "width": 4})
         return out
+
+    def set_acting(self, acting: bool) -> None:
+        """Not acting (a DAgger labeller): the stall detector and its escapes are off for the episode.
+
+        The detector compares the load's motion with the last plan's; while a learner drives, the load
+        follows the learner, so every replan would look like a stall and the escape would ban the modes
+        the expert would choose.  Measured on DAgger episodes (``cabletow collect --label-with expert``):
+        with the learner driving, the labeller counted 3-11 stalls per episode on the gap scenes, against
+        0-2 when it drove itself."""
+        self._acting = bool(acting)
 
     def set_cpu_budget(self, cpus: int) -> None:
         """Size the centralized planner's mode-solving pool to ``cpus`` processes (1: solve the modes

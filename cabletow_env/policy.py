@@ -98,6 +98,14 @@ class Policy(abc.ABC):
         """
         return []
 
+    def set_acting(self, acting: bool) -> None:
+        """Whether this policy's actions are the ones applied to the env (True unless told otherwise).
+
+        A DAgger labeller is not acting: its answers are recorded while another policy drives.  A policy
+        that judges its own earlier actions by their effect on the world (the expert's stall detector)
+        must not do so then, since the effect it sees is the other policy's.  Called after :meth:`reset`;
+        the default ignores it."""
+
     def set_cpu_budget(self, cpus: int) -> None:
         """The number of CPUs this policy may use (a Ray task's ``num_cpus``); called before
         :meth:`reset`.  The default ignores it; a policy with worker processes sizes them to it."""
