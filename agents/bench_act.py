@@ -57,7 +57,7 @@ def measure(spec: str, scenario: str, n: int, steps: int) -> dict[str, Any]:
 
     policy = make_policy(spec)
     times, cpu, acts = _episode(policy, scenario, n, steps)
-    row: dict[str, Any] = {"policy": spec, "n_robots": n, "steps": len(times),
+    row: dict[str, Any] = {"policy": getattr(policy, "name", spec), "n_robots": n, "steps": len(times),
                            "act_us_median": 1e6 * statistics.median(times),
                            "act_cpu_us_median": 1e6 * statistics.median(cpu),
                            "act_us_p90": 1e6 * float(np.percentile(times, 90))}
@@ -97,8 +97,8 @@ def run(args: argparse.Namespace) -> int:
             rows.append(r)
             torch_us = f"{r['torch_act_us_median']:10.0f}" if "torch_act_us_median" in r else f"{'-':>10}"
             ratio = f"{r['speedup_vs_torch']:7.1f}" if "speedup_vs_torch" in r else f"{'-':>7}"
-            print(f"{spec:>22} {n:>3d} {r['act_us_median']:10.0f} {r['act_us_p90']:10.0f} {r['act_cpu_us_median']:10.0f} {torch_us} {ratio}",
-                  flush=True)
+            print(f"{r['policy']:>22} {n:>3d} {r['act_us_median']:10.0f} {r['act_us_p90']:10.0f} "
+                  f"{r['act_cpu_us_median']:10.0f} {torch_us} {ratio}", flush=True)
     load = os.getloadavg()
     print("load average {:.2f} {:.2f} {:.2f}".format(*load))
     if args.json:

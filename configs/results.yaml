@@ -12,6 +12,10 @@ jobs:
   learned_ctde: >-
     eval --policy ppo:agents/checkpoints/ctde_open.zip --scenario open_field cluttered diagonal_gap narrow_gap random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned_ctde.json
+  curve: >-
+    curve --point bc:BC:16277:docs/results/learned.json --ppo-eval docs/results/ctde_open_train_eval.jsonl
+    --ppo-offset 16277 --n-robots 3 --point ppo:PPO-750k:266277:docs/results/learned_ctde.json --expert 1.0
+    --out docs/learning_curve.png
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
     --episodes 3 --seed 0 --json docs/results/expert.json
