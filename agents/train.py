@@ -52,6 +52,7 @@ import numpy as np
 import yaml
 
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 from cabletow_env.config import ConfigError, find_config, load_yaml, merge_checked
 from cabletow_env.fingerprint import fingerprint_hash
@@ -390,6 +391,21 @@ def _make_model(cfg: Mapping[str, Any], venv: Any, tb_dir: Path):
     )
 
 
+class FrozenPrefixRunningMeanStd(RunningMeanStd):
+    """SB3's ``RunningMeanStd`` whose first ``frozen`` entries never change (a cloned actor's inputs);
+    the rest adapt as usual.  VecNormalize pickles it with the run's checkpoints."""
+
+    def __init__(self, frozen: int, epsilon: float = 1e-4, shape: tuple[int, ...] = ()):
+        super().__init__(epsilon=epsilon, shape=shape)
+        self.frozen = int(frozen)
+
+    def update(self, arr: np.ndarray) -> None:
+        k = self.frozen
+        mean, var = self.mean[:k].copy(), self.var[:k].copy()
+        super().update(arr)
+        self.mean[:k], self.var[:k] = mean, var
+
+
 def _init_from(model: Any, venv: Any, path: str) -> None:
     """Copy a trained (or cloned) policy's network weights and observation statistics into a fresh model.
 
@@ -428,10 +444,13 @@ def _init_from(model: Any, venv: Any, path: str) -> None:
         d = src.actor_dim
         mean[:d] = np.asarray(norm["mean"], dtype=np.float64)[:d]
         var[:d] = np.asarray(norm["var"], dtype=np.float64)[:d]
-        venv.obs_rms.mean, venv.obs_rms.var = mean, var
-        # trust the loaded statistics (they still adapt); a CTDE critic's global part starts at (0, 1)
-        # and must adapt quickly, hence the smaller weight there
-        venv.obs_rms.count = 1e6 if d == len(mean) else 1e4
+        # The actor's inputs keep the clone's statistics: the weights were fit to exactly that scaling.
+        # Measured with adapting statistics: 150k agent steps into a CTDE fine-tune, with the actor still
+        # frozen, their standard deviations differed from the clone's by factors of 0.25 to 4.1 and the
+        # frozen actor's success fell from the clone's.  A CTDE critic's global part adapts from (0, 1).
+        rms = FrozenPrefixRunningMeanStd(frozen=d, shape=mean.shape)
+        rms.mean, rms.var, rms.count = mean, var, 1e4
+        venv.obs_rms = rms
 
 
 # ---------------------------------------------------------------------------- evaluation

@@ -162,3 +162,17 @@ def test_critic_warmup_freezes_the_actor_only_until_its_step():
     assert any(not torch.equal(a, p) for a, p in zip(actor0, _actor_parameters(model.policy)))
     with pytest.raises(ValueError, match=">= 0"):
         CriticWarmup(-1)
+
+
+def test_fine_tuning_keeps_the_cloned_actors_input_statistics():
+    """FrozenPrefixRunningMeanStd: the first k entries keep their mean and variance whatever the data;
+    the others follow the usual running update (hand check: one batch of constant 10s from mean 0, var 1,
+    count 1e-4 gives a mean of 10 / (1 + 1e-4) up to rounding)."""
+    from agents.train import FrozenPrefixRunningMeanStd
+
+    rms = FrozenPrefixRunningMeanStd(frozen=2, shape=(4,))
+    rms.mean[:2], rms.var[:2] = [1.0, -1.0], [4.0, 9.0]
+    rms.update(np.full((8, 4), 10.0))
+    np.testing.assert_array_equal(rms.mean[:2], [1.0, -1.0])
+    np.testing.assert_array_equal(rms.var[:2], [4.0, 9.0])
+    np.testing.assert_allclose(rms.mean[2:], 10.0 * 8 / (8 + 1e-4), rtol=1e-9)
