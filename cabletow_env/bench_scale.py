@@ -5,7 +5,7 @@
 For each policy (``scripted`` with ``--episodes``; ``expert`` with ``--expert-episodes``, when > 0)
 the sweep of seeded episodes runs first with ``--backend local`` and then as Ray tasks, and the
 benchmark prints both wall times, their ratio (local / Ray: the speed-up) and whether every episode's
-metrics agree (timing fields aside).  Ray's per-task overhead is measured too: ``--overhead-tasks``
+metrics agree (the compute-time fields aside: act, replan and labelling times).  Ray's per-task overhead is measured too: ``--overhead-tasks``
 empty tasks, submitted at once, the wall time per task, in ms.  The Ray start-up (``ray.init``) is
 excluded from the sweep times and printed on its own.
 """
@@ -22,7 +22,9 @@ from typing import Any
 
 __all__ = ["add_arguments", "run"]
 
-_TIMING = {"act_time_s_median", "act_time_s_max", "global_plan_time_s", "label_time_s"}
+def _is_timing(key: str) -> bool:
+    """Metrics that measure this machine's speed, not the episode (compute times of act, plans, labels)."""
+    return key != "time_to_goal_s" and "time" in key
 
 
 def _noop(i: int) -> int:
@@ -30,7 +32,7 @@ def _noop(i: int) -> int:
 
 
 def _strip(row: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in row.items() if k not in _TIMING}
+    return {k: v for k, v in row.items() if not _is_timing(k)}
 
 
 def sweep(policy: str, scenario: str, episodes: int, n_robots: int | None, address: str | None) -> dict[str, Any]:
