@@ -17,12 +17,9 @@ and, for the expert, its planners.  The env's own step is not included.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import statistics
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -99,12 +96,7 @@ def run(args: argparse.Namespace) -> int:
             ratio = f"{r['speedup_vs_torch']:7.1f}" if "speedup_vs_torch" in r else f"{'-':>7}"
             print(f"{r['policy']:>22} {n:>3d} {r['act_us_median']:10.0f} {r['act_us_p90']:10.0f} "
                   f"{r['act_cpu_us_median']:10.0f} {torch_us} {ratio}", flush=True)
-    load = os.getloadavg()
-    print("load average {:.2f} {:.2f} {:.2f}".format(*load))
-    if args.json:
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({"benchmark": "act", "scenario": args.scenario, "rows": rows,
-                                    "load_average": list(load)}, indent=2))
-        print(f"wrote {path}")
+    from cabletow_env.bench import finish_bench
+
+    finish_bench(args.json, {"benchmark": "act", "scenario": args.scenario, "rows": rows})
     return 0

@@ -26,7 +26,6 @@ learns at least two full rollouts (``n_steps`` x slots agent steps each).
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import tempfile
@@ -191,17 +190,11 @@ def run(args: argparse.Namespace) -> int:
         rows.append(r)
         print(f"{r['path']:>8} {args.copies:>6d} {k:>9d} {r['env_steps_per_s']:>12.1f} {r['agent_steps_per_s']:>14.1f} "
               f"{r['wall_s']:>8.2f}", flush=True)
-    import os
+    from cabletow_env.bench import finish_bench
 
-    print("load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
-    result = {"benchmark": "train", "scenario": args.scenario, "n_robots": args.n_robots, "steps": args.steps,
-              "python": platform.python_version(), "machine": platform.machine(), "rows": rows, "waypoints": wps,
-              "load_average": list(__import__("os").getloadavg())}
-    if args.json:
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(result, indent=2))
-        print(f"wrote {path}")
+    finish_bench(args.json, {"benchmark": "train", "scenario": args.scenario, "n_robots": args.n_robots,
+                             "steps": args.steps, "python": platform.python_version(), "machine": platform.machine(),
+                             "rows": rows, "waypoints": wps})
     return 0
 
 

@@ -27,7 +27,21 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["add_arguments", "run", "bench_env", "bench_obstacles", "obstacle_world"]
+__all__ = ["add_arguments", "run", "bench_env", "bench_obstacles", "obstacle_world", "finish_bench"]
+
+
+def finish_bench(json_path: str | None, result: dict) -> None:
+    """What every ``cabletow bench ...`` command ends with: print the load average (these machines are
+    shared, so a figure is read beside it), add it to ``result`` and write ``result`` to ``json_path``."""
+    import os
+
+    load = os.getloadavg()
+    print("load average {:.2f} {:.2f} {:.2f}".format(*load))
+    if json_path:
+        path = Path(json_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({**result, "load_average": list(load)}, indent=2))
+        print(f"wrote {path}")
 
 
 def add_arguments(p) -> None:

@@ -13,11 +13,8 @@ excluded from the sweep times and printed on its own.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
 __all__ = ["add_arguments", "run"]
@@ -93,13 +90,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if started:
             ray.shutdown()
-    load = os.getloadavg()
-    print("load average {:.2f} {:.2f} {:.2f}".format(*load))
-    if args.json:
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({"benchmark": "scale", "scenario": args.scenario, "ray_cpus": cpus,
-                                    "ray_init_s": init_s, "ray_task_overhead_ms": overhead_ms, "rows": rows,
-                                    "load_average": list(load)}, indent=2))
-        print(f"wrote {path}")
+    from .bench import finish_bench
+
+    finish_bench(args.json, {"benchmark": "scale", "scenario": args.scenario, "ray_cpus": cpus, "ray_init_s": init_s,
+                             "ray_task_overhead_ms": overhead_ms, "rows": rows})
     return 0
