@@ -125,6 +125,10 @@ DEFAULTS: dict[str, Any] = {
         # observation normalization, curriculum stage 0 / env.scenario only)
         "framework": "sb3",
     },
+    # Behaviour-cloning steps on expert demonstrations between PPO updates (agents.bc_regularizer): after
+    # every rollout, steps_per_update Adam steps of the expert actions' negative log-likelihood, actor
+    # mean only.  Keeps a fine-tuned clone from unlearning the demonstrations.  data: [] = off.
+    "bc": {"data": [], "steps_per_update": 0, "batch_size": 512, "learning_rate": 1.0e-4},
     # RLlib-only settings (train.framework: rllib)
     "rllib": {
         "num_env_runners": 0,          # 0: sample in the driver process
@@ -223,6 +227,19 @@ def _validate(cfg: dict[str, Any]) -> None:
                  f"rllib.{key} must be an integer >= {0 if key == 'num_env_runners' else 1}, got {r[key]!r}")
         need(p["policy"] == "mlp", "train.framework 'rllib' trains the shared MLP module; ppo.policy must be 'mlp'")
         need(not t["init_from"], "train.framework 'rllib' cannot start from train.init_from (an SB3 checkpoint)")
+    b = cfg["bc"]
+    need(isinstance(b["data"], list) and all(isinstance(x, str) and x for x in b["data"]),
+         f"bc.data must be a list of dataset paths (cabletow collect files), got {b['data']!r}")
+    missing = [x for x in b["data"] if not Path(x).is_file()]
+    need(not missing, f"bc.data: no such file: {', '.join(missing)}")
+    need(isinstance(b["steps_per_update"], int) and b["steps_per_update"] >= 0,
+         f"bc.steps_per_update must be an integer >= 0, got {b['steps_per_update']!r}")
+    need(not (b["steps_per_update"] and not b["data"]), "bc.steps_per_update > 0 needs bc.data")
+    need(isinstance(b["batch_size"], int) and b["batch_size"] >= 1,
+         f"bc.batch_size must be an integer >= 1, got {b['batch_size']!r}")
+    need(isinstance(b["learning_rate"], (int, float)) and b["learning_rate"] > 0,
+         f"bc.learning_rate must be > 0, got {b['learning_rate']!r}")
+    need(not (b["steps_per_update"] and t["framework"] == "rllib"), "bc.* works with train.framework 'sb3' only")
     need(t["start_method"] in ("forkserver", "fork", "spawn"),
          f"train.start_method must be forkserver, fork or spawn, got {t['start_method']!r}")
     need(isinstance(p["net_arch"], list) and p["net_arch"] and all(isinstance(h, int) and h > 0 for h in p["net_arch"]),
@@ -758,7 +775,15 @@ def train(cfg: dict[str, Any], run_dir: str | Path, resume: bool = False, progre
 
                 from .ctde import CriticWarmup
 
-                callbacks = CallbackList([cb, CriticWarmup(t["critic_warmup"]).as_callback()])
+                cbs = [cb, CriticWarmup(t["critic_warmup"]).as_callback()]
+                b = cfg["bc"]
+                if b["steps_per_update"]:
+                    from .bc_regularizer import BCRegularizer
+
+                    cbs.append(BCRegularizer.from_files(b["data"], steps=b["steps_per_update"],
+                                                        batch_size=b["batch_size"], learning_rate=b["learning_rate"],
+                                                        seed=t["seed"]).as_callback())
+                callbacks = CallbackList(cbs)
                 model.learn(remaining, callback=callbacks, reset_num_timesteps=not resume, tb_log_name="ppo",
                             progress_bar=False)
             cb.save_checkpoint()
