@@ -339,29 +339,20 @@ def collect(policy: str | Policy, scenarios: Sequence[str], out: str | Path, epi
 
 def _collect_ray(jobs: Sequence[CollectUnit], address: str | None, write: Any, stats: dict[str, Any]) -> None:
     """Run ``jobs`` as Ray tasks (retried once), handing each finished episode to ``write``."""
-    from cabletow_env.backends import _ray, _reason, connect
+    from cabletow_env.backends import _ray, connect, ray_as_completed
 
-    ray = _ray()
     started = connect(address)
-    fn = ray.remote(max_retries=1, retry_exceptions=True)(collect_unit)
-    pending = [fn.options(num_cpus=j.cpus).remote(j) for j in jobs]
-    refs = {r.hex(): j for r, j in zip(pending, jobs)}
+    results = ray_as_completed(collect_unit, jobs, [j.cpus for j in jobs])
     try:
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1, timeout=1.0)
-            for ref in done:
-                job = refs[ref.hex()]
-                try:
-                    out = ray.get(ref)
-                except Exception as e:  # noqa: BLE001 - recorded, retried by a rerun
-                    stats["failed"].append({"unit": job.key, "reason": _reason(e)})
-                    continue
+        for i, out, reason in results:
+            if reason is not None:  # recorded, retried by a rerun
+                stats["failed"].append({"unit": jobs[i].key, "reason": reason})
+            else:
                 write(*out)
     finally:
-        for ref in pending or []:
-            ray.cancel(ref, force=True)
+        results.close()  # cancels whatever is still pending
         if started:
-            ray.shutdown()
+            _ray().shutdown()
 
 
 def _main_thread() -> bool:

@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
-__all__ = ["BackendUnavailable", "SweepInterrupted", "connect", "EpisodeTask", "run_task", "run_local", "run_ray", "run_tasks", "failed_episode", "BACKENDS",
+__all__ = ["BackendUnavailable", "SweepInterrupted", "connect", "EpisodeTask", "run_task", "run_local", "run_ray", "ray_as_completed", "run_tasks", "failed_episode", "BACKENDS",
            "RAY_INSTALL_HINT"]
 
 BACKENDS = ("local", "ray")
@@ -205,40 +205,56 @@ def run_ray(tasks: Sequence[EpisodeTask], address: str | None = None, progress: 
     ``task_fn`` replaces :func:`run_task` (tests inject faults with it); it must be importable by
     the workers (a module-level function).
     """
-    ray = _ray()
     started = connect(address)
-    fn = ray.remote(max_retries=int(retries), retry_exceptions=True)(task_fn or run_task)
     bar = _bar(len(tasks), desc, progress)
+    tasks = [t if t.cpus is not None else replace(t, cpus=1) for t in tasks]
+    rows: list[dict[str, Any] | None] = [None] * len(tasks)
     try:
-        tasks = [t if t.cpus is not None else replace(t, cpus=1) for t in tasks]
-        refs = [fn.options(num_cpus=int(t.cpus)).remote(t) for t in tasks]
-        index = {r.hex(): i for i, r in enumerate(refs)}
-        rows: list[dict[str, Any] | None] = [None] * len(tasks)
-        pending = list(refs)
-        while pending:
-            try:
-                done, pending = ray.wait(pending, num_returns=1, timeout=poll_s)
-            except KeyboardInterrupt:
-                for ref in pending:
-                    ray.cancel(ref, force=True)
-                raise SweepInterrupted([r for r in rows if r is not None]) from None
-            for ref in done:
-                i = index[ref.hex()]
-                try:
-                    rows[i] = ray.get(ref)
-                except Exception as e:  # noqa: BLE001 - a task's failure becomes its record
-                    rows[i] = failed_episode(tasks[i], _reason(e))
+        results = ray_as_completed(task_fn or run_task, tasks, [int(t.cpus) for t in tasks], retries=retries,
+                                   poll_s=poll_s)
+        try:
+            for i, row, reason in results:
+                rows[i] = row if reason is None else failed_episode(tasks[i], reason)
                 if bar is not None:
                     bar.update(1)
                     got = [r for r in rows if r is not None]
                     bar.set_postfix(success=f"{sum(bool(r['success']) for r in got) / len(got):.2f}",
                                     failed=sum(bool(r.get("failed")) for r in got))
+        except KeyboardInterrupt:
+            raise SweepInterrupted([r for r in rows if r is not None]) from None
+        finally:
+            results.close()  # cancels whatever is still pending
         return [r for r in rows if r is not None]
     finally:
         if bar is not None:
             bar.close()
         if started:
-            ray.shutdown()
+            _ray().shutdown()
+
+
+def ray_as_completed(fn: Callable[[Any], Any], items: Sequence[Any], cpus: Sequence[int], retries: int = 1,
+                     poll_s: float = 1.0) -> Iterator[tuple[int, Any, str | None]]:
+    """Run ``fn(item)`` as one Ray task per item (``cpus[i]`` CPUs, retried ``retries`` times on an
+    exception or a dead worker) on the connected cluster; yield ``(index, result, None)`` or
+    ``(index, None, reason)`` in the order the tasks finish.  Ctrl-C, or closing the generator early,
+    cancels every task still pending.  ``fn`` must be importable by the workers (module level)."""
+    ray = _ray()
+    remote = ray.remote(max_retries=int(retries), retry_exceptions=True)(fn)
+    pending = [remote.options(num_cpus=int(c)).remote(x) for x, c in zip(items, cpus)]
+    index = {r.hex(): i for i, r in enumerate(pending)}
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1, timeout=poll_s)
+            for ref in done:
+                try:
+                    out = ray.get(ref)
+                except Exception as e:  # noqa: BLE001 - a task's failure becomes its record
+                    yield index[ref.hex()], None, _reason(e)
+                else:
+                    yield index[ref.hex()], out, None
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
 
 
 def _reason(e: BaseException) -> str:

@@ -17,19 +17,13 @@ import sys
 import time
 from typing import Any
 
-__all__ = ["add_arguments", "run"]
+from .evaluation import without_compute_times
 
-def _is_timing(key: str) -> bool:
-    """Metrics that measure this machine's speed, not the episode (compute times of act, plans, labels)."""
-    return key != "time_to_goal_s" and "time" in key
+__all__ = ["add_arguments", "run"]
 
 
 def _noop(i: int) -> int:
     return i
-
-
-def _strip(row: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in row.items() if not _is_timing(k)}
 
 
 def sweep(policy: str, scenario: str, episodes: int, n_robots: int | None, address: str | None) -> dict[str, Any]:
@@ -43,7 +37,7 @@ def sweep(policy: str, scenario: str, episodes: int, n_robots: int | None, addre
     t0 = time.perf_counter()
     remote = run_tasks(tasks, "ray", address, progress=False)
     t_ray = time.perf_counter() - t0
-    same = [_strip(a) == _strip(b) for a, b in zip(local, remote)]
+    same = [without_compute_times(a) == without_compute_times(b) for a, b in zip(local, remote)]
     return {"policy": policy, "scenario": scenario, "episodes": episodes, "local_s": t_local, "ray_s": t_ray,
             "speedup": t_local / t_ray, "identical_episodes": int(sum(same)),
             "failed_on_ray": int(sum(bool(r.get("failed")) for r in remote))}

@@ -18,7 +18,8 @@ import numpy as np
 
 from .policy import Policy, make_policy
 
-__all__ = ["EpisodeResult", "run_episode", "evaluate", "summarize", "markdown_table", "make_env", "bootstrap_ci"]
+__all__ = ["EpisodeResult", "run_episode", "evaluate", "summarize", "markdown_table", "make_env", "bootstrap_ci",
+           "is_compute_time", "without_compute_times"]
 
 
 def make_env(scenario: str, n_robots: int | None = None, load: str | None = None, render_mode: str | None = None,
@@ -99,6 +100,19 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
     metrics["act_time_s_max"] = max(act_times) if act_times else None
     metrics.update(policy.metrics())
     return EpisodeResult(metrics, snaps, frames, total)
+
+
+def is_compute_time(key: str) -> bool:
+    """Whether an episode metric measures this machine's speed rather than the episode: the compute
+    times of acting, planning and labelling (``act_time_s_median``, ``global_plan_time_s``, ...); the
+    simulated ``time_to_goal_s`` is an outcome."""
+    return key != "time_to_goal_s" and "time" in key
+
+
+def without_compute_times(metrics: dict[str, Any]) -> dict[str, Any]:
+    """An episode's metrics without its compute times: what must be identical when the same seeded
+    episode runs again, in another process or on another machine."""
+    return {k: v for k, v in metrics.items() if not is_compute_time(k)}
 
 
 def evaluate(policy: str | Policy, scenario: str, episodes: int, seed: int = 0, n_robots: int | None = None,

@@ -7,15 +7,19 @@ import os
 import pytest
 
 from cabletow_env.backends import EpisodeTask, failed_episode, run_local, run_task, run_tasks
-from cabletow_env.evaluation import evaluate, summarize
+from cabletow_env.evaluation import evaluate, is_compute_time, summarize, without_compute_times
 from cabletow_env.policy import make_policy
 
-# metrics that depend on the machine's speed, not on the episode
-_TIMING = {"act_time_s_median", "act_time_s_max", "global_plan_time_s"}
-
-
 def _same(a: dict, b: dict) -> None:
-    assert {k: v for k, v in a.items() if k not in _TIMING} == {k: v for k, v in b.items() if k not in _TIMING}
+    assert without_compute_times(a) == without_compute_times(b)
+
+
+def test_compute_times_are_the_machine_dependent_metrics_only():
+    """The act, plan and label times depend on the machine; the simulated time to goal does not."""
+    row = {"act_time_s_median": 1e-3, "act_time_s_max": 2e-3, "global_plan_time_s": 0.05, "label_time_s": 3.0,
+           "time_to_goal_s": 12.5, "success": True, "collisions": 0, "effort_ns": 40.0}
+    assert without_compute_times(row) == {"time_to_goal_s": 12.5, "success": True, "collisions": 0, "effort_ns": 40.0}
+    assert not is_compute_time("time_to_goal_s") and is_compute_time("global_plan_time_s")
 
 
 def _tasks(policy="scripted", seeds=(0, 1, 2), **kw):

@@ -8,10 +8,9 @@ import sys
 import pytest
 
 from cabletow_env.backends import EpisodeTask, run_ray, run_tasks
+from cabletow_env.evaluation import without_compute_times
 
 ray = pytest.importorskip("ray", reason="the Ray backend is optional: pip install 'cabletow[ray]'")
-
-_TIMING = {"act_time_s_median", "act_time_s_max", "global_plan_time_s"}
 
 
 def on_node(task: EpisodeTask) -> dict:
@@ -47,4 +46,4 @@ def test_a_sweep_runs_on_both_nodes_with_the_local_results(two_nodes):
     assert len({r.pop("node") for r in remote}) == 2  # both nodes ran episodes
     local = run_tasks(tasks, progress=False)
     for a, b in zip(local, remote):
-        assert {k: v for k, v in a.items() if k not in _TIMING} == {k: v for k, v in b.items() if k not in _TIMING}
+        assert without_compute_times(a) == without_compute_times(b)
