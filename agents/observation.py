@@ -30,7 +30,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from baselines.global_planner import GlobalPlanner, NoPathError, path_waypoints
 
-__all__ = ["WaypointFeatures", "WaypointObservation", "BatchWaypointFeatures", "robot_index", "pad_paths",
+__all__ = ["WaypointFeatures", "WaypointObservation", "BatchWaypointFeatures", "PolicyInput", "robot_index", "pad_paths",
            "path_geometry", "project_batch", "waypoint_features_batch", "to_go_batch"]
 
 
@@ -241,6 +241,49 @@ class BatchWaypointFeatures:
             self._geom = path_geometry(self.paths, self.nseg)
             proj = project_batch(self.paths, self.nseg, state[:, 0, :2], self._geom)
         return waypoint_features_batch(self.paths, self.nseg, state, self.k, self.spacing, self.clip, proj), proj
+
+
+class PolicyInput:
+    """A deployed network's per-robot input in one env: the env observation, plus the next ``k`` A*
+    waypoints of the load when the network was trained with them (decided at :meth:`reset` from the
+    sizes).  The waypoints come from the body poses (``env.body_states()``) and the path planned at
+    reset (replanned on a real deviation), so a step costs no ``snapshot()``.  Shared by every learned
+    policy (SB3 and RLlib) so that they see the same features."""
+
+    def __init__(self, waypoints: dict[str, Any]):
+        self.cfg = dict(waypoints)
+        self.features: BatchWaypointFeatures | None = None
+        self.augment = True
+        self.env: Any = None
+
+    def reset(self, env: Any, want: int, what: str) -> None:
+        """Plan the episode's path; ``want`` is the network's input size, ``what`` names it in errors."""
+        wp = self.cfg
+        self.env = env
+        self.features = BatchWaypointFeatures(1, k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
+                                              replan_distance=wp["replan_distance"])
+        size = int(np.prod(env.observation_space(env.possible_agents[0]).shape))
+        if size == want:
+            self.augment = False
+        elif size + self.features.size == want:
+            self.augment = True
+            self.features.reset_world(0, env.unwrapped.snapshot())
+        else:
+            raise ValueError(f"observation size mismatch: the env gives {size} values per agent "
+                             f"({size + self.features.size} with {wp['k']} waypoints appended) but {what} "
+                             f"expects {want}")
+
+    def __call__(self, observations: dict[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
+        """``(agents, [n, D])``: the agents in order and their input rows."""
+        agents = list(observations)
+        obs = np.stack([np.asarray(observations[a], dtype=np.float32).reshape(-1) for a in agents])
+        if self.augment:
+            if self.env is None or self.features is None:
+                raise RuntimeError("the policy's reset(env) must be called before act()")
+            base = self.env.unwrapped
+            feats, _ = self.features(base.body_states()[None], lambda b: base.snapshot())
+            obs = np.concatenate([obs, feats[0][[robot_index(a) for a in agents]]], axis=1)
+        return agents, obs
 
 
 class WaypointObservation(BaseParallelWrapper):

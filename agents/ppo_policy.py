@@ -35,7 +35,7 @@ import numpy as np
 from cabletow_env.policy import Policy
 
 from .numpy_actor import NumpyActor
-from .observation import BatchWaypointFeatures, robot_index
+from .observation import BatchWaypointFeatures, PolicyInput
 
 __all__ = ["PPOPolicy", "META_KEY"]
 
@@ -104,9 +104,8 @@ class PPOPolicy(Policy):
                                                        else None)
         except ValueError:
             self.actor = None  # an architecture NumpyActor does not cover runs through torch
-        self.features: BatchWaypointFeatures | None = None
+        self.input = PolicyInput(self.waypoint_cfg)
         self.env: Any = None
-        self._augment = True
 
     @classmethod
     def load(cls, path: str | Path, device: str = "cpu", deterministic: bool = True,
@@ -160,34 +159,16 @@ class PPOPolicy(Policy):
     def reset(self, env: Any, seed: int | None = None) -> None:
         self.env = env
         self._rng = np.random.default_rng(seed)
-        wp = self.waypoint_cfg
-        self.features = BatchWaypointFeatures(1, k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
-                                              replan_distance=wp["replan_distance"])
-        agent = env.possible_agents[0]
-        size = int(np.prod(env.observation_space(agent).shape))
-        if size == self.actor_dim:
-            self._augment = False
-        elif size + self.features.size == self.actor_dim:
-            self._augment = True
-            self.features.reset_world(0, env.unwrapped.snapshot())
-        else:
-            raise ValueError(
-                f"observation size mismatch: the env gives {size} values per agent "
-                f"({size + self.features.size} with {wp['k']} waypoints appended) but checkpoint "
-                f"{self.path!r} expects {self.actor_dim}"
-            )
+        self.input.reset(env, self.actor_dim, f"checkpoint {self.path!r}")
         self.check_fingerprint(env)
+
+    @property
+    def features(self) -> BatchWaypointFeatures | None:
+        return self.input.features
 
     def observation_batch(self, observations: Mapping[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
         """The network's (normalized) inputs for ``observations``, one row per agent."""
-        agents = list(observations)
-        obs = np.stack([np.asarray(observations[a], dtype=np.float32).reshape(-1) for a in agents])
-        if self._augment:
-            if self.env is None or self.features is None:
-                raise RuntimeError("PPOPolicy.reset(env) must be called before act()")
-            base = self.env.unwrapped
-            feats, _ = self.features(base.body_states()[None], lambda b: base.snapshot())
-            obs = np.concatenate([obs, feats[0][[robot_index(a) for a in agents]]], axis=1)
+        agents, obs = self.input(observations)
         if obs.shape[1] != self.actor_dim:
             raise ValueError(f"observation size mismatch: got {obs.shape[1]} values per agent, checkpoint expects {self.actor_dim}")
         if self.actor_dim < self.obs_dim:  # CTDE: the critic's global part, unused by the actor

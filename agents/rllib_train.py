@@ -247,17 +247,13 @@ class RLlibPolicy(Policy):
     name = "rllib"
 
     def __init__(self, module: Any, name: str = "rllib", waypoints: Mapping[str, Any] | None = None):
-        from .observation import BatchWaypointFeatures
+        from .observation import PolicyInput
         from .ppo_policy import DEFAULT_WAYPOINTS
 
         self.module = module
         self.name = name
-        wp = {**DEFAULT_WAYPOINTS, **dict(waypoints or {})}
-        self._wp = wp
-        self._features_cls = BatchWaypointFeatures
-        self.features = None
+        self.input = PolicyInput({**DEFAULT_WAYPOINTS, **dict(waypoints or {})})
         self.env = None
-        self._augment = True
 
     @classmethod
     def load(cls, path: str | Path) -> "RLlibPolicy":
@@ -274,33 +270,14 @@ class RLlibPolicy(Policy):
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         self.env = env
-        wp = self._wp
-        self.features = self._features_cls(1, k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
-                                           replan_distance=wp["replan_distance"])
-        size = int(np.prod(env.observation_space(env.possible_agents[0]).shape))
-        want = int(self.module.observation_space.shape[0])
-        if size == want:
-            self._augment = False
-        elif size + self.features.size == want:
-            self._augment = True
-            self.features.reset_world(0, env.unwrapped.snapshot())
-        else:
-            raise ValueError(f"observation size mismatch: the env gives {size} values per agent, the RLlib module "
-                             f"takes {want}")
+        self.input.reset(env, int(self.module.observation_space.shape[0]), "the RLlib module")
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         import torch
 
-        from .observation import robot_index
-
         if not observations:
             return {}
-        agents = list(observations)
-        obs = np.stack([np.asarray(observations[a], np.float32).reshape(-1) for a in agents])
-        if self._augment:
-            base = self.env.unwrapped
-            feats, _ = self.features(base.body_states()[None], lambda b: base.snapshot())
-            obs = np.concatenate([obs, feats[0][[robot_index(a) for a in agents]]], axis=1)
+        agents, obs = self.input(observations)
         with torch.no_grad():
             out = self.module.forward_inference({"obs": torch.as_tensor(obs, dtype=torch.float32)})
         logits = out["action_dist_inputs"].numpy()

@@ -215,3 +215,33 @@ def test_brief_ppo_beats_random_on_an_easy_setting(tmp_path):
     rnd = T.evaluate_policy(RandomPolicy(), cfg["env"], str(scen), seeds)
     assert ppo["success_rate"] > rnd["success_rate"], json.dumps({"ppo": ppo, "random": rnd})
     assert ppo["success_rate"] >= 0.5, json.dumps(ppo)
+
+
+def test_policy_input_gives_the_training_wrappers_waypoints_at_every_step():
+    """The deployed input (PolicyInput, used by the SB3 and the RLlib policies) equals what the training
+    wrapper appends, step after step while the team tows; a network of another size is refused with
+    both sizes named."""
+    from agents.observation import PolicyInput
+    from cabletow_env.policy import make_policy
+
+    cfg = {"k": 3, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0}
+    plain = cabletow_v0.parallel_env(scenario="cluttered", max_cycles=60)
+    wrapped = WaypointObservation(cabletow_v0.parallel_env(scenario="cluttered", max_cycles=60), k=3)
+    o1, _ = plain.reset(seed=4)
+    o2, _ = wrapped.reset(seed=4)
+    size = o1["robot_0"].size
+    inp = PolicyInput(cfg)
+    inp.reset(plain, size + 3 * 2, "test net")
+    driver = make_policy("scripted")
+    driver.reset(plain, seed=4)
+    for _ in range(60):
+        agents, rows = inp(o1)
+        np.testing.assert_allclose(rows, np.stack([o2[a] for a in agents]), atol=1e-5)
+        act = driver.act(o1)
+        o1, *_ = plain.step(act)
+        o2, *_ = wrapped.step(act)
+        if not plain.agents:
+            break
+    with pytest.raises(ValueError, match=rf"gives {size} values per agent \({size + 6} with 3 waypoints appended\) "
+                                         r"but test net expects 7"):
+        inp.reset(plain, 7, "test net")
