@@ -45,7 +45,8 @@ class BatchedTrainingEnv(PerWorldCalls):
         self.single_action_space = first.action_space(self.possible_agents[0])
         wf = first.inner.features
         self.features = BatchWaypointFeatures(self.B, k=wf.k, spacing=wf.spacing, clip=wf.clip,
-                                              replan_distance=first.obs_cfg["replan_distance"])
+                                              replan_distance=first.obs_cfg["replan_distance"],
+                                              past_goal=wf.past_goal)
         self.path_progress = first.path_progress
         self.core: Worlds | None = None
         self._to_go = np.zeros(self.B)

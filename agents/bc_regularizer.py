@@ -22,7 +22,7 @@ Contracts:
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -58,10 +58,13 @@ class BCRegularizer:
         self.rng = np.random.default_rng(seed)
 
     @classmethod
-    def from_files(cls, paths: Sequence[str], **kwargs: Any) -> "BCRegularizer":
+    def from_files(cls, paths: Sequence[str], waypoints: Mapping[str, Any] | None = None,
+                   **kwargs: Any) -> "BCRegularizer":
+        """Rows of the successful (or expert-labelled) episodes of ``paths``, their waypoint features
+        under ``waypoints`` (the run's settings; replayed where the files hold others)."""
         from .dataset import load_transitions
 
-        data = load_transitions(list(paths), with_waypoints=True, successful_only=True)
+        data = load_transitions(list(paths), with_waypoints=True, successful_only=True, waypoints=waypoints)
         return cls(data["obs"], data["actions"], **kwargs)
 
     def normalized_batch(self, idx: np.ndarray, venv: Any, full_dim: int) -> np.ndarray:

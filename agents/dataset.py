@@ -307,7 +307,8 @@ class EpisodeReader:
 
 def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: bool = True,
                      labels: str = "auto", successful_only: bool = False,
-                     expected_obs_dim: int | None = None) -> dict[str, np.ndarray]:
+                     expected_obs_dim: int | None = None,
+                     waypoints: Mapping[str, Any] | None = None) -> dict[str, np.ndarray]:
     """Per-agent (observation, action) pairs from one or more files, for behaviour cloning.
 
     Returns ``{"obs": [N, D'], "actions": [N, 3], "returns": [N] (discounted, gamma 0.99, the team
@@ -320,7 +321,12 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
     demonstration teaches the failure); an episode trained on its expert labels is kept whatever
     its outcome, since DAgger's labels are the expert's answers at the states where the learner
     went wrong, the data DAgger exists to collect.
+    ``waypoints``: the waypoint-feature settings to load the features under (keys of
+    :data:`agents.ppo_policy.DEFAULT_WAYPOINTS`); where a file was recorded with others, its episodes
+    are replayed to recompute them (:func:`agents.refeature.replay_waypoints`).  ``None``: as stored.
     """
+    from .ppo_policy import waypoint_settings
+
     if isinstance(paths, (str, Path)):
         paths = [paths]
     if labels not in ("auto", "actions", "expert"):
@@ -330,6 +336,9 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
     env_steps = 0
     for p in paths:
         with EpisodeReader(p) as r:
+            stored = waypoint_settings(r.header.get("waypoints"))
+            want = None if waypoints is None else {**stored, **dict(waypoints)}
+            replay = with_waypoints and want is not None and want != stored
             for ep in r.episodes():
                 use_labels = labels == "expert" or (labels == "auto" and "expert_actions" in ep)
                 if successful_only and not use_labels and not ep.attrs.get("metrics", {}).get("success", False):
@@ -339,7 +348,13 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
                     if "features/waypoints" not in ep:
                         raise DatasetError(f"{p}: episode {ep.attrs['id']} has no waypoint features "
                                            "(recorded without them); load with with_waypoints=False")
-                    o = np.concatenate([o, ep["features/waypoints"][:-1]], axis=2)
+                    if replay:
+                        from .refeature import replay_waypoints
+
+                        wp = replay_waypoints(ep, stored, want)
+                    else:
+                        wp = ep["features/waypoints"]
+                    o = np.concatenate([o, wp[:-1]], axis=2)
                 if use_labels:
                     a = ep["expert_actions"]
                 else:

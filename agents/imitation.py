@@ -47,6 +47,9 @@ IMITATION_DEFAULTS: dict[str, Any] = {
     "bc": {"epochs": 40, "batch_size": 512, "learning_rate": 1e-3, "weight_decay": 0.0, "val_fraction": 0.1,
            "seed": 0, "successful_only": True, "min_log_std": -2.0},
     "ppo": {"net_arch": [128, 128], "log_std_init": -0.5},
+    # waypoint-feature settings to train under (e.g. {past_goal: extend}); {}: those the data was recorded
+    # with.  Other settings than the data's replay its episodes (agents.refeature).
+    "waypoints": {},
 }
 
 
@@ -220,7 +223,15 @@ def clone_from_files(paths: Sequence[str | Path], out: str | Path, settings: Map
     bc = s["bc"]
     paths = [str(p) for p in paths]
     header = _dataset_header(paths)
-    data = load_transitions(paths, with_waypoints=True, successful_only=bc["successful_only"])
+    if s["waypoints"]:
+        from .ppo_policy import DEFAULT_WAYPOINTS, waypoint_settings
+
+        unknown = sorted(set(s["waypoints"]) - set(DEFAULT_WAYPOINTS))
+        if unknown:
+            raise ValueError(f"unknown waypoint setting(s) {unknown}; allowed: {', '.join(DEFAULT_WAYPOINTS)}")
+        header = {**header, "waypoints": {**waypoint_settings(header["waypoints"]), **s["waypoints"]}}
+    data = load_transitions(paths, with_waypoints=True, successful_only=bc["successful_only"],
+                            waypoints=s["waypoints"] or None)
     obs_dim = data["obs"].shape[1]
     model = make_learner(obs_dim, s["ppo"], seed=bc["seed"])
     normalize = None
@@ -308,12 +319,15 @@ def dagger(expert: "str | Any", scenarios: Sequence[str], dataset: str | Path, o
 def _settings_from_sets(sets: Sequence[str]) -> dict[str, Any]:
     import yaml
 
+    from .ppo_policy import DEFAULT_WAYPOINTS
+
+    keys = {**IMITATION_DEFAULTS, "waypoints": DEFAULT_WAYPOINTS}
     out: dict[str, Any] = {}
     for item in sets:
         key, eq, value = item.partition("=")
         parts = key.split(".")
-        if not eq or len(parts) != 2 or parts[0] not in IMITATION_DEFAULTS or parts[1] not in IMITATION_DEFAULTS[parts[0]]:
-            allowed = ", ".join(f"{g}.{k}" for g, d in IMITATION_DEFAULTS.items() for k in d)
+        if not eq or len(parts) != 2 or parts[0] not in keys or parts[1] not in keys[parts[0]]:
+            allowed = ", ".join(f"{g}.{k}" for g, d in keys.items() for k in d)
             raise ValueError(f"--set expects KEY=VALUE with KEY one of {allowed}; got {item!r}")
         out.setdefault(parts[0], {})[parts[1]] = yaml.safe_load(value)
     return out

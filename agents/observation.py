@@ -87,24 +87,51 @@ def to_go_batch(nseg: np.ndarray, proj) -> np.ndarray:
     return (1.0 - f) * seglen[rows, k] + (cum[rows, nseg] - cum[rows, k + 1])
 
 
+PAST_GOAL = ("clamp", "extend")
+
+
 def waypoint_features_batch(paths: np.ndarray, nseg: np.ndarray, state: np.ndarray, k: int, spacing: float,
-                            clip: float, proj=None) -> np.ndarray:
+                            clip: float, proj=None, past_goal: str = "clamp") -> np.ndarray:
     """Waypoint features (B, n, 2k) float32 for body states (B, n+1, >=3) [load, robots] on padded paths.
 
     The next ``k`` waypoints ``spacing`` m apart along each world's path ahead of its load (the arithmetic
-    of :func:`baselines.global_planner.path_waypoints`, clamped at the path's end), relative to each robot
-    in its frame (x forward), clipped to ``[-clip, clip]``.  ``proj`` reuses a :func:`project_batch` result."""
+    of :func:`baselines.global_planner.path_waypoints`), relative to each robot in its frame (x forward),
+    clipped to ``[-clip, clip]``.  ``proj`` reuses a :func:`project_batch` result.
+
+    A waypoint past the path's end (the goal) is, with ``past_goal="clamp"``, the goal itself; with
+    ``"extend"`` it lies that much farther on, on the ray from the load through the goal (through the
+    last segment when the load sits on the goal), so the waypoints keep pointing where the team must pull,
+    as the expert's extended local goal does (``baselines.expert.CascadedExpert._local_goal``).  Clamped,
+    all k waypoints collapse onto the goal once the load is within ``spacing`` of it, and a clone of the
+    expert stalled there: on ``narrow_gap`` (heavy load) every failed episode of 20 ended with the load
+    0.35-0.84 m from the goal (tolerance 0.3 m) and the robots crowding on it.
+    """
+    if past_goal not in PAST_GOAL:
+        raise ValueError(f"past_goal must be one of {', '.join(PAST_GOAL)}, got {past_goal!r}")
     B = len(paths)
     s, _, _, _, seglen, cum = proj if proj is not None else project_batch(paths, nseg, state[:, 0, :2])
     rows = np.arange(B)[:, None]
     total = cum[rows[:, 0], nseg]
-    sm = np.minimum(np.maximum(s[:, None] + spacing * (np.arange(k) + 1.0)[None, :], 0.0), total[:, None])  # (B, k)
+    raw = np.maximum(s[:, None] + spacing * (np.arange(k) + 1.0)[None, :], 0.0)  # (B, k)
+    sm = np.minimum(raw, total[:, None])
     idx = np.minimum(np.maximum((cum[:, None, :] <= sm[:, :, None]).sum(axis=2) - 1, 0), (nseg - 1)[:, None])
     sl = seglen[rows, idx]
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.where(sl < 1e-12, 0.0, (sm - cum[rows, idx]) / sl)
     p0, p1 = paths[rows, idx, :2], paths[rows, idx + 1, :2]
     wps = p0 + f[..., None] * (p1 - p0)  # (B, k, 2)
+    if past_goal == "extend":
+        beyond = raw - total[:, None]  # (B, k), > 0 past the goal
+        if (beyond > 0).any():
+            end = paths[rows[:, 0], nseg, :2]  # (B, 2)
+            u = end - state[:, 0, :2]
+            d = np.hypot(u[:, 0], u[:, 1])
+            last = end - paths[rows[:, 0], np.maximum(nseg - 1, 0), :2]
+            dl = np.maximum(np.hypot(last[:, 0], last[:, 1]), 1e-12)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                u = np.where((d > 1e-6)[:, None], u / d[:, None], last / dl[:, None])
+            wps = np.where((beyond > 0)[..., None], end[:, None, :] + np.maximum(beyond, 0.0)[..., None] * u[:, None, :],
+                           wps)
     rob = state[:, 1:]
     c, sn = np.cos(rob[:, :, 2])[:, :, None], np.sin(rob[:, :, 2])[:, :, None]
     dx = wps[:, None, :, 0] - rob[:, :, None, 0]  # (B, n, k)
@@ -131,17 +158,20 @@ class WaypointFeatures:
     :param spacing: distance between waypoints along the path (m, > 0).
     :param clip: each relative coordinate is clipped to ``[-clip, clip]`` m (> 0).
     :param replan_distance: replan when the load is farther than this from the path (m).
+    :param past_goal: waypoints past the goal: ``"clamp"`` or ``"extend"`` (:func:`waypoint_features_batch`).
     """
 
     def __init__(self, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0,
-                 planner_kwargs: dict[str, Any] | None = None):
+                 past_goal: str = "clamp", planner_kwargs: dict[str, Any] | None = None):
         if int(k) != k or k < 1:
             raise ValueError(f"waypoints k must be a positive integer, got {k!r}")
         if not spacing > 0:
             raise ValueError(f"waypoint spacing must be > 0 m, got {spacing!r}")
         if not clip > 0:
             raise ValueError(f"waypoint clip must be > 0 m, got {clip!r}")
-        self.k, self.spacing, self.clip = int(k), float(spacing), float(clip)
+        if past_goal not in PAST_GOAL:
+            raise ValueError(f"past_goal must be one of {', '.join(PAST_GOAL)}, got {past_goal!r}")
+        self.k, self.spacing, self.clip, self.past_goal = int(k), float(spacing), float(clip), past_goal
         self._planner_kwargs = dict(planner_kwargs or {}, replan_distance=replan_distance)
         self.planner = GlobalPlanner(**self._planner_kwargs)
         self.path: np.ndarray | None = None
@@ -183,7 +213,8 @@ class WaypointFeatures:
         paths, nseg = pad_paths([self.path])
         rows = [snap.load] + list(snap.robots)
         state = np.array([[[r.x, r.y, r.theta] for r in rows]])
-        return waypoint_features_batch(paths, nseg, state, self.k, self.spacing, self.clip)[0]
+        return waypoint_features_batch(paths, nseg, state, self.k, self.spacing, self.clip,
+                                       past_goal=self.past_goal)[0]
 
 
 class BatchWaypointFeatures:
@@ -195,10 +226,12 @@ class BatchWaypointFeatures:
     all worlds and robots at once (:func:`waypoint_features_batch`).
     """
 
-    def __init__(self, B: int, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0):
-        self.items = [WaypointFeatures(k=k, spacing=spacing, clip=clip, replan_distance=replan_distance)
-                      for _ in range(B)]
+    def __init__(self, B: int, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0,
+                 past_goal: str = "clamp"):
+        self.items = [WaypointFeatures(k=k, spacing=spacing, clip=clip, replan_distance=replan_distance,
+                                       past_goal=past_goal) for _ in range(B)]
         self.k, self.spacing, self.clip = self.items[0].k, self.items[0].spacing, self.items[0].clip
+        self.past_goal = past_goal
         self.replan_distance = float(replan_distance)
         self.B = int(B)
         self.paths: np.ndarray | None = None
@@ -240,7 +273,8 @@ class BatchWaypointFeatures:
                 self._set_path(b)
             self._geom = path_geometry(self.paths, self.nseg)
             proj = project_batch(self.paths, self.nseg, state[:, 0, :2], self._geom)
-        return waypoint_features_batch(self.paths, self.nseg, state, self.k, self.spacing, self.clip, proj), proj
+        return waypoint_features_batch(self.paths, self.nseg, state, self.k, self.spacing, self.clip, proj,
+                                       past_goal=self.past_goal), proj
 
 
 class PolicyInput:
@@ -261,7 +295,8 @@ class PolicyInput:
         wp = self.cfg
         self.env = env
         self.features = BatchWaypointFeatures(1, k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
-                                              replan_distance=wp["replan_distance"])
+                                              replan_distance=wp["replan_distance"],
+                                              past_goal=wp.get("past_goal", "clamp"))
         size = int(np.prod(env.observation_space(env.possible_agents[0]).shape))
         if size == want:
             self.augment = False
@@ -289,9 +324,11 @@ class PolicyInput:
 class WaypointObservation(BaseParallelWrapper):
     """Append :class:`WaypointFeatures` to every agent's (Box) observation."""
 
-    def __init__(self, env: Any, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0):
+    def __init__(self, env: Any, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0,
+                 past_goal: str = "clamp"):
         super().__init__(env)
-        self.features = WaypointFeatures(k=k, spacing=spacing, clip=clip, replan_distance=replan_distance)
+        self.features = WaypointFeatures(k=k, spacing=spacing, clip=clip, replan_distance=replan_distance,
+                                         past_goal=past_goal)
         self._spaces: dict[str, spaces.Box] = {}
         for agent in env.possible_agents:
             base = env.observation_space(agent)

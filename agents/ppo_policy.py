@@ -37,10 +37,18 @@ from cabletow_env.policy import Policy
 from .numpy_actor import NumpyActor
 from .observation import BatchWaypointFeatures, PolicyInput
 
-__all__ = ["PPOPolicy", "META_KEY"]
+__all__ = ["PPOPolicy", "META_KEY", "DEFAULT_WAYPOINTS", "waypoint_settings"]
 
 META_KEY = "cabletow_meta"
-DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0}
+#: The waypoint features of new datasets and trainings (agents.observation.waypoint_features_batch).
+DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend"}
+
+
+def waypoint_settings(stored: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The full waypoint settings of a checkpoint or dataset from what it stored.  Settings stored
+    without ``past_goal`` come from before it existed: their features were clamped at the goal."""
+    stored = dict(stored or {})
+    return {**DEFAULT_WAYPOINTS, "past_goal": "clamp", **stored} if stored else dict(DEFAULT_WAYPOINTS)
 
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "checkpoints"
@@ -88,7 +96,7 @@ class PPOPolicy(Policy):
         self.actor_dim = int((meta.get("ctde") or {}).get("actor_dim", self.obs_dim))
         if not 0 < self.actor_dim <= self.obs_dim:
             raise ValueError(f"{path}: checkpoint metadata says actor_dim {self.actor_dim}, network takes {self.obs_dim}")
-        self.waypoint_cfg = {**DEFAULT_WAYPOINTS, **dict(meta.get("waypoints") or {})}
+        self.waypoint_cfg = waypoint_settings(meta.get("waypoints"))
         norm = meta.get("normalize")
         if norm:
             self._mean = np.asarray(norm["mean"], dtype=np.float64)

@@ -72,7 +72,9 @@ DEFAULTS: dict[str, Any] = {
         # evaluation covers each and "best" uses their mean success. []: env.scenario only.
         "mix": [],
     },
-    "observation": {"waypoints": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0},
+    # past_goal: waypoints past the goal are clamped onto it ("clamp") or continue on the ray from the load
+    # through the goal ("extend"; see agents.observation.waypoint_features_batch)
+    "observation": {"waypoints": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend"},
     # Curriculum: list of stages {scenario, until_step (agent steps) and/or until_success (eval success rate)}.
     # The last stage runs to the end. Empty list: train on env.scenario throughout.
     "curriculum": [],
@@ -247,6 +249,8 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(p["n_steps"] >= 2, f"ppo.n_steps must be >= 2, got {p['n_steps']!r}")
     need(p["policy"] in ("mlp", "ctde"), f"ppo.policy must be 'mlp' or 'ctde', got {p['policy']!r}")
     need(o["waypoints"] >= 1, f"observation.waypoints must be >= 1, got {o['waypoints']!r}")
+    need(o["past_goal"] in ("clamp", "extend"),
+         f"observation.past_goal must be 'clamp' or 'extend', got {o['past_goal']!r}")
     for name, rng in cfg["randomize"].items():
         need(isinstance(rng, (list, tuple)) and (len(rng) == 0 or (len(rng) == 2 and all(isinstance(v, (int, float)) for v in rng)
                                                               and 0 < rng[0] <= rng[1])),
@@ -350,13 +354,18 @@ def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = Non
     return venv
 
 
+def waypoint_cfg(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The config's ``observation`` section as waypoint settings (the keys of ``DEFAULT_WAYPOINTS``)."""
+    o = cfg["observation"]
+    return {"k": o["waypoints"], "spacing": o["spacing"], "clip": o["clip"], "replan_distance": o["replan_distance"],
+            "past_goal": o["past_goal"]}
+
+
 def policy_meta(cfg: Mapping[str, Any], venv: Any, obs_dim: int) -> dict[str, Any]:
     """What :class:`agents.ppo_policy.PPOPolicy` needs besides the network (stored inside the zip)."""
-    o = cfg["observation"]
     meta: dict[str, Any] = {
         "obs_dim": int(obs_dim),
-        "waypoints": {"k": o["waypoints"], "spacing": o["spacing"], "clip": o["clip"],
-                      "replan_distance": o["replan_distance"]},
+        "waypoints": waypoint_cfg(cfg),
         "normalize": None,
         "trained_on": {"scenario": cfg["env"]["scenario"], "n_robots": cfg["env"]["n_robots"],
                        "load": cfg["env"]["load"], "curriculum": [s["scenario"] for s in cfg["curriculum"]]},
@@ -423,7 +432,7 @@ class FrozenPrefixRunningMeanStd(RunningMeanStd):
         self.mean[:k], self.var[:k] = mean, var
 
 
-def _init_from(model: Any, venv: Any, path: str) -> None:
+def _init_from(model: Any, venv: Any, path: str, waypoints: Mapping[str, Any] | None = None) -> None:
     """Copy a trained (or cloned) policy's network weights and observation statistics into a fresh model.
 
     Same architecture: every tensor is copied.  A plain policy into a CTDE model (``ppo.policy: ctde``):
@@ -433,6 +442,12 @@ def _init_from(model: Any, venv: Any, path: str) -> None:
     from .ppo_policy import PPOPolicy
 
     src = PPOPolicy.load(path)
+    if waypoints is not None:
+        diff = {k: (src.waypoint_cfg.get(k), v) for k, v in waypoints.items() if src.waypoint_cfg.get(k) != v}
+        if diff:
+            raise ConfigError(f"train.init_from {path!r} was trained on other waypoint features than this config "
+                              "gives: " + ", ".join(f"{k} {a!r} != {b!r}" for k, (a, b) in diff.items())
+                              + " (set the config's observation section to match, or clone with those settings)")
     ctde_meta = getattr(model.policy, "actor_dim", None)
     target_actor = int(ctde_meta) if ctde_meta is not None else model.observation_space.shape[0]
     if src.actor_dim != target_actor:
@@ -749,7 +764,7 @@ def train(cfg: dict[str, Any], run_dir: str | Path, resume: bool = False, progre
         venv = build_vec_env(cfg, stage=0)
         model = _make_model(cfg, venv, run_dir / "tb")
         if t["init_from"]:
-            _init_from(model, venv, t["init_from"])
+            _init_from(model, venv, t["init_from"], waypoint_cfg(cfg))
     model.tensorboard_log = str(run_dir / "tb")
     cb = TrainingCallback(cfg, run_dir, stage, t["total_timesteps"], progress, best_success=best)
     cb.init_callback(model)
@@ -780,7 +795,8 @@ def train(cfg: dict[str, Any], run_dir: str | Path, resume: bool = False, progre
                 if b["steps_per_update"]:
                     from .bc_regularizer import BCRegularizer
 
-                    cbs.append(BCRegularizer.from_files(b["data"], steps=b["steps_per_update"],
+                    cbs.append(BCRegularizer.from_files(b["data"], waypoints=waypoint_cfg(cfg),
+                                                        steps=b["steps_per_update"],
                                                         batch_size=b["batch_size"], learning_rate=b["learning_rate"],
                                                         seed=t["seed"]).as_callback())
                 callbacks = CallbackList(cbs)

@@ -116,7 +116,7 @@ class TrainingEnv(ParallelEnv):
         raw = make_cabletow(self.env_cfg, scenario=scenario, physics=physics)
         o = self.obs_cfg
         return WaypointObservation(raw, k=o["waypoints"], spacing=o["spacing"], clip=o["clip"],
-                                   replan_distance=o["replan_distance"])
+                                   replan_distance=o["replan_distance"], past_goal=o["past_goal"])
 
     # -- curriculum ---------------------------------------------------------------
     def set_scenario(self, scenario: str) -> None:

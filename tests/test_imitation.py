@@ -39,24 +39,26 @@ def test_wrong_input_size_is_an_error_naming_both():
 
 
 def test_a_clone_of_the_scripted_tow_reproduces_it(tmp_path):
-    """Cloned from 6 scripted episodes (seeds 100-105), the clone acts like the scripted tow on a seed
+    """Cloned from 12 scripted episodes (seeds 100-111), the clone acts like the scripted tow on seeds
     it never saw: its actions are close to the scripted ones at the scripted states, and it reaches the
-    goal of open_field as the scripted tow does."""
+    goal of open_field as the scripted tow does (a clone of 6 episodes reached it on 1-2 of seeds 7-9
+    only, with either waypoint setting)."""
     data = tmp_path / "scripted.h5"
-    collect("scripted", ["open_field"], data, 6, seed=100, progress=False)
+    collect("scripted", ["open_field"], data, 12, seed=100, progress=False)
     held = tmp_path / "held.h5"
     collect("scripted", ["open_field"], held, 1, seed=7, progress=False)
     ckpt = tmp_path / "clone.zip"
     info = clone_from_files([data], ckpt, {"bc": {"epochs": 30}}, progress=False)
-    assert info["episodes"] == 6 and info["transitions"] > 6 * 100 * 3
+    assert info["episodes"] == 12 and info["transitions"] > 12 * 100 * 3
     clone = PPOPolicy.load(ckpt)
     d = load_transitions(held)
     x = np.clip((d["obs"] - clone._mean) / clone._std, -10, 10).astype(np.float32)
     pred, _ = clone.model.predict(x, deterministic=True)
     assert np.abs(np.clip(pred, -1, 1) - d["actions"]).mean() < 0.08
-    res = run_episode(make_env("open_field"), clone, seed=7)
-    assert res.metrics["success"], res.metrics["end_reason"]
-    assert res.metrics["collisions"] == 0
+    for seed in (7, 8, 9):
+        res = run_episode(make_env("open_field"), clone, seed=seed)
+        assert res.metrics["success"], (seed, res.metrics["end_reason"])
+        assert res.metrics["collisions"] == 0
 
 
 class _Still(Policy):
