@@ -10,11 +10,11 @@ jobs:
     eval --policy ppo:agents/checkpoints/generalist.zip --scenario open_field cluttered --n-robots 1 2 4 6
     --episodes 20 --seed 0 --json docs/results/learned_team_size.json
   learned_ctde: >-
-    eval --policy ppo:agents/checkpoints/ctde_open.zip --scenario open_field cluttered diagonal_gap narrow_gap random
+    eval --policy ppo:agents/checkpoints/generalist_ctde.zip --scenario open_field cluttered diagonal_gap narrow_gap random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned_ctde.json
   curve: >-
-    curve --point bc:BC:16277:docs/results/learned.json --ppo-eval docs/results/ctde_open_train_eval.jsonl
-    --ppo-offset 16277 --n-robots 3 --point ppo:PPO-750k:266277:docs/results/learned_ctde.json --expert 1.0
+    curve --ppo-eval docs/results/generalist_ctde_train_eval.jsonl
+    --ppo-offset 16277 --n-robots 3 --point ppo:PPO-461k:169877:docs/results/learned_ctde.json --expert 1.0
     --out docs/learning_curve.png
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3

@@ -245,3 +245,15 @@ def test_policy_input_gives_the_training_wrappers_waypoints_at_every_step():
     with pytest.raises(ValueError, match=rf"gives {size} values per agent \({size + 6} with 3 waypoints appended\) "
                                          r"but test net expects 7"):
         inp.reset(plain, 7, "test net")
+
+
+def test_the_shipped_generalist_tows_the_load_to_the_goal_in_open_field():
+    """The whole deployed path of the shipped checkpoint (its waypoint settings, normalization, numpy
+    actor, robot-frame features): 3 robots reach the goal of open_field on seeds 0-2, as in its
+    published evaluation (20 of 20 there).  A wrong frame, sign or scaling of any input breaks this."""
+    from cabletow_env.evaluation import run_episode
+
+    pol = make_policy("ppo:generalist")
+    for seed in (0, 1, 2):
+        res = run_episode(cabletow_v0.parallel_env(scenario="open_field", n_robots=3), pol, seed=seed)
+        assert res.metrics["success"], (seed, res.metrics["end_reason"])
