@@ -103,8 +103,9 @@ def waypoint_features_batch(paths: np.ndarray, nseg: np.ndarray, state: np.ndarr
     last segment when the load sits on the goal), so the waypoints keep pointing where the team must pull,
     as the expert's extended local goal does (``baselines.expert.CascadedExpert._local_goal``).  Clamped,
     all k waypoints collapse onto the goal once the load is within ``spacing`` of it, and a clone of the
-    expert stalled there: on ``narrow_gap`` (heavy load) every failed episode of 20 ended with the load
-    0.35-0.84 m from the goal (tolerance 0.3 m) and the robots crowding on it.
+    expert stalled there: on ``narrow_gap`` (heavy load) each of the 6 failed episodes inspected ended
+    with the load 0.35-0.84 m from the goal (tolerance 0.3 m) and the robots crowding on it; the same
+    clone with extended features passed 95 % of seeds 0-19 instead of 45 % (docs/learning.md).
     """
     if past_goal not in PAST_GOAL:
         raise ValueError(f"past_goal must be one of {', '.join(PAST_GOAL)}, got {past_goal!r}")
