@@ -12,8 +12,11 @@ jobs:
   learned_ctde: >-
     eval --policy ppo:agents/checkpoints/generalist_ctde.zip --scenario open_field cluttered diagonal_gap narrow_gap random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned_ctde.json
+  clone_n3: >-
+    eval --policy ppo:agents/checkpoints/clone_n3.zip --scenario open_field cluttered diagonal_gap narrow_gap random
+    --n-robots 3 --episodes 20 --seed 0 --json docs/results/clone_n3.json
   curve: >-
-    curve --ppo-eval docs/results/generalist_ctde_train_eval.jsonl
+    curve --point bc:BC:16277:docs/results/clone_n3.json --ppo-eval docs/results/generalist_ctde_train_eval.jsonl
     --ppo-offset 16277 --n-robots 3 --point ppo:PPO-461k:169877:docs/results/learned_ctde.json --expert 1.0
     --out docs/learning_curve.png
   expert: >-
