@@ -16,8 +16,8 @@ jobs:
     eval --policy ppo:agents/checkpoints/clone_n3.zip --scenario open_field cluttered diagonal_gap narrow_gap random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/clone_n3.json
   curve: >-
-    curve --point bc:BC:16277:docs/results/clone_n3.json --ppo-eval docs/results/generalist_ctde_train_eval.jsonl
-    --ppo-offset 16277 --n-robots 3 --point ppo:PPO-461k:169877:docs/results/learned_ctde.json --expert 1.0
+    curve --point bc:BC:20730:docs/results/learned.json --ppo-eval docs/results/generalist_ctde_train_eval.jsonl
+    --ppo-offset 20730 --n-robots 3 --point ppo:PPO-753k:271610:docs/results/learned_ctde.json --expert 1.0
     --out docs/learning_curve.png
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
