@@ -112,7 +112,7 @@ def plot_learning_curve(points: Sequence[Mapping[str, Any]], path: str | Path, t
     scen = sorted({s for p in pts for s in p["scenarios"]})
     ax.set_title(title or f"learned policy on {', '.join(scen)}", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path)
     return path
