@@ -14,7 +14,7 @@ ones ``cabletow eval`` reports.
 
 Besides the env's own observation, every step stores the learned agents' A*
 waypoint features (:class:`agents.observation.WaypointFeatures`, the settings
-of :data:`agents.ppo_policy.DEFAULT_WAYPOINTS`), so the data feeds behaviour
+of :data:`agents.observation.DEFAULT_WAYPOINTS`), so the data feeds behaviour
 cloning of the PPO network directly.  ``--label-with POLICY`` (DAgger) also
 asks a second policy, usually the expert, for its action at every state the
 acting policy visits and stores it as ``expert_actions``.
@@ -54,7 +54,7 @@ def package_version() -> str:
 
 
 def default_waypoints() -> dict[str, Any]:
-    from .ppo_policy import DEFAULT_WAYPOINTS
+    from .observation import DEFAULT_WAYPOINTS
 
     return dict(DEFAULT_WAYPOINTS)
 

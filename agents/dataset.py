@@ -322,10 +322,10 @@ def load_transitions(paths: str | Path | Sequence[str | Path], with_waypoints: b
     its outcome, since DAgger's labels are the expert's answers at the states where the learner
     went wrong, the data DAgger exists to collect.
     ``waypoints``: the waypoint-feature settings to load the features under (keys of
-    :data:`agents.ppo_policy.DEFAULT_WAYPOINTS`); where a file was recorded with others, its episodes
+    :data:`agents.observation.DEFAULT_WAYPOINTS`); where a file was recorded with others, its episodes
     are replayed to recompute them (:func:`agents.refeature.replay_waypoints`).  ``None``: as stored.
     """
-    from .ppo_policy import waypoint_settings
+    from .observation import waypoint_settings
 
     if isinstance(paths, (str, Path)):
         paths = [paths]

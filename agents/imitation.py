@@ -224,7 +224,7 @@ def clone_from_files(paths: Sequence[str | Path], out: str | Path, settings: Map
     paths = [str(p) for p in paths]
     header = _dataset_header(paths)
     if s["waypoints"]:
-        from .ppo_policy import DEFAULT_WAYPOINTS, waypoint_settings
+        from .observation import DEFAULT_WAYPOINTS, waypoint_settings
 
         unknown = sorted(set(s["waypoints"]) - set(DEFAULT_WAYPOINTS))
         if unknown:
@@ -319,7 +319,7 @@ def dagger(expert: "str | Any", scenarios: Sequence[str], dataset: str | Path, o
 def _settings_from_sets(sets: Sequence[str]) -> dict[str, Any]:
     import yaml
 
-    from .ppo_policy import DEFAULT_WAYPOINTS
+    from .observation import DEFAULT_WAYPOINTS
 
     keys = {**IMITATION_DEFAULTS, "waypoints": DEFAULT_WAYPOINTS}
     out: dict[str, Any] = {}

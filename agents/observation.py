@@ -22,7 +22,7 @@ are the same numbers (``tests/test_batched_training.py``).
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 from gymnasium import spaces
@@ -30,7 +30,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from baselines.global_planner import GlobalPlanner, NoPathError, path_waypoints
 
-__all__ = ["WaypointFeatures", "WaypointObservation", "BatchWaypointFeatures", "PolicyInput", "robot_index", "pad_paths",
+__all__ = ["WaypointFeatures", "WaypointObservation", "BatchWaypointFeatures", "PolicyInput", "DEFAULT_WAYPOINTS", "PAST_GOAL", "waypoint_settings", "robot_index", "pad_paths",
            "path_geometry", "project_batch", "waypoint_features_batch", "to_go_batch"]
 
 
@@ -88,6 +88,15 @@ def to_go_batch(nseg: np.ndarray, proj) -> np.ndarray:
 
 
 PAST_GOAL = ("clamp", "extend")
+#: The waypoint features of new datasets and trainings (:func:`waypoint_features_batch`).
+DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend"}
+
+
+def waypoint_settings(stored: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The full waypoint settings of a checkpoint or dataset from what it stored.  Settings stored
+    without ``past_goal`` come from before it existed: their features were clamped at the goal."""
+    stored = dict(stored or {})
+    return {**DEFAULT_WAYPOINTS, "past_goal": "clamp", **stored} if stored else dict(DEFAULT_WAYPOINTS)
 
 
 def waypoint_features_batch(paths: np.ndarray, nseg: np.ndarray, state: np.ndarray, k: int, spacing: float,
@@ -285,8 +294,8 @@ class PolicyInput:
     reset (replanned on a real deviation), so a step costs no ``snapshot()``.  Shared by every learned
     policy (SB3 and RLlib) so that they see the same features."""
 
-    def __init__(self, waypoints: dict[str, Any]):
-        self.cfg = dict(waypoints)
+    def __init__(self, waypoints: Mapping[str, Any]):
+        self.cfg = waypoint_settings(waypoints)
         self.features: BatchWaypointFeatures | None = None
         self.augment = True
         self.env: Any = None
@@ -297,7 +306,7 @@ class PolicyInput:
         self.env = env
         self.features = BatchWaypointFeatures(1, k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
                                               replan_distance=wp["replan_distance"],
-                                              past_goal=wp.get("past_goal", "clamp"))
+                                              past_goal=wp["past_goal"])
         size = int(np.prod(env.observation_space(env.possible_agents[0]).shape))
         if size == want:
             self.augment = False

@@ -35,20 +35,11 @@ import numpy as np
 from cabletow_env.policy import Policy
 
 from .numpy_actor import NumpyActor
-from .observation import BatchWaypointFeatures, PolicyInput
+from .observation import DEFAULT_WAYPOINTS, BatchWaypointFeatures, PolicyInput, waypoint_settings
 
 __all__ = ["PPOPolicy", "META_KEY", "DEFAULT_WAYPOINTS", "waypoint_settings"]
 
 META_KEY = "cabletow_meta"
-#: The waypoint features of new datasets and trainings (agents.observation.waypoint_features_batch).
-DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend"}
-
-
-def waypoint_settings(stored: Mapping[str, Any] | None) -> dict[str, Any]:
-    """The full waypoint settings of a checkpoint or dataset from what it stored.  Settings stored
-    without ``past_goal`` come from before it existed: their features were clamped at the goal."""
-    stored = dict(stored or {})
-    return {**DEFAULT_WAYPOINTS, "past_goal": "clamp", **stored} if stored else dict(DEFAULT_WAYPOINTS)
 
 
 SHIPPED_DIR = Path(__file__).resolve().parent / "checkpoints"

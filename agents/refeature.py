@@ -36,7 +36,7 @@ def _features(states: np.ndarray, snap0: Any, cfg: Mapping[str, Any]) -> np.ndar
     from .observation import BatchWaypointFeatures
 
     feats = BatchWaypointFeatures(1, k=cfg["k"], spacing=cfg["spacing"], clip=cfg["clip"],
-                                  replan_distance=cfg["replan_distance"], past_goal=cfg.get("past_goal", "clamp"))
+                                  replan_distance=cfg["replan_distance"], past_goal=cfg["past_goal"])
     feats.reset_world(0, snap0)
     out = np.empty((len(states), states.shape[1] - 1, feats.size), np.float32)
     for t, s in enumerate(states):

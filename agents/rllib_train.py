@@ -247,8 +247,7 @@ class RLlibPolicy(Policy):
     name = "rllib"
 
     def __init__(self, module: Any, name: str = "rllib", waypoints: Mapping[str, Any] | None = None):
-        from .observation import PolicyInput
-        from .ppo_policy import DEFAULT_WAYPOINTS
+        from .observation import DEFAULT_WAYPOINTS, PolicyInput
 
         self.module = module
         self.name = name

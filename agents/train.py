@@ -249,8 +249,10 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(p["n_steps"] >= 2, f"ppo.n_steps must be >= 2, got {p['n_steps']!r}")
     need(p["policy"] in ("mlp", "ctde"), f"ppo.policy must be 'mlp' or 'ctde', got {p['policy']!r}")
     need(o["waypoints"] >= 1, f"observation.waypoints must be >= 1, got {o['waypoints']!r}")
-    need(o["past_goal"] in ("clamp", "extend"),
-         f"observation.past_goal must be 'clamp' or 'extend', got {o['past_goal']!r}")
+    from .observation import PAST_GOAL
+
+    need(o["past_goal"] in PAST_GOAL,
+         f"observation.past_goal must be one of {', '.join(PAST_GOAL)}, got {o['past_goal']!r}")
     for name, rng in cfg["randomize"].items():
         need(isinstance(rng, (list, tuple)) and (len(rng) == 0 or (len(rng) == 2 and all(isinstance(v, (int, float)) for v in rng)
                                                               and 0 < rng[0] <= rng[1])),
