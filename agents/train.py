@@ -14,8 +14,9 @@ The run directory (``--run-dir``, default ``runs/train/<config name>``) holds
 * ``config.yaml``: the resolved config (defaults + file + ``--set``);
 * ``checkpoints/step_<N>.zip`` (+ ``.vecnormalize.pkl``) every
   ``train.checkpoint_every`` steps and ``checkpoints/latest.json``
-  (step count, curriculum stage, file names), written atomically; the two most
-  recent checkpoints are kept, so an interrupted run loses at most one interval;
+  (step count, curriculum stage, file names), written atomically; the
+  ``train.keep_checkpoints`` most recent are kept (default 2; 0 = all), so an
+  interrupted run loses at most one interval;
 * ``tb/``: TensorBoard logs (SB3's losses, ``rollout/*``, and ``eval/*``);
 * ``eval.jsonl``: one line per periodic evaluation (success rate, steps, ...),
   run through the shared evaluation harness with the deployable
@@ -110,6 +111,9 @@ DEFAULTS: dict[str, Any] = {
         "start_method": "forkserver",
         "seed": 0,
         "checkpoint_every": 50_000,
+        # How many of the run's own step_<N> checkpoints to keep, newest first; 0 = all of them (to pick
+        # a checkpoint afterwards on validation seeds with `cabletow select`).
+        "keep_checkpoints": 2,
         "eval_every": 100_000,
         "eval_episodes": 5,
         "eval_seed": 10_000,
@@ -219,6 +223,9 @@ def _validate(cfg: dict[str, Any]) -> None:
          "or train.batched = false")
     need(t["n_processes"] <= t["n_copies"], f"train.n_processes ({t['n_processes']}) must be <= train.n_copies ({t['n_copies']})")
     need(t["eval_episodes"] >= 1, f"train.eval_episodes must be >= 1, got {t['eval_episodes']!r}")
+    need(isinstance(t["keep_checkpoints"], int) and not isinstance(t["keep_checkpoints"], bool)
+         and t["keep_checkpoints"] >= 0,
+         f"train.keep_checkpoints must be an integer >= 0 (0 = keep all), got {t['keep_checkpoints']!r}")
     need(isinstance(t["critic_warmup"], int) and t["critic_warmup"] >= 0,
          f"train.critic_warmup must be an integer >= 0 (agent steps), got {t['critic_warmup']!r}")
     need(t["framework"] in ("sb3", "rllib"), f"train.framework must be 'sb3' or 'rllib', got {t['framework']!r}")
@@ -609,7 +616,8 @@ class TrainingCallback(BaseCallback):
                  "vecnormalize": norm_path.name, "best_success": self.best_success, "time": time.time(),
                  "config_sha": sha}
         _atomic_json(self.ckpt_dir / "latest.json", state)
-        for old in _own_checkpoints(self.ckpt_dir, sha)[:-2]:
+        keep = self.cfg["train"]["keep_checkpoints"]
+        for old in (_own_checkpoints(self.ckpt_dir, sha)[:-keep] if keep else []):
             old.unlink(missing_ok=True)
             (self.ckpt_dir / f"{old.stem}.vecnormalize.pkl").unlink(missing_ok=True)
             (self.ckpt_dir / f"{old.stem}.json").unlink(missing_ok=True)

@@ -123,3 +123,19 @@ def test_cleanup_never_deletes_checkpoints_of_another_config(run_dir):
     assert "step_100.zip" in names and "step_50.zip" in names
     own = sorted(n for n in names if n.endswith(".zip") and n not in ("step_100.zip", "step_50.zip"))
     assert own == ["step_1152.zip", "step_960.zip"]  # the run's own: the newest two kept
+
+
+@pytest.mark.parametrize("keep, expected", [(0, [192, 384, 576, 768]), (3, [384, 576, 768])])
+def test_keep_checkpoints_keeps_the_newest_n_or_all(tmp_path, keep, expected):
+    # 6 agent steps per env step, a checkpoint each 192: at 192, 384, 576 and 768 agent steps
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump({**TINY, "train": {**TINY["train"], "keep_checkpoints": keep}}))
+    assert T.run(_args(config=str(cfg), run_dir=str(tmp_path / "run"))) == 0
+    zips = sorted(int(n[5:-4]) for n in ckpts(tmp_path / "run") if n.endswith(".zip"))
+    assert zips == expected
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "all"])
+def test_keep_checkpoints_must_be_a_count(bad):
+    with pytest.raises(T.ConfigError, match=r"train\.keep_checkpoints(: expected| must be an integer >= 0 \(0 = keep all\))"):
+        T.resolve_config(data={**TINY, "train": {**TINY["train"], "keep_checkpoints": bad}})
