@@ -483,12 +483,16 @@ def _init_from(model: Any, venv: Any, path: str, waypoints: Mapping[str, Any] | 
     if norm and getattr(venv, "norm_obs", False):
         mean, var = venv.obs_rms.mean.copy(), venv.obs_rms.var.copy()
         d = src.actor_dim
-        mean[:d] = np.asarray(norm["mean"], dtype=np.float64)[:d]
-        var[:d] = np.asarray(norm["var"], dtype=np.float64)[:d]
+        src_mean, src_var = (np.asarray(norm[k], dtype=np.float64) for k in ("mean", "var"))
+        # A CTDE source into a CTDE model brings its critic's statistics too (its critic was copied);
+        # otherwise only the actor's prefix fits.
+        m = len(mean) if len(src_mean) == len(mean) else d
+        mean[:m], var[:m] = src_mean[:m], src_var[:m]
         # The actor's inputs keep the clone's statistics: the weights were fit to exactly that scaling.
         # Measured with adapting statistics: 150k agent steps into a CTDE fine-tune, with the actor still
         # frozen, their standard deviations differed from the clone's by factors of 0.25 to 4.1 and the
-        # frozen actor's success fell from the clone's.  A CTDE critic's global part adapts from (0, 1).
+        # frozen actor's success fell from the clone's.  A CTDE critic's global part adapts (from the
+        # source's statistics when the source is CTDE too, else from (0, 1)).
         rms = FrozenPrefixRunningMeanStd(frozen=d, shape=mean.shape)
         rms.mean, rms.var, rms.count = mean, var, 1e4
         venv.obs_rms = rms

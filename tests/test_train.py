@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 import yaml
 
 from agents import train as T
@@ -264,3 +265,29 @@ def test_scenario_mix_assigns_copies_round_robin_and_evaluates_each(tmp_path):
         T.resolve_config(data={"env": {"mix": ["open_field"]}, "curriculum": [{"scenario": "cluttered"}]})
     with pytest.raises(ConfigError, match="env copies"):
         T.resolve_config(data={"env": {"mix": ["open_field", "cluttered"]}, "train": {"n_copies": 1}})
+
+
+def test_init_from_a_ctde_run_brings_its_critic_and_all_its_statistics(tmp_path):
+    """CTDE into CTDE: the critic was trained on the source's scaling of the global state, so the whole
+    statistics vector is the source's (a plain clone brings only the actor's prefix)."""
+    from agents.train import _init_from, _make_model, build_vec_env
+
+    src_cfg = T.resolve_config(data=SHORT, sets=["train.total_timesteps=384", "train.checkpoint_every=100000",
+                                                 "ppo.policy=ctde"])
+    T.train(src_cfg, tmp_path / "src", progress=False)
+    src = PPOPolicy.load(tmp_path / "src" / "final.zip")
+    cfg = T.resolve_config(data=SHORT, sets=[f"train.init_from={tmp_path / 'src' / 'final.zip'}", "ppo.policy=ctde"])
+    venv = build_vec_env(cfg)
+    try:
+        model = _make_model(cfg, venv, tmp_path / "tb")
+        _init_from(model, venv, cfg["train"]["init_from"])
+        mean = np.asarray(src.meta["normalize"]["mean"])
+        assert len(mean) == model.observation_space.shape[0] > src.actor_dim  # actor part + global state
+        np.testing.assert_array_equal(venv.obs_rms.mean, mean)
+        np.testing.assert_array_equal(venv.obs_rms.var, np.asarray(src.meta["normalize"]["var"]))
+        x = torch.as_tensor(np.random.default_rng(0).normal(size=(4, len(mean))).astype(np.float32))
+        with torch.no_grad():
+            np.testing.assert_allclose(model.policy.predict_values(x).numpy(),
+                                       src.model.policy.predict_values(x).numpy(), rtol=1e-6)
+    finally:
+        venv.close()
