@@ -29,4 +29,7 @@ jobs:
     bench act --policy ppo:agents/checkpoints/generalist.zip expert --n 1 3 6 12 --scenario cluttered
     --steps 200 --expert-steps 30 --json docs/results/bench_act.json
   bench_env: bench env --json docs/results/bench_env.json
+  bench_env_batched: >-
+    bench env --batch 1 8 32 128 --n 3 --lidar both --steps 2000 --rounds 5 --json docs/results/bench_env_batched.json
+  bench_train: bench train --steps 12000 --processes 1 --batched 16 32 --json docs/results/bench_train.json
   bench_planner: bench planner --json docs/results/bench_planner.json --plot docs/planner_times.png
