@@ -72,6 +72,11 @@ DEFAULTS: dict[str, Any] = {
         # Train on several scenarios at once: env copy c runs mix[c % len(mix)] (not with a curriculum);
         # evaluation covers each and "best" uses their mean success. []: env.scenario only.
         "mix": [],
+        # Train teams of several sizes at once: env copy c has team_sizes[c % len(team_sizes)] robots (its own
+        # VecEnv slots; the observation does not depend on the team size).  []: env.n_robots everywhere.
+        # Evaluations use env.n_robots.  With env.mix too, copy c pairs mix[c % len(mix)] with
+        # team_sizes[c % len(team_sizes)]: make n_copies a common multiple of both lengths to cover every pair.
+        "team_sizes": [],
     },
     # past_goal: waypoints past the goal are clamped onto it ("clamp") or continue on the ray from the load
     # through the goal ("extend"; see agents.observation.waypoint_features_batch)
@@ -270,6 +275,17 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(all(isinstance(m, str) and m for m in mix), f"env.mix must be a list of scenario names, got {mix!r}")
     need(not (mix and stages), "env.mix and curriculum cannot be combined (the curriculum sets every copy's scenario)")
     need(len(mix) <= t["n_copies"], f"env.mix has {len(mix)} scenarios but only train.n_copies = {t['n_copies']} env copies")
+    from .ctde import MAX_ROBOTS
+
+    sizes = cfg["env"]["team_sizes"]
+    need(isinstance(sizes, list) and all(isinstance(k, int) and not isinstance(k, bool) and 1 <= k <= MAX_ROBOTS
+                                         for k in sizes),
+         f"env.team_sizes must be a list of team sizes from 1 to {MAX_ROBOTS}, got {sizes!r}")
+    need(len(sizes) <= t["n_copies"],
+         f"env.team_sizes has {len(sizes)} sizes but only train.n_copies = {t['n_copies']} env copies")
+    need(len(set(sizes)) <= 1 or not (t["batched"] and p["policy"] != "ctde"),
+         f"env.team_sizes {sizes} needs env copies stepped one by one (the batched worlds share one team size); "
+         "set train.batched = false")
     for k, st in enumerate(stages):
         need(isinstance(st, Mapping) and "scenario" in st,
              f"curriculum[{k}] must be a mapping with a 'scenario' key, got {st!r}")
@@ -325,15 +341,17 @@ def _stage_scenario(cfg: Mapping[str, Any], stage: int) -> str:
 
 
 class _EnvFactory:
-    """Picklable factory of one TrainingEnv copy (for worker processes)."""
+    """Picklable factory of one TrainingEnv copy (for worker processes); ``n_robots`` replaces
+    ``env.n_robots`` (one entry of ``env.team_sizes``)."""
 
-    def __init__(self, cfg: Mapping[str, Any], scenario: str):
+    def __init__(self, cfg: Mapping[str, Any], scenario: str, n_robots: int | None = None):
         self.cfg, self.scenario = dict(cfg), scenario
+        self.env_cfg = dict(cfg["env"], n_robots=int(n_robots)) if n_robots is not None else dict(cfg["env"])
 
     def __call__(self) -> Any:
         from .training_env import TrainingEnv
 
-        return TrainingEnv(self.cfg["env"], self.cfg["observation"], self.cfg["randomize"], scenario=self.scenario,
+        return TrainingEnv(self.env_cfg, self.cfg["observation"], self.cfg["randomize"], scenario=self.scenario,
                            path_progress=self.cfg["shaping"]["path_progress"],
                            global_state=self.cfg["ppo"]["policy"] == "ctde")
 
@@ -346,7 +364,8 @@ def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = Non
     t = cfg["train"]
     mix = cfg["env"]["mix"]
     scen = [mix[c % len(mix)] for c in range(t["n_copies"])] if mix else [_stage_scenario(cfg, stage)] * t["n_copies"]
-    fns = [_EnvFactory(cfg, sc) for sc in scen]
+    sizes = cfg["env"]["team_sizes"]
+    fns = [_EnvFactory(cfg, sc, sizes[c % len(sizes)] if sizes else None) for c, sc in enumerate(scen)]
     # the CTDE critic's global state is appended by TrainingEnv.step, which the batched worlds bypass, so a
     # ctde run steps its copies one by one
     if t["batched"] and cfg["ppo"]["policy"] != "ctde":
@@ -377,6 +396,7 @@ def policy_meta(cfg: Mapping[str, Any], venv: Any, obs_dim: int) -> dict[str, An
         "waypoints": waypoint_cfg(cfg),
         "normalize": None,
         "trained_on": {"scenario": cfg["env"]["scenario"], "n_robots": cfg["env"]["n_robots"],
+                       "team_sizes": list(cfg["env"]["team_sizes"]),
                        "load": cfg["env"]["load"], "curriculum": [s["scenario"] for s in cfg["curriculum"]]},
     }
     if getattr(venv, "norm_obs", False):

@@ -1,8 +1,8 @@
 """PettingZoo parallel env -> Stable-Baselines3 ``VecEnv``, one slot per (env copy, agent).
 
 PPO with parameter sharing sees every robot of every env copy as one VecEnv
-slot: slot ``c * n_agents + k`` is agent ``possible_agents[k]`` of copy ``c``.
-All robots therefore feed the same network with their own observation
+slot: slot ``c * n_agents + k`` is agent ``possible_agents[k]`` of copy ``c`` (with
+one team size; see below for several).  All robots therefore feed the same network with their own observation
 (decentralized execution) and their transitions land in one rollout buffer.
 
 Why not SuperSuit's ``pettingzoo_env_to_vec_env_v1``: SuperSuit 3.11 reports
@@ -21,10 +21,13 @@ adapter instead
 * can run the env copies in worker processes (``n_processes > 1``), each worker
   stepping a contiguous group of copies.
 
-The team size is fixed within one VecEnv: every copy must have the same
-``possible_agents`` and every episode must keep all of them until it ends for
-all at once (the cable-tow env never removes a robot mid-episode); a copy
-that breaks this raises ``RuntimeError``.
+Copies may have different team sizes (``ParallelVecEnv`` only): copy ``c`` then
+owns the ``len(possible_agents)`` slots after those of the copies before it, so
+one network learns from teams of several sizes at once (the observation must
+have the same space for every team size, as the cable-tow env's has).  Within
+a copy the team is fixed: every episode must keep all of its agents until it
+ends for all at once (the cable-tow env never removes a robot mid-episode); a
+copy that breaks this raises ``RuntimeError``.
 
 At the end of an episode each slot's info also carries SB3's Monitor-style
 ``"episode": {"r", "l", "t"}`` (that agent's return and the episode length;
@@ -60,44 +63,44 @@ class _CopyGroup:
 
     def __init__(self, env_fns: Sequence[EnvFn]):
         self.envs = [fn() for fn in env_fns]
+        self.copy_agents = [list(env.possible_agents) for env in self.envs]
+        for c, agents in enumerate(self.copy_agents):
+            if not agents:
+                raise ValueError(f"env copy {c} has no agents (possible_agents is empty)")
         first = self.envs[0]
-        self.agents = list(first.possible_agents)
-        if not self.agents:
-            raise ValueError("the env has no agents (possible_agents is empty)")
-        for env in self.envs[1:]:
-            if list(env.possible_agents) != self.agents:
-                raise ValueError(
-                    f"all env copies must have the same agents; got {list(env.possible_agents)} and {self.agents}"
-                )
-        self.n_agents = len(self.agents)
+        self.agents = self.copy_agents[0]
         self.obs_space = first.observation_space(self.agents[0])
         self.act_space = first.action_space(self.agents[0])
-        for a in self.agents:
-            if first.observation_space(a) != self.obs_space or first.action_space(a) != self.act_space:
-                raise ValueError(
-                    f"parameter sharing needs one observation/action space for all agents; agent {a!r} differs"
-                )
+        for c, env in enumerate(self.envs):
+            for a in self.copy_agents[c]:
+                if env.observation_space(a) != self.obs_space or env.action_space(a) != self.act_space:
+                    raise ValueError(
+                        f"parameter sharing needs one observation/action space for all agents; agent {a!r} of env "
+                        f"copy {c} has {env.observation_space(a)} / {env.action_space(a)}, agent "
+                        f"{self.agents[0]!r} of copy 0 has {self.obs_space} / {self.act_space}"
+                    )
+        self.sizes = [len(a) for a in self.copy_agents]
         n = len(self.envs)
-        self._ret = np.zeros((n, self.n_agents), dtype=np.float64)
+        self._ret = [np.zeros(k, dtype=np.float64) for k in self.sizes]
         self._len = np.zeros(n, dtype=np.int64)
         self._t0 = [time.time()] * n
 
     # -- helpers ---------------------------------------------------------
     def _stack(self, c: int, obs: dict) -> np.ndarray:
         env_agents = list(self.envs[c].agents)
-        if env_agents != self.agents:
+        if env_agents != self.copy_agents[c]:
             raise RuntimeError(
-                f"env copy {c} started an episode with agents {env_agents}, expected {self.agents} "
-                "(the team size must be fixed within one VecEnv)"
+                f"env copy {c} started an episode with agents {env_agents}, expected {self.copy_agents[c]} "
+                "(the team of each env copy must stay fixed)"
             )
-        return np.stack([np.asarray(obs[a], dtype=self.obs_space.dtype) for a in self.agents])
+        return np.stack([np.asarray(obs[a], dtype=self.obs_space.dtype) for a in self.copy_agents[c]])
 
     def _reset_copy(self, c: int, seed: int | None, options: dict | None) -> tuple[np.ndarray, list[dict]]:
         obs, infos = self.envs[c].reset(seed=seed, options=options or None)
-        self._ret[c] = 0.0
+        self._ret[c][:] = 0.0
         self._len[c] = 0
         self._t0[c] = time.time()
-        return self._stack(c, obs), [dict(infos.get(a, {})) for a in self.agents]
+        return self._stack(c, obs), [dict(infos.get(a, {})) for a in self.copy_agents[c]]
 
     # -- commands --------------------------------------------------------
     def reset(self, seeds: Sequence[int | None], options: Sequence[dict]) -> tuple[np.ndarray, list[dict]]:
@@ -109,25 +112,26 @@ class _CopyGroup:
         return np.concatenate(obs), infos
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict], list[dict]]:
-        n = self.n_agents
-        actions = np.asarray(actions).reshape(len(self.envs), n, -1)
+        actions = np.asarray(actions).reshape(sum(self.sizes), -1)
+        starts = np.cumsum([0] + self.sizes)
         all_obs, all_rew, all_done, all_infos, reset_infos = [], [], [], [], []
         for c, env in enumerate(self.envs):
-            act = {a: actions[c, k] for k, a in enumerate(self.agents)}
+            agents = self.copy_agents[c]
+            act = {a: actions[starts[c] + k] for k, a in enumerate(agents)}
             obs, rew, term, trunc, infos = env.step(act)
             self._len[c] += 1
-            r = np.array([float(rew[a]) for a in self.agents])
+            r = np.array([float(rew[a]) for a in agents])
             self._ret[c] += r
-            t = np.array([bool(term[a]) for a in self.agents])
-            tr = np.array([bool(trunc[a]) for a in self.agents])
+            t = np.array([bool(term[a]) for a in agents])
+            tr = np.array([bool(trunc[a]) for a in agents])
             done = t | tr
-            slot_infos = [dict(infos.get(a, {})) for a in self.agents]
+            slot_infos = [dict(infos.get(a, {})) for a in agents]
             if done.any() and not done.all():
                 raise RuntimeError(
-                    f"env copy {c}: agents {[a for a, d in zip(self.agents, done) if d]} ended their episode "
+                    f"env copy {c}: agents {[a for a, d in zip(agents, done) if d]} ended their episode "
                     "before the others; this adapter needs episodes that end for all agents at once"
                 )
-            o = np.stack([np.asarray(obs[a], dtype=self.obs_space.dtype) for a in self.agents])
+            o = np.stack([np.asarray(obs[a], dtype=self.obs_space.dtype) for a in agents])
             if done.all():
                 elapsed = time.time() - self._t0[c]
                 for k, info in enumerate(slot_infos):
@@ -139,11 +143,11 @@ class _CopyGroup:
                     success = info.get("success", (env_episode or {}).get("success"))
                     if success is not None:
                         info["is_success"] = bool(success)
-                    info["episode"] = {"r": float(self._ret[c, k]), "l": int(self._len[c]), "t": round(elapsed, 6)}
+                    info["episode"] = {"r": float(self._ret[c][k]), "l": int(self._len[c]), "t": round(elapsed, 6)}
                 o, rinfo = self._reset_copy(c, None, None)
                 reset_infos.extend(rinfo)
             else:
-                reset_infos.extend({} for _ in self.agents)
+                reset_infos.extend({} for _ in agents)
             all_obs.append(o)
             all_rew.append(r.astype(np.float32))
             all_done.append(done)
@@ -172,7 +176,7 @@ def _worker(remote, parent_remote, fns_wrapper: CloudpickleWrapper) -> None:
     parent_remote.close()
     try:
         group = _CopyGroup(fns_wrapper.var)
-        remote.send(("ok", (group.agents, group.obs_space, group.act_space)))
+        remote.send(("ok", (group.copy_agents, group.obs_space, group.act_space)))
     except Exception as exc:  # report construction errors to the parent
         remote.send(("error", exc))
         remote.close()
@@ -233,7 +237,7 @@ class ParallelVecEnv(VecEnv):
         self._groups = [list(range(bounds[p], bounds[p + 1])) for p in range(n_processes)]
         if n_processes == 1:
             self._group = _CopyGroup(env_fns)
-            agents, obs_space, act_space = self._group.agents, self._group.obs_space, self._group.act_space
+            copy_agents, obs_space, act_space = self._group.copy_agents, self._group.obs_space, self._group.act_space
         else:
             if start_method is None:
                 start_method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
@@ -251,13 +255,19 @@ class ParallelVecEnv(VecEnv):
                 self._remotes.append(remote)
                 self._procs.append(proc)
             answers = self._recv_all(self._remotes)
-            agents, obs_space, act_space = answers[0]
-            for a in answers[1:]:
-                if list(a[0]) != list(agents):
-                    raise ValueError(f"all env copies must have the same agents; got {a[0]} and {agents}")
-        self.agents = list(agents)
-        self.n_agents = len(self.agents)
-        super().__init__(self.n_copies * self.n_agents, obs_space, act_space)
+            copy_agents, obs_space, act_space = [a for ans in answers for a in ans[0]], answers[0][1], answers[0][2]
+            for g, ans in enumerate(answers[1:], 1):
+                if ans[1] != obs_space or ans[2] != act_space:
+                    raise ValueError(f"parameter sharing needs one observation/action space; the copies of worker {g} "
+                                     f"have {ans[1]} / {ans[2]}, those of worker 0 {obs_space} / {act_space}")
+        #: the agents of each copy; copy c owns slots starts[c] .. starts[c + 1] - 1
+        self.copy_agents = [list(a) for a in copy_agents]
+        self.sizes = [len(a) for a in self.copy_agents]
+        self.starts = np.cumsum([0] + self.sizes)
+        self.agents = self.copy_agents[0]
+        #: the team size when every copy has the same one, else None
+        self.n_agents = self.sizes[0] if len(set(self.sizes)) == 1 else None
+        super().__init__(int(self.starts[-1]), obs_space, act_space)
         self._actions: np.ndarray | None = None
         self.closed = False
 
@@ -287,12 +297,12 @@ class ParallelVecEnv(VecEnv):
         return self._recv_all(self._remotes)
 
     def _copy_of_slot(self, i: int) -> int:
-        return i // self.n_agents
+        return int(np.searchsorted(self.starts, i, side="right")) - 1
 
     # -- VecEnv API ------------------------------------------------------------
     def reset(self):
-        seeds = [self._seeds[c * self.n_agents] for c in range(self.n_copies)]
-        options = [self._options[c * self.n_agents] for c in range(self.n_copies)]
+        seeds = [self._seeds[self.starts[c]] for c in range(self.n_copies)]
+        options = [self._options[self.starts[c]] for c in range(self.n_copies)]
         data = [([seeds[c] for c in idx], [options[c] for c in idx]) for idx in self._groups]
         outs = self._call("reset", data)
         obs = np.concatenate([o for o, _ in outs])
@@ -305,8 +315,8 @@ class ParallelVecEnv(VecEnv):
         self._actions = np.asarray(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
-        acts = self._actions.reshape(self.n_copies, self.n_agents, -1)
-        data = [acts[idx[0]: idx[-1] + 1].reshape(len(idx) * self.n_agents, -1) for idx in self._groups]
+        acts = self._actions.reshape(self.num_envs, -1)
+        data = [acts[self.starts[idx[0]]: self.starts[idx[-1] + 1]] for idx in self._groups]
         outs = self._call("step", data)
         obs = np.concatenate([o[0] for o in outs])
         rew = np.concatenate([o[1] for o in outs])

@@ -291,3 +291,39 @@ def test_init_from_a_ctde_run_brings_its_critic_and_all_its_statistics(tmp_path)
                                        src.model.policy.predict_values(x).numpy(), rtol=1e-6)
     finally:
         venv.close()
+
+
+def test_team_sizes_give_each_copy_its_own_team(tmp_path):
+    """env.team_sizes [1, 2, 4] over 3 copies with a 2-scene mix: copy c has team_sizes[c % 3] robots and
+    mix[c % 2] as its scene, so 1 + 2 + 4 = 7 slots; a short CTDE run trains on them."""
+    from agents.train import build_vec_env
+
+    data = json.loads(json.dumps(SHORT))
+    data["env"].update({"mix": ["open_field", "cluttered"], "team_sizes": [1, 2, 4]})
+    data["train"].update({"n_copies": 3, "total_timesteps": 7 * 64 * 2, "eval_every": 0, "batched": False})
+    cfg = T.resolve_config(data=data)
+    venv = build_vec_env(cfg)
+    try:
+        assert venv.num_envs == 7
+        assert venv.get_attr("scenario") == ["open_field"] + ["cluttered"] * 2 + ["open_field"] * 4
+        assert [len(a) for a in venv.venv.copy_agents] == [1, 2, 4]
+    finally:
+        venv.close()
+    cfg = T.resolve_config(data=data, sets=["ppo.policy=ctde", "train.batched=true"])  # ctde steps copies anyway
+    summary = T.train(cfg, tmp_path / "run", progress=False)
+    assert summary["num_timesteps"] >= 7 * 64 * 2
+    meta = PPOPolicy.load(tmp_path / "run" / "final.zip").meta
+    assert meta["trained_on"]["team_sizes"] == [1, 2, 4]
+
+
+@pytest.mark.parametrize("sizes, sets, match", [
+    ([0, 3], [], r"env.team_sizes must be a list of team sizes from 1 to 12, got \[0, 3\]"),
+    ([3, 13], [], r"from 1 to 12"),
+    ([2, 3, 4, 5, 6], ["train.n_copies=4"], r"has 5 sizes but only train.n_copies = 4"),
+    ([2, 3], ["train.batched=true"], r"needs env copies stepped one by one .* set train.batched = false"),
+])
+def test_team_sizes_bad_values_are_named(sizes, sets, match):
+    data = json.loads(json.dumps(SHORT))
+    data["env"]["team_sizes"] = sizes
+    with pytest.raises(ConfigError, match=match):
+        T.resolve_config(data=data, sets=sets)

@@ -149,3 +149,44 @@ def test_sb3_ppo_with_seed_runs_on_the_adapter():
     model.learn(256)
     assert model.num_timesteps == 256
     venv.close()
+
+
+@pytest.mark.parametrize("n_processes", [1, 2])
+def test_copies_of_several_team_sizes_own_consecutive_slots(n_processes):
+    """Teams of 1, 2 and 3 agents: 6 slots, copy 0 owns slot 0, copy 1 slots 1-2, copy 2 slots 3-5.  With no
+    noise each point moves by 0.1 x the mean push of its own slots, so the routing is checked by hand."""
+    fns = [functools.partial(make_toy, n_agents=k, noise=0.0, max_cycles=3) for k in (1, 2, 3)]
+    venv = ParallelVecEnv(fns, n_processes=n_processes, start_method="fork" if n_processes > 1 else None)
+    try:
+        assert venv.num_envs == 6 and venv.n_agents is None and venv.sizes == [1, 2, 3]
+        venv.seed(10)  # slot i gets 10 + i; copy c resets with its first slot's seed: 10, 11, 13
+        obs = venv.reset()
+        x0 = obs[[0, 1, 3], 0].astype(np.float64)
+        for c, seed in enumerate((10, 11, 13)):
+            assert x0[c] == pytest.approx(np.random.default_rng(seed).uniform(-0.2, 0.2), abs=1e-6)
+        a = np.zeros((6, 3), np.float32)
+        a[:, 0] = [0.5, 1.0, -1.0, 0.3, 0.3, 0.9]  # means: 0.5, 0.0, 0.5
+        obs, rew, done, infos = venv.step(a)
+        assert obs[:, 0] == pytest.approx(np.repeat(x0 + 0.1 * np.array([0.5, 0.0, 0.5]), [1, 2, 3]), abs=1e-6)
+        assert rew == pytest.approx(np.repeat([0.05, 0.0, 0.05], [1, 2, 3]), abs=1e-6)
+        assert venv.get_attr("possible_agents", [0, 2, 5]) == [["robot_0"], ["robot_0", "robot_1"],
+                                                              ["robot_0", "robot_1", "robot_2"]]
+        venv.step(a)
+        obs, rew, done, infos = venv.step(a)  # the third step truncates every copy
+        assert done.all() and [i["episode"]["l"] for i in infos] == [3] * 6
+        assert infos[0]["episode"]["r"] == pytest.approx(0.15, abs=1e-6)
+        assert infos[5]["episode"]["r"] == pytest.approx(0.15, abs=1e-6) and infos[1]["episode"]["r"] == pytest.approx(0.0, abs=1e-6)
+    finally:
+        venv.close()
+
+
+def test_copies_with_other_observation_spaces_are_refused():
+    from agents.toy_env import ToyPushEnv
+
+    class Wide(ToyPushEnv):
+        def observation_space(self, agent):
+            from gymnasium import spaces
+            return spaces.Box(-np.inf, np.inf, (4,), np.float32)
+
+    with pytest.raises(ValueError, match=r"parameter sharing needs one observation/action space .* env copy 1"):
+        ParallelVecEnv([functools.partial(make_toy, n_agents=2), lambda: Wide(n_agents=3)])
