@@ -72,10 +72,10 @@ DEFAULTS: dict[str, Any] = {
         # Train on several scenarios at once: env copy c runs mix[c % len(mix)] (not with a curriculum);
         # evaluation covers each and "best" uses their mean success. []: env.scenario only.
         "mix": [],
-        # Train teams of several sizes at once: env copy c has team_sizes[c % len(team_sizes)] robots (its own
+        # Train teams of several sizes at once: env copy c has one of team_sizes (its own
         # VecEnv slots; the observation does not depend on the team size).  []: env.n_robots everywhere.
-        # Evaluations use env.n_robots.  With env.mix too, copy c pairs mix[c % len(mix)] with
-        # team_sizes[c % len(team_sizes)]: make n_copies a common multiple of both lengths to cover every pair.
+        # Evaluations use env.n_robots.  With env.mix the scenes vary fastest: copy c runs mix[c % m] with
+        # team_sizes[(c // m) % len(team_sizes)] (m = len(mix)), so m x len(team_sizes) copies cover every pair.
         "team_sizes": [],
     },
     # past_goal: waypoints past the goal are clamped onto it ("clamp") or continue on the ray from the load
@@ -356,6 +356,13 @@ class _EnvFactory:
                            global_state=self.cfg["ppo"]["policy"] == "ctde")
 
 
+def team_size_of_copy(sizes: Sequence[int], c: int, n_scenes: int = 1) -> int | None:
+    """Team size of env copy ``c`` under ``env.team_sizes`` (None: ``env.n_robots``).  The scenes of
+    ``env.mix`` vary fastest: copy ``c`` runs scene ``c % n_scenes`` with ``sizes[(c // n_scenes) % len]``,
+    so ``n_scenes x len(sizes)`` copies cover every (scene, team size) pair once."""
+    return int(sizes[(c // n_scenes) % len(sizes)]) if sizes else None
+
+
 def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = None):
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -364,8 +371,8 @@ def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = Non
     t = cfg["train"]
     mix = cfg["env"]["mix"]
     scen = [mix[c % len(mix)] for c in range(t["n_copies"])] if mix else [_stage_scenario(cfg, stage)] * t["n_copies"]
-    sizes = cfg["env"]["team_sizes"]
-    fns = [_EnvFactory(cfg, sc, sizes[c % len(sizes)] if sizes else None) for c, sc in enumerate(scen)]
+    sizes, m = cfg["env"]["team_sizes"], max(1, len(mix))
+    fns = [_EnvFactory(cfg, sc, team_size_of_copy(sizes, c, m)) for c, sc in enumerate(scen)]
     # the CTDE critic's global state is appended by TrainingEnv.step, which the batched worlds bypass, so a
     # ctde run steps its copies one by one
     if t["batched"] and cfg["ppo"]["policy"] != "ctde":

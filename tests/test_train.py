@@ -294,24 +294,33 @@ def test_init_from_a_ctde_run_brings_its_critic_and_all_its_statistics(tmp_path)
 
 
 def test_team_sizes_give_each_copy_its_own_team(tmp_path):
-    """env.team_sizes [1, 2, 4] over 3 copies with a 2-scene mix: copy c has team_sizes[c % 3] robots and
-    mix[c % 2] as its scene, so 1 + 2 + 4 = 7 slots; a short CTDE run trains on them."""
+    """env.team_sizes [1, 2, 4] over 3 copies with a 2-scene mix: scenes vary fastest, copy c runs mix[c % 2]
+    with team_sizes[c // 2]: (open_field, 1), (cluttered, 1), (open_field, 2): 1 + 1 + 2 = 4 slots; with 6
+    copies every pair once, 2 x (1 + 2 + 4) = 14 slots; a short CTDE run trains on them."""
     from agents.train import build_vec_env
 
     data = json.loads(json.dumps(SHORT))
     data["env"].update({"mix": ["open_field", "cluttered"], "team_sizes": [1, 2, 4]})
-    data["train"].update({"n_copies": 3, "total_timesteps": 7 * 64 * 2, "eval_every": 0, "batched": False})
-    cfg = T.resolve_config(data=data)
-    venv = build_vec_env(cfg)
+    data["train"].update({"n_copies": 3, "total_timesteps": 14 * 64 * 2, "eval_every": 0, "batched": False})
+    venv = build_vec_env(T.resolve_config(data=data))
     try:
-        assert venv.num_envs == 7
-        assert venv.get_attr("scenario") == ["open_field"] + ["cluttered"] * 2 + ["open_field"] * 4
-        assert [len(a) for a in venv.venv.copy_agents] == [1, 2, 4]
+        assert venv.num_envs == 4
+        assert venv.get_attr("scenario") == ["open_field", "cluttered", "open_field", "open_field"]
+        assert [len(a) for a in venv.venv.copy_agents] == [1, 1, 2]
+    finally:
+        venv.close()
+    data["train"]["n_copies"] = 6
+    venv = build_vec_env(T.resolve_config(data=data))
+    try:
+        assert venv.num_envs == 14 and [len(a) for a in venv.venv.copy_agents] == [1, 1, 2, 2, 4, 4]
+        first_slots = [int(i) for i in venv.venv.starts[:-1]]
+        pairs = {(sc, len(a)) for sc, a in zip(venv.get_attr("scenario", first_slots), venv.venv.copy_agents)}
+        assert pairs == {(sc, k) for sc in ("open_field", "cluttered") for k in (1, 2, 4)}
     finally:
         venv.close()
     cfg = T.resolve_config(data=data, sets=["ppo.policy=ctde", "train.batched=true"])  # ctde steps copies anyway
     summary = T.train(cfg, tmp_path / "run", progress=False)
-    assert summary["num_timesteps"] >= 7 * 64 * 2
+    assert summary["num_timesteps"] >= 14 * 64 * 2
     meta = PPOPolicy.load(tmp_path / "run" / "final.zip").meta
     assert meta["trained_on"]["team_sizes"] == [1, 2, 4]
 
