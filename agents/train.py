@@ -84,9 +84,11 @@ DEFAULTS: dict[str, Any] = {
     # Curriculum: list of stages {scenario, until_step (agent steps) and/or until_success (eval success rate)}.
     # The last stage runs to the end. Empty list: train on env.scenario throughout.
     "curriculum": [],
-    # Training-side reward shaping (potential-based, added to the env's reward during training only):
-    # path_progress x decrease of the load's arc length to go along the A* path.
-    "shaping": {"path_progress": 0.0},
+    # Training-side reward shaping (added to the env's reward during training only):
+    # path_progress x decrease of the load's arc length to go along the A* path (potential-based);
+    # own_contact: each robot pays this in every step in which its own body began a contact, on top of the
+    # team's reward.collision, which every robot pays for any contact (per-robot credit for contacts).
+    "shaping": {"path_progress": 0.0, "own_contact": 0.0},
     # Domain randomization: [low, high] uniform ranges, [] = off.
     "randomize": {"load_mass": [], "mu_tan": [], "cable_length": []},
     "ppo": {
@@ -277,6 +279,13 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(len(mix) <= t["n_copies"], f"env.mix has {len(mix)} scenarios but only train.n_copies = {t['n_copies']} env copies")
     from .ctde import MAX_ROBOTS
 
+    own = cfg["shaping"]["own_contact"]
+    need(isinstance(own, (int, float)) and not isinstance(own, bool) and own >= 0,
+         f"shaping.own_contact must be a number >= 0, got {own!r}")
+    need(not own or not (t["batched"] and p["policy"] != "ctde"),
+         "shaping.own_contact is a per-robot reward, which the batched worlds (one team reward per world) do not "
+         "give; set train.batched = false")
+
     sizes = cfg["env"]["team_sizes"]
     need(isinstance(sizes, list) and all(isinstance(k, int) and not isinstance(k, bool) and 1 <= k <= MAX_ROBOTS
                                          for k in sizes),
@@ -353,6 +362,7 @@ class _EnvFactory:
 
         return TrainingEnv(self.env_cfg, self.cfg["observation"], self.cfg["randomize"], scenario=self.scenario,
                            path_progress=self.cfg["shaping"]["path_progress"],
+                           own_contact=self.cfg["shaping"]["own_contact"],
                            global_state=self.cfg["ppo"]["policy"] == "ctde")
 
 

@@ -12,6 +12,9 @@
 * optionally adds a potential-based shaping reward ``path_progress`` x (decrease of the
   load's arc length to go along the A* path), so detours the path takes around obstacles
   are not penalized by the env's straight-line progress term;
+* optionally charges each robot ``own_contact`` in every step in which its own body
+  began a contact (the env's per-robot ``collision`` info), on top of the team's
+  contact penalty: credit for a contact goes to the robot that made it;
 * rebuilds the inner env only when the scenario or the physics changed, and
   resets it with a seed drawn from its own generator (seeded by ``reset(seed)``),
   so a run is reproducible from the VecEnv's seed.
@@ -94,8 +97,9 @@ class TrainingEnv(ParallelEnv):
 
     def __init__(self, env_cfg: Mapping[str, Any], obs_cfg: Mapping[str, Any],
                  randomize: Mapping[str, Any] | None = None, scenario: str | None = None,
-                 path_progress: float = 0.0, global_state: bool = False):
+                 path_progress: float = 0.0, global_state: bool = False, own_contact: float = 0.0):
         self.path_progress = float(path_progress)
+        self.own_contact = float(own_contact)
         self.global_state = bool(global_state)
         self._to_go: float | None = None
         self._path_id: int | None = None
@@ -191,6 +195,9 @@ class TrainingEnv(ParallelEnv):
             bonus = self.path_progress * (self._to_go - to_go) if pid == self._path_id else 0.0
             self._to_go, self._path_id = to_go, pid
             rew = {a: r + bonus for a, r in rew.items()}
+        if self.own_contact:
+            # the env's "collision" info: this robot's body began a contact in this step
+            rew = {a: r - (self.own_contact if infos.get(a, {}).get("collision") else 0.0) for a, r in rew.items()}
         return self._with_global(obs), rew, term, trunc, infos
 
     def close(self) -> None:

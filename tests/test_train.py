@@ -336,3 +336,32 @@ def test_team_sizes_bad_values_are_named(sizes, sets, match):
     data["env"]["team_sizes"] = sizes
     with pytest.raises(ConfigError, match=match):
         T.resolve_config(data=data, sets=sets)
+
+
+def test_own_contact_charges_only_the_robot_that_touched():
+    """Robots backing into the load: in each step, a robot whose own body began a contact (the env's
+    per-robot collision info) gets exactly own_contact less reward than without the shaping; the others
+    get the same reward."""
+    cfg = T.resolve_config()
+    plain = TrainingEnv(cfg["env"], cfg["observation"])
+    shaped = TrainingEnv(cfg["env"], cfg["observation"], own_contact=0.3)
+    plain.reset(seed=2)
+    shaped.reset(seed=2)
+    back = {a: np.array([-1.0, 0.0, 0.0], np.float32) for a in plain.agents}
+    touched = 0
+    for _ in range(60):
+        _, r0, *_ = plain.step(back)
+        _, r1, _, _, infos = shaped.step(back)
+        for a in plain.agents:
+            hit = bool(infos[a]["collision"])
+            touched += hit
+            assert r0[a] - r1[a] == pytest.approx(0.3 if hit else 0.0, abs=1e-12)
+    assert touched >= 1  # the test saw a contact
+
+
+def test_own_contact_is_refused_on_the_batched_worlds():
+    with pytest.raises(ConfigError, match="shaping.own_contact is a per-robot reward"):
+        T.resolve_config(data=SHORT, sets=["shaping.own_contact=0.2", "train.batched=true"])
+    with pytest.raises(ConfigError, match="shaping.own_contact must be a number >= 0"):
+        T.resolve_config(data=SHORT, sets=["shaping.own_contact=-1", "train.batched=false"])
+    assert T.resolve_config(data=SHORT, sets=["shaping.own_contact=0.2", "ppo.policy=ctde"])["shaping"]["own_contact"] == 0.2
