@@ -54,9 +54,11 @@ def evaluate_point(checkpoint: str, phase: str, label: str, env_steps: int, scen
     return out
 
 
-def ppo_points(run_dir: str | Path, n_robots: int, env_steps_offset: int) -> list[dict[str, Any]]:
-    """Points from a PPO run's ``eval.jsonl`` (agent steps / ``n_robots`` + offset = env steps)."""
-    p = Path(run_dir) / "eval.jsonl"
+def ppo_points(run: str | Path, n_robots: int, env_steps_offset: int) -> list[dict[str, Any]]:
+    """Points from a PPO run's ``eval.jsonl`` (the file, or the run directory holding it; agent steps /
+    ``n_robots`` + offset = env steps)."""
+    p = Path(run)
+    p = p / "eval.jsonl" if p.is_dir() else p
     pts = []
     for line in p.read_text().splitlines() if p.is_file() else []:
         rec = json.loads(line)
@@ -145,9 +147,11 @@ HELP = "draw a learning curve (success vs environment steps, phases marked) from
 def add_arguments(p: Any) -> None:
     p.add_argument("--point", action="append", default=[], metavar="PHASE:LABEL:ENV_STEPS:EVAL_JSON",
                    help="a checkpoint's 'cabletow eval --json' result (phase bc, dagger or ppo); repeatable")
-    p.add_argument("--ppo-eval", default=None, metavar="EVAL_JSONL",
-                   help="a 'cabletow train' run's eval.jsonl: one PPO point per evaluation")
-    p.add_argument("--ppo-offset", type=int, default=0, help="env steps before the PPO run (its BC data)")
+    p.add_argument("--ppo-eval", action="append", default=[], metavar="EVAL_JSONL",
+                   help="a 'cabletow train' run's eval.jsonl: one PPO point per evaluation; repeatable (successive "
+                        "runs, each started from the one before)")
+    p.add_argument("--ppo-offset", action="append", type=int, default=[],
+                   help="env steps before each --ppo-eval run (its BC data and the earlier runs), in the same order")
     p.add_argument("--n-robots", type=int, default=3, help="team size of the PPO run (agent steps / n = env steps)")
     p.add_argument("--expert", type=float, default=None, help="the expert's success rate, drawn as a line")
     p.add_argument("--title", default="")
@@ -166,17 +170,16 @@ def run(args: Any) -> int:
                   f"{', '.join(PHASE_COLOURS)}, got {item!r}", file=sys.stderr)
             return 2
         pts.append(point_from_eval(parts[3], parts[0], parts[1], int(parts[2])))
-    if args.ppo_eval:
-        p = Path(args.ppo_eval)
-        if not p.is_file():
-            print(f"error: --ppo-eval {p} does not exist", file=sys.stderr)
+    offsets = args.ppo_offset or [0] * len(args.ppo_eval)
+    if len(offsets) != len(args.ppo_eval):
+        print(f"error: {len(args.ppo_eval)} --ppo-eval files but {len(offsets)} --ppo-offset values; give one "
+              "offset per file (in the same order) or none", file=sys.stderr)
+        return 2
+    for path, offset in zip(args.ppo_eval, offsets):
+        if not Path(path).is_file():
+            print(f"error: --ppo-eval {path} does not exist", file=sys.stderr)
             return 2
-        rows = p.read_text().splitlines()
-        pts += [{"phase": "ppo", "label": f"ppo {json.loads(line)['step']}",
-                 "env_steps": int(args.ppo_offset + json.loads(line)["step"] // max(1, args.n_robots)),
-                 "checkpoint": "", "scenarios": {k: v for k, v in json.loads(line).items()
-                                                 if isinstance(v, Mapping) and "success_rate" in v},
-                 "episodes": []} for line in rows if line.strip()]
+        pts += ppo_points(path, args.n_robots, offset)
     if not pts:
         print("error: give at least one --point or --ppo-eval", file=sys.stderr)
         return 2

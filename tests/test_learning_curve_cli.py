@@ -41,3 +41,17 @@ def test_curve_from_points_and_a_ppo_run(tmp_path):
     assert [(p["phase"], p["env_steps"]) for p in pts] == [("bc", 100), ("ppo", 200)]  # 100 + 300 / 3
     assert out.stat().st_size > 0
     assert run(_args(["--point", "bc:BC:x:nope.json", "--out", str(out)])) == 2
+
+
+def test_curve_from_two_successive_ppo_runs(tmp_path, capsys):
+    """Run 2 started from run 1's checkpoint: its env steps count from run 1's end (given as its offset)."""
+    a, b = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
+    a.write_text(json.dumps({"step": 600, "open_field": {"success_rate": 0.5}}) + "\n")
+    b.write_text(json.dumps({"step": 300, "open_field": {"success_rate": 1.0}}) + "\n")
+    out = tmp_path / "curve.png"
+    assert run(_args(["--ppo-eval", str(a), "--ppo-offset", "100", "--ppo-eval", str(b), "--ppo-offset", "300",
+                      "--n-robots", "3", "--out", str(out), "--json", str(tmp_path / "c.json")])) == 0
+    pts = json.loads((tmp_path / "c.json").read_text())
+    assert [p["env_steps"] for p in pts] == [300, 400]  # 100 + 600 / 3 and 300 + 300 / 3
+    assert run(_args(["--ppo-eval", str(a), "--ppo-eval", str(b), "--ppo-offset", "1", "--out", str(out)])) == 2
+    assert "2 --ppo-eval files but 1 --ppo-offset values" in capsys.readouterr().err
