@@ -12,12 +12,19 @@ jobs:
   learned_ctde: >-
     eval --policy ppo:agents/checkpoints/generalist_ctde.zip --scenario open_field cluttered diagonal_gap narrow_gap random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned_ctde.json
+  learned_ctde_team_size: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde.zip --scenario open_field cluttered --n-robots 1 2 4 6
+    --episodes 20 --seed 0 --json docs/results/learned_ctde_team_size.json
+  learned_scaling: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde.zip --scenario scaling_gap
+    --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --json docs/results/learned_scaling.json
   clone_n3: >-
     eval --policy ppo:agents/checkpoints/clone_n3.zip --scenario open_field cluttered diagonal_gap narrow_gap random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/clone_n3.json
   curve: >-
     curve --point bc:BC:20730:docs/results/learned.json --ppo-eval docs/results/generalist_ctde_train_eval.jsonl
-    --ppo-offset 20730 --n-robots 3 --point ppo:PPO-753k:271610:docs/results/learned_ctde.json --expert 1.0
+    --ppo-offset 20730 --ppo-eval docs/results/generalist_ctde_stage2_train_eval.jsonl --ppo-offset 271610
+    --n-robots 3 --point ppo:PPO-978k:346610:docs/results/learned_ctde.json --expert 1.0
     --out docs/learning_curve.png
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
