@@ -47,6 +47,7 @@ class CentralizedConfig:
         simulated load, pulled by those forces interpolated in time, ended 4.4 cm off the plan's 0.85 m; with
         0.01, 1 mm (test_plan_replayed_on_the_simulated_load).
     w_slack: K on the collision slacks eps^2.  w_progress: stage goal tracking (0 = the paper's cost).
+    w_ready: weight of the readiness term of the cables that are slack now (see "Readiness"; 0 = off, the paper's cost).
     switch_penalty: metric penalty per cable whose mode differs from the previous best.
     friction: "coulomb" (exact stick/slip, time-stepping with a complementarity per interval; see "Friction") or
         "smooth" (the default: the sign functions smoothed with friction_eps_v / friction_eps_w; no stiction, a
@@ -71,8 +72,8 @@ class CentralizedConfig:
         (narrow_gap), -30 % (cluttered), -8 % (diagonal_gap), -19 % (n = 6), -8 % (n = 12); chosen metric (12) unchanged).
     warm_shift: "interpolate" (the previous solution at the elapsed time, between knots) or "knot" (shifted by the
         nearest whole number of knots: 3 knots = 0.9 s for the 1 s replan period, so the first knot lags 0.1 s).
-    taut_from_knot: a cable that is slack now but taut in the mode is held at l0 from this knot on (0 = from the
-        start, as (9e) reads; see "Tautening").
+    taut_from_knot: a cable that is slack now but taut in the mode is held at l0 from this knot on at the earliest (0 = from the
+        start, as (9e) reads), and later when its robot needs longer to take up the slack (see "Tautening").
     mu_init, bound_push: IPOPT's mu_init and warm_start_*_bound_push (the solver always uses warm_start_init_point).
     ipopt: extra IPOPT options {name: value} passed as they are (an unknown one makes every solve fail with status Invalid_Option).
     """
@@ -106,6 +107,7 @@ class CentralizedConfig:
     w_length: float = 1.0
     w_slack: float = 1e4
     w_progress: float = 0.0
+    w_ready: float = 5.0
     switch_penalty: float = 0.5
     friction: str = "smooth"
     friction_comp: float = 1e-4

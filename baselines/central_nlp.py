@@ -152,8 +152,28 @@ Runs of ``bench planner --n 3`` one after another: always warm 0.30-0.50 s (eps_
 is slack now, the soft initial condition then "moves" the robot out to ``l0`` at knot 0 for a price
 (``w_init_pos`` x the gap^2) instead of planning the move: a slack robot 0.2 m short made the all-taut mode
 cost 40 more than the others, so the team kept towing the heavy load with two robots at 0.13 m/s
-(narrow_gap seed 4).  Such a cable is held at ``l0`` from knot ``taut_from_knot`` (2, i.e. 0.6 s) on and
-carries no tension before it.
+(narrow_gap seed 4).  Such a cable is held at ``l0`` from knot ``taut_knot(l0 - l_i)`` on and carries no
+tension before it: no earlier than ``taut_from_knot`` (2, i.e. 0.6 s), and no earlier than its robot can take up
+the slack, accelerating out and braking again at ``a = f_stall / m_r = 1.17 m/s^2``, i.e. ``2 sqrt((l0 - l_i) / a)``
+(0.3 m of slack: 1.0 s, knot 4).  A fixed 0.6 s covers only 0.105 m of slack; with more, the plan could only meet
+it by "moving" the robot at knot 0.
+
+*Readiness* (not in the paper): the cost of (10) looks at the load only, so a slack robot has no reason to be
+anywhere in particular.  Through and after the narrow gap the slack robot trails behind the load (narrow_gap
+seed 0 without this term: cable 0.60-0.70 m long, pointing 65-100 deg back from its face, for 34 s); from there it
+could only pull the load backwards, and a plan that swings it round to pull sees no gain within one horizon
+(the swing takes most of the 3.3 s), so every replan kept it trailing while two robots towed the heavy load at
+their 0.15 m/s (three would tow it at 0.5 m/s).  For each cable that is slack NOW
+(in every mode alike, so the modes' warm starts stay consistent with what the team executes), the last knot
+costs ``w_i (1 - e_i . u_i + 1 - l_i / l0)``: ``e_i`` the cable's direction, ``u_i`` its ready direction, half-way
+between the goal direction ``g^`` and the attachment's outward normal ``n_i`` (45 deg off the motion for a side
+robot: a direction the robot can reach round the outside of the load, and at straight back the term still has
+a gradient, which ``1 - e_i . g^`` would not), and ``l_i / l0`` its length (a ready robot can pull without
+tautening first).  ``w_i = w_ready a_i``, with ``a_i`` the best alignment with ``g^`` that the cable's half-plane
+allows (1 for the front half, 0 for a cable that can only point away).  ``w_ready = 5`` pays for the swing: from
+straight back to the ready direction the term gains 5 (1 + cos 45 deg) = 8.5, and the swing (about 2.4 m round
+the load in one horizon, 0.7 m/s over 11 knots) costs ``w_vel`` 0.5 x 0.7^2 x 11 = 2.7 in velocity cost.  Taut
+cables get no term: their direction is set by the pull.  The metric (12) does not include it.
 
 *Selection* (12): metric ``||x_1 - x_init||^2_Qinit + ||x_N - x_goal||^2_Qgoal``
 ``+ K sum eps^2 + switch_penalty * (# cables whose mode differs from the previous best)``;
@@ -274,7 +294,8 @@ class CentralNLP:
 
     Layout: ``w`` is N knot blocks, each ``[state (6+4n), u (2n), T (n), duals]``;
     ``g`` is, per knot, the path rows, then (k < N-1) the trapezoidal rows.
-    ``p = [x_init (6+4n), goal (3), w_goal_theta, A (M*E*2), b (M*E), s]``.
+    ``p = [x_init (6+4n), goal (3), w_goal_theta, A (M*E*2), b (M*E), readiness weights (n), ready directions
+    (2n), s, d_team]``.
     """
 
     def __init__(self, params: PhysicalParams, cfg: CentralizedConfig, complementarity: bool = False):
@@ -301,7 +322,7 @@ class CentralNLP:
         Fc, Tc = lp.mu_tan * lp.mass * g0, lp.mu_tor * lp.mass * g0  # Coulomb force (N) and torque (N m) limits
 
         w = ca.SX.sym("w", self.nw)
-        npar = self.nx + 3 + 1 + M * E * 3 + 1 + 1
+        npar = self.nx + 3 + 1 + M * E * 3 + 3 * n + 1 + 1
         p = ca.SX.sym("p", npar)
         self.npar = npar
         x_init = p[: self.nx]
@@ -311,8 +332,11 @@ class CentralNLP:
         A_all = ca.reshape(p[off: off + M * E * 2], M * E, 2)
         off += M * E * 2
         b_all = p[off: off + M * E]
-        s_comp = p[off + M * E]
-        d_team = p[off + M * E + 1]  # the team clearance of this solve (see "Two clearances")
+        off += M * E
+        w_ready = p[off: off + n]  # per-robot weights of the readiness term (see "Readiness")
+        u_ready = ca.reshape(p[off + n: off + 3 * n], 2, n)  # per-robot ready directions (unit vectors, world)
+        s_comp = p[off + 3 * n]
+        d_team = p[off + 3 * n + 1]  # the team clearance of this solve (see "Two clearances")
 
         def blk(k):
             return w[k * self.nk: (k + 1) * self.nk]
@@ -359,6 +383,16 @@ class CentralNLP:
                 alpha = (tau - lp.mu_tor * lp.mass * g0 * ca.tanh(om / cfg.friction_eps_w)) / lp.moment
             # order must match the state: [x, y, th, vx, vy, om, (px, py, vx, vy)_i]
             return ca.vertcat(v_l, om, a_l, alpha, *[ca.vertcat(rvel[i], racc[i]) for i in range(n)])
+
+        def ready_deficit(x):
+            # sum_i w_i (1 - e_i . u_i + 1 - l_i / l0) at this knot (see "Readiness"): e_i is cable i's direction,
+            # l_i its length, u_i its ready direction
+            _, _, _, _, delta, l2 = kin(x)
+            out = 0
+            for i in range(n):
+                li = ca.sqrt(l2[i])
+                out += w_ready[i] * (2.0 - ca.dot(delta[i], u_ready[:, i]) / li - li / l0)
+            return out
 
         g_rows, lbg, ubg = [], [], []
         self.len_rows = np.zeros((N, n), dtype=int)  # g index of the l_i^2 rows (mode bounds)
@@ -448,6 +482,7 @@ class CentralNLP:
                 J += ca.sumsqr(np.sqrt(Winit) * (x - x_init))
             if k == N - 1:
                 J += cfg.w_goal_pos * ca.sumsqr(x[0:2] - goal[0:2]) + w_th * (x[2] - goal[2]) ** 2
+                J += ready_deficit(x)
             if k >= 1:
                 zp, xp, _, _ = unpack(k - 1)
                 res = x - xp - cfg.dt / 2 * (fk[k - 1] + fk[k])
@@ -541,12 +576,26 @@ class CentralNLP:
         return W.ravel()
 
     # --- bounds -------------------------------------------------------------------------------
+    def taut_knot(self, slack: bool | float) -> int:
+        """The first knot at which a cable may be taut (see "Tautening"): 0 for a cable taut now (``slack``
+        False or 0), else ``taut_from_knot``, and for ``slack`` metres of slack no earlier than its robot can
+        take them up: 2 sqrt(slack / a) with a = f_stall / m_r (accelerate out, then brake to the load's speed)."""
+        if not slack:
+            return 0
+        k0 = self.cfg.taut_from_knot
+        if isinstance(slack, (bool, np.bool_)):
+            return k0
+        rp = self.params.robot
+        t = 2.0 * math.sqrt(float(slack) / (rp.f_stall / rp.mass))
+        return int(min(self.N - 1, max(k0, math.ceil(t / self.cfg.dt - 1e-9))))
+
     def bounds(self, mode: Sequence[int] | None, world_bounds: Sequence[float] | None,
                slack_now: Sequence[bool] | None = None):
         """(lbx, ubx, lbg, ubg) for a mode (None = complementarity: every cable free).
 
-        ``slack_now[i]``: cable i is slack at the start.  A taut cable of the mode is then held at ``l0``
-        only from knot ``taut_from_knot`` on, and carries no tension before it (see "Tautening").
+        ``slack_now[i]``: cable i is slack at the start (True, or its slack ``l0 - l_i`` in metres).  A taut
+        cable of the mode is then held at ``l0`` only from knot ``taut_knot(slack_now[i])`` on, and carries no
+        tension before it (see "Tautening").
         """
         n, cp = self.n, self.params.cable
         lbx, ubx = self.lbx0.copy(), self.ubx0.copy()
@@ -565,7 +614,7 @@ class CentralNLP:
         if mode is not None:
             for i, taut in enumerate(mode):
                 if taut:
-                    k0 = self.cfg.taut_from_knot if slack_now is not None and slack_now[i] else 0
+                    k0 = self.taut_knot(slack_now[i]) if slack_now is not None else 0
                     lbg[self.len_rows[k0:, i]] = cp.length**2
                     ubx[:k0, self.T_cols[i]] = 0.0
                 else:
@@ -588,8 +637,19 @@ class CentralNLP:
     # --- parameters ---------------------------------------------------------------------------
     def params_vector(self, x_init: np.ndarray, goal: np.ndarray, w_theta: float,
                       A: np.ndarray, b: np.ndarray, s: float = 1.0, d_team: float | None = None) -> np.ndarray:
+        """The parameters of one solve; the readiness weights are 0 (set them with ``with_ready``)."""
         d = self.cfg.d_team if d_team is None else float(d_team)
-        return np.concatenate([x_init, goal, [w_theta], A.reshape(-1, order="F"), b.ravel(), [s, d]])
+        ready = np.zeros(3 * self.n)
+        ready[self.n::2] = 1.0  # unit directions (+x) for the unused weights
+        return np.concatenate([x_init, goal, [w_theta], A.reshape(-1, order="F"), b.ravel(), ready, [s, d]])
+
+    def with_ready(self, p: np.ndarray, weights: Sequence[float], directions: np.ndarray) -> np.ndarray:
+        """``p`` with the readiness weights (n) and ready directions ((n, 2) unit vectors) set."""
+        out = np.array(p, float, copy=True)
+        n = self.n
+        out[-2 - 3 * n: -2 - 2 * n] = np.asarray(weights, float).ravel()
+        out[-2 - 2 * n: -2] = np.asarray(directions, float).reshape(n, 2).ravel()
+        return out
 
     # --- shifting for warm starts ---------------------------------------------------------------
     def shift_primal(self, w: np.ndarray, k: float, extrapolate: bool = True) -> np.ndarray:

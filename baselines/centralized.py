@@ -321,7 +321,9 @@ class CentralizedPlanner:
             held = normal and self._relax_left > 0  # the last replans needed the minimum clearance
             if held:
                 self._relax_left -= 1  # solve_mode calls (fixed modes) neither use nor spend the hold
-            p = nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team_min if held else cfg.d_team)
+            ready = self.ready_weights(snap, goal)
+            p = nlp.with_ready(nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team_min if held else cfg.d_team),
+                               *ready)
             records = self._records(snap, self._solve_modes(snap, goal, mode_list, p, A, b), prev_mode)
             best = modes_mod.select_best(records)
             n_solves = len(records)
@@ -329,7 +331,7 @@ class CentralizedPlanner:
                 self.n_relaxed += 1
             elif cfg.d_team_min < cfg.d_team and not self._progressed(best, x_init, goal):
                 # the preferred clearance blocks the way: all modes again with the minimum one (warm from round 1)
-                p = nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team_min)
+                p = nlp.with_ready(nlp.params_vector(x_init, goal, w_th, A, b, d_team=cfg.d_team_min), *ready)
                 records2 = self._records(snap, self._solve_modes(snap, goal, mode_list, p, A, b), prev_mode)
                 best2 = modes_mod.select_best(records2)
                 n_solves += len(records2)
@@ -437,8 +439,35 @@ class CentralizedPlanner:
         W = np.asarray(w, float).reshape(nlp.N, nlp.nk)
         return float(W[:, nlp.fric0 + 2].max()) < 0.01  # m/s; the relaxation itself creeps up to s r / (1 - r^2)
 
+    def ready_weights(self, snap: Snapshot, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Weights (n) and ready directions ((n, 2), world) of the readiness term (see "Readiness" in
+        baselines.central_nlp), the same for every mode.  A robot whose cable is taut now gets weight 0, a slack one
+        ``w_ready a_i``, where ``a_i`` is the best alignment with the goal direction g^ that cable i's half-plane
+        allows (theta_i in [-90, 90] deg around the attachment's outward normal n_i): 1 when n_i . g^ >= 0, else
+        sqrt(1 - (n_i . g^)^2), 0 for a cable that can only point away.  Its ready direction bisects g^ and n_i."""
+        n = self.n
+        w, u = np.zeros(n), np.tile([1.0, 0.0], (n, 1))
+        d = np.asarray(goal, float)[:2] - np.array([snap.load.x, snap.load.y])
+        dist = float(np.hypot(*d))
+        if not self.cfg.w_ready > 0 or dist < 1e-6:
+            return w, u
+        gh = d / dist
+        for i in range(n):
+            if snap.cables[i].taut:
+                continue
+            ang = snap.load.theta + self.nlp.alpha[i]
+            ni = np.array([math.cos(ang), math.sin(ang)])
+            c = float(ni @ gh)
+            w[i] = self.cfg.w_ready * (1.0 if c >= 0 else math.sqrt(max(0.0, 1.0 - c * c)))
+            h = gh + ni
+            if float(np.hypot(*h)) > 1e-6:
+                u[i] = h / np.hypot(*h)
+        return w, u
+
     def _task(self, snap, goal, mode, p, A, b) -> SolveTask:
-        lbx, ubx, lbg, ubg = self.nlp.bounds(mode, snap.bounds, [not c.taut for c in snap.cables])
+        l0 = self.params.cable.length
+        lbx, ubx, lbg, ubg = self.nlp.bounds(mode, snap.bounds, [max(l0 - c.length, 1e-3) if not c.taut else 0.0
+                                                                for c in snap.cables])
         lbx, ubx = lbx.reshape(self.nlp.N, -1), ubx.reshape(self.nlp.N, -1)
         if self.nlp.coulomb:
             # the load starts with its measured velocity (a hard condition, not the soft Q_init): with the soft
