@@ -1,4 +1,5 @@
-"""Re-engaging a slack robot (docs/expert.md, "Readiness"): hand numbers from the robots' force model.
+"""Re-engaging a slack robot (docs/expert.md, "Re-engaging a slack robot"; baselines.central_nlp, "Tautening" and
+"Readiness"): hand numbers from the robots' force model.
 
 The heavy load (5 kg, mu_tan 0.5) needs F_c = 0.5 * 5 * 9.81 = 24.525 N to slide.  A robot pulls at most
 f_stall (1 - v / v_free) = 14 (1 - v / 1.2) N at speed v, so k robots pulling in line tow it at the steady speed
