@@ -28,7 +28,7 @@ jobs:
     --out docs/learning_curve.png
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
-    --episodes 3 --seed 0 --json docs/results/expert.json
+    --episodes 3 --seed 0 --backend ray --task-cpus expert=1 --json docs/results/expert.json
   baselines: >-
     eval --policy random scripted --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
     --episodes 20 --seed 0 --json docs/results/baselines.json
