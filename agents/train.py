@@ -282,7 +282,7 @@ def _validate(cfg: dict[str, Any]) -> None:
     own = cfg["shaping"]["own_contact"]
     need(isinstance(own, (int, float)) and not isinstance(own, bool) and own >= 0,
          f"shaping.own_contact must be a number >= 0, got {own!r}")
-    need(not own or not (t["batched"] and p["policy"] != "ctde"),
+    need(not own or not steps_batched(cfg),
          "shaping.own_contact is a per-robot reward, which the batched worlds (one team reward per world) do not "
          "give; set train.batched = false")
 
@@ -292,7 +292,7 @@ def _validate(cfg: dict[str, Any]) -> None:
          f"env.team_sizes must be a list of team sizes from 1 to {MAX_ROBOTS}, got {sizes!r}")
     need(len(sizes) <= t["n_copies"],
          f"env.team_sizes has {len(sizes)} sizes but only train.n_copies = {t['n_copies']} env copies")
-    need(len(set(sizes)) <= 1 or not (t["batched"] and p["policy"] != "ctde"),
+    need(len(set(sizes)) <= 1 or not steps_batched(cfg),
          f"env.team_sizes {sizes} needs env copies stepped one by one (the batched worlds share one team size); "
          "set train.batched = false")
     for k, st in enumerate(stages):
@@ -373,6 +373,13 @@ def team_size_of_copy(sizes: Sequence[int], c: int, n_scenes: int = 1) -> int | 
     return int(sizes[(c // n_scenes) % len(sizes)]) if sizes else None
 
 
+def steps_batched(cfg: Mapping[str, Any]) -> bool:
+    """Whether a run steps its env copies as one batch of worlds (``train.batched``).  A CTDE run steps
+    them one by one: the critic's global state is appended by ``TrainingEnv.step``, which the batched
+    worlds bypass."""
+    return bool(cfg["train"]["batched"]) and cfg["ppo"]["policy"] != "ctde"
+
+
 def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = None):
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -383,9 +390,7 @@ def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = Non
     scen = [mix[c % len(mix)] for c in range(t["n_copies"])] if mix else [_stage_scenario(cfg, stage)] * t["n_copies"]
     sizes, m = cfg["env"]["team_sizes"], max(1, len(mix))
     fns = [_EnvFactory(cfg, sc, team_size_of_copy(sizes, c, m)) for c, sc in enumerate(scen)]
-    # the CTDE critic's global state is appended by TrainingEnv.step, which the batched worlds bypass, so a
-    # ctde run steps its copies one by one
-    if t["batched"] and cfg["ppo"]["policy"] != "ctde":
+    if steps_batched(cfg):
         from .batched_training import BatchedTrainingEnv
         from .vec_env import BatchedVecEnv
 
