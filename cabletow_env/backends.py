@@ -11,8 +11,9 @@ episodes, or in a Ray worker (``tests/test_backends.py`` compares them).
     (policy, scenario, team size) group, as ``cabletow eval`` always did.
 ``ray``
     :func:`run_ray` submits one Ray task per episode to a cluster (``address="auto"`` joins a
-    running one, ``HOST:PORT`` a remote one; None starts a local Ray with this machine's CPUs
-    and stops it afterwards).  A progress bar advances as tasks finish, in any order; results
+    running one, ``HOST:PORT`` a remote one; None joins ``RAY_ADDRESS`` when that is set, as Ray's
+    own tools do, and otherwise starts a local Ray of its own with this machine's CPUs and stops it
+    afterwards: never a cluster that another process left running, see :func:`connect`).  A progress bar advances as tasks finish, in any order; results
     come back in task order.  A task that raises, or whose worker process dies, is retried once
     (Ray's ``max_retries=1, retry_exceptions=True``); if it fails again it becomes a failed
     episode (``success: False``, ``end_reason: "error: <reason>"``) and the sweep goes on.
@@ -38,12 +39,14 @@ RAY_INSTALL_HINT = "install Ray with: pip install 'cabletow[ray]' (or pip instal
 
 
 class SweepInterrupted(KeyboardInterrupt):
-    """Ctrl-C (or SIGINT) during a sweep: the pending tasks were cancelled; ``rows`` holds the
-    episodes that had finished, in task order."""
+    """Ctrl-C (SIGINT), or SIGTERM while Ray is connected (Ray turns it into ``SystemExit``), during a
+    sweep: the pending tasks were cancelled; ``rows`` holds the episodes that had finished, in task
+    order, and ``indices`` their positions in the task list."""
 
-    def __init__(self, rows: list[dict[str, Any]]):
+    def __init__(self, rows: list[dict[str, Any]], indices: Sequence[int] | None = None):
         super().__init__(f"interrupted after {len(rows)} finished episodes")
         self.rows = rows
+        self.indices = list(range(len(rows)) if indices is None else indices)
 
 
 class BackendUnavailable(ValueError):
@@ -164,7 +167,11 @@ def _parse_address(address: str) -> tuple[str, int]:
 def connect(address: str | None = None, timeout_s: float = 3.0) -> bool:
     """Join or start Ray; True when this call started a local Ray (the caller then shuts it down).
 
-    ``None`` starts a local Ray with this machine's CPUs; ``"auto"`` joins the cluster ``ray start``
+    ``None`` joins ``RAY_ADDRESS`` if it is set and otherwise starts a local Ray of its own with this
+    machine's CPUs.  Plain ``ray.init()`` would instead join whatever cluster another process last
+    started on this machine (``/tmp/ray/ray_current_cluster``): a sweep did that beside a test
+    session, its episodes ran on the tests' short-lived cluster and failed within a second when that
+    cluster stopped.  Hence ``ray.init(address="local")``.  ``"auto"`` joins the cluster ``ray start``
     left on this machine; ``HOST:PORT`` is checked with a TCP connection first (``timeout_s``), so an
     unreachable address is an error within seconds instead of Ray's minute-long retries.
     """
@@ -178,8 +185,10 @@ def connect(address: str | None = None, timeout_s: float = 3.0) -> bool:
         # time for 0.85 s of CPU in a worker, 0.8 s at niceness 0).  A sweep is the job the user asked
         # for, so its workers run at the command's priority.  RAY_worker_niceness set by the user wins.
         os.environ.setdefault("RAY_worker_niceness", "0")
-        ray.init(**opts)
-        return True
+        address = os.environ.get("RAY_ADDRESS", "")
+        if address in ("", "local"):
+            ray.init(address="local", **opts)
+            return True
     if address != "auto":
         import socket
 
@@ -220,8 +229,9 @@ def run_ray(tasks: Sequence[EpisodeTask], address: str | None = None, progress: 
                     got = [r for r in rows if r is not None]
                     bar.set_postfix(success=f"{sum(bool(r['success']) for r in got) / len(got):.2f}",
                                     failed=sum(bool(r.get("failed")) for r in got))
-        except KeyboardInterrupt:
-            raise SweepInterrupted([r for r in rows if r is not None]) from None
+        except (KeyboardInterrupt, SystemExit):
+            raise SweepInterrupted([r for r in rows if r is not None],
+                                   [i for i, r in enumerate(rows) if r is not None]) from None
         finally:
             results.close()  # cancels whatever is still pending
         return [r for r in rows if r is not None]

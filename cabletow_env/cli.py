@@ -159,7 +159,7 @@ def _task_cpus(items, policies) -> dict[str, int]:
 
 
 def cmd_eval(args) -> int:
-    from .evaluation import evaluate, markdown_table, summarize
+    from .evaluation import markdown_table
 
     _check_outputs(args)
 
@@ -173,28 +173,25 @@ def cmd_eval(args) -> int:
     if unknown:
         raise ValueError(f"--episodes-for names {', '.join(sorted(unknown))}, which is not among --policy")
     cpus = _task_cpus(args.task_cpus, args.policy)
-    out = {"runs": []}
-    summaries = []
     from .backends import SweepInterrupted
+    from .evaluation import EvalGroup, evaluate_sweep
 
+    # one sweep: on Ray every episode of every (policy, scenario, team size) is in flight together
+    groups = [EvalGroup(pol, sc, per.get(pol, args.episodes), args.seed, n, args.load, cpus.get(pol.split(":")[0]))
+              for pol in args.policy for sc in args.scenario for n in args.n_robots or [None]]
+    out: dict = {}
     try:
-        for pol in args.policy:
-            for sc in args.scenario:
-                for n in args.n_robots or [None]:
-                    r = evaluate(pol, sc, per.get(pol, args.episodes), seed=args.seed, n_robots=n, load=args.load,
-                                 backend=args.backend, address=args.address, cpus=cpus.get(pol.split(":")[0]))
-                    out["runs"].append(r)
-                    summaries.append(r["summary"])
+        out["runs"] = evaluate_sweep(groups, backend=args.backend, address=args.address)
     except SweepInterrupted as stop:  # keep what finished
-        if stop.rows:
-            out["runs"].append({"episodes": stop.rows, "summary": summarize(stop.rows), "interrupted": True})
-        out["summary"] = summaries + ([out["runs"][-1]["summary"]] if stop.rows else [])
+        out["runs"] = [dict(r, interrupted=True) for r in stop.runs]
+        out["summary"] = [r["summary"] for r in out["runs"]]
         out["interrupted"] = True
         _write_json(args.json, out)
         done = sum(len(r["episodes"]) for r in out["runs"])
         print(f"interrupted: {done} finished episodes" + (f" kept in {args.json}" if args.json else ""),
               file=sys.stderr)
         return 130
+    summaries = [r["summary"] for r in out["runs"]]
     _distinct_labels(args.policy, out["runs"])
     out["summary"] = summaries
     table = markdown_table(summaries)
@@ -296,7 +293,8 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     e.add_argument("--backend", default="local", choices=["local", "ray"],
                    help="run episodes here one by one (local) or as one Ray task each (ray)")
     e.add_argument("--address", default=None,
-                   help="with --backend ray: 'auto' (a running cluster) or HOST:PORT; default: start a local Ray")
+                   help="with --backend ray: 'auto' (a running cluster) or HOST:PORT; default: RAY_ADDRESS if set, "
+                        "else a Ray of this command's own")
     e.add_argument("--task-cpus", action="append", metavar="POLICY=CPUS",
                    help="CPUs per episode for one policy (e.g. expert=2: the expert's mode pool); repeatable")
     e.set_defaults(func=cmd_eval)

@@ -18,7 +18,7 @@ import numpy as np
 
 from .policy import Policy, make_policy
 
-__all__ = ["EpisodeResult", "run_episode", "evaluate", "summarize", "markdown_table", "make_env", "bootstrap_ci",
+__all__ = ["EpisodeResult", "run_episode", "EvalGroup", "evaluate", "evaluate_sweep", "summarize", "markdown_table", "make_env", "bootstrap_ci",
            "is_compute_time", "without_compute_times"]
 
 
@@ -115,6 +115,68 @@ def without_compute_times(metrics: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in metrics.items() if not is_compute_time(k)}
 
 
+@dataclass(frozen=True)
+class EvalGroup:
+    """One row of an evaluation table: ``episodes`` seeded episodes (seeds ``seed``, ``seed + 1``, ...)
+    of the policy spec ``policy`` on ``scenario``; ``cpus``: CPUs per episode (the policy's budget)."""
+
+    policy: str
+    scenario: str
+    episodes: int
+    seed: int = 0
+    n_robots: int | None = None
+    load: str | None = None
+    cpus: int | None = None
+    env_kwargs: dict = field(default_factory=dict)
+    policy_kwargs: dict = field(default_factory=dict)
+
+    def tasks(self) -> list:
+        from .backends import EpisodeTask
+
+        if not isinstance(self.episodes, int) or self.episodes < 1:
+            raise ValueError(f"episodes must be a positive integer, got {self.episodes!r}")
+        if self.cpus is not None and (not isinstance(self.cpus, int) or self.cpus < 1):
+            raise ValueError(f"cpus must be a positive integer or None, got {self.cpus!r}")
+        return [EpisodeTask(self.policy, self.scenario, self.seed + k, self.n_robots, self.load,
+                            dict(self.policy_kwargs), dict(self.env_kwargs), self.cpus) for k in range(self.episodes)]
+
+
+def evaluate_sweep(groups: Sequence[EvalGroup], backend: str = "local", address: str | None = None,
+                   progress: bool = True) -> list[dict[str, Any]]:
+    """Every group's episodes as one list of tasks on one backend: ``[{"episodes", "summary"}]`` per group.
+
+    On Ray the sweep connects once and all its episodes are in flight together, so workers do not
+    wait for the slowest episode of one scene before the next scene starts.  Interrupted
+    (:class:`~cabletow_env.backends.SweepInterrupted`), the exception's ``runs`` holds the groups'
+    finished episodes (groups with none are left out) in the same form.
+    """
+    from .backends import SweepInterrupted, run_tasks
+
+    groups = list(groups)
+    if not groups:
+        raise ValueError("no evaluation groups given")
+    tasks, owner = [], []
+    for g_i, g in enumerate(groups):
+        t = g.tasks()
+        tasks += t
+        owner += [g_i] * len(t)
+    desc = (f"{groups[0].policy} on {groups[0].scenario}" if len(groups) == 1
+            else f"{len(groups)} groups, {len(tasks)} episodes")
+
+    def split(rows, indices):
+        per: dict[int, list] = {}
+        for i, r in zip(indices, rows):
+            per.setdefault(owner[i], []).append(r)
+        return [{"episodes": per[g], "summary": summarize(per[g])} for g in sorted(per)]
+
+    try:
+        rows = run_tasks(tasks, backend, address, progress, desc=desc)
+    except SweepInterrupted as stop:
+        stop.runs = split(stop.rows, stop.indices)
+        raise
+    return split(rows, range(len(rows)))
+
+
 def evaluate(policy: str | Policy, scenario: str, episodes: int, seed: int = 0, n_robots: int | None = None,
              load: str | None = None, progress: bool = True, env_kwargs: dict | None = None,
              policy_kwargs: dict | None = None, backend: str = "local", address: str | None = None,
@@ -124,9 +186,10 @@ def evaluate(policy: str | Policy, scenario: str, episodes: int, seed: int = 0, 
 
     ``backend``: ``local`` (this process) or ``ray`` (one Ray task per episode at ``address``; see
     :mod:`cabletow_env.backends`); ``cpus``: CPUs per episode (the policy's budget).  A policy given
-    as an object runs locally only: Ray tasks build theirs from the spec string.
+    as an object runs locally only: Ray tasks build theirs from the spec string.  Several groups in
+    one sweep: :func:`evaluate_sweep`.
     """
-    from .backends import BACKENDS, EpisodeTask, run_tasks
+    from .backends import BACKENDS
 
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
@@ -135,10 +198,9 @@ def evaluate(policy: str | Policy, scenario: str, episodes: int, seed: int = 0, 
     if cpus is not None and (not isinstance(cpus, int) or cpus < 1):
         raise ValueError(f"cpus must be a positive integer or None, got {cpus!r}")
     if isinstance(policy, str):
-        tasks = [EpisodeTask(policy, scenario, seed + k, n_robots, load, dict(policy_kwargs or {}),
-                             dict(env_kwargs or {}), cpus) for k in range(episodes)]
-        rows = run_tasks(tasks, backend, address, progress, desc=f"{policy} on {scenario}")
-        return {"episodes": rows, "summary": summarize(rows)}
+        group = EvalGroup(policy, scenario, episodes, seed, n_robots, load, cpus, dict(env_kwargs or {}),
+                          dict(policy_kwargs or {}))
+        return evaluate_sweep([group], backend, address, progress)[0]
     if backend != "local":
         raise ValueError(f"backend {backend!r} needs the policy as a spec string (e.g. 'expert', 'ppo:PATH'), "
                          f"got a {type(policy).__name__} object")

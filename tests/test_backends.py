@@ -86,6 +86,56 @@ def test_ctrl_c_keeps_the_finished_episodes_in_the_json(tmp_path, monkeypatch):
     assert [e["seed"] for e in data["runs"][0]["episodes"]] == [3, 4]
 
 
+def test_ctrl_c_in_a_sweep_of_two_scenes_keeps_each_scenes_finished_episodes(tmp_path, monkeypatch):
+    """Two scenes of two episodes, Ctrl-C in the fourth: open_field keeps seeds 7, 8, cluttered seed 7."""
+    import json
+
+    from cabletow_env import cli
+    from cabletow_env import evaluation as ev
+
+    real, calls = ev.run_episode, {"n": 0}
+
+    def interrupted(env, policy, seed, **kw):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt
+        return real(env, policy, seed, **kw)
+
+    monkeypatch.setattr(ev, "run_episode", interrupted)
+    out = tmp_path / "eval.json"
+    code = cli.main(["eval", "--policy", "scripted", "--scenario", "open_field", "cluttered", "--episodes", "2",
+                     "--seed", "7", "--json", str(out)])
+    assert code == 130
+    data = json.loads(out.read_text())
+    assert [(r["summary"]["scenario"], [e["seed"] for e in r["episodes"]]) for r in data["runs"]] == [
+        ("open_field", [7, 8]), ("cluttered", [7])]
+    assert all(r["interrupted"] for r in data["runs"])
+
+
+def test_a_sweep_is_one_list_of_tasks_split_back_into_its_groups(monkeypatch):
+    """evaluate_sweep hands the backend all 2 + 3 episodes at once (one Ray session, all in flight)
+    and gives each group its own episodes back, in order."""
+    from cabletow_env import backends
+    from cabletow_env.evaluation import EvalGroup, evaluate_sweep
+
+    seen = []
+    real = backends.run_tasks
+
+    def once(tasks, *a, **kw):
+        seen.append([(t.scenario, t.seed, t.n_robots) for t in tasks])
+        return real(tasks, *a, **kw)
+
+    monkeypatch.setattr(backends, "run_tasks", once)
+    runs = evaluate_sweep([EvalGroup("scripted", "open_field", 2, seed=5, n_robots=2),
+                           EvalGroup("scripted", "open_field", 3, seed=10, n_robots=3)], progress=False)
+    assert seen == [[("open_field", 5, 2), ("open_field", 6, 2), ("open_field", 10, 3), ("open_field", 11, 3),
+                     ("open_field", 12, 3)]]
+    assert [[e["seed"] for e in r["episodes"]] for r in runs] == [[5, 6], [10, 11, 12]]
+    assert [(r["summary"]["n_robots"], r["summary"]["episodes"]) for r in runs] == [(2, 2), (3, 3)]
+    with pytest.raises(ValueError, match="episodes must be a positive integer, got 0"):
+        evaluate_sweep([EvalGroup("scripted", "open_field", 0)])
+
+
 def test_a_failed_episode_counts_as_a_failure_with_its_reason():
     t = _tasks()[0]
     row = failed_episode(t, "WorkerCrashedError: the worker died")
@@ -187,3 +237,18 @@ def test_ray_collection_writes_the_local_episodes(ray_local, tmp_path):
             np.testing.assert_array_equal(ea[k]["observations"], eb[k]["observations"])
     again = collect("scripted", ["open_field"], tmp_path / "ray.h5", 3, seed=4, backend="ray", **kw)
     assert again["recorded"] == 0 and again["skipped"] == 3  # resume: nothing duplicated
+
+
+def test_sigterm_under_ray_keeps_the_finished_episodes(ray_local, monkeypatch):
+    """Ray turns SIGTERM into SystemExit in the driver: the sweep ends as an interruption that
+    holds the finished episodes (here task 2 of 3 finished first), not as a silent exit."""
+    from cabletow_env import backends
+
+    def two_then_term(fn, items, cpus, retries=1, poll_s=1.0):
+        yield 2, {"seed": items[2].seed, "success": True}, None
+        raise SystemExit(15)
+
+    monkeypatch.setattr(backends, "ray_as_completed", two_then_term)
+    with pytest.raises(backends.SweepInterrupted) as info:
+        backends.run_ray(_tasks(seeds=(0, 1, 2)), progress=False)
+    assert info.value.indices == [2] and [r["seed"] for r in info.value.rows] == [2]

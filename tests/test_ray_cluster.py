@@ -47,3 +47,36 @@ def test_a_sweep_runs_on_both_nodes_with_the_local_results(two_nodes):
     local = run_tasks(tasks, progress=False)
     for a, b in zip(local, remote):
         assert without_compute_times(a) == without_compute_times(b)
+
+
+def test_a_sweep_without_an_address_starts_its_own_ray_beside_another_cluster():
+    """Another process's cluster is running (it wrote /tmp/ray/ray_current_cluster, which plain
+    ray.init() would join): the sweep starts a Ray of its own, so stopping the other cluster during
+    the sweep costs it nothing."""
+    import os
+
+    from ray.cluster_utils import Cluster
+
+    from cabletow_env.backends import connect
+
+    if ray.is_initialized():
+        ray.shutdown()
+    other = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    stopped = False
+    try:
+        env_addr = os.environ.pop("RAY_ADDRESS", None)
+        try:
+            assert connect(None) is True  # this call started the Ray it joined
+        finally:
+            if env_addr is not None:
+                os.environ["RAY_ADDRESS"] = env_addr
+        assert ray.get_runtime_context().gcs_address != other.address
+        other.shutdown()
+        stopped = True
+        tasks = [EpisodeTask("random", "open_field", s, n_robots=2, env_kwargs={"max_cycles": 50}) for s in range(2)]
+        rows = run_ray(tasks, progress=False)
+        assert [r.get("failed", False) for r in rows] == [False, False] and [r["steps"] for r in rows] == [50, 50]
+    finally:
+        ray.shutdown()
+        if not stopped:
+            other.shutdown()
