@@ -50,6 +50,10 @@ class BatchedTrainingEnv(PerWorldCalls):
         self.path_progress = first.path_progress
         self.core: Worlds | None = None
         self._to_go = np.zeros(self.B)
+        self.shield = first.shield
+        self._shield_geometry = None
+        self._obs: np.ndarray | None = None
+        self.shield_filtered = 0  # robot steps whose command the shield changed
 
     # ---------------------------------------------------------------- reset
     def _reset_world(self, b: int, seed: int | None, options: dict | None = None) -> np.ndarray:
@@ -77,6 +81,11 @@ class BatchedTrainingEnv(PerWorldCalls):
         for b, r in enumerate(raws):
             check_compatible(b, r, raws[0])
         self.core = Worlds(raws)
+        if self.shield:
+            from .shield import ShieldGeometry
+
+            self._shield_geometry = ShieldGeometry(raws[0])
+        self._obs = obs
         return obs, {}
 
     # ---------------------------------------------------------------- step
@@ -92,7 +101,17 @@ class BatchedTrainingEnv(PerWorldCalls):
             pairs = [f"world {b} {self.possible_agents[i]}" for b, i in zip(*np.nonzero(bad))]
             raise ValueError(f"action for {', '.join(pairs[:8])} contains NaN or inf; actions must be finite")
         core = self.core
-        out = core.step(np.clip(a, -1.0, 1.0))
+        a = np.clip(a, -1.0, 1.0)
+        if self.shield:
+            from .shield import shield_actions
+
+            g = self._shield_geometry
+            flat, changed = shield_actions(a.reshape(-1, 3), self._obs[:, :, g.slice].reshape(self.B * self.n, -1), g,
+                                     **self.shield)
+            # float32, as the one-by-one path and a deployed policy hand the filtered action to the env
+            a = flat.reshape(self.B, self.n, 3).astype(np.float32).astype(np.float64)
+            self.shield_filtered += int(changed.sum())
+        out = core.step(a)
         before = [w.path for w in self.features.items]
         feats, proj = self.features(core.state, self._snapshot)
         obs = np.concatenate([out.obs, feats], axis=2)
@@ -115,6 +134,7 @@ class BatchedTrainingEnv(PerWorldCalls):
                 self.trainers[b].unwrapped.agents = []
                 obs[b] = self._reset_world(b, None)
             infos["episode"] = episodes
+        self._obs = obs
         return obs, r, out.terminated, out.truncated, infos
 
     def _snapshot(self, b: int):

@@ -89,6 +89,9 @@ DEFAULTS: dict[str, Any] = {
     # own_contact: each robot pays this in every step in which its own body began a contact, on top of the
     # team's reward.collision, which every robot pays for any contact (per-robot credit for contacts).
     "shaping": {"path_progress": 0.0, "own_contact": 0.0},
+    # A LiDAR safety filter on every robot's command (agents.shield), in training and in the saved policy
+    # (a checkpoint trained with it applies it when it acts): the policy learns with the filter in the loop.
+    "shield": {"enabled": False, "margin": 0.03, "horizon": 0.3, "activation": 0.3},
     # Domain randomization: [low, high] uniform ranges, [] = off.
     "randomize": {"load_mass": [], "mu_tan": [], "cable_length": []},
     "ppo": {
@@ -286,6 +289,17 @@ def _validate(cfg: dict[str, Any]) -> None:
          "shaping.own_contact is a per-robot reward, which the batched worlds (one team reward per world) do not "
          "give; set train.batched = false")
 
+    sh = cfg["shield"]
+    need(isinstance(sh["enabled"], bool), f"shield.enabled must be true or false, got {sh['enabled']!r}")
+    if sh["enabled"]:
+        from .shield import check_shield_settings
+
+        try:
+            check_shield_settings(sh["margin"], sh["horizon"], sh["activation"])
+        except ValueError as e:
+            need(False, str(e))
+        need(bool(cfg["env"]["lidar"]), "shield.enabled filters with the robots' LiDAR: set env.lidar = true")
+
     sizes = cfg["env"]["team_sizes"]
     need(isinstance(sizes, list) and all(isinstance(k, int) and not isinstance(k, bool) and 1 <= k <= MAX_ROBOTS
                                          for k in sizes),
@@ -363,7 +377,7 @@ class _EnvFactory:
         return TrainingEnv(self.env_cfg, self.cfg["observation"], self.cfg["randomize"], scenario=self.scenario,
                            path_progress=self.cfg["shaping"]["path_progress"],
                            own_contact=self.cfg["shaping"]["own_contact"],
-                           global_state=self.cfg["ppo"]["policy"] == "ctde")
+                           global_state=self.cfg["ppo"]["policy"] == "ctde", shield=shield_settings(self.cfg))
 
 
 def team_size_of_copy(sizes: Sequence[int], c: int, n_scenes: int = 1) -> int | None:
@@ -411,6 +425,12 @@ def waypoint_cfg(cfg: Mapping[str, Any]) -> dict[str, Any]:
             "past_goal": o["past_goal"]}
 
 
+def shield_settings(cfg: Mapping[str, Any]) -> dict[str, float] | None:
+    """The config's shield section as the filter's settings, or None when it is off."""
+    sh = cfg["shield"]
+    return {k: float(sh[k]) for k in ("margin", "horizon", "activation")} if sh["enabled"] else None
+
+
 def policy_meta(cfg: Mapping[str, Any], venv: Any, obs_dim: int) -> dict[str, Any]:
     """What :class:`agents.ppo_policy.PPOPolicy` needs besides the network (stored inside the zip)."""
     meta: dict[str, Any] = {
@@ -428,6 +448,8 @@ def policy_meta(cfg: Mapping[str, Any], venv: Any, obs_dim: int) -> dict[str, An
         from .ctde import GLOBAL_STATE_DIM
 
         meta["ctde"] = {"actor_dim": int(obs_dim) - GLOBAL_STATE_DIM, "global_dim": GLOBAL_STATE_DIM}
+    if shield_settings(cfg):
+        meta["shield"] = shield_settings(cfg)
     meta["fingerprint"] = config_fingerprint(cfg)
     meta["fingerprint_hash"] = fingerprint_hash(meta["fingerprint"])
     return meta

@@ -97,8 +97,15 @@ class TrainingEnv(ParallelEnv):
 
     def __init__(self, env_cfg: Mapping[str, Any], obs_cfg: Mapping[str, Any],
                  randomize: Mapping[str, Any] | None = None, scenario: str | None = None,
-                 path_progress: float = 0.0, global_state: bool = False, own_contact: float = 0.0):
+                 path_progress: float = 0.0, global_state: bool = False, own_contact: float = 0.0,
+                 shield: Mapping[str, float] | None = None):
         self.path_progress = float(path_progress)
+        #: settings of the LiDAR safety filter applied to every action before the env sees it (agents.shield)
+        self.shield = dict(shield) if shield else None
+        self._shield_geometry = None
+        self._last_obs: dict[str, np.ndarray] = {}
+        #: robot steps whose command the shield changed (since construction)
+        self.shield_filtered = 0
         self.own_contact = float(own_contact)
         self.global_state = bool(global_state)
         self._to_go: float | None = None
@@ -177,6 +184,11 @@ class TrainingEnv(ParallelEnv):
                 raise RuntimeError("the team changed between curriculum stages; n_robots must stay fixed")
         obs, infos = self._inner.reset(seed=int(self.rng.integers(2**31 - 1)), options=options)
         self.agents = list(self._inner.agents)
+        self._last_obs = obs
+        if self.shield:
+            from .shield import ShieldGeometry
+
+            self._shield_geometry = ShieldGeometry(self._inner.unwrapped)
         self._to_go, self._path_id = self._path_to_go()
         return self._with_global(obs), infos
 
@@ -185,8 +197,25 @@ class TrainingEnv(ParallelEnv):
         path = self._inner.features.path
         return path_length_to_go(path, self._inner.unwrapped.snapshot().load.position), id(path)
 
+    def filter_actions(self, actions: Mapping[str, Any]) -> dict[str, Any]:
+        """``actions`` through the shield (if configured), judged by the observations the policy acted on."""
+        if not self.shield or not actions:
+            return dict(actions)
+        from .shield import shield_actions
+
+        agents = [a for a in actions if a in self._last_obs]
+        if not agents:
+            return dict(actions)
+        a = np.stack([np.clip(np.asarray(actions[k], dtype=float), -1.0, 1.0) for k in agents])
+        g = self._shield_geometry
+        lidar = np.stack([self._last_obs[k][g.slice] for k in agents])
+        out, changed = shield_actions(a, lidar, g, **self.shield)
+        self.shield_filtered += int(changed.sum())
+        return {**actions, **{k: out[i].astype(np.float32) for i, k in enumerate(agents)}}
+
     def step(self, actions):
-        obs, rew, term, trunc, infos = self._inner.step(actions)
+        obs, rew, term, trunc, infos = self._inner.step(self.filter_actions(actions))
+        self._last_obs = obs
         self.agents = list(self._inner.agents)
         if self.path_progress:
             to_go, pid = self._path_to_go()

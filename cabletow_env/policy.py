@@ -32,6 +32,8 @@ first ``:`` of the policy name (``None`` without one).  The project declares in
 ``best``            the best shipped policy: the expert when its solver stack
                     imports, else scripted (``make demo``) (``baselines``)
 ``ppo:PATH``        a checkpoint written by ``cabletow train`` (``agents``)
+``shield:SPEC``     the policy ``SPEC`` behind a LiDAR safety filter on every
+                    robot's command (``agents.shield``)
 ==================  ==========================================================
 
 Another installed package adds a policy with one line in its own

@@ -15,8 +15,10 @@ from baselines.global_planner import path_waypoints
 from cabletow_env import cabletow_v0
 
 
-def _cfg(**env):
+def _cfg(shield=False, **env):
     return resolve_config(data={
+        # a wide shield (the gaps here stay above 0.6 m: the loads are 1 m away), so that it filters
+        "shield": {"enabled": shield, "margin": 0.6, "activation": 1.2},
         "env": {"scenario": "cluttered", "n_robots": 3, "max_cycles": 40, "lidar": False, **env},
         "shaping": {"path_progress": 1.0},
         "observation": {"replan_distance": 0.03},  # small: the loads leave their paths and are replanned
@@ -24,9 +26,10 @@ def _cfg(**env):
     })
 
 
-@pytest.mark.parametrize("env", [{}, {"mix": ["cluttered", "random"], "lidar": True}])
-def test_batched_training_vec_env_matches_the_one_by_one_path(env):
-    cfg = _cfg(**env)
+@pytest.mark.parametrize("env,shield", [({}, False), ({"mix": ["cluttered", "random"], "lidar": True}, False),
+                                       ({"mix": ["cluttered", "random"], "lidar": True}, True)])
+def test_batched_training_vec_env_matches_the_one_by_one_path(env, shield):
+    cfg = _cfg(shield, **env)
     mix = cfg["env"]["mix"]
     scen = [mix[c % len(mix)] if mix else cfg["env"]["scenario"] for c in range(3)]
     old = ParallelVecEnv([_EnvFactory(cfg, s) for s in scen])
@@ -55,6 +58,9 @@ def test_batched_training_vec_env_matches_the_one_by_one_path(env):
                 assert x["env_episode"] == y["env_episode"] and x["is_success"] == y["is_success"]
     assert ends >= 9 * 2  # every slot ended at least two episodes (40-step limit)
     assert new.batch.features.replans > 3  # paths were replanned mid-episode
+    # with the shield, both paths filtered the same robot steps, and some were filtered
+    assert new.batch.shield_filtered == sum(old.get_attr("shield_filtered")[::3])  # one value per robot slot
+    assert (new.batch.shield_filtered > 0) == shield
     old.close()
     new.close()
 

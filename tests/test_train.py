@@ -365,3 +365,46 @@ def test_own_contact_is_refused_on_the_batched_worlds():
     with pytest.raises(ConfigError, match="shaping.own_contact must be a number >= 0"):
         T.resolve_config(data=SHORT, sets=["shaping.own_contact=-1", "train.batched=false"])
     assert T.resolve_config(data=SHORT, sets=["shaping.own_contact=0.2", "ppo.policy=ctde"])["shaping"]["own_contact"] == 0.2
+
+
+def test_a_run_with_the_shield_saves_it_and_its_policy_acts_through_it(tmp_path):
+    """shield.enabled: the checkpoint records the filter's settings and PPOPolicy applies them.  A wide
+    filter (margin 0.6 m, activation 1.2 m: the load 1 m behind each robot is inside it) must change the
+    commands that point back at the load, and the filtered actions are exactly shield_actions of the
+    network's own, including the steps in which the robots, driven back to the load, are inside the margin."""
+    from agents.shield import ShieldGeometry, shield_actions
+    from cabletow_env.evaluation import make_env
+
+    sets = ["train.total_timesteps=384", "train.checkpoint_every=100000", "shield.enabled=true",
+            "shield.margin=0.6", "shield.activation=1.2"]
+    T.train(T.resolve_config(data=SHORT, sets=sets), tmp_path / "run", progress=False)
+    pol = PPOPolicy.load(tmp_path / "run" / "final.zip")
+    assert pol.meta["shield"] == {"margin": 0.6, "horizon": 0.3, "activation": 1.2}
+    env = make_env("open_field", n_robots=3, max_cycles=40)
+    obs, _ = env.reset(seed=0)
+    pol.reset(env, 0)
+    # the same network without the filter: the raw actions
+    raw = PPOPolicy(pol.model, {k: v for k, v in pol.meta.items() if k != "shield"}, path=pol.path)
+    raw.reset(env, 0)
+    changed = differs = 0
+    g = ShieldGeometry(env.unwrapped)
+    for _ in range(30):
+        # commands straight back at the load, which the filter must cut
+        back = {a: np.array([-1.0, 0.0, 0.0], dtype=np.float32) for a in obs}
+        a_raw = raw.act(obs)
+        a = pol.act(obs)
+        agents = list(obs)
+        want = shield_actions(np.stack([a_raw[k] for k in agents]), np.stack([obs[k][g.slice] for k in agents]), g,
+                              margin=0.6, horizon=0.3, activation=1.2)[0]
+        np.testing.assert_allclose(np.stack([a[k] for k in agents]), want, atol=1e-6)
+        differs += int(not np.allclose(want, np.stack([a_raw[k] for k in agents]), atol=1e-6))
+        cut, ch = shield_actions(np.stack([back[k] for k in agents]), np.stack([obs[k][g.slice] for k in agents]), g,
+                                 margin=0.6, horizon=0.3, activation=1.2)
+        changed += int(ch.sum())
+        obs, *_ = env.step(back)  # drive the robots back to the load, inside the margin
+    env.close()
+    assert changed > 0 and differs > 0, (changed, differs)
+    with pytest.raises(ConfigError, match="shield needs horizon > 0 and activation > margin"):
+        T.resolve_config(data=SHORT, sets=["shield.enabled=true", "shield.margin=0.5", "shield.activation=0.4"])
+    with pytest.raises(ConfigError, match="set env.lidar = true"):
+        T.resolve_config(data=SHORT, sets=["shield.enabled=true", "env.lidar=false"])

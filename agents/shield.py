@@ -1,0 +1,181 @@
+"""A decentralized safety filter for any team policy: ``shield:SPEC`` (e.g. ``shield:ppo:PATH``).
+
+Each robot filters its own velocity command with what its own observation holds, its LiDAR ranges,
+so the wrapped policy stays decentralized and the filter costs one small numpy pass per step.
+
+Per ray ``j`` (robot frame direction ``u_j`` at ``2 pi j / rays``) the free gap is
+``s_j = range_j - r(u_j)``, with ``r(u)`` the distance from the robot's centre to its own box edge in
+that direction (``min(L/2 / |cos|, W/2 / |sin|)``).  The command ``v`` (m/s, robot frame) must
+satisfy, for every ray with ``s_j < activation``, the discrete barrier condition
+
+    v . u_j <= (s_j - margin) / horizon,
+
+i.e. the robot may close the gap to ``margin`` no faster than in ``horizon`` seconds, and must back
+away when it is inside the margin.  ``v`` is projected onto these half-planes (a few sweeps of
+sequential projection, which converge for the handful of rays that are active at once), then onto
+the command box.  The yaw rate is left as the policy gave it.  LiDAR sees obstacles, walls, the load
+and the teammates alike, so one rule covers robot-obstacle, robot-load and robot-robot contacts;
+it cannot keep the load itself off an obstacle (load-obstacle contacts are the policy's business).
+
+The filter acts on the command, not on the robot's velocity, which lags it (a robot brakes at about
+14 N / 12 kg = 1.17 m/s^2, from 1 m/s in 0.43 m), so it slows a robot before contact rather than
+guaranteeing none.  The defaults (``margin = 0.03`` m, ``horizon = 0.3`` s, ``activation = 0.3`` m) are
+the lenient end on purpose: with 0.08 m / 0.4 s / 0.6 m a policy trained without the filter got through
+``narrow_gap`` in only 2 of 4 validation episodes (seeds 20000-20003), the robots kept too far apart to
+pass the gap together; with the defaults 4 of 4, with 1.0 contacts per episode instead of 60.5.
+Needs an env with LiDAR (the default); without it the filter refuses, naming the setting.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from cabletow_env.policy import Policy, make_policy
+
+__all__ = ["ShieldedPolicy", "ShieldGeometry", "filter_velocity", "shield_actions", "own_extent", "make_shield",
+           "check_shield_settings", "DEFAULTS"]
+
+#: The filter's settings (see the module docs for where the numbers come from).
+DEFAULTS = {"margin": 0.03, "horizon": 0.3, "activation": 0.3}
+
+
+def own_extent(angles: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
+    """Distance from the centre of a ``2 half_length x 2 half_width`` box to its edge along each angle
+    (robot frame, 0 = forward)."""
+    c, s = np.abs(np.cos(angles)), np.abs(np.sin(angles))
+    with np.errstate(divide="ignore"):
+        return np.minimum(np.where(c > 1e-12, half_length / np.maximum(c, 1e-12), np.inf),
+                          np.where(s > 1e-12, half_width / np.maximum(s, 1e-12), np.inf))
+
+
+def filter_velocity(v: np.ndarray, dirs: np.ndarray, gaps: np.ndarray, vmax: np.ndarray, margin: float,
+                    horizon: float, activation: float, sweeps: int = 4) -> np.ndarray:
+    """Bring the commands ``v`` (``[N, 2]``, or one ``(2,)``) into ``{v : v . dirs[j] <= (gaps[:, j] - margin)
+    / horizon}`` for the rays with ``gaps[:, j] < activation`` (``gaps`` ``[N, R]``, ``dirs`` ``[R, 2]``),
+    then into the box ``|v| <= vmax``; see the module docs.
+
+    Sequential projection onto the half-planes in ray order, ``sweeps`` times (a convex feasibility
+    iteration: with one active ray it is the exact projection, with several it lands in their
+    intersection when a sweep changes nothing).  Vectorized over the robots; the loop runs over the
+    rays that are active for some robot, a handful per step."""
+    one = np.ndim(v) == 1
+    v = np.array(v, dtype=float).reshape(-1, 2)
+    gaps = np.asarray(gaps, dtype=float).reshape(len(v), -1)
+    active = gaps < activation
+    rays = np.flatnonzero(active.any(axis=0))
+    if rays.size:
+        bound = (gaps - margin) / horizon
+        for _ in range(sweeps):
+            moved = False
+            for j in rays:
+                excess = v @ dirs[j] - bound[:, j]
+                excess = np.where(active[:, j] & (excess > 1e-12), excess, 0.0)
+                if excess.any():
+                    v -= excess[:, None] * dirs[j]
+                    moved = True
+            np.clip(v, -vmax, vmax, out=v)
+            if not moved:
+                break
+    return v[0] if one else v
+
+
+def shield_actions(actions: np.ndarray, lidar: np.ndarray, geometry: "ShieldGeometry", margin: float,
+                   horizon: float, activation: float) -> tuple[np.ndarray, np.ndarray]:
+    """Filtered copies of normalized actions ``[N, 3]`` given each robot's LiDAR observation ``[N, R]``
+    (ranges / range, as in the observation); also which rows changed."""
+    a = np.asarray(actions, dtype=float)
+    gaps = np.asarray(lidar, dtype=float) * geometry.max_range - geometry.own
+    v = a[:, :2] * geometry.scale
+    w = filter_velocity(v, geometry.dirs, gaps, geometry.scale, margin, horizon, activation)
+    out = a.copy()
+    out[:, :2] = w / geometry.scale
+    return out, ~np.isclose(w, v, atol=1e-9).all(axis=1)
+
+
+class ShieldGeometry:
+    """What the filter needs from an env: ray directions, the robot's own extent along each ray, the
+    LiDAR range and the command scale (read from ``env.unwrapped``)."""
+
+    def __init__(self, raw: Any):
+        if not raw.lidar_on:
+            raise ValueError("the shield filters with the robots' LiDAR, which this env has switched off "
+                             "(lidar=False); allowed: an env with lidar enabled (the default)")
+        rays = raw.layout.lidar_rays
+        self.slice = raw.layout.lidar_slice
+        self.max_range = float(raw.config["lidar"]["range"])
+        ang = np.arange(rays) * (2 * np.pi / rays)
+        self.dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        rp = raw.params.robot
+        self.own = own_extent(ang, rp.length / 2, rp.width / 2)
+        self.scale = np.asarray(rp.action_scale, dtype=float)[:2]
+
+
+def check_shield_settings(margin: Any, horizon: Any, activation: Any, what: str = "shield") -> None:
+    for key, val in (("margin", margin), ("horizon", horizon), ("activation", activation)):
+        if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val) or val < 0:
+            raise ValueError(f"{what} {key} must be a finite number >= 0, got {val!r}")
+    if horizon <= 0 or activation <= margin:
+        raise ValueError(f"{what} needs horizon > 0 and activation > margin, got horizon {horizon!r}, "
+                         f"activation {activation!r}, margin {margin!r}")
+
+
+class ShieldedPolicy(Policy):
+    """``inner``'s actions, each robot's planar command filtered by its own LiDAR (see module docs)."""
+
+    def __init__(self, inner: Policy, margin: float = DEFAULTS["margin"], horizon: float = DEFAULTS["horizon"],
+                 activation: float = DEFAULTS["activation"]):
+        check_shield_settings(margin, horizon, activation)
+        self.inner = inner
+        self.name = f"shield:{inner.name}"
+        self.margin, self.horizon, self.activation = float(margin), float(horizon), float(activation)
+        self.filtered = 0
+        self.steps = 0
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        self.env = env
+        self.geometry = ShieldGeometry(env.unwrapped)
+        self.filtered = self.steps = 0
+        self.inner.reset(env, seed)
+
+    def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        actions = self.inner.act(observations)
+        if not actions:
+            return actions
+        agents = list(actions)
+        a = np.stack([np.asarray(actions[k], dtype=float) for k in agents])
+        lidar = np.stack([np.asarray(observations[k], dtype=float)[self.geometry.slice] for k in agents])
+        out, changed = shield_actions(a, lidar, self.geometry, self.margin, self.horizon, self.activation)
+        self.steps += len(agents)
+        self.filtered += int(changed.sum())
+        return {k: out[i].astype(np.float32) for i, k in enumerate(agents)}
+
+    def metrics(self) -> dict[str, Any]:
+        return {**self.inner.metrics(), "shield_filtered_rate": self.filtered / max(1, self.steps)}
+
+    def overlay(self):
+        return self.inner.overlay()
+
+    def set_acting(self, acting: bool) -> None:
+        self.inner.set_acting(acting)
+
+    def set_cpu_budget(self, cpus: int) -> None:
+        self.inner.set_cpu_budget(cpus)
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def make_shield(arg: str | None, **kwargs: Any) -> ShieldedPolicy:
+    """``shield:SPEC``: the policy ``SPEC`` (any policy name) behind the LiDAR safety filter; keyword
+    arguments ``margin``, ``horizon``, ``activation`` go to the filter."""
+    if not arg:
+        raise ValueError("policy 'shield' needs the policy to filter: shield:SPEC, e.g. shield:ppo:PATH or "
+                         "shield:scripted")
+    filt = {k: kwargs.pop(k) for k in DEFAULTS if k in kwargs}
+    return ShieldedPolicy(make_policy(arg, **kwargs), **filt)
+
+
+make_shield.forms = ("shield:SPEC",)
