@@ -52,7 +52,7 @@ def expand_candidates(items: Sequence[str]) -> list[str]:
                 raise ValueError(f"candidate {item!r} is a directory without checkpoints/step_<N>.zip files; give "
                                  "a cabletow train run directory, a policy zip or a policy spec like ppo:PATH")
             out += [f"ppo:{z}" for _, z in steps]
-        elif p.suffix == ".zip":
+        elif p.suffix == ".zip" and ":" not in item:  # "shield:ppo:X.zip" is a spec, not a file
             if not p.is_file():
                 raise ValueError(f"candidate {item!r}: no such file")
             out.append(f"ppo:{p}")

@@ -38,9 +38,10 @@ def test_candidates_from_run_dirs_zips_and_specs(tmp_path):
         (ck / f"step_{n}.zip").write_bytes(b"")
     (ck / "step_x.zip").write_bytes(b"")  # not a step checkpoint
     (tmp_path / "clone.zip").write_bytes(b"")
-    got = S.expand_candidates([str(tmp_path / "run"), str(tmp_path / "clone.zip"), "expert", "expert"])
+    got = S.expand_candidates([str(tmp_path / "run"), str(tmp_path / "clone.zip"), "expert", "expert",
+                               f"shield:ppo:{tmp_path / 'clone.zip'}"])
     assert got == [f"ppo:{ck / 'step_2.zip'}", f"ppo:{ck / 'step_10.zip'}", f"ppo:{ck / 'step_300.zip'}",
-                   f"ppo:{tmp_path / 'clone.zip'}", "expert"]
+                   f"ppo:{tmp_path / 'clone.zip'}", "expert", f"shield:ppo:{tmp_path / 'clone.zip'}"]
     (tmp_path / "empty").mkdir()
     with pytest.raises(ValueError, match="without checkpoints/step_<N>.zip"):
         S.expand_candidates([str(tmp_path / "empty")])
