@@ -38,7 +38,7 @@ mutation: $(VENV)/.mutation
 		|| test $$? -eq 124
 	$(VENV)/bin/mutmut results
 
-# every published result: the jobs of configs/results.yaml (docs/results/*.json, figures), then the README tables
+# every published result: the jobs of configs/results.yaml (docs/results/*.json, figures), then the result tables of README.md and docs/results.md
 results: $(STAMP)
 	SDL_VIDEODRIVER=dummy $(VENV)/bin/cabletow report run
 

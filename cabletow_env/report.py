@@ -1,13 +1,14 @@
 """``cabletow report``: regenerate every published result from the current code.
 
     cabletow report run [JOB ...]     # run the jobs of configs/results.yaml (all by default)
-    cabletow report tables            # rewrite the README's result tables from docs/results/*.json
-    cabletow report check             # exit 1 if a README table differs from its JSON
+    cabletow report tables            # rewrite the result tables of README.md and docs/results.md
+    cabletow report check             # exit 1 if a result table differs from its JSON
 
 A job (``configs/results.yaml``) is one ``cabletow`` command line, e.g. an
 ``eval`` with ``--json docs/results/<job>.json --plot docs/<job>.png``; running
-the jobs writes every JSON file and figure the documentation shows.  The README
-holds each evaluation table between the markers ``<!-- table:<job> -->`` and
+the jobs writes every JSON file and figure the documentation shows.  The pages
+(``README.md`` for the main tables, ``docs/results.md`` for the rest; :data:`PAGES`)
+hold each evaluation table between the markers ``<!-- table:<job> -->`` and
 ``<!-- /table:<job> -->``; ``tables`` fills them from the job's JSON with
 :func:`cabletow_env.evaluation.markdown_table` (95 % bootstrap intervals
 included), so a table cannot drift from the numbers it claims to show
@@ -26,7 +27,10 @@ from typing import Any, Sequence
 from .config import ConfigError, config_path, load_yaml
 from .evaluation import markdown_table, summarize
 
-__all__ = ["load_jobs", "table_for", "render_readme", "add_arguments", "run"]
+__all__ = ["load_jobs", "table_for", "render_readme", "add_arguments", "run", "PAGES"]
+
+#: The pages whose result tables ``tables`` fills and ``check`` checks.
+PAGES = ("README.md", "docs/results.md")
 
 _BLOCK = re.compile(r"(<!-- table:(?P<name>[\w.-]+) -->\n)(?P<body>.*?)(<!-- /table:(?P=name) -->)", re.S)
 
@@ -89,7 +93,8 @@ def render_readme(text: str, results_dir: str | Path) -> tuple[str, list[str]]:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("action", choices=("run", "tables", "check", "list"))
     p.add_argument("jobs", nargs="*", help="job names (default: all)")
-    p.add_argument("--readme", default="README.md")
+    p.add_argument("--page", action="append", default=None, dest="pages",
+                   help=f"a page with result tables (repeatable; default: {', '.join(PAGES)})")
     p.add_argument("--results", default="docs/results", help="where the jobs write their JSON")
     p.add_argument("--config", default=None, help="a results.yaml other than the shipped one")
 
@@ -114,21 +119,30 @@ def run(args: argparse.Namespace) -> int:
                 print(f"error: job {name} failed with exit code {rc}", file=sys.stderr)
                 return rc
         args.action = "tables"
-    readme = Path(args.readme)
-    text = readme.read_text()
+    status = 0
+    for page in args.pages or PAGES:
+        status = max(status, _page(Path(page), args))
+    return status
+
+
+def _page(path: Path, args: argparse.Namespace) -> int:
+    if not path.is_file():
+        print(f"error: no page {path}", file=sys.stderr)
+        return 2
+    text = path.read_text()
     new, missing = render_readme(text, args.results)
     for name in missing:
-        print(f"warning: no {args.results}/{name}.json for the README table {name!r}; run: cabletow report run {name}",
+        print(f"warning: no {args.results}/{name}.json for the table {name!r} in {path}; run: cabletow report run {name}",
               file=sys.stderr)
     if args.action == "check":
         if new != text:
-            print(f"{readme}: a result table differs from its JSON; run: cabletow report tables", file=sys.stderr)
+            print(f"{path}: a result table differs from its JSON; run: cabletow report tables", file=sys.stderr)
             return 1
-        print(f"{readme}: every result table matches its JSON")
+        print(f"{path}: every result table matches its JSON")
         return 0
     if new != text:
-        readme.write_text(new)
-        print(f"rewrote the result tables in {readme}")
+        path.write_text(new)
+        print(f"rewrote the result tables in {path}")
     return 0
 
 

@@ -3,7 +3,9 @@
 import json
 from pathlib import Path
 
-from cabletow_env.report import load_jobs, render_readme, table_for
+import pytest
+
+from cabletow_env.report import PAGES, load_jobs, render_readme, table_for
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -30,19 +32,21 @@ def test_tables_are_filled_from_json_and_a_drifted_table_is_detected(tmp_path):
     assert missing == ["nope"]
 
 
-def test_readme_tables_match_their_json():
-    text = (ROOT / "README.md").read_text()
+@pytest.mark.parametrize("page", PAGES)
+def test_published_tables_match_their_json(page):
+    text = (ROOT / page).read_text()
     new, missing = render_readme(text, ROOT / "docs" / "results")
-    assert not missing, f"README tables without JSON: {missing}"
-    assert new == text, "a README result table differs from its JSON; run: cabletow report tables"
+    assert not missing, f"{page} tables without JSON: {missing}"
+    assert new == text, f"a result table in {page} differs from its JSON; run: cabletow report tables"
 
 
 def test_every_readme_table_is_a_job():
     jobs = load_jobs()
     import re
 
-    names = re.findall(r"<!-- table:([\w.-]+) -->", (ROOT / "README.md").read_text())
-    assert set(names) <= set(jobs), f"README tables with no job in configs/results.yaml: {set(names) - set(jobs)}"
+    names = [n for page in PAGES for n in re.findall(r"<!-- table:([\w.-]+) -->", (ROOT / page).read_text())]
+    assert set(names) <= set(jobs), f"tables with no job in configs/results.yaml: {set(names) - set(jobs)}"
+    assert len(names) == len(set(names)), "a table is published twice"
     for name in names:
         assert f"docs/results/{name}.json" in " ".join(jobs[name]), f"job {name} must write docs/results/{name}.json"
     assert table_for  # the same renderer the CLI uses
