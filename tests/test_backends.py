@@ -61,8 +61,8 @@ def test_bad_backend_arguments_are_named():
         evaluate("scripted", "open_field", 1, cpus=0)
 
 
-def test_ctrl_c_keeps_the_finished_episodes_in_the_json(tmp_path, monkeypatch):
-    """Ctrl-C in the third episode of a local sweep: exit status 130 and the first two in the JSON."""
+def _eval_interrupted_at(episode, argv, tmp_path, monkeypatch):
+    """``cabletow eval ARGV --json F`` with Ctrl-C in the ``episode``-th episode: (exit status, JSON)."""
     import json
 
     from cabletow_env import cli
@@ -72,41 +72,30 @@ def test_ctrl_c_keeps_the_finished_episodes_in_the_json(tmp_path, monkeypatch):
 
     def interrupted(env, policy, seed, **kw):
         calls["n"] += 1
-        if calls["n"] == 3:
+        if calls["n"] == episode:
             raise KeyboardInterrupt
         return real(env, policy, seed, **kw)
 
     monkeypatch.setattr(ev, "run_episode", interrupted)
     out = tmp_path / "eval.json"
-    code = cli.main(["eval", "--policy", "scripted", "--scenario", "open_field", "--episodes", "5",
-                     "--seed", "3", "--json", str(out)])
+    code = cli.main(["eval", *argv, "--json", str(out)])
+    return code, json.loads(out.read_text())
+
+
+def test_ctrl_c_keeps_the_finished_episodes_in_the_json(tmp_path, monkeypatch):
+    """Ctrl-C in the third episode of a local sweep: exit status 130 and the first two in the JSON."""
+    code, data = _eval_interrupted_at(3, ["--policy", "scripted", "--scenario", "open_field", "--episodes", "5",
+                                          "--seed", "3"], tmp_path, monkeypatch)
     assert code == 130
-    data = json.loads(out.read_text())
     assert data["interrupted"] is True
     assert [e["seed"] for e in data["runs"][0]["episodes"]] == [3, 4]
 
 
 def test_ctrl_c_in_a_sweep_of_two_scenes_keeps_each_scenes_finished_episodes(tmp_path, monkeypatch):
     """Two scenes of two episodes, Ctrl-C in the fourth: open_field keeps seeds 7, 8, cluttered seed 7."""
-    import json
-
-    from cabletow_env import cli
-    from cabletow_env import evaluation as ev
-
-    real, calls = ev.run_episode, {"n": 0}
-
-    def interrupted(env, policy, seed, **kw):
-        calls["n"] += 1
-        if calls["n"] == 4:
-            raise KeyboardInterrupt
-        return real(env, policy, seed, **kw)
-
-    monkeypatch.setattr(ev, "run_episode", interrupted)
-    out = tmp_path / "eval.json"
-    code = cli.main(["eval", "--policy", "scripted", "--scenario", "open_field", "cluttered", "--episodes", "2",
-                     "--seed", "7", "--json", str(out)])
+    code, data = _eval_interrupted_at(4, ["--policy", "scripted", "--scenario", "open_field", "cluttered",
+                                          "--episodes", "2", "--seed", "7"], tmp_path, monkeypatch)
     assert code == 130
-    data = json.loads(out.read_text())
     assert [(r["summary"]["scenario"], [e["seed"] for e in r["episodes"]]) for r in data["runs"]] == [
         ("open_field", [7, 8]), ("cluttered", [7])]
     assert all(r["interrupted"] for r in data["runs"])
