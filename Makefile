@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow mutation install clean bench results
+.PHONY: demo test test-slow test-paper test-all mutation install clean bench results
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,7 +23,14 @@ test: $(STAMP)
 
 # the slow tests only (full expert episodes, training runs): long, not part of `make test`
 test-slow: $(STAMP)
-	SDL_VIDEODRIVER=dummy $(PY) -m pytest -q -m slow tests
+	SDL_VIDEODRIVER=dummy $(PY) -m pytest -q -m slow --durations=5 tests
+
+# the slow tests of the paper-level claims (marker `paper`: narrow gap with a slack cable, diagonal gap,
+# clutter, scaling_gap with 1, 2, 3 and 6 robots, PPO beating random): what CI adds to `make test`
+test-paper: $(STAMP)
+	SDL_VIDEODRIVER=dummy $(PY) -m pytest -q -m "slow and paper" --durations=10 tests
+
+test-all: test test-slow
 
 # mutation testing of the modules and tests set in pyproject.toml [tool.mutmut] (docs/testing.md); one worker,
 # stopped after MUTATION_TIMEOUT seconds (mutmut keeps what it finished; `mutmut results` lists the survivors)

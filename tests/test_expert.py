@@ -318,6 +318,7 @@ def _episode(scenario, n, load, seed=0, **overrides):
 
 
 @pytest.mark.slow
+@pytest.mark.paper
 def test_narrow_gap_heavy_three_robots_through_the_gap_with_a_slack_cable():
     """The paper's manoeuvre, in one episode: the load reaches the goal through the 2.2 m gap in the wall at x = 4
     (y from -0.9 to 1.3; the wall is at x = 3.8 .. 4.2), without collision, with a cable slack while the team
@@ -343,6 +344,7 @@ def test_narrow_gap_heavy_with_lidar_perception():
     assert m["collisions"] == 0, m["collisions_by_kind"]
 
 
+@pytest.mark.paper
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["diagonal_gap", "cluttered"])
 def test_gap_scenarios_nominal(scenario):
@@ -352,7 +354,7 @@ def test_gap_scenarios_nominal(scenario):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("n", list(range(1, 13)))
+@pytest.mark.parametrize("n", [pytest.param(n, marks=pytest.mark.paper) if n in (1, 2, 3, 6) else n for n in range(1, 13)])
 def test_scaling_gap_reaches_goal(n):
     m = _episode("scaling_gap", n, "nominal").metrics
     assert m["success"], m

@@ -196,6 +196,7 @@ def test_shipped_checkpoint_resolves_from_any_directory(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
+@pytest.mark.paper
 def test_brief_ppo_beats_random_on_an_easy_setting(tmp_path):
     """45k agent steps on a 1 m tow: the PPO policy (sampling with a seeded generator, the policy PPO
     optimizes) succeeds far more often than the random policy over the same fixed seeds."""
