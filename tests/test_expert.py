@@ -362,7 +362,8 @@ def test_scaling_gap_reaches_goal(n):
 
 @pytest.mark.slow
 def test_random_success_rate_three_robots():
-    """20 seeded random worlds (about 10 min on this machine) against the requirement RANDOM_SUCCESS_MIN."""
+    """20 seeded random worlds (43 min on this 2-core machine beside other jobs) against the requirement
+    RANDOM_SUCCESS_MIN."""
     from cabletow_env.evaluation import evaluate
 
     out = evaluate("expert", "random", episodes=20, seed=0, n_robots=3, progress=False)
