@@ -50,10 +50,12 @@ class BatchedTrainingEnv(PerWorldCalls):
         self.path_progress = first.path_progress
         self.core: Worlds | None = None
         self._to_go = np.zeros(self.B)
-        self.shield = first.shield
-        self._shield_geometry = None
+        self.shield = None
+        if first.shield:
+            from .shield import Shield
+
+            self.shield = Shield(**first.shield.settings)
         self._obs: np.ndarray | None = None
-        self.shield_filtered = 0  # robot steps whose command the shield changed
 
     # ---------------------------------------------------------------- reset
     def _reset_world(self, b: int, seed: int | None, options: dict | None = None) -> np.ndarray:
@@ -82,9 +84,7 @@ class BatchedTrainingEnv(PerWorldCalls):
             check_compatible(b, r, raws[0])
         self.core = Worlds(raws)
         if self.shield:
-            from .shield import ShieldGeometry
-
-            self._shield_geometry = ShieldGeometry(raws[0])
+            self.shield.reset(raws[0])
         self._obs = obs
         return obs, {}
 
@@ -103,14 +103,8 @@ class BatchedTrainingEnv(PerWorldCalls):
         core = self.core
         a = np.clip(a, -1.0, 1.0)
         if self.shield:
-            from .shield import shield_actions
-
-            g = self._shield_geometry
-            flat, changed = shield_actions(a.reshape(-1, 3), self._obs[:, :, g.slice].reshape(self.B * self.n, -1), g,
-                                     **self.shield)
-            # float32, as the one-by-one path and a deployed policy hand the filtered action to the env
-            a = flat.reshape(self.B, self.n, 3).astype(np.float32).astype(np.float64)
-            self.shield_filtered += int(changed.sum())
+            # float32 (Shield's output), as the one-by-one path and a deployed policy hand it to the env
+            a = self.shield(a, self._obs).astype(np.float64)
         out = core.step(a)
         before = [w.path for w in self.features.items]
         feats, proj = self.features(core.state, self._snapshot)
@@ -136,6 +130,11 @@ class BatchedTrainingEnv(PerWorldCalls):
             infos["episode"] = episodes
         self._obs = obs
         return obs, r, out.terminated, out.truncated, infos
+
+    @property
+    def shield_filtered(self) -> int:
+        """Robot steps whose command the shield changed."""
+        return self.shield.filtered if self.shield else 0
 
     def _snapshot(self, b: int):
         env = self.trainers[b].unwrapped

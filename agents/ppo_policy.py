@@ -105,8 +105,11 @@ class PPOPolicy(Policy):
             self.actor = None  # an architecture NumpyActor does not cover runs through torch
         self.input = PolicyInput(self.waypoint_cfg)
         #: a checkpoint trained with the LiDAR safety filter in the loop (train config ``shield``) acts through it
-        self.shield = dict(meta["shield"]) if meta.get("shield") else None
-        self._shield_geometry = None
+        self.shield = None
+        if meta.get("shield"):
+            from .shield import Shield
+
+            self.shield = Shield(**meta["shield"])
         self.env: Any = None
 
     @classmethod
@@ -164,9 +167,7 @@ class PPOPolicy(Policy):
         self.input.reset(env, self.actor_dim, f"checkpoint {self.path!r}")
         self.check_fingerprint(env)
         if self.shield:
-            from .shield import ShieldGeometry
-
-            self._shield_geometry = ShieldGeometry(env.unwrapped)
+            self.shield.reset(env.unwrapped)
 
     @property
     def features(self) -> BatchWaypointFeatures | None:
@@ -195,11 +196,7 @@ class PPOPolicy(Policy):
             actions = self._act_torch(batch)
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
         if self.shield:
-            from .shield import shield_actions
-
-            g = self._shield_geometry
-            lidar = np.stack([np.asarray(observations[a], dtype=float)[g.slice] for a in agents])
-            actions = shield_actions(actions, lidar, g, **self.shield)[0].astype(np.float32)
+            actions = self.shield(actions, np.stack([observations[a] for a in agents]))
         return {a: actions[k] for k, a in enumerate(agents)}
 
     def _act_torch(self, batch: np.ndarray) -> np.ndarray:

@@ -35,7 +35,7 @@ import numpy as np
 
 from cabletow_env.policy import Policy, make_policy
 
-__all__ = ["ShieldedPolicy", "ShieldGeometry", "filter_velocity", "shield_actions", "own_extent", "make_shield",
+__all__ = ["Shield", "ShieldedPolicy", "ShieldGeometry", "filter_velocity", "shield_actions", "own_extent", "make_shield",
            "check_shield_settings", "DEFAULTS"]
 
 #: The filter's settings (see the module docs for where the numbers come from).
@@ -122,38 +122,65 @@ def check_shield_settings(margin: Any, horizon: Any, activation: Any, what: str 
                          f"activation {activation!r}, margin {margin!r}")
 
 
+class Shield:
+    """The filter with its settings, bound to an env's geometry by :meth:`reset`; every user of the
+    filter (``ShieldedPolicy``, a shield-trained ``PPOPolicy``, both training paths) goes through it.
+    ``steps`` and ``filtered`` count the robot steps seen and changed."""
+
+    def __init__(self, margin: float = DEFAULTS["margin"], horizon: float = DEFAULTS["horizon"],
+                 activation: float = DEFAULTS["activation"]):
+        check_shield_settings(margin, horizon, activation)
+        self.settings = {"margin": float(margin), "horizon": float(horizon), "activation": float(activation)}
+        self.geometry: ShieldGeometry | None = None
+        self.steps = self.filtered = 0
+
+    def reset(self, raw: Any) -> None:
+        """Read the geometry of ``raw`` (an unwrapped env); refuses an env without LiDAR."""
+        self.geometry = ShieldGeometry(raw)
+
+    def __call__(self, actions: np.ndarray, observations: np.ndarray) -> np.ndarray:
+        """Filtered float32 copies of actions ``[..., 3]`` given the observations ``[..., D]`` they answer."""
+        g = self.geometry
+        a = np.asarray(actions, dtype=float)
+        obs = np.asarray(observations, dtype=float)
+        flat = a.reshape(-1, 3)
+        out, changed = shield_actions(flat, obs[..., g.slice].reshape(len(flat), -1), g, **self.settings)
+        self.steps += len(out)
+        self.filtered += int(changed.sum())
+        return out.reshape(a.shape).astype(np.float32)
+
+    def filter_dict(self, actions: Mapping[str, Any], observations: Mapping[str, np.ndarray]) -> dict[str, Any]:
+        """``actions`` (one per agent) through :meth:`__call__`; agents without an observation pass unchanged."""
+        agents = [k for k in actions if k in observations]
+        if not agents:
+            return dict(actions)
+        out = self(np.stack([np.asarray(actions[k], dtype=float) for k in agents]),
+                   np.stack([np.asarray(observations[k], dtype=float) for k in agents]))
+        return {**actions, **{k: out[i] for i, k in enumerate(agents)}}
+
+
 class ShieldedPolicy(Policy):
     """``inner``'s actions, each robot's planar command filtered by its own LiDAR (see module docs)."""
 
     def __init__(self, inner: Policy, margin: float = DEFAULTS["margin"], horizon: float = DEFAULTS["horizon"],
                  activation: float = DEFAULTS["activation"]):
-        check_shield_settings(margin, horizon, activation)
+        self.shield = Shield(margin, horizon, activation)
         self.inner = inner
         self.name = f"shield:{inner.name}"
-        self.margin, self.horizon, self.activation = float(margin), float(horizon), float(activation)
-        self.filtered = 0
-        self.steps = 0
+        self.margin, self.horizon, self.activation = (self.shield.settings[k] for k in ("margin", "horizon",
+                                                                                         "activation"))
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         self.env = env
-        self.geometry = ShieldGeometry(env.unwrapped)
-        self.filtered = self.steps = 0
+        self.shield.reset(env.unwrapped)
+        self.shield.steps = self.shield.filtered = 0
         self.inner.reset(env, seed)
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        actions = self.inner.act(observations)
-        if not actions:
-            return actions
-        agents = list(actions)
-        a = np.stack([np.asarray(actions[k], dtype=float) for k in agents])
-        lidar = np.stack([np.asarray(observations[k], dtype=float)[self.geometry.slice] for k in agents])
-        out, changed = shield_actions(a, lidar, self.geometry, self.margin, self.horizon, self.activation)
-        self.steps += len(agents)
-        self.filtered += int(changed.sum())
-        return {k: out[i].astype(np.float32) for i, k in enumerate(agents)}
+        return self.shield.filter_dict(self.inner.act(observations), observations)
 
     def metrics(self) -> dict[str, Any]:
-        return {**self.inner.metrics(), "shield_filtered_rate": self.filtered / max(1, self.steps)}
+        return {**self.inner.metrics(), "shield_filtered_rate": self.shield.filtered / max(1, self.shield.steps)}
 
     def overlay(self):
         return self.inner.overlay()

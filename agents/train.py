@@ -448,8 +448,8 @@ def policy_meta(cfg: Mapping[str, Any], venv: Any, obs_dim: int) -> dict[str, An
         from .ctde import GLOBAL_STATE_DIM
 
         meta["ctde"] = {"actor_dim": int(obs_dim) - GLOBAL_STATE_DIM, "global_dim": GLOBAL_STATE_DIM}
-    if shield_settings(cfg):
-        meta["shield"] = shield_settings(cfg)
+    if (shield := shield_settings(cfg)) is not None:
+        meta["shield"] = shield
     meta["fingerprint"] = config_fingerprint(cfg)
     meta["fingerprint_hash"] = fingerprint_hash(meta["fingerprint"])
     return meta

@@ -100,12 +100,13 @@ class TrainingEnv(ParallelEnv):
                  path_progress: float = 0.0, global_state: bool = False, own_contact: float = 0.0,
                  shield: Mapping[str, float] | None = None):
         self.path_progress = float(path_progress)
-        #: settings of the LiDAR safety filter applied to every action before the env sees it (agents.shield)
-        self.shield = dict(shield) if shield else None
-        self._shield_geometry = None
+        #: the LiDAR safety filter applied to every action before the env sees it (agents.shield), or None
+        self.shield = None
+        if shield:
+            from .shield import Shield
+
+            self.shield = Shield(**shield)
         self._last_obs: dict[str, np.ndarray] = {}
-        #: robot steps whose command the shield changed (since construction)
-        self.shield_filtered = 0
         self.own_contact = float(own_contact)
         self.global_state = bool(global_state)
         self._to_go: float | None = None
@@ -186,9 +187,7 @@ class TrainingEnv(ParallelEnv):
         self.agents = list(self._inner.agents)
         self._last_obs = obs
         if self.shield:
-            from .shield import ShieldGeometry
-
-            self._shield_geometry = ShieldGeometry(self._inner.unwrapped)
+            self.shield.reset(self._inner.unwrapped)
         self._to_go, self._path_id = self._path_to_go()
         return self._with_global(obs), infos
 
@@ -197,21 +196,17 @@ class TrainingEnv(ParallelEnv):
         path = self._inner.features.path
         return path_length_to_go(path, self._inner.unwrapped.snapshot().load.position), id(path)
 
+    @property
+    def shield_filtered(self) -> int:
+        """Robot steps whose command the shield changed (since construction)."""
+        return self.shield.filtered if self.shield else 0
+
     def filter_actions(self, actions: Mapping[str, Any]) -> dict[str, Any]:
         """``actions`` through the shield (if configured), judged by the observations the policy acted on."""
         if not self.shield or not actions:
             return dict(actions)
-        from .shield import shield_actions
-
-        agents = [a for a in actions if a in self._last_obs]
-        if not agents:
-            return dict(actions)
-        a = np.stack([np.clip(np.asarray(actions[k], dtype=float), -1.0, 1.0) for k in agents])
-        g = self._shield_geometry
-        lidar = np.stack([self._last_obs[k][g.slice] for k in agents])
-        out, changed = shield_actions(a, lidar, g, **self.shield)
-        self.shield_filtered += int(changed.sum())
-        return {**actions, **{k: out[i].astype(np.float32) for i, k in enumerate(agents)}}
+        return self.shield.filter_dict({k: np.clip(np.asarray(a, dtype=float), -1.0, 1.0) if k in self._last_obs
+                                        else a for k, a in actions.items()}, self._last_obs)
 
     def step(self, actions):
         obs, rew, term, trunc, infos = self._inner.step(self.filter_actions(actions))

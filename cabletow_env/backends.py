@@ -169,9 +169,8 @@ def connect(address: str | None = None, timeout_s: float = 3.0) -> bool:
 
     ``None`` joins ``RAY_ADDRESS`` if it is set and otherwise starts a local Ray of its own with this
     machine's CPUs.  Plain ``ray.init()`` would instead join whatever cluster another process last
-    started on this machine (``/tmp/ray/ray_current_cluster``): a sweep did that beside a test
-    session, its episodes ran on the tests' short-lived cluster and failed within a second when that
-    cluster stopped.  Hence ``ray.init(address="local")``.  ``"auto"`` joins the cluster ``ray start``
+    started on this machine (``/tmp/ray/ray_current_cluster``), so a sweep's episodes would run on, and
+    fail with, a cluster it does not own; hence ``ray.init(address="local")``.  ``"auto"`` joins the cluster ``ray start``
     left on this machine; ``HOST:PORT`` is checked with a TCP connection first (``timeout_s``), so an
     unreachable address is an error within seconds instead of Ray's minute-long retries.
     """

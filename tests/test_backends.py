@@ -102,7 +102,7 @@ def test_ctrl_c_in_a_sweep_of_two_scenes_keeps_each_scenes_finished_episodes(tmp
 
 
 def test_a_sweep_is_one_list_of_tasks_split_back_into_its_groups(monkeypatch):
-    """evaluate_sweep hands the backend all 2 + 3 episodes at once (one Ray session, all in flight)
+    """evaluate_sweep hands the backend all 2 + 3 episodes at once (one Ray connection, all in flight)
     and gives each group its own episodes back, in order."""
     from cabletow_env import backends
     from cabletow_env.evaluation import EvalGroup, evaluate_sweep
