@@ -192,6 +192,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
+from cabletow_env.geometry import attachment_world, cable_length_angle
 from cabletow_env.params import PhysicalParams
 
 from .central_config import CentralizedConfig
@@ -356,7 +357,8 @@ class CentralNLP:
             R = _rot(th)
             robots = [x[6 + 4 * i: 8 + 4 * i] for i in range(n)]
             rvel = [x[8 + 4 * i: 10 + 4 * i] for i in range(n)]
-            ra = [rl + ca.mtimes(R, ca.DM(self.att[i])) for i in range(n)]
+            c, s = R[0, 0], R[1, 0]  # the nodes of R: a second cos/sin node would reorder the derivatives
+            ra = [ca.vertcat(*attachment_world(rl[0], rl[1], c, s, *map(float, self.att[i]))) for i in range(n)]
             delta = [robots[i] - ra[i] for i in range(n)]
             l2 = [ca.sumsqr(dl) for dl in delta]
             return R, robots, rvel, ra, delta, l2
@@ -698,13 +700,11 @@ class CentralNLP:
         robots, robot_vel = R[:, :, 0:2], R[:, :, 2:4]
         u = W[:, self.nx: self.nx + 2 * n].reshape(N, n, 2)
         T = W[:, self.T_cols]
-        c, s = np.cos(load[:, 2]), np.sin(load[:, 2])
-        ra = load[:, None, 0:2] + np.stack([c[:, None] * self.att[None, :, 0] - s[:, None] * self.att[None, :, 1],
-                                            s[:, None] * self.att[None, :, 0] + c[:, None] * self.att[None, :, 1]], -1)
+        th = load[:, 2:3]
+        ra = np.stack(attachment_world(load[:, 0:1], load[:, 1:2], np.cos(th), np.sin(th),
+                                       self.att[None, :, 0], self.att[None, :, 1]), -1)
         d = robots - ra
-        length = np.linalg.norm(d, axis=-1)
-        ang = np.arctan2(d[..., 1], d[..., 0]) - load[:, 2:3] - self.alpha[None, :]
-        ang = (ang + np.pi) % (2 * np.pi) - np.pi
+        length, ang = cable_length_angle(d[..., 0], d[..., 1], th, self.alpha[None, :])
         out = {"state": X, "load": load, "load_vel": load_vel, "robots": robots, "robot_vel": robot_vel,
                "force": u, "tension": T, "cable_length": length, "cable_angle": ang, "attach": ra}
         if self.coulomb:  # ground friction of each interval (the last knot's is unused): N and N m

@@ -21,6 +21,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from cabletow_env.geometry import attachment_world, cable_length_angle, wrap_angle
 from cabletow_env.params import PhysicalParams
 from cabletow_env.snapshot import Snapshot
 
@@ -157,11 +158,10 @@ class CentralizedPlanner:
         Rm = np.array([[c, -s], [s, c]])
         robots = []
         for i, r in enumerate(snap.robots):
-            ra = pos + Rm @ nlp.att[i]
+            ra = np.array(attachment_world(pos[0], pos[1], c, s, nlp.att[i, 0], nlp.att[i, 1]))
             d = np.array([r.x, r.y]) - ra
-            li = float(np.linalg.norm(d))
-            ang = math.atan2(d[1], d[0]) - th - nlp.alpha[i]
-            ang = (ang + math.pi) % (2 * math.pi) - math.pi
+            li, ang = cable_length_angle(d[0], d[1], th, nlp.alpha[i])
+            li = float(li)
             ang = float(np.clip(ang, -math.pi / 2 + 0.05, math.pi / 2 - 0.05))
             taut = mode is None or mode[i]
             li = l0 if taut else float(np.clip(li, lmin, l0 - 0.02))
@@ -297,7 +297,7 @@ class CentralizedPlanner:
             raise ValueError(f"local_goal must be finite (x, y) or (x, y, theta), got {local_goal!r}")
         th_now = snap.load.theta
         if goal_in.shape == (3,):
-            th_goal = th_now + (goal_in[2] - th_now + math.pi) % (2 * math.pi) - math.pi  # nearest equivalent
+            th_goal = th_now + wrap_angle(goal_in[2] - th_now)  # the nearest equivalent heading
             w_th = self.cfg.w_goal_theta
         else:
             th_goal, w_th = th_now, 0.0

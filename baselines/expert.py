@@ -77,6 +77,9 @@ def _default_config_path() -> Path:
 def load_expert_config(config: str | Path | Mapping[str, Any] | None = None, **overrides: Any) -> dict[str, Any]:
     """The defaults of ``configs/expert.yaml`` updated with ``config`` (a path or mapping) and ``overrides``."""
     base = load_yaml(_default_config_path())
+    # the decentralized planners' defaults live in one place, DecentralizedConfig; the YAML holds changes to them
+    base["decentralized"] = merge_checked(dataclasses.asdict(DecentralizedConfig()), base.get("decentralized") or {},
+                                          "expert config.decentralized")
     if config is not None:
         user = load_yaml(config) if isinstance(config, (str, Path)) else dict(config)
         base = merge_checked(base, user, "expert config", open_keys=("centralized",))

@@ -1,5 +1,5 @@
-"""Plane geometry shared by the environment and the planners: angle wrapping, boxes, convex hulls, half-planes,
-overlap tests, and the vectorized team clearance of the metrics.
+"""Plane geometry shared by the environment and the planners: angle wrapping, the cable geometry, boxes, convex
+hulls, half-planes, overlap tests, and the vectorized team clearance of the metrics.
 
 Conventions: polygons are (k, 2) vertex arrays, anticlockwise, without a repeated vertex; a box's vertices start
 at its front-left corner (+length/2, +width/2 in its own frame) and run anticlockwise.
@@ -11,13 +11,32 @@ import math
 
 import numpy as np
 
-__all__ = ["Clearance", "BatchClearance", "wrap_angle", "box_polygon", "convex_hull", "polygon_halfplanes", "polygons_overlap"]
+__all__ = ["Clearance", "BatchClearance", "wrap_angle", "attachment_world", "cable_length_angle", "box_polygon", "convex_hull", "polygon_halfplanes", "polygons_overlap"]
 
 
 def wrap_angle(a):
     """Angle(s) in radians wrapped to [-pi, pi): a float for a scalar, an array for an array."""
     w = (np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi
     return float(w) if w.ndim == 0 else w
+
+
+def attachment_world(x, y, c, s, ax, ay):
+    """World point of the load-frame point (ax, ay) on a load at (x, y) whose heading has cosine ``c`` and sine
+    ``s``: ``(x + c ax - s ay, y + s ax + c ay)``.
+
+    The one definition of where a cable is fixed to the load. It is written with ``+ - *`` only, so it takes
+    floats, numpy arrays (broadcast) and CasADi symbols alike: the simulator's readout
+    (:meth:`cabletow_env.physics.World.cable_geometry`, :meth:`cabletow_env.stages.Worlds.readout`) and the
+    planner's model (``baselines.central_nlp``: the NLP's cable rows and ``CentralNLP.unpack``) call it."""
+    return x + c * ax - s * ay, y + s * ax + c * ay
+
+
+def cable_length_angle(dx, dy, load_theta, alpha):
+    """Cable length ``l_i`` and angle ``theta_i`` (numpy) of the cable vectors (dx, dy) = robot - attachment point:
+    the angle is measured from the attachment's outward direction ``alpha_i`` (load frame) on a load with heading
+    ``load_theta``, wrapped to [-pi, pi). Arrays broadcast; the env's observation and the planner's unpacked plans
+    use this one definition."""
+    return np.hypot(dx, dy), wrap_angle(np.arctan2(dy, dx) - load_theta - alpha)
 
 
 def box_polygon(cx: float, cy: float, theta: float, length: float, width: float) -> np.ndarray:

@@ -35,7 +35,7 @@ import numpy as np
 import pymunk
 import pymunk.batch as batch
 
-from .geometry import wrap_angle
+from .geometry import attachment_world, cable_length_angle
 from .params import PhysicalParams
 
 __all__ = ["World", "CT_LOAD", "CT_ROBOT", "CT_OBSTACLE"]
@@ -271,13 +271,11 @@ class World:
 
     def cable_geometry(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Attachment points in the world (n, 2), cable lengths l_i (n,), cable angles theta_i (n,)."""
-        lx, ly, lth = state[0, 0], state[0, 1], state[0, 2]
-        c, s = math.cos(lth), math.sin(lth)
+        lth = state[0, 2]
         a = self.attachments
-        att = np.column_stack((lx + c * a[:, 0] - s * a[:, 1], ly + s * a[:, 0] + c * a[:, 1]))
+        att = np.column_stack(attachment_world(state[0, 0], state[0, 1], math.cos(lth), math.sin(lth), a[:, 0], a[:, 1]))
         d = state[1:, :2] - att
-        length = np.hypot(d[:, 0], d[:, 1])
-        ang = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - lth - self._att_alpha)
+        length, ang = cable_length_angle(d[:, 0], d[:, 1], lth, self._att_alpha)
         return att, length, ang
 
     def shapes_in_collision(self) -> list[str]:

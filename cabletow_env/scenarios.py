@@ -40,7 +40,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .config import ConfigError, config_path, load_yaml
-from .geometry import box_polygon
+from .geometry import attachment_world, box_polygon
 
 __all__ = ["Scenario", "ScenarioSpec", "load_scenario_spec", "scenario_names", "convex_polygon", "formation_poses"]
 
@@ -279,7 +279,7 @@ def formation_poses(load_pose: Sequence[float], attachments: Sequence[Sequence[f
     out = []
     for (ax, ay), fraction in zip(attachments, fr):
         alpha = math.atan2(ay, ax)
-        wx, wy = x + c * ax - s * ay, y + s * ax + c * ay
+        wx, wy = attachment_world(x, y, c, s, ax, ay)
         d = th + alpha
         out.append((wx + fraction * l0 * math.cos(d), wy + fraction * l0 * math.sin(d), d))
     return np.array(out)

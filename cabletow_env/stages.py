@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
-from .geometry import BatchClearance
+from .geometry import BatchClearance, attachment_world, cable_length_angle
 from .lidar import BatchLidar
 from .metrics import BatchMetrics
 from .physics import COLLISION_KINDS, traction_caps
@@ -154,14 +154,11 @@ class Worlds:
         """Cable geometry, taut flags, crossings, clearance and LiDAR from the new body states."""
         st, m, l0 = self.state, self.metrics, self.l0[:, None]
         lth = st[:, 0, 2]
-        c, s = np.cos(lth)[:, None], np.sin(lth)[:, None]
         a = self.worlds[0].attachments
-        self.att = np.stack((st[:, 0, 0:1] + c * a[:, 0] - s * a[:, 1], st[:, 0, 1:2] + s * a[:, 0] + c * a[:, 1]),
-                            axis=-1)
+        self.att = np.stack(attachment_world(st[:, 0, 0:1], st[:, 0, 1:2], np.cos(lth)[:, None], np.sin(lth)[:, None],
+                                             a[:, 0], a[:, 1]), axis=-1)
         d = st[:, 1:, :2] - self.att
-        self.length = np.hypot(d[..., 0], d[..., 1])
-        ang = np.arctan2(d[..., 1], d[..., 0]) - lth[:, None] - self.worlds[0]._att_alpha
-        self.angle = (ang + np.pi) % (2 * np.pi) - np.pi
+        self.length, self.angle = cable_length_angle(d[..., 0], d[..., 1], lth[:, None], self.worlds[0]._att_alpha)
         cab = self.config["cables"]
         taut = np.where(self.taut, self.length >= cab["slack_off"] * l0, self.length >= cab["taut_on"] * l0)
         self._switches = np.count_nonzero(taut != self.taut, axis=1)

@@ -19,28 +19,7 @@ global_planner:              # baselines.global_planner.GlobalPlanner
   replan_distance: 1.0
   prune: true
 centralized: {}              # baselines.central_config.CentralizedConfig fields (validated there)
-decentralized:               # baselines.decentralized.DecentralizedConfig
-  horizon: 6
-  dt: 0.1
-  lookahead: 0.3             # m ahead of the robot on its centralized trajectory (paper: 0.3 m)
-  w_goal: 20.0
-  w_heading: 1.0
-  w_velocity: 0.05
-  w_input: 0.02
-  slack_penalty: 10000.0
-  safety_distance: 0.05
-  load_distance: 0.03
-  robot_distance: 0.1
-  accel_max: 2.0
-  alpha_max: 10.0
-  n_obstacles: 3
-  n_robots: 4                # other-robot slots (the expert uses min(this, n - 1))
-  max_vertices: 8
-  obstacle_radius: 3.0
-  fallback_decay: 0.5
-  max_iter: 60
-  tol: 0.0001
-  feasibility_tol: 0.001
+decentralized: {}            # baselines.decentralized.DecentralizedConfig fields; their defaults are there (one source)
 lidar:                        # baselines.perception.Perception (used when perception: lidar)
   obstacle_rate_hz: 5.0
   cluster_tolerance: 0.3

@@ -18,7 +18,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = ["tests/test_observation_table.py", "tests/test_reward.py", "tests/test_metrics_events.py",
-         "tests/test_planner_checks.py", "tests/test_traction.py"]
+         "tests/test_planner_checks.py", "tests/test_traction.py", "tests/test_geometry.py"]
 
 BUGS = {
     "teammates observed in the world frame": (
@@ -62,6 +62,13 @@ BUGS = {
         "baselines/central_nlp.py",
         "cap = rp.traction(spd) + rp.mass * cfg.u_extra_accel",
         "cap = rp.f_stall * (1.0 - spd / rp.v_free) + rp.mass * cfg.u_extra_accel"),
+    "planner's attachment points not turned with the load": (
+        "baselines/central_nlp.py",
+        "c, s = R[0, 0], R[1, 0]  # the nodes of R", "c, s = 1.0, 0.0  # the nodes of R"),
+    "planner's plan readout with the cable angle from the world x axis": (
+        "baselines/central_nlp.py",
+        "length, ang = cable_length_angle(d[..., 0], d[..., 1], th, self.alpha[None, :])",
+        "length, ang = cable_length_angle(d[..., 0], d[..., 1], 0.0, 0.0)"),
 }
 
 

@@ -26,6 +26,23 @@ def test_config_defaults_and_overrides():
     assert cfg["decentralized"]["dt"] == 0.1  # untouched neighbours are kept
 
 
+def test_decentralized_defaults_have_one_source():
+    """configs/expert.yaml holds no copy of a DecentralizedConfig default (a changed default would otherwise be
+    silently overridden by the YAML's old value), and the resolved config is the dataclass's, every field."""
+    import dataclasses
+
+    from baselines.decentralized import DecentralizedConfig
+    from baselines.expert import _default_config_path
+    from cabletow_env.config import load_yaml
+
+    defaults = dataclasses.asdict(DecentralizedConfig())
+    repeated = {k: v for k, v in (load_yaml(_default_config_path())["decentralized"] or {}).items()
+                if defaults.get(k) == v}
+    assert not repeated
+    assert load_expert_config()["decentralized"] == defaults
+    assert DecentralizedConfig.from_dict(load_expert_config()["decentralized"]) == DecentralizedConfig()
+
+
 @pytest.mark.parametrize("bad, match", [
     ({"replan_perod": 1.0}, "unknown key 'replan_perod'.*allowed keys:.*replan_period"),
     ({"decentralized": {"horizn": 4}}, "decentralized: unknown key 'horizn'.*allowed keys:.*horizon"),

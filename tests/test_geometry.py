@@ -57,3 +57,89 @@ def test_hull_and_overlap():
     assert polygons_overlap(a, box_polygon(1.9, 0, 0, 2, 2))
     assert not polygons_overlap(a, box_polygon(2.0, 0, 0, 2, 2))  # touching
     assert not polygons_overlap(a, box_polygon(2.2, 0, math.pi / 4, 1, 1))  # corner at 2.2 - 0.707 = 1.49 > 1
+
+
+# Cable geometry by hand: a load at (1, 2) turned 90 deg (cos 0, sin 1), attachment (0.25, 0.1) in the load frame,
+# so the attachment is at (1 - 0.1, 2 + 0.25) = (0.9, 2.25); a robot 1 m "north" of it, at (0.9, 3.25), has a cable
+# of length 1 pointing along +y (world angle pi/2), i.e. -alpha from the attachment's outward direction, which in
+# the world points along pi/2 + alpha with alpha = atan2(0.1, 0.25) = 0.380506 rad.
+_LOAD, _ATT, _ROBOT = (1.0, 2.0, math.pi / 2), (0.25, 0.1), (0.9, 3.25)
+_ALPHA = math.atan2(0.1, 0.25)
+
+
+def test_attachment_world_by_hand_for_floats_arrays_and_casadi():
+    import casadi as ca
+
+    from cabletow_env.geometry import attachment_world
+
+    x, y, th = _LOAD
+    got = attachment_world(x, y, math.cos(th), math.sin(th), *_ATT)
+    np.testing.assert_allclose(got, (0.9, 2.25), atol=1e-12)
+    # arrays broadcast: the same load with two attachments, and heading 0 (no rotation)
+    gx, gy = attachment_world(x, y, np.array([0.0, 1.0]), np.array([1.0, 0.0]), np.array([0.25, -0.25]), 0.1)
+    np.testing.assert_allclose(gx, [0.9, 0.75], atol=1e-12)
+    np.testing.assert_allclose(gy, [2.25, 2.1], atol=1e-12)
+    sym = ca.SX.sym("q", 3)
+    fn = ca.Function("att", [sym], [ca.vertcat(*attachment_world(sym[0], sym[1], ca.cos(sym[2]), ca.sin(sym[2]), *_ATT))])
+    np.testing.assert_allclose(np.asarray(fn(_LOAD)).ravel(), (0.9, 2.25), atol=1e-12)
+
+
+def test_cable_length_and_angle_by_hand():
+    from cabletow_env.geometry import cable_length_angle
+
+    length, ang = cable_length_angle(0.0, 1.0, _LOAD[2], _ALPHA)
+    assert length == pytest.approx(1.0) and ang == pytest.approx(-_ALPHA)
+    # a cable straight out of the attachment has angle 0; one turned a full turn further wraps back to 0
+    out = _LOAD[2] + _ALPHA
+    length, ang = cable_length_angle(np.array([2 * math.cos(out)]), np.array([2 * math.sin(out)]),
+                                     _LOAD[2] + 2 * math.pi, _ALPHA)
+    np.testing.assert_allclose(length, [2.0])
+    np.testing.assert_allclose(ang, [0.0], atol=1e-12)
+
+
+def _one_robot_nlp():
+    from baselines.centralized import CentralizedConfig, CentralNLP
+    from cabletow_env.params import PhysicalParams
+
+    cfg = CentralizedConfig(parallel=False, horizon=4, dt=0.3, max_obstacles=1)
+    return CentralNLP(PhysicalParams(n_robots=1, attachments=(_ATT,)), cfg)
+
+
+def test_the_planners_cable_rows_use_the_hand_geometry():
+    """The NLP's l_i^2 row at knot 0 (the CasADi model) and CentralNLP.unpack (the numeric readout of a plan) give
+    the hand numbers above; with the robot moved to (2.9, 2.25), 2 m along +x, l^2 = 4."""
+    nlp = _one_robot_nlp()
+    w = np.zeros(nlp.nw)
+    w[0:3] = _LOAD
+    w[6:8] = _ROBOT
+    p = np.zeros(nlp.npar)
+    g = np.asarray(nlp.eval_fn(w, p)[1]).ravel()
+    assert g[nlp.len_rows[0, 0]] == pytest.approx(1.0, abs=1e-12)
+    plan = nlp.unpack(w)
+    np.testing.assert_allclose(plan["attach"][0, 0], (0.9, 2.25), atol=1e-12)
+    assert plan["cable_length"][0, 0] == pytest.approx(1.0)
+    assert plan["cable_angle"][0, 0] == pytest.approx(-_ALPHA)
+    w[6:8] = (2.9, 2.25)
+    g = np.asarray(nlp.eval_fn(w, p)[1]).ravel()
+    assert g[nlp.len_rows[0, 0]] == pytest.approx(4.0, abs=1e-12)
+
+
+def test_simulator_and_planner_agree_on_the_cable_geometry():
+    """World.cable_geometry (the env's readout) and the planner's unpack on the same placed state."""
+    from cabletow_env.params import PhysicalParams
+    from cabletow_env.physics import World
+
+    prm = PhysicalParams(n_robots=1, attachments=(_ATT,))
+    world = World(prm, (-10, -10, 10, 10), [], _LOAD, np.array([[*_ROBOT, 0.0]]))
+    state = np.zeros((2, 6))
+    state[0, :3], state[1, :2] = _LOAD, _ROBOT
+    att, length, ang = world.cable_geometry(state)
+    np.testing.assert_allclose(att, [[0.9, 2.25]], atol=1e-12)
+    np.testing.assert_allclose(length, [1.0])
+    np.testing.assert_allclose(ang, [-_ALPHA])
+    nlp = _one_robot_nlp()
+    w = np.zeros(nlp.nw)
+    w[0:3], w[6:8] = _LOAD, _ROBOT
+    plan = nlp.unpack(w)
+    np.testing.assert_allclose(plan["attach"][0], att, atol=1e-12)
+    np.testing.assert_allclose(plan["cable_angle"][0], ang, atol=1e-12)
