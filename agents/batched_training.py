@@ -48,6 +48,8 @@ class BatchedTrainingEnv(PerWorldCalls):
                                               replan_distance=first.obs_cfg["replan_distance"],
                                               past_goal=wf.past_goal)
         self.path_progress = first.path_progress
+        #: CTDE training: each robot's row ends with the critic's global state (agents.ctde.global_states)
+        self.global_state = first.global_state
         self.core: Worlds | None = None
         self._to_go = np.zeros(self.B)
         self.shield = None
@@ -109,6 +111,11 @@ class BatchedTrainingEnv(PerWorldCalls):
         before = [w.path for w in self.features.items]
         feats, proj = self.features(core.state, self._snapshot)
         obs = np.concatenate([out.obs, feats], axis=2)
+        if self.global_state:
+            from .ctde import global_states
+
+            g = global_states(core.state_vectors(), self.n)
+            obs = np.concatenate([obs, np.broadcast_to(g[:, None, :], (self.B, self.n, g.shape[1]))], axis=2)
         r = out.reward
         if self.path_progress:
             to_go = to_go_batch(self.features.nseg, proj)

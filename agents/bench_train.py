@@ -19,6 +19,8 @@ over ``TrainingEnv`` copies).  ``--batched B ...`` adds rows for the batched
 worlds (``train.batched = true``: ``BatchedVecEnv`` over one
 ``BatchedTrainingEnv`` of ``B`` worlds), measured in the same run.  Every row
 learns at least two full rollouts (``n_steps`` x slots agent steps each).
+``--policy ctde`` measures the same with the centralized critic (``ppo.policy: ctde``: every robot's row
+carries the global state, which the critic reads).
 ``--rllib K ...`` adds rows for RLlib's PPO (``train.framework: rllib``) with ``K`` env runners
 (0: sampling in the learner's process), the same PPO settings, after one warm-up iteration.
 """
@@ -37,7 +39,7 @@ __all__ = ["add_arguments", "run", "measure"]
 
 
 def measure(n_processes: int, steps: int, scenario: str, n_robots: int, copies: int,
-            start_method: str, warmup: int = 2048, batched: bool = False) -> dict[str, Any]:
+            start_method: str, warmup: int = 2048, batched: bool = False, policy: str = "mlp") -> dict[str, Any]:
     """Train ``steps`` agent steps with ``n_processes`` env processes (or batched worlds); return figures."""
     import torch
 
@@ -47,7 +49,8 @@ def measure(n_processes: int, steps: int, scenario: str, n_robots: int, copies: 
     cfg = resolve_config(data={
         "env": {"scenario": scenario, "n_robots": n_robots},
         "train": {"n_copies": copies, "n_processes": n_processes, "start_method": start_method,
-                  "total_timesteps": steps, "eval_every": 0, "batched": batched},
+                  "total_timesteps": steps, "eval_every": 0, "batched": batched, "critic_warmup": 0},
+        "ppo": {"policy": policy},
     })
     steps = max(steps, 2 * cfg["ppo"]["n_steps"] * copies * n_robots)
     with tempfile.TemporaryDirectory() as tmp:
@@ -64,6 +67,7 @@ def measure(n_processes: int, steps: int, scenario: str, n_robots: int, copies: 
             venv.close()
     return {
         "path": "batched" if batched else "copies",
+        "policy": policy,
         "n_processes": n_processes,
         "n_copies": copies,
         "agent_steps": int(done),
@@ -153,6 +157,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also measure batched worlds of these sizes (none: only the copy-by-copy path)")
     parser.add_argument("--rllib", type=int, nargs="*", default=[],
                         help="also measure RLlib PPO with these numbers of env runners (e.g. 0 1 2)")
+    parser.add_argument("--policy", default="mlp", choices=["mlp", "ctde"],
+                        help="ppo.policy: mlp, or ctde (the critic also reads the global state)")
     parser.add_argument("--start-method", default="forkserver", choices=["forkserver", "fork", "spawn"])
     parser.add_argument("--json", help="also write the results to this JSON file")
 
@@ -170,8 +176,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: --steps must be >= 1, got {args.steps}", file=sys.stderr)
         return 2
     rows = []
-    print(f"PPO training throughput: {args.scenario}, {args.n_robots} robots, {args.copies} env copies, "
-          f"{args.steps} agent steps per row")
+    print(f"PPO ({args.policy}) training throughput: {args.scenario}, {args.n_robots} robots, {args.copies} env "
+          f"copies, {args.steps} agent steps per row")
     print(f"{'path':>8} {'copies':>6} {'processes':>9} {'env steps/s':>12} {'agent steps/s':>14} {'wall s':>8}")
     wps: list[dict[str, Any]] = []
     for b in args.batched or []:
@@ -181,7 +187,8 @@ def run(args: argparse.Namespace) -> int:
         wps.append(w)
     runs = [(p, args.copies, False) for p in procs] + [(1, b, True) for b in (args.batched or [])]
     for p, copies, batched in runs:
-        r = measure(p, args.steps, args.scenario, args.n_robots, copies, args.start_method, batched=batched)
+        r = measure(p, args.steps, args.scenario, args.n_robots, copies, args.start_method, batched=batched,
+                    policy=args.policy)
         rows.append(r)
         print(f"{r['path']:>8} {copies:>6d} {p:>9d} {r['env_steps_per_s']:>12.1f} {r['agent_steps_per_s']:>14.1f} "
               f"{r['wall_s']:>8.2f}", flush=True)
@@ -192,7 +199,8 @@ def run(args: argparse.Namespace) -> int:
               f"{r['wall_s']:>8.2f}", flush=True)
     from cabletow_env.bench import finish_bench
 
-    finish_bench(args.json, {"benchmark": "train", "scenario": args.scenario, "n_robots": args.n_robots,
+    finish_bench(args.json, {"benchmark": "train", "policy": args.policy, "scenario": args.scenario,
+                             "n_robots": args.n_robots,
                              "steps": args.steps, "python": platform.python_version(), "machine": platform.machine(),
                              "rows": rows, "waypoints": wps})
     return 0

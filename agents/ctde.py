@@ -29,7 +29,7 @@ import torch as th
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-__all__ = ["CTDEExtractor", "CTDEPolicy", "CriticWarmup", "global_state", "GLOBAL_STATE_DIM", "MAX_ROBOTS"]
+__all__ = ["CTDEExtractor", "CTDEPolicy", "CriticWarmup", "global_state", "global_states", "GLOBAL_STATE_DIM", "MAX_ROBOTS"]
 
 MAX_ROBOTS = 12
 _PER_ROBOT = 12  # dx, dy, cos, sin, vx, vy, omega, l/l0, angle, tension/200, taut, present
@@ -40,26 +40,31 @@ def global_state(env: Any) -> np.ndarray:
     """The critic's view of a cabletow env (parallel or wrapped), float32 ``[GLOBAL_STATE_DIM]``.
 
     Built from ``env.unwrapped.state()`` (see its docstring for the layout), re-expressed relative to the
-    goal and the load so it does not depend on where the scene lies in the world.
+    goal and the load so it does not depend on where the scene lies in the world (:func:`global_states`).
     """
     base = env.unwrapped
-    s = np.asarray(base.state(), np.float64)
-    n = base.n
-    load = s[:7]
-    robots = s[7:7 + 7 * n].reshape(n, 7)
-    cables = s[7 + 7 * n:7 + 11 * n].reshape(n, 4)
-    goal = s[7 + 11 * n:9 + 11 * n]
-    t = s[-1]
-    out = np.zeros(GLOBAL_STATE_DIM)
-    out[0:2] = load[:2] - goal
-    out[2:7] = load[2:7]
-    rows = np.zeros((MAX_ROBOTS, _PER_ROBOT))
-    rows[:n, 0:2] = robots[:, :2] - load[:2]
-    rows[:n, 2:7] = robots[:, 2:7]
-    rows[:n, 7:11] = cables
-    rows[:n, 11] = 1.0
-    out[7:7 + MAX_ROBOTS * _PER_ROBOT] = rows.ravel()
-    out[-1] = t
+    return global_states(base.state()[None], base.n)[0]
+
+
+def global_states(states: np.ndarray, n: int) -> np.ndarray:
+    """:func:`global_state` of ``B`` worlds with ``n`` robots from their env global states ``(B, 7 + 11 n + 3)``
+    (``CableTowEnv.state()``, ``Worlds.state_vectors()``): float32 ``(B, GLOBAL_STATE_DIM)``."""
+    s = np.asarray(states, np.float64)
+    B = s.shape[0]
+    load = s[:, :7]
+    robots = s[:, 7:7 + 7 * n].reshape(B, n, 7)
+    cables = s[:, 7 + 7 * n:7 + 11 * n].reshape(B, n, 4)
+    goal = s[:, 7 + 11 * n:9 + 11 * n]
+    out = np.zeros((B, GLOBAL_STATE_DIM))
+    out[:, 0:2] = load[:, :2] - goal
+    out[:, 2:7] = load[:, 2:7]
+    rows = np.zeros((B, MAX_ROBOTS, _PER_ROBOT))
+    rows[:, :n, 0:2] = robots[:, :, :2] - load[:, None, :2]
+    rows[:, :n, 2:7] = robots[:, :, 2:7]
+    rows[:, :n, 7:11] = cables
+    rows[:, :n, 11] = 1.0
+    out[:, 7:7 + MAX_ROBOTS * _PER_ROBOT] = rows.reshape(B, -1)
+    out[:, -1] = s[:, -1]
     return np.clip(out, -100.0, 100.0).astype(np.float32)
 
 

@@ -306,9 +306,6 @@ def _validate(cfg: dict[str, Any]) -> None:
          f"env.team_sizes must be a list of team sizes from 1 to {MAX_ROBOTS}, got {sizes!r}")
     need(len(sizes) <= t["n_copies"],
          f"env.team_sizes has {len(sizes)} sizes but only train.n_copies = {t['n_copies']} env copies")
-    need(len(set(sizes)) <= 1 or not steps_batched(cfg),
-         f"env.team_sizes {sizes} needs env copies stepped one by one (the batched worlds share one team size); "
-         "set train.batched = false")
     for k, st in enumerate(stages):
         need(isinstance(st, Mapping) and "scenario" in st,
              f"curriculum[{k}] must be a mapping with a 'scenario' key, got {st!r}")
@@ -388,10 +385,8 @@ def team_size_of_copy(sizes: Sequence[int], c: int, n_scenes: int = 1) -> int | 
 
 
 def steps_batched(cfg: Mapping[str, Any]) -> bool:
-    """Whether a run steps its env copies as one batch of worlds (``train.batched``).  A CTDE run steps
-    them one by one: the critic's global state is appended by ``TrainingEnv.step``, which the batched
-    worlds bypass."""
-    return bool(cfg["train"]["batched"]) and cfg["ppo"]["policy"] != "ctde"
+    """Whether a run steps its env copies as batches of worlds (``train.batched``, with one process)."""
+    return bool(cfg["train"]["batched"])
 
 
 def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = None):
@@ -403,12 +398,21 @@ def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = Non
     mix = cfg["env"]["mix"]
     scen = [mix[c % len(mix)] for c in range(t["n_copies"])] if mix else [_stage_scenario(cfg, stage)] * t["n_copies"]
     sizes, m = cfg["env"]["team_sizes"], max(1, len(mix))
-    fns = [_EnvFactory(cfg, sc, team_size_of_copy(sizes, c, m)) for c, sc in enumerate(scen)]
+    team = [team_size_of_copy(sizes, c, m) for c in range(len(scen))]
+    fns = [_EnvFactory(cfg, sc, k) for sc, k in zip(scen, team)]
     if steps_batched(cfg):
-        from .batched_training import BatchedTrainingEnv
-        from .vec_env import BatchedVecEnv
+        import itertools
 
-        venv = BatchedVecEnv(BatchedTrainingEnv([fn() for fn in fns]))
+        from .batched_training import BatchedTrainingEnv
+        from .vec_env import BatchedVecEnv, ConcatVecEnv
+
+        # one batch of worlds per run of copies with the same team size, in copy order (ParallelVecEnv's slots)
+        parts, c = [], 0
+        for _, run in itertools.groupby(team):
+            k = len(list(run))
+            parts.append(BatchedVecEnv(BatchedTrainingEnv([fn() for fn in fns[c:c + k]])))
+            c += k
+        venv = parts[0] if len(parts) == 1 else ConcatVecEnv(parts)
     else:
         venv = ParallelVecEnv(fns, n_processes=t["n_processes"], start_method=t["start_method"])
     venv = VecNormalize(venv, norm_obs=t["normalize_obs"], norm_reward=t["normalize_reward"],

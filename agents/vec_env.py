@@ -53,7 +53,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
-__all__ = ["ParallelVecEnv", "BatchedVecEnv", "make_vec_env"]
+__all__ = ["ParallelVecEnv", "BatchedVecEnv", "ConcatVecEnv", "make_vec_env"]
 
 EnvFn = Callable[[], Any]
 
@@ -515,3 +515,93 @@ class _IndexedFn:
 
     def __call__(self):
         return self.fn(self.index)
+
+
+class ConcatVecEnv(VecEnv):
+    """Several SB3 VecEnvs as one, their slots one after the other (e.g. one :class:`BatchedVecEnv` per team
+    size: the batched worlds of one batch share a team, so ``env.team_sizes`` gives one batch per run of
+    copies with the same size, in the slot order :class:`ParallelVecEnv` gives the same copies).
+
+    ``seed()`` and ``set_options()`` give slot ``i`` what they would give it in one VecEnv (slot ``i`` of
+    the whole gets ``seed + i``); ``env_method``/``get_attr``/``set_attr`` reach the part that owns each slot.
+    """
+
+    def __init__(self, parts: Sequence[VecEnv]):
+        self.parts = list(parts)
+        if not self.parts:
+            raise ValueError("ConcatVecEnv needs at least one VecEnv")
+        first = self.parts[0]
+        for k, p in enumerate(self.parts[1:], 1):
+            if p.observation_space != first.observation_space or p.action_space != first.action_space:
+                raise ValueError(f"part {k} has observation space {p.observation_space} and action space "
+                                 f"{p.action_space}; part 0 has {first.observation_space} and {first.action_space}")
+        self.offsets = np.cumsum([0] + [p.num_envs for p in self.parts])
+        super().__init__(int(self.offsets[-1]), first.observation_space, first.action_space)
+        self.closed = False
+
+    def _slices(self):
+        return [(p, int(a), int(b)) for p, a, b in zip(self.parts, self.offsets[:-1], self.offsets[1:])]
+
+    def reset(self):
+        out = []
+        self.reset_infos = []
+        for p, a, b in self._slices():
+            p._seeds, p._options = list(self._seeds[a:b]), list(self._options[a:b])
+            out.append(p.reset())
+            self.reset_infos += list(p.reset_infos)
+        self._reset_seeds()
+        self._reset_options()
+        return np.concatenate(out)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        for p, a, b in self._slices():
+            p.step_async(actions[a:b])
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rew, done, infos = [], [], [], []
+        for p, _, _ in self._slices():
+            o, r, d, i = p.step_wait()
+            obs.append(o)
+            rew.append(r)
+            done.append(d)
+            infos += list(i)
+        return np.concatenate(obs), np.concatenate(rew), np.concatenate(done), infos
+
+    def _route(self, indices: VecEnvIndices) -> list[tuple[VecEnv, list[int], list[int]]]:
+        """(part, positions in the request, slots within the part) for each part that owns requested slots."""
+        idx = list(self._get_indices(indices))
+        out = []
+        for p, a, b in self._slices():
+            pos = [j for j, i in enumerate(idx) if a <= i < b]
+            if pos:
+                out.append((p, pos, [idx[j] - a for j in pos]))
+        return out
+
+    def _gather(self, indices: VecEnvIndices, call: Callable[[VecEnv, list[int]], list[Any]]) -> list[Any]:
+        n = len(list(self._get_indices(indices)))
+        res: list[Any] = [None] * n
+        for p, pos, local in self._route(indices):
+            for j, v in zip(pos, call(p, local)):
+                res[j] = v
+        return res
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return self._gather(indices, lambda p, local: p.get_attr(attr_name, local))
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for p, _, local in self._route(indices):
+            p.set_attr(attr_name, value, local)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        return self._gather(indices, lambda p, local: p.env_method(method_name, *method_args, indices=local,
+                                                                   **method_kwargs))
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return self._gather(indices, lambda p, local: p.env_is_wrapped(wrapper_class, local))
+
+    def close(self) -> None:
+        if not self.closed:
+            for p in self.parts:
+                p.close()
+            self.closed = True

@@ -15,12 +15,12 @@ from .feasibility import check_world
 from .geometry import Clearance
 from .lidar import Lidar
 from .metrics import EpisodeMetrics
-from .observation import ObservationLayout, TENSION_MAX
+from .observation import ObservationLayout
 from .params import CableParams, LoadParams, PhysicalParams, RobotParams
 from .physics import WALL_RADIUS, World
 from .scenarios import N_ROBOTS_RANGE, Scenario, formation_poses, load_scenario_spec
 from .snapshot import BodyState, CableState, Snapshot
-from .stages import Worlds
+from .stages import Worlds, state_vectors
 
 __all__ = ["CableTowEnv", "ENV_KWARGS", "UnknownArgumentError"]
 
@@ -355,13 +355,10 @@ class CableTowEnv(ParallelEnv):
         """Global state: load (x, y, cos, sin, vx, vy, omega), each robot (same 7), each cable
         (length/l0, angle, tension/200, taut), goal (x, y), elapsed fraction of max_cycles."""
         self._require_reset("state()")
-        st = np.nan_to_num(self._state)
-        rows = np.column_stack((st[:, 0], st[:, 1], np.cos(st[:, 2]), np.sin(st[:, 2]), st[:, 3], st[:, 4], st[:, 5]))
         _, length, angle = self._geom
-        cab = np.column_stack((length / self.params.cable.length, angle,
-                               np.nan_to_num(self.world.tension) / TENSION_MAX, self._taut.astype(float)))
-        v = np.concatenate([rows.ravel(), cab.ravel(), self._goal, [self._steps / self.max_cycles]])
-        return np.clip(v, self.state_space.low, self.state_space.high).astype(np.float32)
+        return state_vectors(self._state[None], length[None], angle[None], np.asarray(self.world.tension)[None],
+                             self._taut[None], np.array([self.params.cable.length]), np.asarray(self._goal)[None],
+                             np.array([self._steps]), np.array([self.max_cycles]))[0]
 
     def body_states(self) -> np.ndarray:
         """Body states ``(n + 1, 6)`` float64, rows [load, robot_0, ...], columns x, y, theta (world, m and

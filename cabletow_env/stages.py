@@ -37,10 +37,29 @@ from .physics import COLLISION_KINDS, traction_caps
 if TYPE_CHECKING:  # pragma: no cover
     from .env import CableTowEnv
 
-__all__ = ["Worlds", "StepOutput", "BLOWUP_NONE", "BLOWUP_NONFINITE", "BLOWUP_SPEED", "BLOWUP_PENETRATION"]
+__all__ = ["Worlds", "StepOutput", "state_vectors", "BLOWUP_NONE", "BLOWUP_NONFINITE", "BLOWUP_SPEED", "BLOWUP_PENETRATION"]
 
 BLOWUP_NONE, BLOWUP_NONFINITE, BLOWUP_SPEED, BLOWUP_PENETRATION = 0, 1, 2, 3
 _KIND_INDEX = {k: i for i, k in enumerate(COLLISION_KINDS)}
+
+
+def state_vectors(state: np.ndarray, length: np.ndarray, angle: np.ndarray, tension: np.ndarray, taut: np.ndarray,
+                  l0: np.ndarray, goal: np.ndarray, steps: np.ndarray, max_cycles: np.ndarray) -> np.ndarray:
+    """The global state (``CableTowEnv.state()``) of ``B`` worlds, float32 ``(B, 7 + 11 n + 3)``: the load, then each
+    robot, as (x, y, cos, sin, vx, vy, omega); each cable (length / l0, angle, tension / 200, taut); the goal (x, y);
+    the elapsed fraction of ``max_cycles``; clipped to +-100, non-finite values read as 0.
+
+    Arguments are the :class:`Worlds` arrays: body states (B, n+1, 6), cable length, angle, tension and taut flag
+    (B, n), cable rest length (B,), goal (B, 2), steps and step limit (B,)."""
+    from .observation import TENSION_MAX
+
+    B = state.shape[0]
+    st = np.nan_to_num(state)
+    rows = np.stack((st[..., 0], st[..., 1], np.cos(st[..., 2]), np.sin(st[..., 2]), st[..., 3], st[..., 4],
+                     st[..., 5]), axis=-1)
+    cab = np.stack((length / l0[:, None], angle, np.nan_to_num(tension) / TENSION_MAX, taut.astype(float)), axis=-1)
+    v = np.concatenate([rows.reshape(B, -1), cab.reshape(B, -1), goal, (steps / max_cycles)[:, None]], axis=1)
+    return np.clip(v, -100.0, 100.0).astype(np.float32)
 
 
 @dataclass
@@ -245,6 +264,11 @@ class Worlds:
         r = r - (rw["effort"] * (a * a).reshape(self.B, -1).sum(axis=1) / (a.shape[1] * a.shape[2])
                  + rw["time"] + rw["collision"] * n_events)
         return np.where(success, r + rw["success"], r)
+
+    def state_vectors(self) -> np.ndarray:
+        """The global state of every world (:func:`state_vectors`), (B, 7 + 11 n + 3) float32."""
+        return state_vectors(self.state, self.length, self.angle, self.tension, self.taut, self.l0, self.goal,
+                             self.steps, self.max_cycles)
 
     def observe(self, sanitize: bool = False) -> np.ndarray:
         """Observations (B, n, D) float32; ``sanitize`` replaces non-finite values by 0 (after a blow-up)."""

@@ -26,22 +26,13 @@ def _cfg(shield=False, **env):
     })
 
 
-@pytest.mark.parametrize("env,shield", [({}, False), ({"mix": ["cluttered", "random"], "lidar": True}, False),
-                                       ({"mix": ["cluttered", "random"], "lidar": True}, True)])
-def test_batched_training_vec_env_matches_the_one_by_one_path(env, shield):
-    cfg = _cfg(shield, **env)
-    mix = cfg["env"]["mix"]
-    scen = [mix[c % len(mix)] if mix else cfg["env"]["scenario"] for c in range(3)]
-    old = ParallelVecEnv([_EnvFactory(cfg, s) for s in scen])
-    new = BatchedVecEnv(BatchedTrainingEnv([_EnvFactory(cfg, s)() for s in scen]))
-    for v in (old, new):
-        v.seed(3)
-    o_old, o_new = old.reset(), new.reset()
-    np.testing.assert_array_equal(o_old, o_new)
-    rng = np.random.default_rng(0)
+def _same_transitions(old, new, seed: int, steps: int = 90) -> int:
+    """Step both VecEnvs with the same random actions (with a sideways drift, so the loads leave their paths)
+    and assert the same reset, observations, rewards, dones and terminal infos, bit for bit; the episode ends."""
+    np.testing.assert_array_equal(old.reset(), new.reset())
+    rng = np.random.default_rng(seed)
     ends = 0
-    for t in range(90):
-        # a sideways drift, so the loads leave their paths
+    for t in range(steps):
         a = np.clip(rng.uniform(-1, 1, (old.num_envs, 3)) + [0.7, 0.7, 0.0], -1, 1).astype(np.float32)
         oa, ra, da, ia = old.step(a)
         ob, rb, db, ib = new.step(a)
@@ -56,11 +47,69 @@ def test_batched_training_vec_env_matches_the_one_by_one_path(env, shield):
                 assert x["TimeLimit.truncated"] == y["TimeLimit.truncated"]
                 assert x["episode"]["r"] == y["episode"]["r"] and x["episode"]["l"] == y["episode"]["l"]
                 assert x["env_episode"] == y["env_episode"] and x["is_success"] == y["is_success"]
+    return ends
+
+
+@pytest.mark.parametrize("env,shield", [({}, False), ({"mix": ["cluttered", "random"], "lidar": True}, False),
+                                       ({"mix": ["cluttered", "random"], "lidar": True}, True)])
+def test_batched_training_vec_env_matches_the_one_by_one_path(env, shield):
+    cfg = _cfg(shield, **env)
+    mix = cfg["env"]["mix"]
+    scen = [mix[c % len(mix)] if mix else cfg["env"]["scenario"] for c in range(3)]
+    old = ParallelVecEnv([_EnvFactory(cfg, s) for s in scen])
+    new = BatchedVecEnv(BatchedTrainingEnv([_EnvFactory(cfg, s)() for s in scen]))
+    for v in (old, new):
+        v.seed(3)
+    ends = _same_transitions(old, new, seed=0)
     assert ends >= 9 * 2  # every slot ended at least two episodes (40-step limit)
     assert new.batch.features.replans > 3  # paths were replanned mid-episode
     # with the shield, both paths filtered the same robot steps, and some were filtered
     assert new.batch.shield_filtered == sum(old.get_attr("shield_filtered")[::3])  # one value per robot slot
     assert (new.batch.shield_filtered > 0) == shield
+    old.close()
+    new.close()
+
+
+@pytest.mark.parametrize("extra", [
+    {"ppo": {"policy": "ctde"}},
+    {"ppo": {"policy": "ctde"}, "env": {"mix": ["cluttered", "random"], "team_sizes": [2, 3], "lidar": True}},
+])
+def test_build_vec_env_batched_equals_copies_for_ctde_and_team_sizes(extra):
+    """cabletow train's own construction (build_vec_env) with train.batched true and false: the same transitions,
+    bit for bit, with the critic's global state appended (CTDE) and with two team sizes (one batch of worlds per
+    team size behind one ConcatVecEnv, in the copies' slot order)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.ctde import GLOBAL_STATE_DIM
+    from agents.train import build_vec_env
+    from agents.vec_env import ConcatVecEnv
+
+    def make(batched):
+        cfg = _cfg()
+        for sec, vals in extra.items():
+            cfg[sec].update(vals)
+        cfg["train"].update({"batched": batched, "n_copies": 4, "normalize_obs": False, "normalize_reward": False})
+        v = build_vec_env(cfg, seed=5)
+        assert isinstance(v, VecNormalize)
+        return v.venv
+
+    old, new = make(False), make(True)
+    assert isinstance(old, ParallelVecEnv) and not isinstance(new, ParallelVecEnv)
+    sizes = extra["env"]["team_sizes"] if "env" in extra else [3]
+    assert isinstance(new, ConcatVecEnv) == (len(sizes) > 1)
+    assert old.num_envs == new.num_envs == (4 * 3 if len(sizes) == 1 else 2 * 2 + 2 * 3)
+    # the last GLOBAL_STATE_DIM values are the critic's global state: the same for every robot of a team, and
+    # its presence mask counts the team (2 or 3 robots: mask entries 1, the other slots 0)
+    old.seed(5)
+    g = old.reset()[:, -GLOBAL_STATE_DIM:]
+    masks = g[:, 7:7 + 12 * 12].reshape(-1, 12, 12)[:, :, 11].sum(axis=1)
+    want = [3] * 12 if len(sizes) == 1 else [2] * 4 + [3] * 6
+    np.testing.assert_array_equal(masks, want)
+    for v in (old, new):
+        v.seed(5)
+    ends = _same_transitions(old, new, seed=1)
+    assert ends >= old.num_envs * 2  # 40-step episodes: every slot ended at least two
+    assert new.env_method("set_scenario", "open_field", indices=[0, old.num_envs - 1]) == [None, None]
     old.close()
     new.close()
 

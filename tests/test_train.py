@@ -318,7 +318,13 @@ def test_team_sizes_give_each_copy_its_own_team(tmp_path):
         assert pairs == {(sc, k) for sc in ("open_field", "cluttered") for k in (1, 2, 4)}
     finally:
         venv.close()
-    cfg = T.resolve_config(data=data, sets=["ppo.policy=ctde", "train.batched=true"])  # ctde steps copies anyway
+    # CTDE on the batched worlds: one batch per team size ([1, 1, 2, 2, 4, 4] -> three batches, 14 slots)
+    cfg = T.resolve_config(data=data, sets=["ppo.policy=ctde", "train.batched=true"])
+    venv = build_vec_env(cfg)
+    try:
+        assert [p.B for p in venv.venv.parts] == [2, 2, 2] and venv.num_envs == 14
+    finally:
+        venv.close()
     summary = T.train(cfg, tmp_path / "run", progress=False)
     assert summary["num_timesteps"] >= 14 * 64 * 2
     meta = PPOPolicy.load(tmp_path / "run" / "final.zip").meta
@@ -329,7 +335,6 @@ def test_team_sizes_give_each_copy_its_own_team(tmp_path):
     ([0, 3], [], r"env.team_sizes must be a list of team sizes from 1 to 12, got \[0, 3\]"),
     ([3, 13], [], r"from 1 to 12"),
     ([2, 3, 4, 5, 6], ["train.n_copies=4"], r"has 5 sizes but only train.n_copies = 4"),
-    ([2, 3], ["train.batched=true"], r"needs env copies stepped one by one .* set train.batched = false"),
 ])
 def test_team_sizes_bad_values_are_named(sizes, sets, match):
     data = json.loads(json.dumps(SHORT))
@@ -364,7 +369,8 @@ def test_own_contact_is_refused_on_the_batched_worlds():
         T.resolve_config(data=SHORT, sets=["shaping.own_contact=0.2", "train.batched=true"])
     with pytest.raises(ConfigError, match="shaping.own_contact must be a number >= 0"):
         T.resolve_config(data=SHORT, sets=["shaping.own_contact=-1", "train.batched=false"])
-    assert T.resolve_config(data=SHORT, sets=["shaping.own_contact=0.2", "ppo.policy=ctde"])["shaping"]["own_contact"] == 0.2
+    cfg = T.resolve_config(data=SHORT, sets=["shaping.own_contact=0.2", "ppo.policy=ctde", "train.batched=false"])
+    assert cfg["shaping"]["own_contact"] == 0.2
 
 
 def test_a_run_with_the_shield_saves_it_and_its_policy_acts_through_it(tmp_path):
