@@ -31,7 +31,8 @@ The team reward is one shared number that RLlib adds up over the robots, so its
 sum divided by the team size) beside it.
 
 A run directory holds ``config.yaml``, ``checkpoints/iter_<k>`` (RLlib checkpoints, the last two
-kept), ``final`` (the last one), ``tb/`` (TensorBoard scalars: team return, episode length, losses,
+kept) with ``checkpoints/latest.json`` (the newest, its agent steps and iteration: what ``cabletow train
+--resume`` continues from), ``final`` (the last one), ``tb/`` (TensorBoard scalars: team return, episode length, losses,
 evaluations) and ``eval.jsonl`` (the evaluations of :func:`agents.train.evaluate_policy` every
 ``train.eval_every`` agent steps, the same hook as the SB3 path).  ``rllib:PATH`` runs a checkpoint
 through the shared policy interface (:class:`RLlibPolicy`).
@@ -148,8 +149,18 @@ def _scalar(result: Mapping[str, Any], *path: str) -> float | None:
         return None
 
 
-def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True) -> dict[str, Any]:
-    """Train ``cfg`` with RLlib into ``run_dir`` (see module docs); returns a summary dict."""
+def _write_latest(ckpt_dir: Path, name: str, steps: int, iteration: int) -> None:
+    """``checkpoints/latest.json`` (written atomically): the newest kept checkpoint and its agent steps."""
+    tmp = ckpt_dir / "latest.json.tmp"
+    tmp.write_text(json.dumps({"checkpoint": name, "num_timesteps": int(steps), "iteration": int(iteration)}))
+    tmp.replace(ckpt_dir / "latest.json")
+
+
+def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True, resume: bool = False) -> dict[str, Any]:
+    """Train ``cfg`` with RLlib into ``run_dir`` (see module docs); returns a summary dict.
+
+    ``resume``: continue the run in ``run_dir`` from the checkpoint that ``checkpoints/latest.json`` names (the
+    module's weights, the optimizer, the env runners' state) with its step count, until ``train.total_timesteps``."""
     import ray
     import yaml
     from torch.utils.tensorboard import SummaryWriter
@@ -166,12 +177,28 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True)
     ckpt_dir.mkdir(exist_ok=True)
     t = cfg["train"]
     n = team_size(cfg)
+    latest = None
+    if resume:
+        try:
+            latest = json.loads((ckpt_dir / "latest.json").read_text())
+        except (OSError, ValueError) as e:
+            raise ValueError(f"cannot resume {run_dir}: no readable checkpoints/latest.json ({e})") from None
+        if not (ckpt_dir / latest["checkpoint"]).is_dir():
+            raise ValueError(f"cannot resume {run_dir}: checkpoints/latest.json names {latest['checkpoint']!r}, "
+                             "which is not there")
     started = connect(None) if not ray.is_initialized() else False
     algo = build_config(cfg, n).build_algo()
-    writer = SummaryWriter(str(run_dir / "tb"))
     kept: list[Path] = []
     steps, it, last_eval, t0 = 0, 0, 0, time.time()
+    if latest is not None:
+        algo.restore_from_path(str((ckpt_dir / latest["checkpoint"]).resolve()))
+        steps, it = int(latest["num_timesteps"]), int(latest["iteration"])
+        last_eval = steps
+        kept = sorted((p for p in ckpt_dir.glob("iter_*") if p.is_dir()), key=lambda p: int(p.name[5:]))
+    steps0 = steps
+    writer = SummaryWriter(str(run_dir / "tb"))
     final_eval, interrupted = None, False
+    lifetime0: float | None = None
     try:
         while steps < t["total_timesteps"]:
             try:
@@ -182,7 +209,11 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True)
             it += 1
             env_steps = (_scalar(res, "num_env_steps_sampled_lifetime") or
                          _scalar(res, "env_runners", "num_env_steps_sampled_lifetime"))
-            steps = int(env_steps) * n if env_steps is not None else steps  # agent steps, SB3's unit
+            per_iter = _scalar(res, "env_runners", "num_env_steps_sampled")
+            if lifetime0 is None:  # the counter this process started from (restored or 0), before this iteration
+                lifetime0 = (env_steps or 0.0) - (per_iter or 0.0)
+            if env_steps is not None:  # agent steps, SB3's unit, counted from the resumed step count
+                steps = steps0 + int(round(env_steps - lifetime0)) * n
             ret = _scalar(res, "env_runners", "episode_return_mean")
             scalars = {"rollout/team_return_mean": None if ret is None else ret / n,
                        "rollout/episode_return_mean_summed_over_robots": ret,
@@ -202,6 +233,7 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True)
                                           or it == 1):
                 p = ckpt_dir / f"iter_{it}"
                 algo.save_to_path(str(p.resolve()))
+                _write_latest(ckpt_dir, p.name, steps, it)
                 kept.append(p)
                 while len(kept) > 2:
                     shutil.rmtree(kept.pop(0), ignore_errors=True)
@@ -210,6 +242,13 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True)
                 final_eval = _evaluate(algo, cfg, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
         final = run_dir / "final"
         algo.save_to_path(str(final.resolve()))
+        last = ckpt_dir / f"iter_{it}"
+        if not last.is_dir():  # the newest state is a checkpoint a resume can start from
+            algo.save_to_path(str(last.resolve()))
+            kept.append(last)
+        _write_latest(ckpt_dir, last.name, steps, it)
+        while len(kept) > 2:
+            shutil.rmtree(kept.pop(0), ignore_errors=True)
         if t["eval_every"] and not interrupted:
             final_eval = _evaluate(algo, cfg, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
     finally:
@@ -218,8 +257,9 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True)
         if started:
             ray.shutdown()
     wall = time.time() - t0
-    return {"run_dir": str(run_dir), "framework": "rllib", "num_timesteps": steps, "iterations": it,
-            "agent_steps_per_s": steps / max(wall, 1e-9), "wall_s": wall, "final_eval": final_eval,
+    return {"run_dir": str(run_dir), "framework": "rllib", "resumed_from": steps0 if resume else None,
+            "num_timesteps": steps, "iterations": it,
+            "agent_steps_per_s": (steps - steps0) / max(wall, 1e-9), "wall_s": wall, "final_eval": final_eval,
             "interrupted": interrupted, "checkpoint": str(run_dir / "final")}
 
 

@@ -137,7 +137,7 @@ DEFAULTS: dict[str, Any] = {
         # `cabletow train` (fine-tuning under a changed config, which --resume refuses); "" = fresh.
         "init_from": "",
         # "sb3": stable-baselines3 PPO (everything above); "rllib": RLlib PPO on its new API stack with one
-        # module shared by the robots (agents.rllib_train; needs ray[rllib]; no resume, no init_from, no
+        # module shared by the robots (agents.rllib_train; needs ray[rllib]; resumable; no init_from, no
         # observation normalization, curriculum stage 0 / env.scenario only)
         "framework": "sb3",
     },
@@ -963,11 +963,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         if cfg["train"]["framework"] == "rllib":
-            if args.resume:
-                raise ConfigError("train.framework 'rllib' runs cannot be resumed; start a new run")
             from .rllib_train import train_rllib
 
-            summary = train_rllib(cfg, run_dir, progress=not args.no_progress)
+            summary = train_rllib(cfg, run_dir, progress=not args.no_progress, resume=bool(args.resume))
         else:
             summary = train(cfg, run_dir, resume=bool(args.resume), progress=not args.no_progress)
     except ConfigError as e:

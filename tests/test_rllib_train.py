@@ -71,6 +71,42 @@ def test_a_tiny_run_trains_checkpoints_and_runs_through_the_harness(tmp_path):
         make_policy(f"rllib:{tmp_path}")
 
 
+def test_a_run_resumes_from_its_latest_checkpoint_with_its_step_count(tmp_path):
+    """A 192-step run, then `cabletow train --resume` with total_timesteps 384: the second part starts from the
+    first part's step count and iteration (its first checkpoint is iter_<k+1>), the module it starts from is the
+    first part's final one, and it trains the remaining steps only."""
+    import json
+
+    import torch
+
+    from agents import rllib_train as R
+
+    cfg = T.resolve_config(data=TINY)
+    run = tmp_path / "run"
+    first = R.train_rllib(cfg, run, progress=False)
+    latest = json.loads((run / "checkpoints" / "latest.json").read_text())
+    assert latest == {"checkpoint": f"iter_{first['iterations']}", "num_timesteps": first["num_timesteps"],
+                      "iteration": first["iterations"]}
+    saved = R.RLlibPolicy.load(run / "checkpoints" / latest["checkpoint"]).module.state_dict()
+    final = R.RLlibPolicy.load(run / "final").module.state_dict()
+    assert all(torch.equal(saved[k], final[k]) for k in saved)
+    # resumed with nothing left to train, the run's final module is the restored one
+    again = R.train_rllib(cfg, run, progress=False, resume=True)
+    assert again["resumed_from"] == first["num_timesteps"] and again["iterations"] == first["iterations"]
+    restored = R.RLlibPolicy.load(run / "final").module.state_dict()
+    assert all(torch.equal(saved[k], restored[k]) for k in saved)
+    # a wrong run directory is named
+    with pytest.raises(ValueError, match="no readable checkpoints/latest.json"):
+        R.train_rllib(cfg, tmp_path / "empty", progress=False, resume=True)
+    args = T.argparse.Namespace(resume=str(run), config=None, set=["train.total_timesteps=384"], run_dir=None,
+                                no_progress=True)
+    assert T.run(args) == 0
+    second = json.loads((run / "checkpoints" / "latest.json").read_text())
+    assert second["num_timesteps"] >= 384 and second["iteration"] > first["iterations"]
+    assert second["num_timesteps"] - first["num_timesteps"] < 384  # only the remaining steps were trained
+    assert T.load_yaml(run / "config.yaml")["train"]["total_timesteps"] == 384
+
+
 def test_rllib_config_errors_are_named():
     with pytest.raises(T.ConfigError, match="train.framework must be 'sb3' or 'rllib'"):
         T.resolve_config(data={"train": {"framework": "jax"}})
