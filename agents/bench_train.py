@@ -39,13 +39,14 @@ __all__ = ["add_arguments", "run", "measure"]
 
 
 def measure(n_processes: int, steps: int, scenario: str, n_robots: int, copies: int,
-            start_method: str, warmup: int = 2048, batched: bool = False, policy: str = "mlp") -> dict[str, Any]:
+            start_method: str, warmup: int = 2048, batched: bool = False, policy: str = "mlp",
+            torch_threads: int = 1) -> dict[str, Any]:
     """Train ``steps`` agent steps with ``n_processes`` env processes (or batched worlds); return figures."""
     import torch
 
     from .train import _make_model, build_vec_env, resolve_config
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(torch_threads)
     cfg = resolve_config(data={
         "env": {"scenario": scenario, "n_robots": n_robots},
         "train": {"n_copies": copies, "n_processes": n_processes, "start_method": start_method,
@@ -68,6 +69,7 @@ def measure(n_processes: int, steps: int, scenario: str, n_robots: int, copies: 
     return {
         "path": "batched" if batched else "copies",
         "policy": policy,
+        "torch_threads": torch_threads,
         "n_processes": n_processes,
         "n_copies": copies,
         "agent_steps": int(done),
@@ -157,6 +159,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also measure batched worlds of these sizes (none: only the copy-by-copy path)")
     parser.add_argument("--rllib", type=int, nargs="*", default=[],
                         help="also measure RLlib PPO with these numbers of env runners (e.g. 0 1 2)")
+    parser.add_argument("--torch-threads", type=int, nargs="+", default=[1],
+                        help="torch threads of the learner (the PPO update and the rollout's forward passes); "
+                             "each batched row is measured with each count")
     parser.add_argument("--policy", default="mlp", choices=["mlp", "ctde"],
                         help="ppo.policy: mlp, or ctde (the critic also reads the global state)")
     parser.add_argument("--start-method", default="forkserver", choices=["forkserver", "fork", "spawn"])
@@ -185,13 +190,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"batched waypoint features at B = {b}: {w['waypoint_features_us']:.1f} us per world-step "
               f"(the whole training-env step: {w['training_env_step_us']:.1f} us per world-step)", flush=True)
         wps.append(w)
-    runs = [(p, args.copies, False) for p in procs] + [(1, b, True) for b in (args.batched or [])]
-    for p, copies, batched in runs:
+    if any(k < 1 for k in args.torch_threads):
+        print(f"error: --torch-threads must be >= 1, got {args.torch_threads}", file=sys.stderr)
+        return 2
+    runs = [(p, args.copies, False, 1) for p in procs] + [(1, b, True, k) for b in (args.batched or [])
+                                                          for k in args.torch_threads]
+    for p, copies, batched, k in runs:
         r = measure(p, args.steps, args.scenario, args.n_robots, copies, args.start_method, batched=batched,
-                    policy=args.policy)
+                    policy=args.policy, torch_threads=k)
         rows.append(r)
         print(f"{r['path']:>8} {copies:>6d} {p:>9d} {r['env_steps_per_s']:>12.1f} {r['agent_steps_per_s']:>14.1f} "
-              f"{r['wall_s']:>8.2f}", flush=True)
+              f"{r['wall_s']:>8.2f}" + (f"  ({k} torch threads)" if len(args.torch_threads) > 1 else ""), flush=True)
     for k in args.rllib or []:
         r = measure_rllib(k, args.steps, args.scenario, args.n_robots, args.copies)
         rows.append(r)
