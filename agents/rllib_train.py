@@ -52,7 +52,7 @@ import numpy as np
 from cabletow_env.policy import Policy
 
 __all__ = ["CableTowMultiAgentEnv", "env_creator", "build_config", "train_rllib", "RLlibPolicy", "MODULE_ID",
-           "ENV_NAME"]
+           "ENV_NAME", "sb3_actor_to_rllib"]
 
 MODULE_ID = "shared"
 ENV_NAME = "cabletow_training"
@@ -149,6 +149,67 @@ def _scalar(result: Mapping[str, Any], *path: str) -> float | None:
         return None
 
 
+def sb3_actor_to_rllib(path: str | Path, dst: Mapping[str, Any], waypoints: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The RLlib module state ``dst`` (``DefaultPPOTorchRLModule.state_dict()``) with the actor of the SB3 policy
+    zip ``path`` (a ``cabletow train`` or ``cabletow imitate`` result, plain or CTDE) in place of its own.
+
+    * The actor MLP goes to ``encoder.actor_encoder`` layer by layer, and the action head to the first half
+      of ``pi``'s outputs (the means); the second half (RLlib's state-independent log std, as outputs) gets
+      zero weights and SB3's ``log_std`` as bias.
+    * The observation statistics the SB3 actor was trained with (``VecNormalize``, which the RLlib path does
+      not have) are folded into the first layer: ``W (x - m) / s + b = (W / s) x + (b - (W / s) m)`` with
+      ``s = sqrt(var + eps)``. This is exact wherever no input lies beyond SB3's clip (10 standard deviations).
+    * The critic stays as built (fresh): a CTDE critic reads the global state, which this module's critic does
+      not get, and SB3's value head is in units of its reward normalization.
+    """
+    import torch
+
+    from .ppo_policy import PPOPolicy
+
+    src = PPOPolicy.load(path)
+    if waypoints is not None:
+        diff = {k: (src.waypoint_cfg.get(k), v) for k, v in waypoints.items() if src.waypoint_cfg.get(k) != v}
+        if diff:
+            raise ValueError(f"train.init_from {str(path)!r} was trained on other waypoint features than this config "
+                             "gives: " + ", ".join(f"{k} {a!r} != {b!r}" for k, (a, b) in diff.items()))
+    sd = src.model.policy.state_dict()
+    out = {k: v.clone() for k, v in dst.items()}
+    layers = sorted({int(k.split(".")[2]) for k in sd if k.startswith("mlp_extractor.policy_net.")})
+    dst_layers = sorted({int(k.split(".")[4]) for k in dst if k.startswith("encoder.actor_encoder.net.mlp.")})
+    in_dim = int(out["encoder.actor_encoder.net.mlp.0.weight"].shape[1])
+    if layers != dst_layers or src.actor_dim != in_dim:
+        raise ValueError(f"train.init_from {str(path)!r}: its actor has layers {layers} over {src.actor_dim} inputs, "
+                         f"the RLlib module {dst_layers} over {in_dim} (set ppo.net_arch to the policy's)")
+    norm = src.meta.get("normalize")
+    for i in layers:
+        w = sd[f"mlp_extractor.policy_net.{i}.weight"].double()
+        b = sd[f"mlp_extractor.policy_net.{i}.bias"].double()
+        if i == layers[0] and norm:
+            d = src.actor_dim
+            mean = torch.as_tensor(norm["mean"][:d], dtype=torch.float64)
+            scale = torch.sqrt(torch.as_tensor(norm["var"][:d], dtype=torch.float64) + float(norm["epsilon"]))
+            w = w / scale
+            b = b - w @ mean
+        key = f"encoder.actor_encoder.net.mlp.{i}"
+        if out[f"{key}.weight"].shape != w.shape:
+            raise ValueError(f"train.init_from {str(path)!r}: actor layer {i} is {tuple(w.shape)}, the RLlib module's "
+                             f"{tuple(out[f'{key}.weight'].shape)} (set ppo.net_arch to the policy's)")
+        out[f"{key}.weight"], out[f"{key}.bias"] = w.float(), b.float()
+    a_w, a_b, log_std = sd["action_net.weight"], sd["action_net.bias"], sd["log_std"]
+    k = a_w.shape[0]
+    pw, pb = torch.zeros_like(out["pi.net.mlp.0.weight"]), torch.zeros_like(out["pi.net.mlp.0.bias"])
+    pw[:k], pb[:k], pb[k:] = a_w, a_b, log_std
+    out["pi.net.mlp.0.weight"], out["pi.net.mlp.0.bias"] = pw, pb
+    return out
+
+
+def _init_module_from(algo: Any, path: str, waypoints: Mapping[str, Any]) -> None:
+    """Put the actor of an SB3 policy zip into the learner's module and the env runners' copies."""
+    state = sb3_actor_to_rllib(path, algo.get_module(MODULE_ID).state_dict(), waypoints)
+    algo.learner_group.foreach_learner(lambda learner: learner.module[MODULE_ID].load_state_dict(state))
+    algo.env_runner_group.sync_weights(from_worker_or_learner_group=algo.learner_group, inference_only=True)
+
+
 def _write_latest(ckpt_dir: Path, name: str, steps: int, iteration: int) -> None:
     """``checkpoints/latest.json`` (written atomically): the newest kept checkpoint and its agent steps."""
     tmp = ckpt_dir / "latest.json.tmp"
@@ -190,6 +251,10 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
     algo = build_config(cfg, n).build_algo()
     kept: list[Path] = []
     steps, it, last_eval, t0 = 0, 0, 0, time.time()
+    if latest is None and t["init_from"]:
+        from .train import waypoint_cfg
+
+        _init_module_from(algo, t["init_from"], waypoint_cfg(cfg))
     if latest is not None:
         algo.restore_from_path(str((ckpt_dir / latest["checkpoint"]).resolve()))
         steps, it = int(latest["num_timesteps"]), int(latest["iteration"])

@@ -137,8 +137,8 @@ DEFAULTS: dict[str, Any] = {
         # `cabletow train` (fine-tuning under a changed config, which --resume refuses); "" = fresh.
         "init_from": "",
         # "sb3": stable-baselines3 PPO (everything above); "rllib": RLlib PPO on its new API stack with one
-        # module shared by the robots (agents.rllib_train; needs ray[rllib]; resumable; no init_from, no
-        # observation normalization, curriculum stage 0 / env.scenario only)
+        # module shared by the robots (agents.rllib_train; needs ray[rllib]; resumable; init_from copies an SB3
+        # policy's actor; no observation normalization, curriculum stage 0 / env.scenario only)
         "framework": "sb3",
     },
     # Behaviour-cloning steps on expert demonstrations between PPO updates (agents.bc_regularizer): after
@@ -245,7 +245,6 @@ def _validate(cfg: dict[str, Any]) -> None:
             need(isinstance(r[key], int) and r[key] >= (0 if key == "num_env_runners" else 1),
                  f"rllib.{key} must be an integer >= {0 if key == 'num_env_runners' else 1}, got {r[key]!r}")
         need(p["policy"] == "mlp", "train.framework 'rllib' trains the shared MLP module; ppo.policy must be 'mlp'")
-        need(not t["init_from"], "train.framework 'rllib' cannot start from train.init_from (an SB3 checkpoint)")
     b = cfg["bc"]
     need(isinstance(b["data"], list) and all(isinstance(x, str) and x for x in b["data"]),
          f"bc.data must be a list of dataset paths (cabletow collect files), got {b['data']!r}")

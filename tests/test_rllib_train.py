@@ -107,6 +107,50 @@ def test_a_run_resumes_from_its_latest_checkpoint_with_its_step_count(tmp_path):
     assert T.load_yaml(run / "config.yaml")["train"]["total_timesteps"] == 384
 
 
+def test_init_from_puts_the_sb3_actor_into_the_rllib_module():
+    """train.init_from with an SB3 policy zip (the shipped behaviour clone): the RLlib module of the learner and of
+    the env runner then act as the SB3 policy does, on the states that policy visits; the SB3 observation
+    statistics are folded into the first layer, so the difference is float32 rounding only."""
+    import ray
+
+    from agents import rllib_train as R
+    from agents.ppo_policy import PPOPolicy
+    from cabletow_env import cabletow_v0
+    from cabletow_env.backends import connect
+
+    path = "agents/checkpoints/generalist.zip"
+    cfg = T.resolve_config(data={**TINY, "ppo": {**TINY["ppo"], "net_arch": [128, 128]},
+                                 "train": {**TINY["train"], "init_from": path}})
+    started = connect(None) if not ray.is_initialized() else False
+    algo = R.build_config(cfg, 3).build_algo()
+    try:
+        R._init_module_from(algo, path, T.waypoint_cfg(cfg))
+        learner = R.RLlibPolicy(algo.get_module(R.MODULE_ID))
+        runner = R.RLlibPolicy(algo.env_runner_group.local_env_runner.module[R.MODULE_ID])
+        sb3 = PPOPolicy.load(path)
+        env = cabletow_v0.parallel_env(scenario="cluttered", n_robots=3)
+        obs, _ = env.reset(seed=4)
+        for pol in (learner, runner, sb3):
+            pol.reset(env, seed=4)
+        worst = 0.0
+        for _ in range(30):
+            want = sb3.act(obs)
+            for pol in (learner, runner):
+                got = pol.act(obs)
+                worst = max(worst, max(float(np.abs(got[a] - want[a]).max()) for a in want))
+            obs, *_ = env.step(want)
+        assert worst < 1e-4
+        # the critic is the module's own (fresh), and a network of another size is named
+        with pytest.raises(ValueError, match=r"actor layer 0 is \(128, 106\), the RLlib module's \(16, 106\)"):
+            small = dict(algo.get_module(R.MODULE_ID).state_dict())
+            small["encoder.actor_encoder.net.mlp.0.weight"] = small["encoder.actor_encoder.net.mlp.0.weight"][:16]
+            R.sb3_actor_to_rllib(path, small)
+    finally:
+        algo.stop()
+        if started:
+            ray.shutdown()
+
+
 def test_rllib_config_errors_are_named():
     with pytest.raises(T.ConfigError, match="train.framework must be 'sb3' or 'rllib'"):
         T.resolve_config(data={"train": {"framework": "jax"}})
