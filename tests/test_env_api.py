@@ -140,3 +140,31 @@ def test_teammate_block_independent_of_team_size():
     sizes = {cabletow_v0.parallel_env(scenario="open_field", n_robots=n).observation_space("robot_0").shape
              for n in (1, 2, 3, 6, 12)}
     assert len(sizes) == 1
+
+
+def test_global_state_of_a_placed_world_by_hand():
+    """env.state() (the layout of its docstring) of one robot behind a load at (1, 2) turned 90 deg, goal (6, 0):
+    the attachment (0.25, 0) of the 0.5 m box is at (1, 2.25), the robot 0.98 m further along +y at (1, 3.23)
+    facing +y; the cable is 0.98 l0 long, at angle 0, slack (below taut_on 0.995), tension 0. After 45 of the
+    placed scene's steps the elapsed fraction is 45 / max_cycles. Every velocity is set by hand."""
+    from placed import placed_env, teleport
+
+    env = placed_env(n=1, start=(1.0, 2.0, 90.0), goal=(6.0, 0.0), max_cycles=90)
+    env.reset(seed=0)
+    want = np.array([1.0, 2.0, 0.0, 1.0, 0.0, 0.0, 0.0,      # load: x, y, cos, sin, vx, vy, omega
+                     1.0, 3.23, 0.0, 1.0, 0.0, 0.0, 0.0,     # robot_0
+                     0.98, 0.0, 0.0, 0.0,                    # cable: l / l0, angle, tension / 200, taut
+                     6.0, 0.0, 0.0])                         # goal, elapsed fraction
+    np.testing.assert_allclose(env.state(), want, atol=1e-5)
+    # the load kicked at 2 m/s towards the robot (its cable goes slacker) slows by the ground friction alone,
+    # mu g dt = 0.5 * 9.81 * 0.05 = 0.245 m/s in one policy step, so state() shows vy = 1.755 m/s, vx = 0; the
+    # elapsed fraction counts the steps
+    zero = {"robot_0": np.zeros(3, np.float32)}
+    for _ in range(44):
+        env.step(zero)
+    teleport(env, "load", x=1.0, y=2.0, theta=np.pi / 2, vx=0.0, vy=2.0)
+    env.step(zero)
+    st = env.state()
+    assert st[-1] == pytest.approx(45 / 90)
+    np.testing.assert_allclose(st[18:20], [6.0, 0.0])
+    np.testing.assert_allclose(st[4:6], [0.0, 2.0 - 0.5 * 9.81 * 0.05], atol=2e-3)
