@@ -32,3 +32,23 @@ def test_summary_and_table_carry_the_intervals():
     assert 10.0 <= tlo <= 12.0 <= thi <= 14.0  # the mean of resamples of {10, 12, 14} stays in [10, 14]
     table = markdown_table([s])
     assert f"75% [{lo:.0%}, {hi:.0%}]" in table and f"12.0 [{tlo:.1f}, {thi:.1f}]" in table
+
+
+def test_summary_aggregates_by_hand():
+    """Four episodes: successes at 10, 12 and 14 s, one timeout; contacts 0, 2, 0, 0; clearances 0.4, None, 0.1,
+    0.3; one blow-up. Rates over all episodes, time to goal over the successes, the minimum clearance over the
+    episodes that measured one, the median compute per step."""
+    rows = [_row(True, 10.0), _row(True, 12.0), _row(False, None), _row(True, 14.0)]
+    for r, c, cl, act in zip(rows, (0, 2, 0, 0), (0.4, None, 0.1, 0.3), (0.001, 0.003, 0.002, 0.010)):
+        r.update(collisions=c, min_clearance_m=cl, act_time_s_median=act)
+    rows[2]["end_reason"] = "blowup: body speed above 20 m/s"
+    rows[3]["effort_ns"] = 5.0
+    s = summarize(rows)
+    assert s["episodes"] == 4 and s["success_rate"] == 0.75
+    assert s["time_to_goal_mean_s"] == 12.0                   # (10 + 12 + 14) / 3, the timeout left out
+    assert s["collisions_mean"] == 0.5                        # (0 + 2 + 0 + 0) / 4
+    assert s["collision_free_rate"] == 0.75                   # three of the four had no contact
+    assert s["min_clearance_m"] == 0.1
+    assert s["effort_ns_mean"] == 2.0                         # (1 + 1 + 1 + 5) / 4
+    assert s["act_time_s_median"] == 0.0025                   # median of 1, 2, 3, 10 ms
+    assert s["blowups"] == 1
