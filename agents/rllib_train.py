@@ -251,15 +251,21 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
     algo = build_config(cfg, n).build_algo()
     kept: list[Path] = []
     steps, it, last_eval, t0 = 0, 0, 0, time.time()
-    if latest is None and t["init_from"]:
-        from .train import waypoint_cfg
+    try:
+        if latest is None and t["init_from"]:
+            from .train import waypoint_cfg
 
-        _init_module_from(algo, t["init_from"], waypoint_cfg(cfg))
-    if latest is not None:
-        algo.restore_from_path(str((ckpt_dir / latest["checkpoint"]).resolve()))
-        steps, it = int(latest["num_timesteps"]), int(latest["iteration"])
-        last_eval = steps
-        kept = sorted((p for p in ckpt_dir.glob("iter_*") if p.is_dir()), key=lambda p: int(p.name[5:]))
+            _init_module_from(algo, t["init_from"], waypoint_cfg(cfg))
+        if latest is not None:
+            algo.restore_from_path(str((ckpt_dir / latest["checkpoint"]).resolve()))
+            steps, it = int(latest["num_timesteps"]), int(latest["iteration"])
+            last_eval = steps
+            kept = sorted((p for p in ckpt_dir.glob("iter_*") if p.is_dir()), key=lambda p: int(p.name[5:]))
+    except BaseException:  # a policy that does not fit: stop what was started, then say why
+        algo.stop()
+        if started:
+            ray.shutdown()
+        raise
     steps0 = steps
     writer = SummaryWriter(str(run_dir / "tb"))
     final_eval, interrupted = None, False
