@@ -200,7 +200,8 @@ def run(args: argparse.Namespace) -> int:
                     policy=args.policy, torch_threads=k)
         rows.append(r)
         print(f"{r['path']:>8} {copies:>6d} {p:>9d} {r['env_steps_per_s']:>12.1f} {r['agent_steps_per_s']:>14.1f} "
-              f"{r['wall_s']:>8.2f}" + (f"  ({k} torch threads)" if len(args.torch_threads) > 1 else ""), flush=True)
+              f"{r['wall_s']:>8.2f}" + (f"  ({k} torch threads)" if batched and len(args.torch_threads) > 1 else ""),
+              flush=True)
     for k in args.rllib or []:
         r = measure_rllib(k, args.steps, args.scenario, args.n_robots, args.copies)
         rows.append(r)
