@@ -110,12 +110,13 @@ class BatchedTrainingEnv(PerWorldCalls):
         out = core.step(a)
         before = [w.path for w in self.features.items]
         feats, proj = self.features(core.state, self._snapshot)
-        obs = np.concatenate([out.obs, feats], axis=2)
+        parts = [out.obs, feats]
         if self.global_state:
             from .ctde import global_states
 
             g = global_states(core.state_vectors(), self.n)
-            obs = np.concatenate([obs, np.broadcast_to(g[:, None, :], (self.B, self.n, g.shape[1]))], axis=2)
+            parts.append(np.broadcast_to(g[:, None, :], (self.B, self.n, g.shape[1])))
+        obs = np.concatenate(parts, axis=2)
         r = out.reward
         if self.path_progress:
             to_go = to_go_batch(self.features.nseg, proj)

@@ -165,13 +165,10 @@ def sb3_actor_to_rllib(path: str | Path, dst: Mapping[str, Any], waypoints: Mapp
     import torch
 
     from .ppo_policy import PPOPolicy
+    from .train import check_init_waypoints
 
     src = PPOPolicy.load(path)
-    if waypoints is not None:
-        diff = {k: (src.waypoint_cfg.get(k), v) for k, v in waypoints.items() if src.waypoint_cfg.get(k) != v}
-        if diff:
-            raise ValueError(f"train.init_from {str(path)!r} was trained on other waypoint features than this config "
-                             "gives: " + ", ".join(f"{k} {a!r} != {b!r}" for k, (a, b) in diff.items()))
+    check_init_waypoints(src, str(path), waypoints)
     sd = src.model.policy.state_dict()
     out = {k: v.clone() for k, v in dst.items()}
     layers = sorted({int(k.split(".")[2]) for k in sd if k.startswith("mlp_extractor.policy_net.")})
@@ -212,9 +209,9 @@ def _init_module_from(algo: Any, path: str, waypoints: Mapping[str, Any]) -> Non
 
 def _write_latest(ckpt_dir: Path, name: str, steps: int, iteration: int) -> None:
     """``checkpoints/latest.json`` (written atomically): the newest kept checkpoint and its agent steps."""
-    tmp = ckpt_dir / "latest.json.tmp"
-    tmp.write_text(json.dumps({"checkpoint": name, "num_timesteps": int(steps), "iteration": int(iteration)}))
-    tmp.replace(ckpt_dir / "latest.json")
+    from .train import _atomic_json
+
+    _atomic_json(ckpt_dir / "latest.json", {"checkpoint": name, "num_timesteps": int(steps), "iteration": int(iteration)})
 
 
 def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True, resume: bool = False) -> dict[str, Any]:

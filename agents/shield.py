@@ -167,8 +167,18 @@ class ShieldedPolicy(Policy):
         self.shield = Shield(margin, horizon, activation)
         self.inner = inner
         self.name = f"shield:{inner.name}"
-        self.margin, self.horizon, self.activation = (self.shield.settings[k] for k in ("margin", "horizon",
-                                                                                         "activation"))
+
+    @property
+    def margin(self) -> float:
+        return self.shield.settings["margin"]
+
+    @property
+    def horizon(self) -> float:
+        return self.shield.settings["horizon"]
+
+    @property
+    def activation(self) -> float:
+        return self.shield.settings["activation"]
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         self.env = env

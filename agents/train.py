@@ -406,11 +406,8 @@ def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = Non
         from .vec_env import BatchedVecEnv, ConcatVecEnv
 
         # one batch of worlds per run of copies with the same team size, in copy order (ParallelVecEnv's slots)
-        parts, c = [], 0
-        for _, run in itertools.groupby(team):
-            k = len(list(run))
-            parts.append(BatchedVecEnv(BatchedTrainingEnv([fn() for fn in fns[c:c + k]])))
-            c += k
+        parts = [BatchedVecEnv(BatchedTrainingEnv([fns[c]() for c, _ in run]))
+                 for _, run in itertools.groupby(enumerate(team), key=lambda ck: ck[1])]
         venv = parts[0] if len(parts) == 1 else ConcatVecEnv(parts)
     else:
         venv = ParallelVecEnv(fns, n_processes=t["n_processes"], start_method=t["start_method"])
@@ -508,6 +505,17 @@ class FrozenPrefixRunningMeanStd(RunningMeanStd):
         self.mean[:k], self.var[:k] = mean, var
 
 
+def check_init_waypoints(src: Any, path: str, waypoints: Mapping[str, Any] | None) -> None:
+    """``train.init_from``'s policy ``src`` must have been trained on the run's waypoint features (both frameworks)."""
+    if waypoints is None:
+        return
+    diff = {k: (src.waypoint_cfg.get(k), v) for k, v in waypoints.items() if src.waypoint_cfg.get(k) != v}
+    if diff:
+        raise ConfigError(f"train.init_from {str(path)!r} was trained on other waypoint features than this config "
+                          "gives: " + ", ".join(f"{k} {a!r} != {b!r}" for k, (a, b) in diff.items())
+                          + " (set the config's observation section to match, or clone with those settings)")
+
+
 def _init_from(model: Any, venv: Any, path: str, waypoints: Mapping[str, Any] | None = None) -> None:
     """Copy a trained (or cloned) policy's network weights and observation statistics into a fresh model.
 
@@ -518,12 +526,7 @@ def _init_from(model: Any, venv: Any, path: str, waypoints: Mapping[str, Any] | 
     from .ppo_policy import PPOPolicy
 
     src = PPOPolicy.load(path)
-    if waypoints is not None:
-        diff = {k: (src.waypoint_cfg.get(k), v) for k, v in waypoints.items() if src.waypoint_cfg.get(k) != v}
-        if diff:
-            raise ConfigError(f"train.init_from {path!r} was trained on other waypoint features than this config "
-                              "gives: " + ", ".join(f"{k} {a!r} != {b!r}" for k, (a, b) in diff.items())
-                              + " (set the config's observation section to match, or clone with those settings)")
+    check_init_waypoints(src, path, waypoints)
     ctde_meta = getattr(model.policy, "actor_dim", None)
     target_actor = int(ctde_meta) if ctde_meta is not None else model.observation_space.shape[0]
     if src.actor_dim != target_actor:

@@ -20,7 +20,7 @@ from .params import CableParams, LoadParams, PhysicalParams, RobotParams
 from .physics import WALL_RADIUS, World
 from .scenarios import N_ROBOTS_RANGE, Scenario, formation_poses, load_scenario_spec
 from .snapshot import BodyState, CableState, Snapshot
-from .stages import Worlds, state_vectors
+from .stages import STATE_CLIP, Worlds, state_vectors
 
 __all__ = ["CableTowEnv", "ENV_KWARGS", "UnknownArgumentError"]
 
@@ -158,7 +158,7 @@ class CableTowEnv(ParallelEnv):
         self.observation_spaces = {a: copy.deepcopy(obs_space) for a in self.possible_agents}
         self.action_spaces = {a: copy.deepcopy(act_space) for a in self.possible_agents}
         sdim = 7 + 7 * self.n + 4 * self.n + 2 + 1
-        big = np.full(sdim, 100.0, dtype=np.float32)
+        big = np.full(sdim, STATE_CLIP, dtype=np.float32)
         self.state_space = spaces.Box(-big, big, dtype=np.float32)
         self._scale = np.array(self.params.robot.action_scale)
         self._renderer = None

@@ -37,9 +37,11 @@ from .physics import COLLISION_KINDS, traction_caps
 if TYPE_CHECKING:  # pragma: no cover
     from .env import CableTowEnv
 
-__all__ = ["Worlds", "StepOutput", "state_vectors", "BLOWUP_NONE", "BLOWUP_NONFINITE", "BLOWUP_SPEED", "BLOWUP_PENETRATION"]
+__all__ = ["Worlds", "StepOutput", "state_vectors", "STATE_CLIP", "BLOWUP_NONE", "BLOWUP_NONFINITE", "BLOWUP_SPEED", "BLOWUP_PENETRATION"]
 
 BLOWUP_NONE, BLOWUP_NONFINITE, BLOWUP_SPEED, BLOWUP_PENETRATION = 0, 1, 2, 3
+#: the global state (``state_space``) is clipped to +- this
+STATE_CLIP = 100.0
 _KIND_INDEX = {k: i for i, k in enumerate(COLLISION_KINDS)}
 
 
@@ -59,7 +61,7 @@ def state_vectors(state: np.ndarray, length: np.ndarray, angle: np.ndarray, tens
                      st[..., 5]), axis=-1)
     cab = np.stack((length / l0[:, None], angle, np.nan_to_num(tension) / TENSION_MAX, taut.astype(float)), axis=-1)
     v = np.concatenate([rows.reshape(B, -1), cab.reshape(B, -1), goal, (steps / max_cycles)[:, None]], axis=1)
-    return np.clip(v, -100.0, 100.0).astype(np.float32)
+    return np.clip(v, -STATE_CLIP, STATE_CLIP).astype(np.float32)
 
 
 @dataclass
