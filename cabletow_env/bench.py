@@ -15,6 +15,12 @@ same contacts.
 Rows: ``world_steps_per_s`` (B x batched steps per second), ``bare_physics_us`` (bare physics per world
 step), ``batched_us`` (batched step per world step) and ``ratio`` (batched_us / bare_physics_us), medians
 of the rounds.
+
+If VMAS is installed (``pip install 'cabletow[vmas]'``; ``--vmas auto``, the default) the batched rows are
+joined by VMAS's ``transport`` scenario (n agents push a package; torch on the CPU, one thread) at the
+same ``B`` and team size, stepped in the same process after each batch size's rows:
+``vmas_world_steps_per_s`` and ``vs_vmas`` (cabletow's world-steps/s over VMAS's).  ``--vmas on`` makes a
+missing VMAS an error, ``--vmas off`` skips it.
 """
 
 from __future__ import annotations
@@ -55,6 +61,8 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", type=int, nargs="+", default=None,
                    help="batch sizes: measure the batched worlds (BatchedCableTowEnv) instead of single envs")
     p.add_argument("--lidar", choices=["off", "on", "both"], default="both", help="LiDAR settings (with --batch)")
+    p.add_argument("--vmas", choices=["auto", "on", "off"], default="auto",
+                   help="with --batch: also step VMAS's transport at the same B (auto: if VMAS is installed)")
 
 
 def _make(scenario: str, n: int, lidar: bool):
@@ -124,10 +132,57 @@ def bench_batched(scenario: str, n: int, lidar: bool, B: int, steps: int, rounds
             "ratio": statistics.median([x / y for x, y in zip(bat_t, bare_t)])}
 
 
+VMAS_HINT = "install it with: pip install 'cabletow[vmas]' (VMAS 1.5)"
+
+
+def vmas_available(mode: str) -> bool:
+    """Whether to run the VMAS comparison for ``--vmas mode``; ``on`` without VMAS raises, naming the install."""
+    if mode == "off":
+        return False
+    try:
+        import vmas  # noqa: F401
+    except ImportError:
+        if mode == "on":
+            raise ValueError(f"--vmas on needs VMAS, which is not installed; {VMAS_HINT}") from None
+        return False
+    return True
+
+
+def bench_vmas(B: int, n: int, steps: int, rounds: int) -> float:
+    """World-steps per second of VMAS's ``transport`` with ``n`` agents in ``B`` vectorized worlds (CPU, one
+    torch thread, constant random actions; transport has no time limit, so nothing resets), median of rounds."""
+    import torch
+    from vmas import make_env
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        env = make_env(scenario="transport", num_envs=B, device="cpu", continuous_actions=True, seed=0, n_agents=n)
+        env.reset()
+        acts = [env.get_random_action(a) for a in env.agents]
+        steps = max(4, steps // B)
+        for _ in range(3):
+            env.step(acts)
+        rates = []
+        for _ in range(rounds):
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                env.step(acts)
+            rates.append(steps * B / (time.perf_counter() - t0))
+        return statistics.median(rates)
+    finally:
+        torch.set_num_threads(threads)
+
+
 def run_batched(args) -> int:
     import os
 
     lids = {"off": [False], "on": [True], "both": [False, True]}[args.lidar]
+    try:
+        with_vmas = vmas_available(args.vmas)
+    except ValueError as e:
+        print(f"error: {e}")
+        return 2
     rows = []
     for n in args.n:
         for lid in lids:
@@ -135,14 +190,24 @@ def run_batched(args) -> int:
                 r = bench_batched(args.scenario, n, lid, B, args.steps, args.rounds)
                 rows.append(r)
                 print(json.dumps({k: (round(v, 2) if isinstance(v, float) else v) for k, v in r.items()}), flush=True)
+        if with_vmas:
+            for B in args.batch:
+                v = bench_vmas(B, n, args.steps, args.rounds)
+                for r in rows:
+                    if r["batch"] == B and r["n_robots"] == n:
+                        r["vmas_world_steps_per_s"], r["vs_vmas"] = v, r["world_steps_per_s"] / v
+                print(json.dumps({"vmas": "transport", "batch": B, "n_agents": n, "world_steps_per_s": round(v, 2)}),
+                      flush=True)
     load = os.getloadavg()
     print(f"scenario {args.scenario}, {args.rounds} rounds, medians; one process; load average "
           f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
-    print("| B | n | lidar | world steps/s | batched (us/world-step) | bare physics (us) | ratio |")
-    print("|---|---|---|---|---|---|---|")
+    vm = " VMAS transport (world steps/s) | cabletow / VMAS |" if with_vmas else ""
+    print("| B | n | lidar | world steps/s | batched (us/world-step) | bare physics (us) | ratio |" + vm)
+    print("|---|---|---|---|---|---|---|" + ("---|---|" if with_vmas else ""))
     for r in rows:
+        extra = f" {r['vmas_world_steps_per_s']:.0f} | {r['vs_vmas']:.2f} |" if with_vmas else ""
         print(f"| {r['batch']} | {r['n_robots']} | {'on' if r['lidar'] else 'off'} | {r['world_steps_per_s']:.0f} | "
-              f"{r['batched_us']:.1f} | {r['bare_physics_us']:.1f} | {r['ratio']:.2f} |")
+              f"{r['batched_us']:.1f} | {r['bare_physics_us']:.1f} | {r['ratio']:.2f} |" + extra)
     if args.json:
         p = Path(args.json)
         p.parent.mkdir(parents=True, exist_ok=True)
