@@ -138,7 +138,8 @@ DEFAULTS: dict[str, Any] = {
         "init_from": "",
         # "sb3": stable-baselines3 PPO (everything above); "rllib": RLlib PPO on its new API stack with one
         # module shared by the robots (agents.rllib_train; needs ray[rllib]; resumable; init_from copies an SB3
-        # policy's actor; no observation normalization, curriculum stage 0 / env.scenario only)
+        # policy's actor; no observation normalization; env.mix, env.team_sizes, critic_warmup and
+        # multi-stage curricula are rejected)
         "framework": "sb3",
     },
     # Behaviour-cloning steps on expert demonstrations between PPO updates (agents.bc_regularizer): after
@@ -245,6 +246,15 @@ def _validate(cfg: dict[str, Any]) -> None:
             need(isinstance(r[key], int) and r[key] >= (0 if key == "num_env_runners" else 1),
                  f"rllib.{key} must be an integer >= {0 if key == 'num_env_runners' else 1}, got {r[key]!r}")
         need(p["policy"] == "mlp", "train.framework 'rllib' trains the shared MLP module; ppo.policy must be 'mlp'")
+        # RLlib builds every env of a runner from one creator call signature, so per-copy scenes or team
+        # sizes and stage switches (which the SB3 path sets copy by copy) are not available there
+        for key, val, allowed in (("env.mix", cfg["env"]["mix"], "[]"),
+                                  ("env.team_sizes", cfg["env"]["team_sizes"], "[]"),
+                                  ("train.critic_warmup", t["critic_warmup"], "0")):
+            need(not val, f"{key} is not supported with train.framework 'rllib' (got {val!r}); allowed: {allowed}, "
+                          "or train.framework 'sb3'")
+        need(len(cfg["curriculum"]) <= 1, "a curriculum of several stages is not supported with train.framework "
+             f"'rllib' (got {len(cfg['curriculum'])} stages); allowed: at most one stage, or train.framework 'sb3'")
     b = cfg["bc"]
     need(isinstance(b["data"], list) and all(isinstance(x, str) and x for x in b["data"]),
          f"bc.data must be a list of dataset paths (cabletow collect files), got {b['data']!r}")

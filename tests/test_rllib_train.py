@@ -156,3 +156,17 @@ def test_rllib_config_errors_are_named():
         T.resolve_config(data={"train": {"framework": "jax"}})
     with pytest.raises(T.ConfigError, match="ppo.policy must be 'mlp'"):
         T.resolve_config(data={"train": {"framework": "rllib"}, "ppo": {"policy": "ctde"}})
+
+
+@pytest.mark.parametrize("data, key", [
+    ({"env": {"mix": ["open_field", "cluttered"]}}, "env.mix"),
+    ({"env": {"team_sizes": [2, 3]}}, "env.team_sizes"),
+    ({"train": {"critic_warmup": 1000}}, "train.critic_warmup"),
+    ({"curriculum": [{"scenario": "open_field", "until_step": 10}, {"scenario": "cluttered"}]}, "a curriculum of several stages"),
+])
+def test_rllib_rejects_what_it_would_ignore(data, key):
+    """Settings the RLlib path cannot honour are errors naming the key and what is allowed, not silently dropped."""
+    data = {**data, "train": {**data.get("train", {}), "framework": "rllib"}}
+    with pytest.raises(T.ConfigError, match=rf"{key}.*not supported with train.framework 'rllib'.*allowed"):
+        T.resolve_config(data=data)
+    T.resolve_config(data={**data, "train": {**data["train"], "framework": "sb3"}})  # the SB3 path takes it
