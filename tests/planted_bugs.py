@@ -6,7 +6,8 @@
 Each bug is an exact text replacement in one source file (it must match exactly once, so a refactor that
 moves the code makes the script say so instead of silently testing nothing).  The file is restored after
 each run, also on Ctrl-C.  The bugs are those of issue 15's table that the suite used to miss, with two
-variants each for the switching penalty and the wall boxes; docs/testing.md records the outcome.
+variants each for the switching penalty and the wall boxes, then the planner's geometry and the LiDAR's
+line sharing; docs/testing.md records the outcome.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = ["tests/test_observation_table.py", "tests/test_reward.py", "tests/test_metrics_events.py",
-         "tests/test_planner_checks.py", "tests/test_traction.py", "tests/test_geometry.py"]
+         "tests/test_planner_checks.py", "tests/test_traction.py", "tests/test_geometry.py", "tests/test_lidar.py"]
 
 BUGS = {
     "teammates observed in the world frame": (
@@ -69,6 +70,12 @@ BUGS = {
         "baselines/central_nlp.py",
         "length, ang = cable_length_angle(d[..., 0], d[..., 1], th, self.alpha[None, :])",
         "length, ang = cable_length_angle(d[..., 0], d[..., 1], 0.0, 0.0)"),
+    "LiDAR's opposite rays read the forward hits": (
+        "cabletow_env/lidar.py",
+        "np.where(hit & (t <= 0.0), -t, inf)", "np.where(hit & (t >= 0.0), t, inf)"),
+    "LiDAR rays see their own robot": (
+        "cabletow_env/lidar.py",
+        "    hit[:, -n_team:] &= team._not_own[:, :, None]  # a robot's rays ignore its own edges\n", ""),
 }
 
 
