@@ -195,6 +195,27 @@ def test_shipped_checkpoint_resolves_from_any_directory(tmp_path, monkeypatch):
         make_policy("ppo:agents/checkpoints/no_such_policy.zip")
 
 
+def _shipped_zips():
+    from agents.ppo_policy import SHIPPED_DIR
+
+    return sorted(SHIPPED_DIR.glob("*.zip"))
+
+
+@pytest.mark.parametrize("path", _shipped_zips(), ids=lambda p: p.stem)
+def test_every_shipped_checkpoint_runs_on_the_current_env_and_says_how_it_was_made(path):
+    """A shipped checkpoint acts in the env of today's physics and observation (its fingerprint matches:
+    a mismatch is an error at reset), and its JSON names the commands that made and evaluated it."""
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta.get("command") and meta.get("eval_command"), sorted(meta)
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3)
+    obs, _ = env.reset(seed=0)
+    pol = make_policy(f"ppo:{path}")
+    pol.reset(env, seed=0)
+    act = pol.act(obs)
+    assert sorted(act) == sorted(env.agents)
+    assert all(np.all(np.abs(a) <= 1.0) and np.asarray(a).shape == (3,) for a in act.values())
+
+
 @pytest.mark.slow
 @pytest.mark.paper
 def test_brief_ppo_beats_random_on_an_easy_setting(tmp_path):
