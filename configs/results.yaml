@@ -36,6 +36,15 @@ jobs:
   learned_teams_scaling: >-
     eval --policy ppo:agents/checkpoints/generalist_ctde_teams.zip --scenario scaling_gap
     --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --backend ray --json docs/results/learned_teams_scaling.json
+  learned_ctde_contact: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_contact.zip --scenario open_field cluttered diagonal_gap narrow_gap random
+    --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned_ctde_contact.json
+  learned_ctde_contact_team_size: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_contact.zip --scenario open_field cluttered --n-robots 1 2 4 6
+    --episodes 20 --seed 0 --json docs/results/learned_ctde_contact_team_size.json
+  learned_contact_scaling: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_contact.zip --scenario scaling_gap
+    --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --json docs/results/learned_contact_scaling.json
   clone_n3: >-
     eval --policy ppo:agents/checkpoints/clone_n3.zip --scenario open_field cluttered diagonal_gap narrow_gap random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/clone_n3.json
