@@ -373,7 +373,9 @@ class RLlibPolicy(Policy):
         if not sub.is_dir():
             raise ValueError(f"RLlib checkpoint not found: {str(path)!r} (expected a directory written by "
                              f"'cabletow train' with train.framework: rllib, holding {sub.relative_to(root)})")
-        return cls(RLModule.from_checkpoint(str(sub)), name=f"rllib:{root.name}")
+        # absolute: RLlib reads checkpoints through pyarrow's file systems, which take a relative path for a
+        # URI with an empty scheme and fail
+        return cls(RLModule.from_checkpoint(str(sub.resolve())), name=f"rllib:{root.name}")
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         self.env = env

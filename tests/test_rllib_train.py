@@ -56,7 +56,7 @@ def test_a_team_that_ends_with_mixed_flags_ends_the_episode():
     assert env.render() == "frame"  # render() without arguments (PettingZoo's signature)
 
 
-def test_a_tiny_run_trains_checkpoints_and_runs_through_the_harness(tmp_path):
+def test_a_tiny_run_trains_checkpoints_and_runs_through_the_harness(tmp_path, monkeypatch):
     from cabletow_env.evaluation import make_env, run_episode
     from cabletow_env.policy import make_policy
 
@@ -69,6 +69,10 @@ def test_a_tiny_run_trains_checkpoints_and_runs_through_the_harness(tmp_path):
     assert res.metrics["steps"] == 10 and res.metrics["policy"] == "rllib:final"
     with pytest.raises(ValueError, match="RLlib checkpoint not found"):
         make_policy(f"rllib:{tmp_path}")
+    monkeypatch.chdir(tmp_path)  # a path relative to the working directory, as in configs/results.yaml
+    rel = make_policy("rllib:run/final")
+    res_rel = run_episode(make_env("open_field", n_robots=2, max_cycles=10), rel, seed=0)
+    assert res_rel.metrics["total_reward"] == res.metrics["total_reward"]
 
 
 def test_a_run_resumes_from_its_latest_checkpoint_with_its_step_count(tmp_path):
