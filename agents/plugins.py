@@ -45,11 +45,12 @@ def make_rllib(arg: str | None = None, **kwargs: Any):
     """``rllib:PATH``: a checkpoint directory written by ``cabletow train`` with ``train.framework: rllib``."""
     if not arg:
         raise ValueError("policy 'rllib:PATH' needs a checkpoint directory after 'rllib:'")
-    if kwargs:
-        raise ValueError(f"policy 'rllib:PATH' takes no options, got {sorted(kwargs)}")
+    extra = sorted(set(kwargs) - {"allow_fingerprint_mismatch"})
+    if extra:
+        raise ValueError(f"policy 'rllib:PATH' takes only allow_fingerprint_mismatch, got {extra}")
     from .rllib_train import RLlibPolicy
 
-    return RLlibPolicy.load(arg)
+    return RLlibPolicy.load(arg, **kwargs)
 
 
 make_rllib.forms = ("rllib:PATH",)  # type: ignore[attr-defined]

@@ -60,6 +60,27 @@ def _resolve_checkpoint(p: Path) -> Path:
     return p
 
 
+def check_fingerprint(expected: Any, env: Any, what: str, allow_mismatch: bool = False) -> None:
+    """Compare a recorded physics/observation fingerprint with ``env``'s: a difference is a ``ValueError``
+    naming every rule that differs (a warning with ``allow_mismatch``); no record gets a warning.  Used by
+    every kind of checkpoint (SB3 zips, RLlib directories)."""
+    import warnings
+
+    from cabletow_env.fingerprint import env_fingerprint, fingerprint_diff
+
+    if not expected:
+        warnings.warn(f"{what} records no physics/observation fingerprint; it cannot be checked against this env",
+                      stacklevel=3)
+        return
+    diff = fingerprint_diff(expected, env_fingerprint(env))
+    if diff:
+        msg = (f"{what} was trained with other physics or observation rules than this env "
+               f"(checkpoint != env): {'; '.join(diff[:12])}{' ...' if len(diff) > 12 else ''}")
+        if not allow_mismatch:
+            raise ValueError(msg + "; retrain it, or load it with allow_fingerprint_mismatch=True")
+        warnings.warn(msg, stacklevel=3)
+
+
 class PPOPolicy(Policy):
     """Shared-network policy from a PPO model (see module docs).
 
@@ -139,27 +160,8 @@ class PPOPolicy(Policy):
 
     # -- Policy API -----------------------------------------------------------
     def check_fingerprint(self, env: Any) -> None:
-        """Compare the checkpoint's physics/observation fingerprint with ``env``'s.
-
-        A difference is a ``ValueError`` naming every rule that differs (a warning with
-        ``allow_fingerprint_mismatch``); a checkpoint that records no fingerprint gets a warning.
-        """
-        import warnings
-
-        from cabletow_env.fingerprint import env_fingerprint, fingerprint_diff
-
-        expected = self.meta.get("fingerprint")
-        if not expected:
-            warnings.warn(f"checkpoint {self.path!r} records no physics/observation fingerprint; "
-                          "it cannot be checked against this env", stacklevel=3)
-            return
-        diff = fingerprint_diff(expected, env_fingerprint(env))
-        if diff:
-            msg = (f"checkpoint {self.path!r} was trained with other physics or observation rules than this env "
-                   f"(checkpoint != env): {'; '.join(diff[:12])}{' ...' if len(diff) > 12 else ''}")
-            if not self.allow_fingerprint_mismatch:
-                raise ValueError(msg + "; retrain it, or load it with allow_fingerprint_mismatch=True")
-            warnings.warn(msg, stacklevel=3)
+        """Compare the checkpoint's physics/observation fingerprint with ``env``'s (:func:`check_fingerprint`)."""
+        check_fingerprint(self.meta.get("fingerprint"), env, f"checkpoint {self.path!r}", self.allow_fingerprint_mismatch)
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         self.env = env

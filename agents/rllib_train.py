@@ -207,6 +207,33 @@ def _init_module_from(algo: Any, path: str, waypoints: Mapping[str, Any]) -> Non
     algo.env_runner_group.sync_weights(from_worker_or_learner_group=algo.learner_group, inference_only=True)
 
 
+#: what a checkpoint directory holds beside RLlib's own files: the env's physics/observation fingerprint and the
+#: waypoint settings the module was trained with (``RLlibPolicy`` reads both)
+META_FILE = "cabletow.json"
+
+
+def checkpoint_meta(cfg: Mapping[str, Any], steps: int) -> dict[str, Any]:
+    """The :data:`META_FILE` record of a run of ``cfg`` at ``steps`` agent steps."""
+    from cabletow_env.fingerprint import env_fingerprint
+
+    from .train import _EnvFactory, _stage_scenario, waypoint_cfg
+
+    env = _EnvFactory(dict(cfg), _stage_scenario(cfg, 0))()
+    try:
+        fp = env_fingerprint(env)
+    finally:
+        env.close()
+    return {"fingerprint": fp, "waypoints": dict(waypoint_cfg(cfg)), "agent_steps": int(steps)}
+
+
+def _save(algo: Any, path: Path, meta: Mapping[str, Any], steps: int) -> None:
+    """``algo``'s checkpoint at ``path`` with its :data:`META_FILE`."""
+    from .train import _atomic_json
+
+    algo.save_to_path(str(path.resolve()))
+    _atomic_json(path / META_FILE, {**meta, "agent_steps": int(steps)})
+
+
 def _write_latest(ckpt_dir: Path, name: str, steps: int, iteration: int) -> None:
     """``checkpoints/latest.json`` (written atomically): the newest kept checkpoint and its agent steps."""
     from .train import _atomic_json
@@ -235,6 +262,7 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
     ckpt_dir.mkdir(exist_ok=True)
     t = cfg["train"]
     n = team_size(cfg)
+    meta = checkpoint_meta(cfg, 0)
     latest = None
     if resume:
         try:
@@ -300,7 +328,7 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
             if t["checkpoint_every"] and (steps // t["checkpoint_every"] != (steps - 1) // t["checkpoint_every"]
                                           or it == 1):
                 p = ckpt_dir / f"iter_{it}"
-                algo.save_to_path(str(p.resolve()))
+                _save(algo, p, meta, steps)
                 _write_latest(ckpt_dir, p.name, steps, it)
                 kept.append(p)
                 while len(kept) > 2:
@@ -309,10 +337,10 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
                 last_eval = steps
                 final_eval = _evaluate(algo, cfg, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
         final = run_dir / "final"
-        algo.save_to_path(str(final.resolve()))
+        _save(algo, final, meta, steps)
         last = ckpt_dir / f"iter_{it}"
         if not last.is_dir():  # the newest state is a checkpoint a resume can start from
-            algo.save_to_path(str(last.resolve()))
+            _save(algo, last, meta, steps)
             kept.append(last)
         _write_latest(ckpt_dir, last.name, steps, it)
         while len(kept) > 2:
@@ -334,7 +362,9 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
 def _evaluate(algo: Any, cfg: Mapping[str, Any], scenario: str, steps: int, writer: Any, run_dir: Path,
               evaluate_policy: Any) -> dict[str, Any]:
     t = cfg["train"]
-    policy = RLlibPolicy(algo.get_module(MODULE_ID), name="rllib")
+    meta = checkpoint_meta(cfg, steps)
+    policy = RLlibPolicy(algo.get_module(MODULE_ID), name="rllib", waypoints=meta["waypoints"],
+                         fingerprint=meta["fingerprint"])
     seeds = range(t["eval_seed"], t["eval_seed"] + t["eval_episodes"])
     res = evaluate_policy(policy, cfg["env"], scenario, seeds)
     writer.add_scalar(f"eval/{scenario}/success_rate", res["success_rate"], steps)
@@ -354,17 +384,22 @@ class RLlibPolicy(Policy):
 
     name = "rllib"
 
-    def __init__(self, module: Any, name: str = "rllib", waypoints: Mapping[str, Any] | None = None):
+    def __init__(self, module: Any, name: str = "rllib", waypoints: Mapping[str, Any] | None = None,
+                 fingerprint: Mapping[str, Any] | None = None, allow_fingerprint_mismatch: bool = False):
         from .observation import DEFAULT_WAYPOINTS, PolicyInput
 
         self.module = module
         self.name = name
         self.input = PolicyInput({**DEFAULT_WAYPOINTS, **dict(waypoints or {})})
+        self.fingerprint = dict(fingerprint) if fingerprint else None
+        self.allow_fingerprint_mismatch = bool(allow_fingerprint_mismatch)
         self.env = None
 
     @classmethod
-    def load(cls, path: str | Path) -> "RLlibPolicy":
-        """A checkpoint directory written by ``cabletow train`` with ``train.framework: rllib``."""
+    def load(cls, path: str | Path, allow_fingerprint_mismatch: bool = False) -> "RLlibPolicy":
+        """A checkpoint directory written by ``cabletow train`` with ``train.framework: rllib``; its
+        :data:`META_FILE` gives the waypoint settings and the physics/observation fingerprint, which
+        :meth:`reset` checks against the env (as for SB3 checkpoints)."""
         _rllib()
         from ray.rllib.core.rl_module.rl_module import RLModule
 
@@ -375,11 +410,22 @@ class RLlibPolicy(Policy):
                              f"'cabletow train' with train.framework: rllib, holding {sub.relative_to(root)})")
         # absolute: RLlib reads checkpoints through pyarrow's file systems, which take a relative path for a
         # URI with an empty scheme and fail
-        return cls(RLModule.from_checkpoint(str(sub.resolve())), name=f"rllib:{root.name}")
+        meta = {}
+        if (root / META_FILE).is_file():  # the waypoints and fingerprint the module was trained with
+            try:
+                meta = json.loads((root / META_FILE).read_text())
+            except ValueError as e:
+                raise ValueError(f"RLlib checkpoint {str(path)!r}: {META_FILE} is not valid JSON ({e})") from None
+        return cls(RLModule.from_checkpoint(str(sub.resolve())), name=f"rllib:{root.name}",
+                   waypoints=meta.get("waypoints"), fingerprint=meta.get("fingerprint"),
+                   allow_fingerprint_mismatch=allow_fingerprint_mismatch)
 
     def reset(self, env: Any, seed: int | None = None) -> None:
+        from .ppo_policy import check_fingerprint
+
         self.env = env
         self.input.reset(env, int(self.module.observation_space.shape[0]), "the RLlib module")
+        check_fingerprint(self.fingerprint, env, f"RLlib checkpoint {self.name!r}", self.allow_fingerprint_mismatch)
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         import torch

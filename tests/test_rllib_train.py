@@ -3,6 +3,9 @@ the fixes to RLlib's PettingZoo wrapper (episode end flags, render)."""
 
 from __future__ import annotations
 
+import json
+import shutil
+
 import numpy as np
 import pytest
 
@@ -57,6 +60,7 @@ def test_a_team_that_ends_with_mixed_flags_ends_the_episode():
 
 
 def test_a_tiny_run_trains_checkpoints_and_runs_through_the_harness(tmp_path, monkeypatch):
+    from agents import rllib_train as R
     from cabletow_env.evaluation import make_env, run_episode
     from cabletow_env.policy import make_policy
 
@@ -73,14 +77,23 @@ def test_a_tiny_run_trains_checkpoints_and_runs_through_the_harness(tmp_path, mo
     rel = make_policy("rllib:run/final")
     res_rel = run_episode(make_env("open_field", n_robots=2, max_cycles=10), rel, seed=0)
     assert res_rel.metrics["total_reward"] == res.metrics["total_reward"]
+    # the checkpoint records the env's fingerprint and its waypoints; other physics is an error naming the rule
+    meta = json.loads((tmp_path / "run" / "final" / R.META_FILE).read_text())
+    assert meta["waypoints"] == T.waypoint_cfg(cfg) and meta["fingerprint"]["physics"]["g"] == 9.81
+    shutil.copytree(tmp_path / "run" / "final", tmp_path / "other")
+    meta["fingerprint"]["physics"]["g"] = 1.62
+    (tmp_path / "other" / R.META_FILE).write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"other physics or observation rules.*physics\.g"):
+        run_episode(make_env("open_field", n_robots=2, max_cycles=10), make_policy("rllib:other"), seed=0)
+    with pytest.warns(UserWarning, match=r"physics\.g"):
+        run_episode(make_env("open_field", n_robots=2, max_cycles=10),
+                    make_policy("rllib:other", allow_fingerprint_mismatch=True), seed=0)
 
 
 def test_a_run_resumes_from_its_latest_checkpoint_with_its_step_count(tmp_path):
     """A 192-step run, then `cabletow train --resume` with total_timesteps 384: the second part starts from the
     first part's step count and iteration (its first checkpoint is iter_<k+1>), the module it starts from is the
     first part's final one, and it trains the remaining steps only."""
-    import json
-
     import torch
 
     from agents import rllib_train as R
