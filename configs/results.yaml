@@ -48,6 +48,15 @@ jobs:
   learned_contact_shield: >-
     eval --policy shield:ppo:agents/checkpoints/generalist_ctde_contact.zip --scenario open_field cluttered diagonal_gap
     narrow_gap random --n-robots 3 --episodes 20 --seed 0 --backend ray --json docs/results/learned_contact_shield.json
+  learned_ctde_contact_shield: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_contact_shield.zip --scenario open_field cluttered diagonal_gap
+    narrow_gap random --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned_ctde_contact_shield.json
+  learned_ctde_contact_shield_team_size: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_contact_shield.zip --scenario open_field cluttered
+    --n-robots 1 2 4 6 --episodes 20 --seed 0 --json docs/results/learned_ctde_contact_shield_team_size.json
+  learned_contact_shield_scaling: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_contact_shield.zip --scenario scaling_gap
+    --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --json docs/results/learned_contact_shield_scaling.json
   learned_rllib: >-
     eval --policy rllib:agents/checkpoints/rllib_random ppo:agents/checkpoints/generalist_ctde.zip --scenario random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned_rllib.json
