@@ -80,6 +80,9 @@ jobs:
   bench_act: >-
     bench act --policy ppo:agents/checkpoints/generalist.zip expert --n 1 3 6 12 --scenario cluttered
     --steps 200 --expert-steps 30 --json docs/results/bench_act.json
+  bench_act_shield: >-
+    bench act --policy ppo:agents/checkpoints/generalist_ctde_contact_shield.zip ppo:agents/checkpoints/generalist_ctde_contact.zip
+    --n 1 3 6 12 --scenario cluttered --steps 200 --json docs/results/bench_act_shield.json
   bench_env: bench env --json docs/results/bench_env.json
   bench_env_batched: >-
     bench env --batch 1 8 32 128 --n 3 --lidar both --steps 2000 --rounds 5 --json docs/results/bench_env_batched.json
