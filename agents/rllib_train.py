@@ -212,8 +212,9 @@ def _init_module_from(algo: Any, path: str, waypoints: Mapping[str, Any]) -> Non
 META_FILE = "cabletow.json"
 
 
-def checkpoint_meta(cfg: Mapping[str, Any], steps: int) -> dict[str, Any]:
-    """The :data:`META_FILE` record of a run of ``cfg`` at ``steps`` agent steps."""
+def checkpoint_meta(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """What :data:`META_FILE` records of a run of ``cfg`` (beside the agent steps :func:`_save` adds): the
+    training env's fingerprint and the waypoint settings."""
     from cabletow_env.fingerprint import env_fingerprint
 
     from .train import _EnvFactory, _stage_scenario, waypoint_cfg
@@ -223,7 +224,7 @@ def checkpoint_meta(cfg: Mapping[str, Any], steps: int) -> dict[str, Any]:
         fp = env_fingerprint(env)
     finally:
         env.close()
-    return {"fingerprint": fp, "waypoints": dict(waypoint_cfg(cfg)), "agent_steps": int(steps)}
+    return {"fingerprint": fp, "waypoints": dict(waypoint_cfg(cfg))}
 
 
 def _save(algo: Any, path: Path, meta: Mapping[str, Any], steps: int) -> None:
@@ -262,7 +263,7 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
     ckpt_dir.mkdir(exist_ok=True)
     t = cfg["train"]
     n = team_size(cfg)
-    meta = checkpoint_meta(cfg, 0)
+    meta = checkpoint_meta(cfg)
     latest = None
     if resume:
         try:
@@ -335,7 +336,7 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
                     shutil.rmtree(kept.pop(0), ignore_errors=True)
             if t["eval_every"] and steps - last_eval >= t["eval_every"]:
                 last_eval = steps
-                final_eval = _evaluate(algo, cfg, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
+                final_eval = _evaluate(algo, cfg, meta, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
         final = run_dir / "final"
         _save(algo, final, meta, steps)
         last = ckpt_dir / f"iter_{it}"
@@ -346,7 +347,7 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
         while len(kept) > 2:
             shutil.rmtree(kept.pop(0), ignore_errors=True)
         if t["eval_every"] and not interrupted:
-            final_eval = _evaluate(algo, cfg, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
+            final_eval = _evaluate(algo, cfg, meta, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
     finally:
         writer.close()
         algo.stop()
@@ -359,10 +360,9 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
             "interrupted": interrupted, "checkpoint": str(run_dir / "final")}
 
 
-def _evaluate(algo: Any, cfg: Mapping[str, Any], scenario: str, steps: int, writer: Any, run_dir: Path,
-              evaluate_policy: Any) -> dict[str, Any]:
+def _evaluate(algo: Any, cfg: Mapping[str, Any], meta: Mapping[str, Any], scenario: str, steps: int, writer: Any,
+              run_dir: Path, evaluate_policy: Any) -> dict[str, Any]:
     t = cfg["train"]
-    meta = checkpoint_meta(cfg, steps)
     policy = RLlibPolicy(algo.get_module(MODULE_ID), name="rllib", waypoints=meta["waypoints"],
                          fingerprint=meta["fingerprint"])
     seeds = range(t["eval_seed"], t["eval_seed"] + t["eval_episodes"])
@@ -408,14 +408,14 @@ class RLlibPolicy(Policy):
         if not sub.is_dir():
             raise ValueError(f"RLlib checkpoint not found: {str(path)!r} (expected a directory written by "
                              f"'cabletow train' with train.framework: rllib, holding {sub.relative_to(root)})")
-        # absolute: RLlib reads checkpoints through pyarrow's file systems, which take a relative path for a
-        # URI with an empty scheme and fail
         meta = {}
         if (root / META_FILE).is_file():  # the waypoints and fingerprint the module was trained with
             try:
                 meta = json.loads((root / META_FILE).read_text())
             except ValueError as e:
                 raise ValueError(f"RLlib checkpoint {str(path)!r}: {META_FILE} is not valid JSON ({e})") from None
+        # absolute: RLlib reads checkpoints through pyarrow's file systems, which take a relative path for a
+        # URI with an empty scheme and fail
         return cls(RLModule.from_checkpoint(str(sub.resolve())), name=f"rllib:{root.name}",
                    waypoints=meta.get("waypoints"), fingerprint=meta.get("fingerprint"),
                    allow_fingerprint_mismatch=allow_fingerprint_mismatch)
