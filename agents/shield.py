@@ -35,11 +35,12 @@ import numpy as np
 
 from cabletow_env.policy import Policy, make_policy
 
-__all__ = ["Shield", "ShieldedPolicy", "ShieldGeometry", "filter_velocity", "shield_actions", "own_extent", "make_shield",
+__all__ = ["Shield", "ShieldedPolicy", "ShieldGeometry", "filter_velocity", "shield_actions", "own_extent",
+           "stopping_distance", "make_shield",
            "check_shield_settings", "DEFAULTS"]
 
 #: The filter's settings (see the module docs for where the numbers come from).
-DEFAULTS = {"margin": 0.03, "horizon": 0.3, "activation": 0.3}
+DEFAULTS = {"margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.0}
 
 
 def own_extent(angles: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
@@ -51,45 +52,93 @@ def own_extent(angles: np.ndarray, half_length: float, half_width: float) -> np.
                           np.where(s > 1e-12, half_width / np.maximum(s, 1e-12), np.inf))
 
 
+def stopping_distance(speeds: np.ndarray, robot: Any, brake: float, latency: float) -> np.ndarray:
+    """Distance (m) a robot needs to stop from each speed when it brakes with ``brake`` x its traction
+    envelope ``robot.traction`` (the simulator's one definition) after ``latency`` s at the speed:
+    ``v latency + int_0^v m u / (brake F(u)) du``, integrated by the trapezoid rule on a 1 mm/s grid."""
+    grid = np.linspace(0.0, max(float(np.max(speeds)), 1e-3), 2001)
+    integrand = robot.mass * grid / (brake * np.asarray(robot.traction(grid), dtype=float))
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(grid))])
+    return np.interp(speeds, grid, cum) + np.asarray(speeds, dtype=float) * latency
+
+
+def _project(v: np.ndarray, dirs: np.ndarray, bound: np.ndarray, active: np.ndarray, vmax: np.ndarray,
+             sweeps: int) -> np.ndarray:
+    """Sequential projection of each row of ``v`` onto its active half-planes ``v . dirs[j] <= bound[i, j]``
+    in ray order, then onto the box ``|v| <= vmax``, ``sweeps`` times or until a sweep changes nothing.
+
+    Plain Python floats per robot: a robot has a handful of active rays, and numpy's per-call overhead
+    on arrays of 2 costs more than the arithmetic (12 robots in a crowd: 1.0 ms per step through numpy
+    calls per ray against a tenth of that here, `cabletow report run bench_act_shield`)."""
+    out = v.copy()
+    bx, by = float(vmax[0]), float(vmax[1])
+    dl = dirs.tolist()
+    for i in np.flatnonzero(active.any(axis=1)).tolist():
+        rays = np.flatnonzero(active[i]).tolist()
+        b = bound[i].tolist()
+        x, y = float(out[i, 0]), float(out[i, 1])
+        for _ in range(sweeps):
+            moved = False
+            for j in rays:
+                dx, dy = dl[j]
+                excess = x * dx + y * dy - b[j]
+                if excess > 1e-12:
+                    x -= excess * dx
+                    y -= excess * dy
+                    moved = True
+            x, y = min(max(x, -bx), bx), min(max(y, -by), by)
+            if not moved:
+                break
+        out[i] = (x, y)
+    return out
+
+
 def filter_velocity(v: np.ndarray, dirs: np.ndarray, gaps: np.ndarray, vmax: np.ndarray, margin: float,
-                    horizon: float, activation: float, sweeps: int = 4) -> np.ndarray:
+                    horizon: float, activation: float, sweeps: int = 4, approach: np.ndarray | None = None,
+                    brake_activation: float = 0.0) -> np.ndarray:
     """Bring the commands ``v`` (``[N, 2]``, or one ``(2,)``) into ``{v : v . dirs[j] <= (gaps[:, j] - margin)
     / horizon}`` for the rays with ``gaps[:, j] < activation`` (``gaps`` ``[N, R]``, ``dirs`` ``[R, 2]``),
     then into the box ``|v| <= vmax``; see the module docs.
 
+    With ``approach`` (``[N, R]``, the braking bound of each ray, m/s) the rays with ``gaps <
+    brake_activation`` also get ``v . dirs[j] <= approach[:, j]``, and the tighter bound counts.
+
     Sequential projection onto the half-planes in ray order, ``sweeps`` times (a convex feasibility
     iteration: with one active ray it is the exact projection, with several it lands in their
-    intersection when a sweep changes nothing).  Vectorized over the robots; the loop runs over the
-    rays that are active for some robot, a handful per step."""
+    intersection when a sweep changes nothing)."""
     one = np.ndim(v) == 1
     v = np.array(v, dtype=float).reshape(-1, 2)
     gaps = np.asarray(gaps, dtype=float).reshape(len(v), -1)
     active = gaps < activation
-    rays = np.flatnonzero(active.any(axis=0))
-    if rays.size:
-        bound = (gaps - margin) / horizon
-        for _ in range(sweeps):
-            moved = False
-            for j in rays:
-                excess = v @ dirs[j] - bound[:, j]
-                excess = np.where(active[:, j] & (excess > 1e-12), excess, 0.0)
-                if excess.any():
-                    v -= excess[:, None] * dirs[j]
-                    moved = True
-            np.clip(v, -vmax, vmax, out=v)
-            if not moved:
-                break
+    bound = np.where(active, (gaps - margin) / horizon, np.inf)
+    if approach is not None:
+        braking = gaps < brake_activation
+        bound = np.where(braking, np.minimum(bound, np.asarray(approach, dtype=float).reshape(gaps.shape)), bound)
+        active |= braking
+    if active.any():
+        v = _project(v, np.asarray(dirs, dtype=float), bound, active, np.asarray(vmax, dtype=float), sweeps)
     return v[0] if one else v
 
 
 def shield_actions(actions: np.ndarray, lidar: np.ndarray, geometry: "ShieldGeometry", margin: float,
-                   horizon: float, activation: float) -> tuple[np.ndarray, np.ndarray]:
+                   horizon: float, activation: float, brake: float = 0.0,
+                   velocity: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Filtered copies of normalized actions ``[N, 3]`` given each robot's LiDAR observation ``[N, R]``
-    (ranges / range, as in the observation); also which rows changed."""
+    (ranges / range, as in the observation); also which rows changed.  With ``brake > 0`` the robots' own
+    velocities ``[N, 2]`` (robot frame, m/s, observation entries ``vx, vy``) set the braking bounds."""
     a = np.asarray(actions, dtype=float)
     gaps = np.asarray(lidar, dtype=float) * geometry.max_range - geometry.own
     v = a[:, :2] * geometry.scale
-    w = filter_velocity(v, geometry.dirs, gaps, geometry.scale, margin, horizon, activation)
+    approach, reach = None, 0.0
+    if brake > 0:
+        if velocity is None:
+            raise ValueError("the braking bound (brake > 0) needs the robots' own velocities")
+        allowed, reach = geometry.braking(gaps, margin, brake)
+        # closing speed along each ray now; a robot faster than its braking bound is told to slow by the excess
+        closing = np.asarray(velocity, dtype=float).reshape(-1, 2) @ geometry.dirs.T
+        approach = allowed - np.maximum(closing - allowed, 0.0)
+    w = filter_velocity(v, geometry.dirs, gaps, geometry.scale, margin, horizon, activation, approach=approach,
+                        brake_activation=reach)
     out = a.copy()
     out[:, :2] = w / geometry.scale
     return out, ~np.isclose(w, v, atol=1e-9).all(axis=1)
@@ -97,7 +146,8 @@ def shield_actions(actions: np.ndarray, lidar: np.ndarray, geometry: "ShieldGeom
 
 class ShieldGeometry:
     """What the filter needs from an env: ray directions, the robot's own extent along each ray, the
-    LiDAR range and the command scale (read from ``env.unwrapped``)."""
+    LiDAR range, the command scale, where the own velocity sits in the observation, and the robot's
+    traction envelope and policy period for the braking bound (read from ``env.unwrapped``)."""
 
     def __init__(self, raw: Any):
         if not raw.lidar_on:
@@ -105,21 +155,41 @@ class ShieldGeometry:
                              "(lidar=False); allowed: an env with lidar enabled (the default)")
         rays = raw.layout.lidar_rays
         self.slice = raw.layout.lidar_slice
+        self.velocity = [raw.layout.index("vx"), raw.layout.index("vy")]
         self.max_range = float(raw.config["lidar"]["range"])
         ang = np.arange(rays) * (2 * np.pi / rays)
         self.dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
         rp = raw.params.robot
+        self.robot = rp
+        self.latency = float(raw.params.policy_dt)
         self.own = own_extent(ang, rp.length / 2, rp.width / 2)
         self.scale = np.asarray(rp.action_scale, dtype=float)[:2]
+        self._tables: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+
+    def braking(self, gaps: np.ndarray, margin: float, brake: float) -> tuple[np.ndarray, float]:
+        """The closing speed along each ray from which the robot still stops ``margin`` short of what the
+        ray sees (the inverse of :func:`stopping_distance`), and the gap beyond which no command speed
+        needs the bound (``margin`` + the stopping distance from the fastest command)."""
+        key = (float(margin), float(brake))
+        if key not in self._tables:
+            top = 2.0 * float(np.hypot(*self.scale))  # covers a robot dragged faster than it can command
+            speeds = np.linspace(0.0, top, 801)
+            self._tables[key] = (stopping_distance(speeds, self.robot, brake, self.latency), speeds)
+        dist, speeds = self._tables[key]
+        reach = float(margin + np.interp(float(np.hypot(*self.scale)), speeds, dist))
+        return np.interp(np.asarray(gaps, dtype=float) - margin, dist, speeds, left=0.0), reach
 
 
-def check_shield_settings(margin: Any, horizon: Any, activation: Any, what: str = "shield") -> None:
-    for key, val in (("margin", margin), ("horizon", horizon), ("activation", activation)):
+def check_shield_settings(margin: Any, horizon: Any, activation: Any, brake: Any = 0.0, what: str = "shield") -> None:
+    for key, val in (("margin", margin), ("horizon", horizon), ("activation", activation), ("brake", brake)):
         if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val) or val < 0:
             raise ValueError(f"{what} {key} must be a finite number >= 0, got {val!r}")
     if horizon <= 0 or activation <= margin:
         raise ValueError(f"{what} needs horizon > 0 and activation > margin, got horizon {horizon!r}, "
                          f"activation {activation!r}, margin {margin!r}")
+    if brake > 1:
+        raise ValueError(f"{what} brake is the fraction of the traction envelope counted on for braking: "
+                         f"0 (off) to 1, got {brake!r}")
 
 
 class Shield:
@@ -128,9 +198,10 @@ class Shield:
     ``steps`` and ``filtered`` count the robot steps seen and changed."""
 
     def __init__(self, margin: float = DEFAULTS["margin"], horizon: float = DEFAULTS["horizon"],
-                 activation: float = DEFAULTS["activation"]):
-        check_shield_settings(margin, horizon, activation)
-        self.settings = {"margin": float(margin), "horizon": float(horizon), "activation": float(activation)}
+                 activation: float = DEFAULTS["activation"], brake: float = DEFAULTS["brake"]):
+        check_shield_settings(margin, horizon, activation, brake)
+        self.settings = {"margin": float(margin), "horizon": float(horizon), "activation": float(activation),
+                         "brake": float(brake)}
         self.geometry: ShieldGeometry | None = None
         self.steps = self.filtered = 0
 
@@ -144,7 +215,8 @@ class Shield:
         a = np.asarray(actions, dtype=float)
         obs = np.asarray(observations, dtype=float)
         flat = a.reshape(-1, 3)
-        out, changed = shield_actions(flat, obs[..., g.slice].reshape(len(flat), -1), g, **self.settings)
+        rows = obs.reshape(len(flat), -1)
+        out, changed = shield_actions(flat, rows[:, g.slice], g, velocity=rows[:, g.velocity], **self.settings)
         self.steps += len(out)
         self.filtered += int(changed.sum())
         return out.reshape(a.shape).astype(np.float32)
@@ -163,8 +235,8 @@ class ShieldedPolicy(Policy):
     """``inner``'s actions, each robot's planar command filtered by its own LiDAR (see module docs)."""
 
     def __init__(self, inner: Policy, margin: float = DEFAULTS["margin"], horizon: float = DEFAULTS["horizon"],
-                 activation: float = DEFAULTS["activation"]):
-        self.shield = Shield(margin, horizon, activation)
+                 activation: float = DEFAULTS["activation"], brake: float = DEFAULTS["brake"]):
+        self.shield = Shield(margin, horizon, activation, brake)
         self.inner = inner
         self.name = f"shield:{inner.name}"
 
@@ -207,7 +279,7 @@ class ShieldedPolicy(Policy):
 
 def make_shield(arg: str | None, **kwargs: Any) -> ShieldedPolicy:
     """``shield:SPEC``: the policy ``SPEC`` (any policy name) behind the LiDAR safety filter; keyword
-    arguments ``margin``, ``horizon``, ``activation`` go to the filter."""
+    arguments ``margin``, ``horizon``, ``activation``, ``brake`` go to the filter."""
     if not arg:
         raise ValueError("policy 'shield' needs the policy to filter: shield:SPEC, e.g. shield:ppo:PATH or "
                          "shield:scripted")
