@@ -1,7 +1,8 @@
 """A decentralized safety filter for any team policy: ``shield:SPEC`` (e.g. ``shield:ppo:PATH``).
 
 Each robot filters its own velocity command with what its own observation holds, its LiDAR ranges,
-so the wrapped policy stays decentralized and the filter costs one small numpy pass per step.
+so the wrapped policy stays decentralized; the filter costs a few numpy operations and a loop over
+each robot's active rays per step.
 
 Per ray ``j`` (robot frame direction ``u_j`` at ``2 pi j / rays``) the free gap is
 ``s_j = range_j - r(u_j)``, with ``r(u)`` the distance from the robot's centre to its own box edge in
@@ -17,9 +18,20 @@ the command box.  The yaw rate is left as the policy gave it.  LiDAR sees obstac
 and the teammates alike, so one rule covers robot-obstacle, robot-load and robot-robot contacts;
 it cannot keep the load itself off an obstacle (load-obstacle contacts are the policy's business).
 
-The filter acts on the command, not on the robot's velocity, which lags it (a robot brakes at about
-14 N / 12 kg = 1.17 m/s^2, from 1 m/s in 0.43 m), so it slows a robot before contact rather than
-guaranteeing none.  The defaults (``margin = 0.03`` m, ``horizon = 0.3`` s, ``activation = 0.3`` m) are
+The filter acts on the command, not on the robot's velocity, which lags it: braking is limited by the
+same traction envelope as driving, ``F(v) = 14 N max(0.2, 1 - v / 1.2 m/s)``, so a robot needs 0.24 m to
+stop from 0.6 m/s and 1.17 m from 1 m/s (:func:`stopping_distance`).  The rule above therefore slows a
+robot before contact rather than guaranteeing none.  The optional **braking bound** (``brake`` > 0, the
+fraction of the envelope counted on for braking) adds, for every ray, the condition that the robot can
+still stop ``margin`` short of what the ray sees after one policy period at its speed:
+
+    v . u_j <= V_j - max(0, c_j - V_j),   d(V_j) = s_j - margin,
+
+with ``d`` the stopping distance and ``c_j`` the robot's own closing speed along the ray (observation
+``vx, vy``): a robot already faster than ``V_j`` is told to slow by the excess.  It is off by default
+(``brake = 0``): a checkpoint whose recorded shield settings have no ``brake`` was trained without it.
+
+The defaults (``margin = 0.03`` m, ``horizon = 0.3`` s, ``activation = 0.3`` m) are
 the lenient end on purpose: with 0.08 m / 0.4 s / 0.6 m a policy trained without the filter got through
 ``narrow_gap`` in only 2 of 4 validation episodes (seeds 20000-20003), the robots kept too far apart to
 pass the gap together; with the defaults 4 of 4, with 1.0 contacts per episode instead of 60.5.

@@ -6,8 +6,8 @@
 Each bug is an exact text replacement in one source file (it must match exactly once, so a refactor that
 moves the code makes the script say so instead of silently testing nothing).  The file is restored after
 each run, also on Ctrl-C.  The bugs are those of issue 15's table that the suite used to miss, with two
-variants each for the switching penalty and the wall boxes, then the planner's geometry and the LiDAR's
-line sharing; docs/testing.md records the outcome.
+variants each for the switching penalty and the wall boxes, then the planner's geometry, the LiDAR's
+line sharing and the shield's braking bound; docs/testing.md records the outcome.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = ["tests/test_observation_table.py", "tests/test_reward.py", "tests/test_metrics_events.py",
-         "tests/test_planner_checks.py", "tests/test_traction.py", "tests/test_geometry.py", "tests/test_lidar.py"]
+         "tests/test_planner_checks.py", "tests/test_traction.py", "tests/test_geometry.py", "tests/test_lidar.py",
+         "tests/test_shield.py"]
 
 BUGS = {
     "teammates observed in the world frame": (
@@ -76,6 +77,14 @@ BUGS = {
     "LiDAR rays see their own robot": (
         "cabletow_env/lidar.py",
         "    hit[:, -n_team:] &= team._not_own[:, :, None]  # a robot's rays ignore its own edges\n", ""),
+    "shield's closing speed with the sign flipped": (
+        "agents/shield.py",
+        "closing = np.asarray(velocity, dtype=float).reshape(-1, 2) @ geometry.dirs.T",
+        "closing = -np.asarray(velocity, dtype=float).reshape(-1, 2) @ geometry.dirs.T"),
+    "shield's braking without the policy period's latency": (
+        "agents/shield.py", "+ np.asarray(speeds, dtype=float) * latency", "+ 0.0 * latency"),
+    "shield's activation distance doubled": (
+        "agents/shield.py", "    active = gaps < activation\n", "    active = gaps < 2 * activation\n"),
 }
 
 

@@ -96,3 +96,99 @@ def test_shield_specs_and_bad_settings():
     with pytest.raises(ValueError, match="LiDAR, which this env has switched off"):
         ShieldedPolicy(Forward()).reset(env, 0)
     env.close()
+
+
+def test_each_robot_gets_only_its_own_active_rays():
+    """Margin 0.08 m, horizon 1 s, activation 0.6 m.  The first robot has a wall 0.16 m ahead and one 0.62 m to
+    its left, the second the same turned by 90 degrees.  Each is capped at 0.16 - 0.08 = 0.08 m/s towards its
+    near wall; the far wall is beyond the activation distance, so its bound (0.62 - 0.08 = 0.54 m/s, which
+    would cut the second robot's 1.0 m/s ahead) does not count."""
+    dirs = np.array([[1.0, 0.0], [0.0, 1.0]])
+    gaps = np.array([[0.16, 0.62], [0.62, 0.16]])
+    v = filter_velocity(np.array([[1.0, 0.5], [1.0, 0.5]]), dirs, gaps, VMAX, 0.08, 1.0, 0.6)
+    np.testing.assert_allclose(v, [[0.08, 0.5], [1.0, 0.08]], atol=1e-12)
+
+
+def test_stopping_distance_by_hand():
+    """Traction F(u) = 14 (1 - u / 1.2) N down to 0.2 x 14 N at 0.96 m/s, mass 12 kg.  Braking with all of it:
+    d(v) = (m / 14) (-1.2 v - 1.44 ln(1 - v / 1.2)); d(0.6) = (12 / 14) (-0.72 + 1.44 ln 2) = 0.23839 m.
+    From 1.0 m/s the last 0.04 m/s are at the floor force 2.8 N: d(0.96) + 12 (1.0^2 - 0.96^2) / (2 x 2.8)
+    = 0.99907 + 0.168 = 1.16707 m.  Half the traction doubles the integral; 0.05 s of latency adds 0.05 v."""
+    from agents.shield import stopping_distance
+    from cabletow_env.params import RobotParams
+
+    rp = RobotParams()
+    d06 = 12 / 14 * (-0.72 + 1.44 * math.log(2))
+    np.testing.assert_allclose(stopping_distance(np.array([0.0, 0.6, 1.0]), rp, 1.0, 0.0),
+                               [0.0, d06, 0.999072 + 0.168], rtol=2e-4)
+    np.testing.assert_allclose(stopping_distance(np.array([0.6]), rp, 0.5, 0.05), [2 * d06 + 0.03], rtol=2e-4)
+
+
+def _ray_gaps(g, gaps):
+    """The normalized LiDAR observation whose rays see ``gaps`` (m) beyond the robot's own box."""
+    return ((np.asarray(gaps, dtype=float) + g.own) / g.max_range)[None, :]
+
+
+def test_the_braking_bound_by_hand():
+    """With brake = 1 and the 0.05 s policy period, the robot can stop from 0.6 m/s in 0.23839 + 0.03 m.
+    So a gap of 0.03 + 0.26839 m ahead allows a closing speed of 0.6 m/s (the linear rule alone allows
+    (0.29839 - 0.03) / 0.3 = 0.895), and a robot already closing at 0.8 m/s is told 0.6 - 0.2 = 0.4 m/s."""
+    from agents.shield import ShieldGeometry, shield_actions
+
+    env = placed_env(n=1, lidar=True)
+    env.reset(seed=0)
+    g = ShieldGeometry(env.unwrapped)
+    env.close()
+    gap = 0.03 + 12 / 14 * (-0.72 + 1.44 * math.log(2)) + 0.6 * 0.05
+    gaps = np.full(len(g.dirs), 5.0)
+    gaps[0] = gap
+    lidar = _ray_gaps(g, gaps)
+    forward = np.array([[1.0, 0.0, 0.0]])
+    cut = {}
+    for brake, vel in ((0.0, [0.0, 0.0]), (1.0, [0.0, 0.0]), (1.0, [0.8, 0.0])):
+        out, changed = shield_actions(forward, lidar, g, 0.03, 0.3, 0.3, brake=brake, velocity=np.array([vel]))
+        assert changed[0]
+        cut[(brake, vel[0])] = out[0, 0] * g.scale[0]
+        assert out[0, 1] == 0.0 and out[0, 2] == 0.0
+    assert cut[(0.0, 0.0)] == pytest.approx((gap - 0.03) / 0.3, abs=1e-9)
+    assert cut[(1.0, 0.0)] == pytest.approx(0.6, abs=2e-3)
+    assert cut[(1.0, 0.8)] == pytest.approx(0.4, abs=4e-3)
+    # moving away from the wall at 0.8 m/s does not tighten the bound
+    out, _ = shield_actions(forward, lidar, g, 0.03, 0.3, 0.3, brake=1.0, velocity=np.array([[-0.8, 0.0]]))
+    assert out[0, 0] * g.scale[0] == pytest.approx(0.6, abs=2e-3)
+    with pytest.raises(ValueError, match="needs the robots' own velocities"):
+        shield_actions(forward, lidar, g, 0.03, 0.3, 0.3, brake=1.0)
+
+
+def _fast_at_wall(brake):
+    # a slack cable (robot 0.3 l0 from its attachment, nose at x = 0.8) and a wall 0.4 m ahead of the nose;
+    # the robot starts at 0.6 m/s towards it and is told full speed ahead
+    from placed import teleport
+
+    env = placed_env(n=1, cable=0.3, obstacles=[box((0.55 + 0.25 + 0.4 + 0.2, 0.0), (0.4, 3.0))], lidar=True)
+    obs, _ = env.reset(seed=0)
+    teleport(env, 0, vx=0.6)
+    policy = ShieldedPolicy(Forward(), brake=brake)
+    policy.reset(env, 0)
+    for _ in range(60):
+        obs, *_ = env.step(policy.act(obs))
+    gap = 1.2 - (env.unwrapped.world.robots[0].position.x + 0.25)
+    kinds = env.unwrapped.metrics.as_dict()["collisions_by_kind"]
+    env.close()
+    return gap, kinds["robot_obstacle"]
+
+
+def test_the_braking_bound_stops_a_fast_robot_that_the_linear_rule_lets_hit():
+    """At 0.6 m/s the robot's traction (4.9 N at that speed, 0.4 m/s^2) needs 0.24 m to stop: the linear rule
+    starts cutting at 0.3 m and too little, so the robot hits the wall; the braking bound starts in time."""
+    gap, hits = _fast_at_wall(0.0)
+    assert hits >= 1
+    gap, hits = _fast_at_wall(0.5)
+    assert hits == 0 and 0.0 < gap < 0.1, gap
+
+
+def test_brake_setting_is_checked():
+    with pytest.raises(ValueError, match="brake is the fraction of the traction envelope.*0 \\(off\\) to 1, got 1.5"):
+        ShieldedPolicy(Forward(), brake=1.5)
+    with pytest.raises(ValueError, match="shield brake must be a finite number >= 0, got -0.1"):
+        ShieldedPolicy(Forward(), brake=-0.1)
