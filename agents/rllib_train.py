@@ -19,6 +19,8 @@ config key                             RLlib
                                        ``num_env_steps_sampled_lifetime`` x team size reaches it
 ``rllib.num_env_runners``              ``env_runners(num_env_runners=...)`` (0: sample in the driver)
 ``rllib.num_envs_per_env_runner``      ``env_runners(num_envs_per_env_runner=...)``
+``train.critic_warmup``                the learner (:func:`warmup_learner_class`) holds the actor
+                                       fixed for this many agent steps while the critic learns
 =====================================  =============================================
 
 The env is :class:`CableTowMultiAgentEnv`: RLlib's ``ParallelPettingZooEnv`` with two fixes.
@@ -133,8 +135,39 @@ def build_config(cfg: Mapping[str, Any], n: int | None = None):
                   vf_loss_coeff=float(p["vf_coef"]), num_epochs=int(p["n_epochs"]),
                   minibatch_size=max(1, int(p["batch_size"]) // n),
                   train_batch_size_per_learner=int(p["n_steps"]) * int(t["n_copies"]))
+        .learners(learner_class=warmup_learner_class())
         .debugging(seed=int(t["seed"]))
     )
+
+
+def warmup_learner_class():
+    """RLlib's PPO torch learner with a switch ``actor_frozen`` (``train.critic_warmup``): while it is on, the
+    loss sees the action distribution's inputs as ``x.detach() + 0 x``, so every actor parameter gets a
+    zero gradient and Adam (whose moments stay zero) leaves it exactly where it is, while the critic (its own
+    encoder: ``vf_share_layers`` is off) learns from the same batches; and the KL coefficient is not adapted
+    (the KL of a frozen actor is 0, which would halve it every iteration).  A fresh critic under a cloned
+    actor otherwise gives the first PPO updates advantages of the wrong size and sign, which undo the clone."""
+    from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
+    from ray.rllib.core.columns import Columns
+
+    class WarmupPPOTorchLearner(PPOTorchLearner):
+        actor_frozen = False
+
+        def compute_loss_for_module(self, *, module_id, config, batch, fwd_out):
+            if self.actor_frozen:
+                x = fwd_out[Columns.ACTION_DIST_INPUTS]
+                fwd_out = {**fwd_out, Columns.ACTION_DIST_INPUTS: x.detach() + 0.0 * x}
+            return super().compute_loss_for_module(module_id=module_id, config=config, batch=batch, fwd_out=fwd_out)
+
+        def _update_module_kl_coeff(self, *, module_id, config, kl_loss):
+            if not self.actor_frozen:
+                super()._update_module_kl_coeff(module_id=module_id, config=config, kl_loss=kl_loss)
+
+    return WarmupPPOTorchLearner
+
+
+def _set_actor_frozen(algo: Any, frozen: bool) -> None:
+    algo.learner_group.foreach_learner(lambda learner: setattr(learner, "actor_frozen", bool(frozen)))
 
 
 def _scalar(result: Mapping[str, Any], *path: str) -> float | None:
@@ -293,11 +326,14 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
             ray.shutdown()
         raise
     steps0 = steps
+    warmup = int(t["critic_warmup"])
     writer = SummaryWriter(str(run_dir / "tb"))
     final_eval, interrupted = None, False
     lifetime0: float | None = None
     try:
         while steps < t["total_timesteps"]:
+            frozen = steps < warmup  # this iteration's updates hold the actor (train.critic_warmup)
+            _set_actor_frozen(algo, frozen)
             try:
                 res = algo.train()
             except KeyboardInterrupt:
@@ -318,7 +354,8 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
                        "train/policy_loss": _scalar(res, "learners", MODULE_ID, "policy_loss"),
                        "train/vf_loss": _scalar(res, "learners", MODULE_ID, "vf_loss"),
                        "train/entropy": _scalar(res, "learners", MODULE_ID, "entropy"),
-                       "time/agent_steps_per_s": steps / max(time.time() - t0, 1e-9)}
+                       "time/agent_steps_per_s": steps / max(time.time() - t0, 1e-9),
+                       "train/actor_frozen": float(frozen)}
             for k, v in scalars.items():
                 if v is not None:
                     writer.add_scalar(k, v, steps)

@@ -138,8 +138,8 @@ DEFAULTS: dict[str, Any] = {
         "init_from": "",
         # "sb3": stable-baselines3 PPO (everything above); "rllib": RLlib PPO on its new API stack with one
         # module shared by the robots (agents.rllib_train; needs ray[rllib]; resumable; init_from copies an SB3
-        # policy's actor; no observation normalization; env.mix, env.team_sizes, critic_warmup and
-        # multi-stage curricula are rejected)
+        # policy's actor; critic_warmup holds the actor; no observation normalization; env.mix,
+        # env.team_sizes and multi-stage curricula are rejected)
         "framework": "sb3",
     },
     # Behaviour-cloning steps on expert demonstrations between PPO updates (agents.bc_regularizer): after
@@ -249,8 +249,7 @@ def _validate(cfg: dict[str, Any]) -> None:
         # RLlib builds every env of a runner from one creator call signature, so per-copy scenes or team
         # sizes and stage switches (which the SB3 path sets copy by copy) are not available there
         for key, val, allowed in (("env.mix", cfg["env"]["mix"], "[]"),
-                                  ("env.team_sizes", cfg["env"]["team_sizes"], "[]"),
-                                  ("train.critic_warmup", t["critic_warmup"], "0")):
+                                  ("env.team_sizes", cfg["env"]["team_sizes"], "[]")):
             need(not val, f"{key} is not supported with train.framework 'rllib' (got {val!r}); allowed: {allowed}, "
                           "or train.framework 'sb3'")
         need(len(cfg["curriculum"]) <= 1, "a curriculum of several stages is not supported with train.framework "

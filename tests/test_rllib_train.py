@@ -178,7 +178,6 @@ def test_rllib_config_errors_are_named():
 @pytest.mark.parametrize("data, key", [
     ({"env": {"mix": ["open_field", "cluttered"]}}, "env.mix"),
     ({"env": {"team_sizes": [2, 3]}}, "env.team_sizes"),
-    ({"train": {"critic_warmup": 1000}}, "train.critic_warmup"),
     ({"curriculum": [{"scenario": "open_field", "until_step": 10}, {"scenario": "cluttered"}]}, "a curriculum of several stages"),
 ])
 def test_rllib_rejects_what_it_would_ignore(data, key):
@@ -187,3 +186,50 @@ def test_rllib_rejects_what_it_would_ignore(data, key):
     with pytest.raises(T.ConfigError, match=rf"{key}.*not supported with train.framework 'rllib'.*allowed"):
         T.resolve_config(data=data)
     T.resolve_config(data={**data, "train": {**data["train"], "framework": "sb3"}})  # the SB3 path takes it
+
+
+def _module_state(run_dir):
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    from agents import rllib_train as R
+
+    m = RLModule.from_checkpoint(str(run_dir / "final" / "learner_group" / "learner" / "rl_module" / R.MODULE_ID))
+    return {k: v.detach().clone() for k, v in m.state_dict().items()}
+
+
+def test_critic_warmup_holds_the_actor_and_trains_the_critic(tmp_path):
+    """train.critic_warmup on the RLlib path, from the shipped behaviour clone's actor: a run that stays inside the
+    warm-up ends with the actor exactly as put in (every actor weight bit for bit) and a changed critic; the same
+    run without the warm-up changes the actor."""
+    from agents import rllib_train as R
+
+    path = "agents/checkpoints/generalist.zip"
+    data = {**TINY, "ppo": {**TINY["ppo"], "net_arch": [128, 128], "n_epochs": 2},
+            "train": {**TINY["train"], "init_from": path, "eval_every": 0, "total_timesteps": 96}}
+    states = {}
+    for warm in (10_000, 0):
+        cfg = T.resolve_config(data={**data, "train": {**data["train"], "critic_warmup": warm}})
+        R.train_rllib(cfg, tmp_path / f"w{warm}", progress=False)
+        states[warm] = _module_state(tmp_path / f"w{warm}")
+    want = R.sb3_actor_to_rllib(path, states[0], T.waypoint_cfg(T.resolve_config(data=data)))
+    actor = [k for k in want if k.startswith(("encoder.actor_encoder.", "pi."))]
+    critic = [k for k in want if k.startswith(("encoder.critic_encoder.", "vf."))]
+    assert actor and critic
+    for k in actor:
+        assert np.array_equal(states[10_000][k].numpy(), want[k].numpy()), k
+    assert any(not np.array_equal(states[0][k].numpy(), want[k].numpy()) for k in actor)
+    # the critic learned in both runs from the same fresh start (seeded): it differs from the unchanged initial
+    # critic of an untrained module of the same config
+    import ray
+
+    from cabletow_env.backends import connect
+
+    started = connect(None) if not ray.is_initialized() else False
+    algo = R.build_config(T.resolve_config(data=data), 3).build_algo()
+    try:
+        fresh = {k: v.detach().clone() for k, v in algo.get_module(R.MODULE_ID).state_dict().items()}
+    finally:
+        algo.stop()
+        if started:
+            ray.shutdown()
+    assert any(not np.array_equal(states[10_000][k].numpy(), fresh[k].numpy()) for k in critic)
