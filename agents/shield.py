@@ -14,7 +14,14 @@ satisfy, for every ray with ``s_j < activation``, the discrete barrier condition
 i.e. the robot may close the gap to ``margin`` no faster than in ``horizon`` seconds, and must back
 away when it is inside the margin.  ``v`` is projected onto these half-planes (a few sweeps of
 sequential projection, which converge for the handful of rays that are active at once), then onto
-the command box.  The yaw rate is left as the policy gave it.  LiDAR sees obstacles, walls, the load
+the command box.  The yaw rate is left as the policy gave it, unless ``rotation`` is on: then a turn
+counts too.  Turning the robot by ``omega`` changes the gap of the point a ray sees at ``r'(u_j) omega``
+(its own edge ``r`` at the point's angle in the robot frame changes as the frame turns), so the rule becomes
+
+    v . u_j - r'(u_j) omega <= (s_j - margin) / horizon,
+
+and ``(v, omega)`` is projected in that space (a turn that swings a corner into a wall beside the robot is
+cut, or the robot backs off as it turns).  LiDAR sees obstacles, walls, the load
 and the teammates alike, so one rule covers robot-obstacle, robot-load and robot-robot contacts;
 it cannot keep the load itself off an obstacle (load-obstacle contacts are the policy's business).
 
@@ -52,7 +59,7 @@ __all__ = ["Shield", "ShieldedPolicy", "ShieldGeometry", "filter_velocity", "shi
            "check_shield_settings", "DEFAULTS"]
 
 #: The filter's settings (see the module docs for where the numbers come from).
-DEFAULTS = {"margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.0}
+DEFAULTS = {"margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.0, "rotation": False}
 
 
 def own_extent(angles: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
@@ -62,6 +69,16 @@ def own_extent(angles: np.ndarray, half_length: float, half_width: float) -> np.
     with np.errstate(divide="ignore"):
         return np.minimum(np.where(c > 1e-12, half_length / np.maximum(c, 1e-12), np.inf),
                           np.where(s > 1e-12, half_width / np.maximum(s, 1e-12), np.inf))
+
+
+def own_extent_slope(angles: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
+    """``d r / d theta`` of :func:`own_extent` (m/rad): ``a sin / (|cos| cos)`` on the front and back faces
+    (``r = a / |cos|``), ``-b cos / (|sin| sin)`` on the sides (``r = b / |sin|``); at a corner the face
+    that :func:`own_extent` picks."""
+    c, s = np.cos(angles), np.sin(angles)
+    front = half_length * np.abs(s) <= half_width * np.abs(c)  # own_extent's min is the front/back face
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(front, half_length * s / (np.abs(c) * c), -half_width * c / (np.abs(s) * s))
 
 
 def stopping_distance(speeds: np.ndarray, robot: Any, brake: float, latency: float) -> np.ndarray:
@@ -76,32 +93,54 @@ def stopping_distance(speeds: np.ndarray, robot: Any, brake: float, latency: flo
 
 def _project(v: np.ndarray, dirs: np.ndarray, bound: np.ndarray, active: np.ndarray, vmax: np.ndarray,
              sweeps: int) -> np.ndarray:
-    """Sequential projection of each row of ``v`` onto its active half-planes ``v . dirs[j] <= bound[i, j]``
+    """Sequential projection of each row of ``v`` onto its active half-spaces ``v . dirs[j] <= bound[i, j]``
     in ray order, then onto the box ``|v| <= vmax``, ``sweeps`` times or until a sweep changes nothing.
+    ``v`` is ``[N, 2]`` (planar velocity) or ``[N, 3]`` (with the yaw rate, ``dirs`` then ``[R, 3]``).
 
     Plain Python floats per robot: a robot has a handful of active rays, and numpy's per-call overhead
-    on arrays of 2 costs more than the arithmetic (12 robots in a crowd: 1.0 ms per step through numpy
-    calls per ray against a tenth of that here, `cabletow report run bench_act_shield`)."""
+    on arrays of 2 costs more than the arithmetic (random commands among 64 rays for 1-12 robots: 1.28 ms
+    per call through numpy calls per ray, 0.13 ms here, measured on this machine)."""
     out = v.copy()
-    bx, by = float(vmax[0]), float(vmax[1])
+    box = [float(b) for b in vmax]
+    planar = out.shape[1] == 2
     dl = dirs.tolist()
+    if not planar:
+        d2 = [dx * dx + dy * dy + dw * dw for dx, dy, dw in dl]
     for i in np.flatnonzero(active.any(axis=1)).tolist():
         rays = np.flatnonzero(active[i]).tolist()
         b = bound[i].tolist()
-        x, y = float(out[i, 0]), float(out[i, 1])
+        if planar:
+            x, y = float(out[i, 0]), float(out[i, 1])
+            for _ in range(sweeps):
+                moved = False
+                for j in rays:
+                    dx, dy = dl[j]
+                    excess = x * dx + y * dy - b[j]
+                    if excess > 1e-12:
+                        x -= excess * dx
+                        y -= excess * dy
+                        moved = True
+                x, y = min(max(x, -box[0]), box[0]), min(max(y, -box[1]), box[1])
+                if not moved:
+                    break
+            out[i] = (x, y)
+            continue
+        x, y, w = float(out[i, 0]), float(out[i, 1]), float(out[i, 2])
         for _ in range(sweeps):
             moved = False
             for j in rays:
-                dx, dy = dl[j]
-                excess = x * dx + y * dy - b[j]
+                dx, dy, dw = dl[j]
+                excess = (x * dx + y * dy + w * dw - b[j]) / d2[j]
                 if excess > 1e-12:
                     x -= excess * dx
                     y -= excess * dy
+                    w -= excess * dw
                     moved = True
-            x, y = min(max(x, -bx), bx), min(max(y, -by), by)
+            x, y = min(max(x, -box[0]), box[0]), min(max(y, -box[1]), box[1])
+            w = min(max(w, -box[2]), box[2])
             if not moved:
                 break
-        out[i] = (x, y)
+        out[i] = (x, y, w)
     return out
 
 
@@ -115,11 +154,15 @@ def filter_velocity(v: np.ndarray, dirs: np.ndarray, gaps: np.ndarray, vmax: np.
     With ``approach`` (``[N, R]``, the braking bound of each ray, m/s) the rays with ``gaps <
     brake_activation`` also get ``v . dirs[j] <= approach[:, j]``, and the tighter bound counts.
 
+    With ``v`` ``[N, 3]`` (velocity and yaw rate), ``dirs`` ``[R, 3]`` and ``vmax`` of 3 the same holds in that
+    space (the rotation rule of the module docs).
+
     Sequential projection onto the half-planes in ray order, ``sweeps`` times (a convex feasibility
     iteration: with one active ray it is the exact projection, with several it lands in their
     intersection when a sweep changes nothing)."""
     one = np.ndim(v) == 1
-    v = np.array(v, dtype=float).reshape(-1, 2)
+    k = np.shape(dirs)[1]
+    v = np.array(v, dtype=float).reshape(-1, k)
     gaps = np.asarray(gaps, dtype=float).reshape(len(v), -1)
     active = gaps < activation
     bound = np.where(active, (gaps - margin) / horizon, np.inf)
@@ -133,14 +176,18 @@ def filter_velocity(v: np.ndarray, dirs: np.ndarray, gaps: np.ndarray, vmax: np.
 
 
 def shield_actions(actions: np.ndarray, lidar: np.ndarray, geometry: "ShieldGeometry", margin: float,
-                   horizon: float, activation: float, brake: float = 0.0,
+                   horizon: float, activation: float, brake: float = 0.0, rotation: bool = False,
                    velocity: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Filtered copies of normalized actions ``[N, 3]`` given each robot's LiDAR observation ``[N, R]``
     (ranges / range, as in the observation); also which rows changed.  With ``brake > 0`` the robots' own
-    velocities ``[N, 2]`` (robot frame, m/s, observation entries ``vx, vy``) set the braking bounds."""
+    velocities ``[N, 2]`` (robot frame, m/s, observation entries ``vx, vy``) set the braking bounds; with
+    ``rotation`` the yaw rate is filtered with the velocity (module docs)."""
     a = np.asarray(actions, dtype=float)
     gaps = np.asarray(lidar, dtype=float) * geometry.max_range - geometry.own
-    v = a[:, :2] * geometry.scale
+    k = 3 if rotation else 2
+    scale = geometry.scale3[:k]
+    dirs = geometry.dirs3 if rotation else geometry.dirs
+    v = a[:, :k] * scale
     approach, reach = None, 0.0
     if brake > 0:
         if velocity is None:
@@ -149,10 +196,9 @@ def shield_actions(actions: np.ndarray, lidar: np.ndarray, geometry: "ShieldGeom
         # closing speed along each ray now; a robot faster than its braking bound is told to slow by the excess
         closing = np.asarray(velocity, dtype=float).reshape(-1, 2) @ geometry.dirs.T
         approach = allowed - np.maximum(closing - allowed, 0.0)
-    w = filter_velocity(v, geometry.dirs, gaps, geometry.scale, margin, horizon, activation, approach=approach,
-                        brake_activation=reach)
+    w = filter_velocity(v, dirs, gaps, scale, margin, horizon, activation, approach=approach, brake_activation=reach)
     out = a.copy()
-    out[:, :2] = w / geometry.scale
+    out[:, :k] = w / scale
     return out, ~np.isclose(w, v, atol=1e-9).all(axis=1)
 
 
@@ -175,7 +221,10 @@ class ShieldGeometry:
         self.robot = rp
         self.latency = float(raw.params.policy_dt)
         self.own = own_extent(ang, rp.length / 2, rp.width / 2)
-        self.scale = np.asarray(rp.action_scale, dtype=float)[:2]
+        self.scale3 = np.asarray(rp.action_scale, dtype=float)[:3]
+        self.scale = self.scale3[:2]
+        # (u_x, u_y, -dr/dtheta) per ray: the rotation rule's row, v . u - r'(theta) omega <= bound
+        self.dirs3 = np.column_stack([self.dirs, -own_extent_slope(ang, rp.length / 2, rp.width / 2)])
         self._tables: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
 
     def braking(self, gaps: np.ndarray, margin: float, brake: float) -> tuple[np.ndarray, float]:
@@ -192,7 +241,10 @@ class ShieldGeometry:
         return np.interp(np.asarray(gaps, dtype=float) - margin, dist, speeds, left=0.0), reach
 
 
-def check_shield_settings(margin: Any, horizon: Any, activation: Any, brake: Any = 0.0, what: str = "shield") -> None:
+def check_shield_settings(margin: Any, horizon: Any, activation: Any, brake: Any = 0.0, rotation: Any = False,
+                          what: str = "shield") -> None:
+    if not isinstance(rotation, bool):
+        raise ValueError(f"{what} rotation must be true or false, got {rotation!r}")
     for key, val in (("margin", margin), ("horizon", horizon), ("activation", activation), ("brake", brake)):
         if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val) or val < 0:
             raise ValueError(f"{what} {key} must be a finite number >= 0, got {val!r}")
@@ -210,10 +262,11 @@ class Shield:
     ``steps`` and ``filtered`` count the robot steps seen and changed."""
 
     def __init__(self, margin: float = DEFAULTS["margin"], horizon: float = DEFAULTS["horizon"],
-                 activation: float = DEFAULTS["activation"], brake: float = DEFAULTS["brake"]):
-        check_shield_settings(margin, horizon, activation, brake)
+                 activation: float = DEFAULTS["activation"], brake: float = DEFAULTS["brake"],
+                 rotation: bool = DEFAULTS["rotation"]):
+        check_shield_settings(margin, horizon, activation, brake, rotation)
         self.settings = {"margin": float(margin), "horizon": float(horizon), "activation": float(activation),
-                         "brake": float(brake)}
+                         "brake": float(brake), "rotation": rotation}
         self.geometry: ShieldGeometry | None = None
         self.steps = self.filtered = 0
 
@@ -247,8 +300,9 @@ class ShieldedPolicy(Policy):
     """``inner``'s actions, each robot's planar command filtered by its own LiDAR (see module docs)."""
 
     def __init__(self, inner: Policy, margin: float = DEFAULTS["margin"], horizon: float = DEFAULTS["horizon"],
-                 activation: float = DEFAULTS["activation"], brake: float = DEFAULTS["brake"]):
-        self.shield = Shield(margin, horizon, activation, brake)
+                 activation: float = DEFAULTS["activation"], brake: float = DEFAULTS["brake"],
+                 rotation: bool = DEFAULTS["rotation"]):
+        self.shield = Shield(margin, horizon, activation, brake, rotation)
         self.inner = inner
         self.name = f"shield:{inner.name}"
 
@@ -291,7 +345,7 @@ class ShieldedPolicy(Policy):
 
 def make_shield(arg: str | None, **kwargs: Any) -> ShieldedPolicy:
     """``shield:SPEC``: the policy ``SPEC`` (any policy name) behind the LiDAR safety filter; keyword
-    arguments ``margin``, ``horizon``, ``activation``, ``brake`` go to the filter."""
+    arguments ``margin``, ``horizon``, ``activation``, ``brake``, ``rotation`` go to the filter."""
     if not arg:
         raise ValueError("policy 'shield' needs the policy to filter: shield:SPEC, e.g. shield:ppo:PATH or "
                          "shield:scripted")

@@ -91,7 +91,7 @@ DEFAULTS: dict[str, Any] = {
     "shaping": {"path_progress": 0.0, "own_contact": 0.0},
     # A LiDAR safety filter on every robot's command (agents.shield), in training and in the saved policy
     # (a checkpoint trained with it applies it when it acts): the policy learns with the filter in the loop.
-    "shield": {"enabled": False, "margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.0},
+    "shield": {"enabled": False, "margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.0, "rotation": False},
     # Domain randomization: [low, high] uniform ranges, [] = off.
     "randomize": {"load_mass": [], "mu_tan": [], "cable_length": []},
     "ppo": {
@@ -303,7 +303,7 @@ def _validate(cfg: dict[str, Any]) -> None:
         from .shield import check_shield_settings
 
         try:
-            check_shield_settings(sh["margin"], sh["horizon"], sh["activation"], sh["brake"])
+            check_shield_settings(sh["margin"], sh["horizon"], sh["activation"], sh["brake"], sh["rotation"])
         except ValueError as e:
             need(False, str(e))
         need(bool(cfg["env"]["lidar"]), "shield.enabled filters with the robots' LiDAR: set env.lidar = true")
@@ -437,7 +437,9 @@ def waypoint_cfg(cfg: Mapping[str, Any]) -> dict[str, Any]:
 def shield_settings(cfg: Mapping[str, Any]) -> dict[str, float] | None:
     """The config's shield section as the filter's settings, or None when it is off."""
     sh = cfg["shield"]
-    return {k: float(sh[k]) for k in ("margin", "horizon", "activation", "brake")} if sh["enabled"] else None
+    if not sh["enabled"]:
+        return None
+    return {**{k: float(sh[k]) for k in ("margin", "horizon", "activation", "brake")}, "rotation": bool(sh["rotation"])}
 
 
 def policy_meta(cfg: Mapping[str, Any], venv: Any, obs_dim: int) -> dict[str, Any]:

@@ -83,6 +83,8 @@ BUGS = {
         "closing = -np.asarray(velocity, dtype=float).reshape(-1, 2) @ geometry.dirs.T"),
     "shield's braking without the policy period's latency": (
         "agents/shield.py", "+ np.asarray(speeds, dtype=float) * latency", "+ 0.0 * latency"),
+    "shield's rotation rule with the slope's sign flipped": (
+        "agents/shield.py", "np.column_stack([self.dirs, -own_extent_slope(", "np.column_stack([self.dirs, own_extent_slope("),
     "shield's activation distance doubled": (
         "agents/shield.py", "    active = gaps < activation\n", "    active = gaps < 2 * activation\n"),
 }

@@ -192,3 +192,86 @@ def test_brake_setting_is_checked():
         ShieldedPolicy(Forward(), brake=1.5)
     with pytest.raises(ValueError, match="shield brake must be a finite number >= 0, got -0.1"):
         ShieldedPolicy(Forward(), brake=-0.1)
+
+
+def test_own_extent_slope_by_hand():
+    """0.5 x 0.3 m box.  Front face r = 0.25 / |cos|: r' = 0.25 sin / (|cos| cos), 0.25 sin 20 / cos^2 20 = 0.0968
+    at 20 degrees, the same at 200 (the back face widens the same way), -0.0968 at -20.  Side face
+    r = 0.15 / |sin|: r' = -0.15 cos / (|sin| sin), -0.15 cos 45 / sin^2 45 = -0.2121 at 45 degrees, 0 at 90."""
+    from agents.shield import own_extent_slope
+
+    deg = np.radians([20.0, 200.0, -20.0, 45.0, 90.0, 0.0])
+    got = own_extent_slope(deg, 0.25, 0.15)
+    a = 0.25 * math.sin(math.radians(20)) / math.cos(math.radians(20)) ** 2
+    np.testing.assert_allclose(got, [a, a, -a, -0.15 * math.cos(math.pi / 4) / 0.5, 0.0, 0.0], atol=1e-12)
+
+
+def test_the_rotation_rule_by_hand():
+    """A point 0.1 + margin ahead on the ray at 20 degrees (front face, r' = 0.0968), margin 0.03, horizon 2 s:
+    bound 0.1 / 2 = 0.05 on v . u - r' omega.  Spinning clockwise at 1.5 rad/s turns the face into the point at
+    r' x 1.5 = 0.1452 m/s: the excess 0.0952 comes off along (u, -r') / (1 + r'^2), so v = -0.0943 u and
+    omega = -1.5 + 0.0943 x 0.0968.  Spinning counter-clockwise turns the face away: unchanged."""
+    th = math.radians(20.0)
+    r1 = 0.25 * math.sin(th) / math.cos(th) ** 2
+    dirs = np.array([[math.cos(th), math.sin(th), -r1]])
+    box3 = np.array([1.0, 0.5, 1.5])
+    gaps = np.array([[0.13]])
+    got = filter_velocity(np.array([0.0, 0.0, -1.5]), dirs, gaps, box3, 0.03, 2.0, 0.3)
+    e = (1.5 * r1 - 0.05) / (1 + r1 * r1)
+    np.testing.assert_allclose(got, [-e * math.cos(th), -e * math.sin(th), -1.5 + e * r1], rtol=1e-12)
+    assert got @ dirs[0] == pytest.approx(0.05, abs=1e-12)
+    np.testing.assert_allclose(filter_velocity(np.array([0.0, 0.0, 1.5]), dirs, gaps, box3, 0.03, 2.0, 0.3),
+                               [0.0, 0.0, 1.5])
+
+
+class Spin(Policy):
+    """Turn on the spot at full yaw rate, every robot."""
+
+    name = "spin"
+
+    def act(self, observations):
+        return {a: np.array([0.0, 0.0, 1.0], dtype=np.float32) for a in observations}
+
+
+def _spin_by_wall(policy):
+    # the robot (centre (0.55, 0), side faces at y = +-0.15, corners 0.29 m from the centre) beside a wall whose
+    # face is at y = 0.2: turning on the spot swings its corners through the wall
+    env = placed_env(n=1, cable=0.3, obstacles=[box((0.9, 0.4), (1.2, 0.4))], lidar=True)
+    obs, _ = env.reset(seed=0)
+    policy.reset(env, 0)
+    for _ in range(60):
+        obs, *_ = env.step(policy.act(obs))
+    hits = env.unwrapped.metrics.as_dict()["collisions_by_kind"]["robot_obstacle"]
+    env.close()
+    return hits
+
+
+def test_the_rotation_rule_through_the_env_geometry():
+    """The env's rays: ray 4 at 22.5 degrees, front face, r' = 0.25 sin 22.5 / cos^2 22.5 = 0.1121.  A point
+    0.06 m beyond the edge on it, margin 0.03, horizon 0.3 s: bound 0.1.  A clockwise turn at 1.5 rad/s
+    (action -1) closes it at 0.168 m/s and is cut; a counter-clockwise one opens it and passes."""
+    from agents.shield import ShieldGeometry, shield_actions
+
+    env = placed_env(n=1, lidar=True)
+    env.reset(seed=0)
+    g = ShieldGeometry(env.unwrapped)
+    env.close()
+    th = 2 * math.pi * 4 / len(g.dirs)
+    r1 = 0.25 * math.sin(th) / math.cos(th) ** 2
+    assert g.dirs3[4, 2] == pytest.approx(-r1, rel=1e-12)
+    gaps = np.full(len(g.dirs), 5.0)
+    gaps[4] = 0.06
+    turns = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])
+    out, changed = shield_actions(turns, np.repeat(_ray_gaps(g, gaps), 2, axis=0), g, 0.03, 0.3, 0.3, rotation=True)
+    e = (1.5 * r1 - 0.1) / (1 + r1 * r1)
+    np.testing.assert_allclose(out[0] * g.scale3, [-e * math.cos(th), -e * math.sin(th), -1.5 + e * r1], rtol=1e-9)
+    assert changed.tolist() == [True, False]
+    np.testing.assert_array_equal(out[1], turns[1])
+
+
+def test_the_rotation_rule_keeps_a_turning_robot_off_a_wall_beside_it():
+    assert _spin_by_wall(Spin()) >= 1
+    assert _spin_by_wall(ShieldedPolicy(Spin())) >= 1  # the planar rule does not see the turn
+    assert _spin_by_wall(ShieldedPolicy(Spin(), rotation=True)) == 0
+    with pytest.raises(ValueError, match="shield rotation must be true or false, got 1"):
+        ShieldedPolicy(Spin(), rotation=1)

@@ -385,7 +385,8 @@ def test_a_run_with_the_shield_saves_it_and_its_policy_acts_through_it(tmp_path)
             "shield.margin=0.6", "shield.activation=1.2"]
     T.train(T.resolve_config(data=SHORT, sets=sets), tmp_path / "run", progress=False)
     pol = PPOPolicy.load(tmp_path / "run" / "final.zip")
-    assert pol.meta["shield"] == {"margin": 0.6, "horizon": 0.3, "activation": 1.2, "brake": 0.0}
+    assert pol.meta["shield"] == {"margin": 0.6, "horizon": 0.3, "activation": 1.2, "brake": 0.0,
+                                  "rotation": False}
     env = make_env("open_field", n_robots=3, max_cycles=40)
     obs, _ = env.reset(seed=0)
     pol.reset(env, 0)
