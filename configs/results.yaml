@@ -58,7 +58,8 @@ jobs:
     eval --policy ppo:agents/checkpoints/generalist_ctde_contact_shield.zip --scenario scaling_gap
     --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --json docs/results/learned_contact_shield_scaling.json
   learned_rllib: >-
-    eval --policy rllib:agents/checkpoints/rllib_random ppo:agents/checkpoints/generalist_ctde.zip --scenario random
+    eval --policy rllib:agents/checkpoints/rllib_random rllib:agents/checkpoints/rllib_random_warm
+    ppo:agents/checkpoints/generalist_ctde.zip --scenario random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned_rllib.json
   clone_n3: >-
     eval --policy ppo:agents/checkpoints/clone_n3.zip --scenario open_field cluttered diagonal_gap narrow_gap random
@@ -80,8 +81,18 @@ jobs:
   bench_act: >-
     bench act --policy ppo:agents/checkpoints/generalist.zip expert --n 1 3 6 12 --scenario cluttered
     --steps 200 --expert-steps 30 --json docs/results/bench_act.json
+  learned_ctde_brake: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_brake.zip --scenario open_field cluttered diagonal_gap
+    narrow_gap random --n-robots 3 --episodes 20 --seed 0 --backend ray --json docs/results/learned_ctde_brake.json
+  learned_ctde_brake_team_size: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_brake.zip --scenario open_field cluttered
+    --n-robots 1 2 4 6 --episodes 20 --seed 0 --backend ray --json docs/results/learned_ctde_brake_team_size.json
+  learned_brake_scaling: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_brake.zip --scenario scaling_gap
+    --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --backend ray --json docs/results/learned_brake_scaling.json
   bench_act_shield: >-
-    bench act --policy ppo:agents/checkpoints/generalist_ctde_contact_shield.zip ppo:agents/checkpoints/generalist_ctde_contact.zip
+    bench act --policy ppo:agents/checkpoints/generalist_ctde_brake.zip ppo:agents/checkpoints/generalist_ctde_contact_shield.zip
+    ppo:agents/checkpoints/generalist_ctde_contact.zip
     --n 1 3 6 12 --scenario cluttered --steps 200 --json docs/results/bench_act_shield.json
   bench_env: bench env --json docs/results/bench_env.json
   bench_env_batched: >-
