@@ -55,7 +55,7 @@ import numpy as np
 from cabletow_env.policy import Policy, make_policy
 
 __all__ = ["Shield", "ShieldedPolicy", "ShieldGeometry", "filter_velocity", "shield_actions", "own_extent",
-           "stopping_distance", "make_shield",
+           "stopping_distance", "make_shield", "make_safe", "SAFE",
            "check_shield_settings", "DEFAULTS"]
 
 #: The filter's settings (see the module docs for where the numbers come from).
@@ -354,3 +354,20 @@ def make_shield(arg: str | None, **kwargs: Any) -> ShieldedPolicy:
 
 
 make_shield.forms = ("shield:SPEC",)
+
+#: the filter settings of ``safe:SPEC``: the braking bound and the rotation rule, as the shipped
+#: ``generalist_ctde_rotation`` was trained with
+SAFE = {"brake": 0.7, "rotation": True}
+
+
+def make_safe(arg: str | None, **kwargs: Any) -> ShieldedPolicy:
+    """``safe:SPEC``: ``shield:SPEC`` with the braking bound (``brake`` 0.7) and the rotation rule on; keyword
+    arguments override them and the other filter settings."""
+    if not arg:
+        raise ValueError("policy 'safe' needs the policy to filter: safe:SPEC, e.g. safe:expert or safe:ppo:PATH")
+    policy = make_shield(arg, **{**SAFE, **kwargs})
+    policy.name = f"safe:{policy.inner.name}"
+    return policy
+
+
+make_safe.forms = ("safe:SPEC",)

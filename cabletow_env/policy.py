@@ -34,6 +34,7 @@ first ``:`` of the policy name (``None`` without one).  The project declares in
 ``ppo:PATH``        a checkpoint written by ``cabletow train`` (``agents``)
 ``shield:SPEC``     the policy ``SPEC`` behind a LiDAR safety filter on every
                     robot's command (``agents.shield``)
+``safe:SPEC``       the same filter with its braking bound and rotation rule on
 ==================  ==========================================================
 
 Another installed package adds a policy with one line in its own

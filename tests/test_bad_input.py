@@ -156,7 +156,7 @@ def test_scenario_yaml_path_loads(tmp_path):
 
 def test_unknown_policy_name():
     with pytest.raises(ValueError, match="unknown policy 'greedy'; allowed: best, expert, expert:PATH, ppo:PATH, random, rllib:PATH, "
-                                         "scripted, shield:SPEC, "):
+                                         "safe:SPEC, scripted, shield:SPEC, "):
         make_policy("greedy")
 
 

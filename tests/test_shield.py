@@ -87,6 +87,12 @@ def test_shield_specs_and_bad_settings():
     assert isinstance(pol, ShieldedPolicy) and pol.name == "shield:scripted" and pol.margin == 0.1
     with pytest.raises(ValueError, match="needs the policy to filter: shield:SPEC"):
         make_policy("shield")
+    safe = make_policy("safe:scripted")
+    assert safe.name == "safe:scripted" and safe.shield.settings == {
+        "margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7, "rotation": True}
+    assert make_policy("safe:scripted", brake=0.5).shield.settings["brake"] == 0.5
+    with pytest.raises(ValueError, match="needs the policy to filter: safe:SPEC"):
+        make_policy("safe")
     with pytest.raises(ValueError, match="horizon > 0 and activation > margin"):
         ShieldedPolicy(Forward(), margin=0.5, activation=0.4)
     with pytest.raises(ValueError, match="shield margin must be a finite number >= 0, got nan"):
