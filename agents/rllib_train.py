@@ -145,8 +145,9 @@ def warmup_learner_class():
     loss sees the action distribution's inputs as ``x.detach() + 0 x``, so every actor parameter gets a
     zero gradient and Adam (whose moments stay zero) leaves it exactly where it is, while the critic (its own
     encoder: ``vf_share_layers`` is off) learns from the same batches; and the KL coefficient is not adapted
-    (the KL of a frozen actor is 0, which would halve it every iteration).  A fresh critic under a cloned
-    actor otherwise gives the first PPO updates advantages of the wrong size and sign, which undo the clone."""
+    (the KL of a frozen actor is 0, which would halve it every iteration).  It is the SB3 path's warm-up
+    (``agents.ctde.CriticWarmup``): a fresh critic gives the first updates of a cloned actor the advantages
+    of an untrained value function.  What it changed on this path: docs/results.md (``learned_rllib``)."""
     from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
     from ray.rllib.core.columns import Columns
 

@@ -54,7 +54,7 @@ import numpy as np
 
 from cabletow_env.policy import Policy, make_policy
 
-__all__ = ["Shield", "ShieldedPolicy", "ShieldGeometry", "filter_velocity", "shield_actions", "own_extent",
+__all__ = ["Shield", "ShieldedPolicy", "ShieldGeometry", "filter_velocity", "shield_actions", "own_extent", "own_extent_slope",
            "stopping_distance", "make_shield", "make_safe", "SAFE",
            "check_shield_settings", "DEFAULTS"]
 
