@@ -415,3 +415,10 @@ def test_a_run_with_the_shield_saves_it_and_its_policy_acts_through_it(tmp_path)
         T.resolve_config(data=SHORT, sets=["shield.enabled=true", "shield.margin=0.5", "shield.activation=0.4"])
     with pytest.raises(ConfigError, match="set env.lidar = true"):
         T.resolve_config(data=SHORT, sets=["shield.enabled=true", "env.lidar=false"])
+    with pytest.raises(ConfigError, match="shield brake is the fraction of the traction envelope.*got 2"):
+        T.resolve_config(data=SHORT, sets=["shield.enabled=true", "shield.brake=2"])
+    with pytest.raises(ConfigError, match="shield.rotation: expected true or false, got 1"):
+        T.resolve_config(data=SHORT, sets=["shield.enabled=true", "shield.rotation=1"])
+    assert T.shield_settings(T.resolve_config(data=SHORT, sets=["shield.enabled=true", "shield.brake=0.7",
+                                                                 "shield.rotation=true"])) == {
+        "margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7, "rotation": True}
