@@ -334,7 +334,8 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
     try:
         while steps < t["total_timesteps"]:
             frozen = steps < warmup  # this iteration's updates hold the actor (train.critic_warmup)
-            _set_actor_frozen(algo, frozen)
+            if warmup:
+                _set_actor_frozen(algo, frozen)
             try:
                 res = algo.train()
             except KeyboardInterrupt:

@@ -101,46 +101,32 @@ def _project(v: np.ndarray, dirs: np.ndarray, bound: np.ndarray, active: np.ndar
     on arrays of 2 costs more than the arithmetic (random commands among 64 rays for 1-12 robots: 1.28 ms
     per call through numpy calls per ray, 0.13 ms here, measured on this machine)."""
     out = v.copy()
-    box = [float(b) for b in vmax]
     planar = out.shape[1] == 2
-    dl = dirs.tolist()
-    if not planar:
-        d2 = [dx * dx + dy * dy + dw * dw for dx, dy, dw in dl]
+    # one loop for both: a planar row is (u_x, u_y, 0) with |row|^2 = 1 exactly and the yaw rate untouched, so
+    # it computes what the 2-D projection does, float for float
+    rows = [(dx, dy, 0.0) for dx, dy in dirs.tolist()] if planar else dirs.tolist()
+    d2 = [1.0] * len(rows) if planar else [dx * dx + dy * dy + dw * dw for dx, dy, dw in rows]
+    bx, by = float(vmax[0]), float(vmax[1])
+    bw = math.inf if planar else float(vmax[2])
     for i in np.flatnonzero(active.any(axis=1)).tolist():
         rays = np.flatnonzero(active[i]).tolist()
         b = bound[i].tolist()
-        if planar:
-            x, y = float(out[i, 0]), float(out[i, 1])
-            for _ in range(sweeps):
-                moved = False
-                for j in rays:
-                    dx, dy = dl[j]
-                    excess = x * dx + y * dy - b[j]
-                    if excess > 1e-12:
-                        x -= excess * dx
-                        y -= excess * dy
-                        moved = True
-                x, y = min(max(x, -box[0]), box[0]), min(max(y, -box[1]), box[1])
-                if not moved:
-                    break
-            out[i] = (x, y)
-            continue
-        x, y, w = float(out[i, 0]), float(out[i, 1]), float(out[i, 2])
+        x, y = float(out[i, 0]), float(out[i, 1])
+        w = 0.0 if planar else float(out[i, 2])
         for _ in range(sweeps):
             moved = False
             for j in rays:
-                dx, dy, dw = dl[j]
+                dx, dy, dw = rows[j]
                 excess = (x * dx + y * dy + w * dw - b[j]) / d2[j]
                 if excess > 1e-12:
                     x -= excess * dx
                     y -= excess * dy
                     w -= excess * dw
                     moved = True
-            x, y = min(max(x, -box[0]), box[0]), min(max(y, -box[1]), box[1])
-            w = min(max(w, -box[2]), box[2])
+            x, y, w = min(max(x, -bx), bx), min(max(y, -by), by), min(max(w, -bw), bw)
             if not moved:
                 break
-        out[i] = (x, y, w)
+        out[i] = (x, y) if planar else (x, y, w)
     return out
 
 
@@ -225,7 +211,7 @@ class ShieldGeometry:
         self.scale = self.scale3[:2]
         # (u_x, u_y, -dr/dtheta) per ray: the rotation rule's row, v . u - r'(theta) omega <= bound
         self.dirs3 = np.column_stack([self.dirs, -own_extent_slope(ang, rp.length / 2, rp.width / 2)])
-        self._tables: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+        self._tables: dict[tuple[float, float], tuple[np.ndarray, np.ndarray, float]] = {}
 
     def braking(self, gaps: np.ndarray, margin: float, brake: float) -> tuple[np.ndarray, float]:
         """The closing speed along each ray from which the robot still stops ``margin`` short of what the
@@ -233,11 +219,11 @@ class ShieldGeometry:
         needs the bound (``margin`` + the stopping distance from the fastest command)."""
         key = (float(margin), float(brake))
         if key not in self._tables:
-            top = 2.0 * float(np.hypot(*self.scale))  # covers a robot dragged faster than it can command
-            speeds = np.linspace(0.0, top, 801)
-            self._tables[key] = (stopping_distance(speeds, self.robot, brake, self.latency), speeds)
-        dist, speeds = self._tables[key]
-        reach = float(margin + np.interp(float(np.hypot(*self.scale)), speeds, dist))
+            fastest = float(np.hypot(*self.scale))
+            speeds = np.linspace(0.0, 2.0 * fastest, 801)  # covers a robot dragged faster than it can command
+            dist = stopping_distance(speeds, self.robot, brake, self.latency)
+            self._tables[key] = (dist, speeds, float(margin + np.interp(fastest, speeds, dist)))
+        dist, speeds, reach = self._tables[key]
         return np.interp(np.asarray(gaps, dtype=float) - margin, dist, speeds, left=0.0), reach
 
 

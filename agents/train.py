@@ -58,6 +58,8 @@ from stable_baselines3.common.running_mean_std import RunningMeanStd
 from cabletow_env.config import ConfigError, find_config, load_yaml, merge_checked
 from cabletow_env.fingerprint import fingerprint_hash
 
+from .shield import DEFAULTS as SHIELD_DEFAULTS
+
 __all__ = ["DEFAULTS", "add_arguments", "run", "resolve_config", "train", "config_diff", "evaluate_policy"]
 
 DEFAULTS: dict[str, Any] = {
@@ -91,7 +93,7 @@ DEFAULTS: dict[str, Any] = {
     "shaping": {"path_progress": 0.0, "own_contact": 0.0},
     # A LiDAR safety filter on every robot's command (agents.shield), in training and in the saved policy
     # (a checkpoint trained with it applies it when it acts): the policy learns with the filter in the loop.
-    "shield": {"enabled": False, "margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.0, "rotation": False},
+    "shield": {"enabled": False, **SHIELD_DEFAULTS},
     # Domain randomization: [low, high] uniform ranges, [] = off.
     "randomize": {"load_mass": [], "mu_tan": [], "cable_length": []},
     "ppo": {
@@ -303,7 +305,7 @@ def _validate(cfg: dict[str, Any]) -> None:
         from .shield import check_shield_settings
 
         try:
-            check_shield_settings(sh["margin"], sh["horizon"], sh["activation"], sh["brake"], sh["rotation"])
+            check_shield_settings(**{k: sh[k] for k in SHIELD_DEFAULTS})
         except ValueError as e:
             need(False, str(e))
         need(bool(cfg["env"]["lidar"]), "shield.enabled filters with the robots' LiDAR: set env.lidar = true")
@@ -439,7 +441,7 @@ def shield_settings(cfg: Mapping[str, Any]) -> dict[str, float] | None:
     sh = cfg["shield"]
     if not sh["enabled"]:
         return None
-    return {**{k: float(sh[k]) for k in ("margin", "horizon", "activation", "brake")}, "rotation": bool(sh["rotation"])}
+    return {k: type(default)(sh[k]) for k, default in SHIELD_DEFAULTS.items()}
 
 
 def policy_meta(cfg: Mapping[str, Any], venv: Any, obs_dim: int) -> dict[str, Any]:
