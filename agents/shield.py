@@ -99,7 +99,7 @@ def _project(v: np.ndarray, dirs: np.ndarray, bound: np.ndarray, active: np.ndar
 
     Plain Python floats per robot: a robot has a handful of active rays, and numpy's per-call overhead
     on arrays of 2 costs more than the arithmetic (random commands among 64 rays for 1-12 robots: 1.28 ms
-    per call through numpy calls per ray, 0.13 ms here, measured on this machine)."""
+    per call through numpy calls per ray, about 0.2 ms here, measured on this machine)."""
     out = v.copy()
     planar = out.shape[1] == 2
     # one loop for both: a planar row is (u_x, u_y, 0) with |row|^2 = 1 exactly and the yaw rate untouched, so
