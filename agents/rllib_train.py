@@ -21,6 +21,9 @@ config key                             RLlib
 ``rllib.num_envs_per_env_runner``      ``env_runners(num_envs_per_env_runner=...)``
 ``train.critic_warmup``                the learner (:func:`warmup_learner_class`) holds the actor
                                        fixed for this many agent steps while the critic learns
+``train.normalize_obs``                ``env_to_module_connector``: one running mean/std for every
+                                       robot (:mod:`agents.rllib_filter`), recorded with each checkpoint
+``train.normalize_reward``             not available (null resolves to false; true is an error)
 =====================================  =============================================
 
 The env is :class:`CableTowMultiAgentEnv`: RLlib's ``ParallelPettingZooEnv`` with two fixes.
@@ -122,10 +125,15 @@ def build_config(cfg: Mapping[str, Any], n: int | None = None):
     n = int(n or team_size(cfg))
     arch = p["net_arch"]
     hidden = list(arch["pi"]) if isinstance(arch, Mapping) else list(arch)
+    runners = dict(num_env_runners=int(r["num_env_runners"]), num_envs_per_env_runner=int(r["num_envs_per_env_runner"]))
+    if t["normalize_obs"]:
+        from .rllib_filter import make_connector
+
+        runners["env_to_module_connector"] = make_connector
     return (
         PPOConfig()
         .environment(ENV_NAME, env_config=dict(cfg))
-        .env_runners(num_env_runners=int(r["num_env_runners"]), num_envs_per_env_runner=int(r["num_envs_per_env_runner"]))
+        .env_runners(**runners)
         .multi_agent(policies={MODULE_ID}, policy_mapping_fn=lambda agent_id, *a, **kw: MODULE_ID)
         .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={MODULE_ID: RLModuleSpec()}),
                    model_config=DefaultModelConfig(fcnet_hiddens=hidden, fcnet_activation="tanh",
@@ -183,16 +191,19 @@ def _scalar(result: Mapping[str, Any], *path: str) -> float | None:
         return None
 
 
-def sb3_actor_to_rllib(path: str | Path, dst: Mapping[str, Any], waypoints: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def sb3_actor_to_rllib(path: str | Path, dst: Mapping[str, Any], waypoints: Mapping[str, Any] | None = None,
+                       fold_normalization: bool = True) -> dict[str, Any]:
     """The RLlib module state ``dst`` (``DefaultPPOTorchRLModule.state_dict()``) with the actor of the SB3 policy
     zip ``path`` (a ``cabletow train`` or ``cabletow imitate`` result, plain or CTDE) in place of its own.
 
     * The actor MLP goes to ``encoder.actor_encoder`` layer by layer, and the action head to the first half
       of ``pi``'s outputs (the means); the second half (RLlib's state-independent log std, as outputs) gets
       zero weights and SB3's ``log_std`` as bias.
-    * The observation statistics the SB3 actor was trained with (``VecNormalize``, which the RLlib path does
-      not have) are folded into the first layer: ``W (x - m) / s + b = (W / s) x + (b - (W / s) m)`` with
-      ``s = sqrt(var + eps)``. This is exact wherever no input lies beyond SB3's clip (10 standard deviations).
+    * With ``fold_normalization`` (a run without ``train.normalize_obs``) the observation statistics the SB3
+      actor was trained with (``VecNormalize``) are folded into the first layer:
+      ``W (x - m) / s + b = (W / s) x + (b - (W / s) m)`` with ``s = sqrt(var + eps)``. This is exact wherever
+      no input lies beyond SB3's clip (10 standard deviations).  Without it the layer is copied as it is, and
+      the run's observation filter starts from those statistics (:func:`_init_module_from`).
     * The critic stays as built (fresh): a CTDE critic reads the global state, which this module's critic does
       not get, and SB3's value head is in units of its reward normalization.
     """
@@ -215,7 +226,7 @@ def sb3_actor_to_rllib(path: str | Path, dst: Mapping[str, Any], waypoints: Mapp
     for i in layers:
         w = sd[f"mlp_extractor.policy_net.{i}.weight"].double()
         b = sd[f"mlp_extractor.policy_net.{i}.bias"].double()
-        if i == layers[0] and norm:
+        if i == layers[0] and norm and fold_normalization:
             d = src.actor_dim
             mean = torch.as_tensor(norm["mean"][:d], dtype=torch.float64)
             scale = torch.sqrt(torch.as_tensor(norm["var"][:d], dtype=torch.float64) + float(norm["epsilon"]))
@@ -234,9 +245,23 @@ def sb3_actor_to_rllib(path: str | Path, dst: Mapping[str, Any], waypoints: Mapp
     return out
 
 
-def _init_module_from(algo: Any, path: str, waypoints: Mapping[str, Any]) -> None:
-    """Put the actor of an SB3 policy zip into the learner's module and the env runners' copies."""
-    state = sb3_actor_to_rllib(path, algo.get_module(MODULE_ID).state_dict(), waypoints)
+def _init_module_from(algo: Any, path: str, waypoints: Mapping[str, Any], normalize_obs: bool = False) -> None:
+    """Put the actor of an SB3 policy zip into the learner's module and the env runners' copies; with
+    ``normalize_obs`` the env runners' observation filter starts from the policy's ``VecNormalize`` statistics
+    (:func:`agents.rllib_filter.stats_from_vecnormalize`)."""
+    from .ppo_policy import PPOPolicy
+
+    if normalize_obs:
+        from .rllib_filter import stats_from_vecnormalize
+
+        src = PPOPolicy.load(path)
+        norm = src.meta.get("normalize")
+        if not norm:
+            raise ValueError(f"train.init_from {str(path)!r} was trained without observation statistics, so its actor "
+                             "takes raw observations; set train.normalize_obs: false to fine-tune it")
+        seed_obs_filter(algo, stats_from_vecnormalize(norm, src.actor_dim))
+    state = sb3_actor_to_rllib(path, algo.get_module(MODULE_ID).state_dict(), waypoints,
+                               fold_normalization=not normalize_obs)
     algo.learner_group.foreach_learner(lambda learner: learner.module[MODULE_ID].load_state_dict(state))
     algo.env_runner_group.sync_weights(from_worker_or_learner_group=algo.learner_group, inference_only=True)
 
@@ -261,12 +286,34 @@ def checkpoint_meta(cfg: Mapping[str, Any]) -> dict[str, Any]:
     return {"fingerprint": fp, "waypoints": dict(waypoint_cfg(cfg))}
 
 
+def obs_filter_stats(algo: Any) -> dict[str, Any] | None:
+    """The observation statistics of ``algo``'s env runners (:mod:`agents.rllib_filter`; RLlib merges the
+    runners' into the local one after every training step), or None without ``train.normalize_obs``."""
+    from ray.rllib.core import COMPONENT_ENV_TO_MODULE_CONNECTOR
+
+    from .rllib_filter import SharedMeanStdFilter, filter_stats
+
+    state = algo.env_runner_group.local_env_runner.get_state(components=COMPONENT_ENV_TO_MODULE_CONNECTOR)
+    conn = state.get(COMPONENT_ENV_TO_MODULE_CONNECTOR, {}).get(SharedMeanStdFilter.__name__)
+    return None if conn is None else filter_stats(conn)
+
+
+def seed_obs_filter(algo: Any, state: Mapping[Any, Any]) -> None:
+    """Set every env runner's :class:`~agents.rllib_filter.SharedMeanStdFilter` to ``state``."""
+    from ray.rllib.core import COMPONENT_ENV_TO_MODULE_CONNECTOR
+
+    from .rllib_filter import SharedMeanStdFilter
+
+    full = {COMPONENT_ENV_TO_MODULE_CONNECTOR: {SharedMeanStdFilter.__name__: dict(state)}}
+    algo.env_runner_group.foreach_env_runner(lambda runner: runner.set_state(full), local_env_runner=True)
+
+
 def _save(algo: Any, path: Path, meta: Mapping[str, Any], steps: int) -> None:
-    """``algo``'s checkpoint at ``path`` with its :data:`META_FILE`."""
+    """``algo``'s checkpoint at ``path`` with its :data:`META_FILE` (and the observation statistics there)."""
     from .train import _atomic_json
 
     algo.save_to_path(str(path.resolve()))
-    _atomic_json(path / META_FILE, {**meta, "agent_steps": int(steps)})
+    _atomic_json(path / META_FILE, {**meta, "obs_filter": obs_filter_stats(algo), "agent_steps": int(steps)})
 
 
 def _write_latest(ckpt_dir: Path, name: str, steps: int, iteration: int) -> None:
@@ -315,7 +362,7 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
         if latest is None and t["init_from"]:
             from .train import waypoint_cfg
 
-            _init_module_from(algo, t["init_from"], waypoint_cfg(cfg))
+            _init_module_from(algo, t["init_from"], waypoint_cfg(cfg), bool(t["normalize_obs"]))
         if latest is not None:
             algo.restore_from_path(str((ckpt_dir / latest["checkpoint"]).resolve()))
             steps, it = int(latest["num_timesteps"]), int(latest["iteration"])
@@ -403,7 +450,7 @@ def _evaluate(algo: Any, cfg: Mapping[str, Any], meta: Mapping[str, Any], scenar
               run_dir: Path, evaluate_policy: Any) -> dict[str, Any]:
     t = cfg["train"]
     policy = RLlibPolicy(algo.get_module(MODULE_ID), name="rllib", waypoints=meta["waypoints"],
-                         fingerprint=meta["fingerprint"])
+                         fingerprint=meta["fingerprint"], obs_filter=obs_filter_stats(algo))
     seeds = range(t["eval_seed"], t["eval_seed"] + t["eval_episodes"])
     res = evaluate_policy(policy, cfg["env"], scenario, seeds)
     writer.add_scalar(f"eval/{scenario}/success_rate", res["success_rate"], steps)
@@ -418,13 +465,16 @@ class RLlibPolicy(Policy):
     The module's action distribution is a diagonal Gaussian (mean | log std); the deterministic
     action is its mean, clipped to [-1, 1].  The observation is the one the module was trained on:
     the env observation plus the next A* waypoints, computed here as :class:`agents.ppo_policy.PPOPolicy`
-    does (the waypoint settings of ``configs/train``'s ``observation`` section).
+    does (the waypoint settings of ``configs/train``'s ``observation`` section), normalized with the run's
+    observation statistics when it had ``train.normalize_obs`` (``obs_filter``, :func:`agents.rllib_filter.normalize`;
+    read from the checkpoint's :data:`META_FILE`, never updated here).
     """
 
     name = "rllib"
 
     def __init__(self, module: Any, name: str = "rllib", waypoints: Mapping[str, Any] | None = None,
-                 fingerprint: Mapping[str, Any] | None = None, allow_fingerprint_mismatch: bool = False):
+                 fingerprint: Mapping[str, Any] | None = None, allow_fingerprint_mismatch: bool = False,
+                 obs_filter: Mapping[str, Any] | None = None):
         from .observation import DEFAULT_WAYPOINTS, PolicyInput
 
         self.module = module
@@ -432,6 +482,11 @@ class RLlibPolicy(Policy):
         self.input = PolicyInput({**DEFAULT_WAYPOINTS, **dict(waypoints or {})})
         self.fingerprint = dict(fingerprint) if fingerprint else None
         self.allow_fingerprint_mismatch = bool(allow_fingerprint_mismatch)
+        self.obs_filter = dict(obs_filter) if obs_filter else None
+        dim = int(module.observation_space.shape[0]) if getattr(module, "observation_space", None) is not None else None
+        if self.obs_filter is not None and dim is not None and len(self.obs_filter["mean"]) != dim:
+            raise ValueError(f"RLlib policy {name!r}: its observation statistics have {len(self.obs_filter['mean'])} "
+                             f"entries, the module takes {dim}")
         self.env = None
 
     @classmethod
@@ -457,7 +512,7 @@ class RLlibPolicy(Policy):
         # URI with an empty scheme and fail
         return cls(RLModule.from_checkpoint(str(sub.resolve())), name=f"rllib:{root.name}",
                    waypoints=meta.get("waypoints"), fingerprint=meta.get("fingerprint"),
-                   allow_fingerprint_mismatch=allow_fingerprint_mismatch)
+                   allow_fingerprint_mismatch=allow_fingerprint_mismatch, obs_filter=meta.get("obs_filter"))
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         from .ppo_policy import check_fingerprint
@@ -472,6 +527,10 @@ class RLlibPolicy(Policy):
         if not observations:
             return {}
         agents, obs = self.input(observations)
+        if self.obs_filter is not None:
+            from .rllib_filter import normalize
+
+            obs = normalize(obs, self.obs_filter)
         with torch.no_grad():
             out = self.module.forward_inference({"obs": torch.as_tensor(obs, dtype=torch.float32)})
         logits = out["action_dist_inputs"].numpy()

@@ -130,7 +130,9 @@ DEFAULTS: dict[str, Any] = {
         "eval_episodes": 5,
         "eval_seed": 10_000,
         "normalize_obs": True,
-        "normalize_reward": True,
+        # null: the framework's default, true with SB3 (VecNormalize), false with RLlib (which has no reward
+        # normalization on its new API stack; true there is an error)
+        "normalize_reward": None,
         "torch_threads": 1,
         # Fine-tuning a cloned policy: the actor stays frozen for this many agent steps while the critic
         # learns (agents.ctde.CriticWarmup); 0 = off.
@@ -140,8 +142,9 @@ DEFAULTS: dict[str, Any] = {
         "init_from": "",
         # "sb3": stable-baselines3 PPO (everything above); "rllib": RLlib PPO on its new API stack with one
         # module shared by the robots (agents.rllib_train; needs ray[rllib]; resumable; init_from copies an SB3
-        # policy's actor; critic_warmup holds the actor; no observation normalization; env.mix,
-        # env.team_sizes and multi-stage curricula are rejected)
+        # policy's actor; critic_warmup holds the actor; normalize_obs is one running filter shared by the
+        # robots (agents.rllib_filter); normalize_reward, env.mix, env.team_sizes and multi-stage curricula
+        # are rejected)
         "framework": "sb3",
     },
     # Behaviour-cloning steps on expert demonstrations between PPO updates (agents.bc_regularizer): after
@@ -242,6 +245,10 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(isinstance(t["critic_warmup"], int) and t["critic_warmup"] >= 0,
          f"train.critic_warmup must be an integer >= 0 (agent steps), got {t['critic_warmup']!r}")
     need(t["framework"] in ("sb3", "rllib"), f"train.framework must be 'sb3' or 'rllib', got {t['framework']!r}")
+    if t["normalize_reward"] is None:
+        t["normalize_reward"] = t["framework"] == "sb3"
+    need(isinstance(t["normalize_reward"], bool), "train.normalize_reward must be true, false or null (the "
+         f"framework's default), got {t['normalize_reward']!r}")
     if t["framework"] == "rllib":
         r = cfg["rllib"]
         for key in ("num_env_runners", "num_envs_per_env_runner"):
@@ -254,6 +261,11 @@ def _validate(cfg: dict[str, Any]) -> None:
                                   ("env.team_sizes", cfg["env"]["team_sizes"], "[]")):
             need(not val, f"{key} is not supported with train.framework 'rllib' (got {val!r}); allowed: {allowed}, "
                           "or train.framework 'sb3'")
+        # RLlib's new API stack has no reward-normalizing connector; observations it normalizes
+        # (agents.rllib_filter)
+        need(not t["normalize_reward"], "train.normalize_reward is not supported with train.framework 'rllib' (got "
+             f"{t['normalize_reward']!r}; RLlib's new API stack has no reward normalization); allowed: false, "
+             "or train.framework 'sb3'")
         need(len(cfg["curriculum"]) <= 1, "a curriculum of several stages is not supported with train.framework "
              f"'rllib' (got {len(cfg['curriculum'])} stages); allowed: at most one stage, or train.framework 'sb3'")
     b = cfg["bc"]

@@ -7,7 +7,7 @@ Each bug is an exact text replacement in one source file (it must match exactly 
 moves the code makes the script say so instead of silently testing nothing).  The file is restored after
 each run, also on Ctrl-C.  The bugs are those of issue 15's table that the suite used to miss, with two
 variants each for the switching penalty and the wall boxes, then the planner's geometry, the LiDAR's
-line sharing and the shield's braking bound; docs/testing.md records the outcome.
+line sharing, the shield's braking bound and the RLlib observation filter; docs/testing.md records the outcome.
 """
 
 from __future__ import annotations
@@ -87,11 +87,20 @@ BUGS = {
         "agents/shield.py", "np.column_stack([self.dirs, -own_extent_slope(", "np.column_stack([self.dirs, own_extent_slope("),
     "shield's activation distance doubled": (
         "agents/shield.py", "    active = gaps < activation\n", "    active = gaps < 2 * activation\n"),
+    # the RLlib path's observation filter (run against tests/test_rllib_train.py only: RLLIB_TESTS)
+    "RLlib policy acts on raw observations": (
+        "agents/rllib_train.py", "            obs = normalize(obs, self.obs_filter)\n", "            obs = obs\n"),
+    "RLlib filter recorded with the variance as its std": (
+        "agents/rllib_filter.py", '"std": rs.std.astype(float).tolist()', '"std": rs.var.astype(float).tolist()'),
+    "RLlib filter seeded with SB3's std as its variance": (
+        "agents/rllib_filter.py", "np.asarray(var, dtype=np.float64) * max(", "np.sqrt(np.asarray(var, dtype=np.float64)) * max("),
 }
+#: the tests a bug's file is checked with, where TESTS do not cover it
+FILE_TESTS = {"agents/rllib_train.py": ["tests/test_rllib_train.py"], "agents/rllib_filter.py": ["tests/test_rllib_train.py"]}
 
 
 def run(name: str) -> tuple[bool, list[str]]:
-    """Plant ``name``, run TESTS; (caught, names of the failing tests)."""
+    """Plant ``name``, run TESTS (or the file's FILE_TESTS); (caught, names of the failing tests)."""
     rel, old, new = BUGS[name]
     path = ROOT / rel
     original = path.read_text()
@@ -101,7 +110,7 @@ def run(name: str) -> tuple[bool, list[str]]:
     try:
         path.write_text(original.replace(old, new))
         env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
-        out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *TESTS],
+        out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *FILE_TESTS.get(rel, TESTS)],
                              cwd=ROOT, env=env, capture_output=True, text=True)
     finally:
         path.write_text(original)

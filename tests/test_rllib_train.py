@@ -124,10 +124,12 @@ def test_a_run_resumes_from_its_latest_checkpoint_with_its_step_count(tmp_path):
     assert T.load_yaml(run / "config.yaml")["train"]["total_timesteps"] == 384
 
 
-def test_init_from_puts_the_sb3_actor_into_the_rllib_module():
+@pytest.mark.parametrize("normalize_obs", [False, True])
+def test_init_from_puts_the_sb3_actor_into_the_rllib_module(normalize_obs):
     """train.init_from with an SB3 policy zip (the shipped behaviour clone): the RLlib module of the learner and of
-    the env runner then act as the SB3 policy does, on the states that policy visits; the SB3 observation
-    statistics are folded into the first layer, so the difference is float32 rounding only."""
+    the env runner then act as the SB3 policy does, on the states that policy visits.  Without normalize_obs the
+    SB3 observation statistics are folded into the first layer, so the difference is float32 rounding only; with
+    it the env runners' filter starts from them (RLlib divides by std + 1e-6 where SB3 takes sqrt(var + 1e-8))."""
     import ray
 
     from agents import rllib_train as R
@@ -137,14 +139,21 @@ def test_init_from_puts_the_sb3_actor_into_the_rllib_module():
 
     path = "agents/checkpoints/generalist.zip"
     cfg = T.resolve_config(data={**TINY, "ppo": {**TINY["ppo"], "net_arch": [128, 128]},
-                                 "train": {**TINY["train"], "init_from": path}})
+                                 "train": {**TINY["train"], "init_from": path, "normalize_obs": normalize_obs}})
     started = connect(None) if not ray.is_initialized() else False
     algo = R.build_config(cfg, 3).build_algo()
     try:
-        R._init_module_from(algo, path, T.waypoint_cfg(cfg))
-        learner = R.RLlibPolicy(algo.get_module(R.MODULE_ID))
-        runner = R.RLlibPolicy(algo.env_runner_group.local_env_runner.module[R.MODULE_ID])
+        R._init_module_from(algo, path, T.waypoint_cfg(cfg), normalize_obs)
+        stats = R.obs_filter_stats(algo)
         sb3 = PPOPolicy.load(path)
+        if normalize_obs:  # the filter holds SB3's statistics: std = sqrt(var), the count a long run's
+            norm = sb3.meta["normalize"]
+            assert np.allclose(stats["mean"], norm["mean"]) and np.allclose(stats["std"], np.sqrt(norm["var"]), rtol=1e-6)
+            assert stats["count"] == 1_000_000
+        else:
+            assert stats is None
+        learner = R.RLlibPolicy(algo.get_module(R.MODULE_ID), obs_filter=stats)
+        runner = R.RLlibPolicy(algo.env_runner_group.local_env_runner.module[R.MODULE_ID], obs_filter=stats)
         env = cabletow_v0.parallel_env(scenario="cluttered", n_robots=3)
         obs, _ = env.reset(seed=4)
         for pol in (learner, runner, sb3):
@@ -156,7 +165,12 @@ def test_init_from_puts_the_sb3_actor_into_the_rllib_module():
                 got = pol.act(obs)
                 worst = max(worst, max(float(np.abs(got[a] - want[a]).max()) for a in want))
             obs, *_ = env.step(want)
-        assert worst < 1e-4
+        assert worst < (1e-3 if normalize_obs else 1e-4)
+        if normalize_obs:  # the same module without its statistics acts otherwise: the filter is what matches SB3
+            bare = R.RLlibPolicy(algo.get_module(R.MODULE_ID))
+            bare.reset(env, seed=4)
+            raw, want = bare.act(obs), sb3.act(obs)
+            assert max(float(np.abs(raw[a] - want[a]).max()) for a in raw) > 0.05
         # the critic is the module's own (fresh), and a network of another size is named
         with pytest.raises(ValueError, match=r"actor layer 0 is \(128, 106\), the RLlib module's \(16, 106\)"):
             small = dict(algo.get_module(R.MODULE_ID).state_dict())
@@ -211,7 +225,8 @@ def test_critic_warmup_holds_the_actor_and_trains_the_critic(tmp_path):
         cfg = T.resolve_config(data={**data, "train": {**data["train"], "critic_warmup": warm}})
         R.train_rllib(cfg, tmp_path / f"w{warm}", progress=False)
         states[warm] = _module_state(tmp_path / f"w{warm}")
-    want = R.sb3_actor_to_rllib(path, states[0], T.waypoint_cfg(T.resolve_config(data=data)))
+    # normalize_obs (the default): the layers are copied as they are, the statistics go to the filter
+    want = R.sb3_actor_to_rllib(path, states[0], T.waypoint_cfg(T.resolve_config(data=data)), fold_normalization=False)
     actor = [k for k in want if k.startswith(("encoder.actor_encoder.", "pi."))]
     critic = [k for k in want if k.startswith(("encoder.critic_encoder.", "vf."))]
     assert actor and critic
@@ -233,3 +248,85 @@ def test_critic_warmup_holds_the_actor_and_trains_the_critic(tmp_path):
         if started:
             ray.shutdown()
     assert any(not np.array_equal(states[10_000][k].numpy(), fresh[k].numpy()) for k in critic)
+
+
+def test_observation_filter_arithmetic_by_hand():
+    """agents.rllib_filter.normalize: clip((x - mean) / (std + 1e-6), -10, 10), numbers by hand."""
+    from agents.rllib_filter import normalize
+
+    stats = {"mean": [1.0, -2.0, 0.0], "std": [0.5, 0.0, 2.0], "clip": 10.0}
+    got = normalize(np.array([[2.0, -2.0, -3.0], [100.0, -1.0, 1.0]]), stats)
+    assert got.dtype == np.float32
+    assert np.allclose(got, [[1.0 / 0.500001, 0.0, -1.5 / 1.000001 * 1.0], [10.0, 10.0, 1.0 / 2.000001]], atol=1e-6)
+    with pytest.raises(ValueError, match="observation has 2 entries, the statistics 3"):
+        normalize(np.zeros((1, 2)), stats)
+
+
+def test_the_observation_filter_is_shared_by_every_robot():
+    """Two robots, one step, observations [1, 2] and [3, 6]: the robot pushed first maps to 0 (one sample, std 0);
+    the second is normalized by the statistics of both: mean [2, 4], unbiased std [sqrt 2, sqrt 8], so
+    +-1 / sqrt 2 = +-2 / sqrt 8 = +-0.7071.  A filter per robot (RLlib's multi_agent=True) would map both first
+    observations to 0, and would have no statistics for a robot it never saw."""
+    import gymnasium as gym
+    from ray.rllib.env.multi_agent_episode import MultiAgentEpisode
+
+    from agents.rllib_filter import SharedMeanStdFilter, filter_stats
+
+    box, act = gym.spaces.Box(-100, 100, (2,), np.float32), gym.spaces.Box(-1, 1, (3,), np.float32)
+    obs_space = gym.spaces.Dict({"robot_0": box, "robot_1": box})
+    f = SharedMeanStdFilter()
+    f.input_action_space = gym.spaces.Dict({"robot_0": act, "robot_1": act})
+    f.input_observation_space = obs_space
+    ep = MultiAgentEpisode(observations=[{"robot_0": np.array([1.0, 2.0], np.float32),
+                                          "robot_1": np.array([3.0, 6.0], np.float32)}],
+                           observation_space=obs_space, action_space=f.input_action_space)
+    f(rl_module=None, batch={}, episodes=[ep])
+    out = ep.get_observations(-1)
+    raw = {"robot_0": np.array([1.0, 2.0]), "robot_1": np.array([3.0, 6.0])}
+    first = [a for a in out if np.allclose(out[a], 0.0)]  # RLlib does not fix the order of the robots
+    assert len(first) == 1
+    (second,) = set(out) - set(first)
+    assert np.allclose(out[second], (raw[second] - [2.0, 4.0]) / [2 ** 0.5, 8 ** 0.5], atol=1e-5)
+    assert np.allclose(np.abs(out[second]), 2 ** -0.5, atol=1e-5)
+    st = filter_stats(f.get_state())
+    assert st["count"] == 2 and np.allclose(st["mean"], [2.0, 4.0]) and np.allclose(st["std"], [2 ** 0.5, 8 ** 0.5])
+
+
+def test_a_run_records_its_observation_statistics_and_the_policy_uses_them(tmp_path):
+    """With train.normalize_obs (the default) the checkpoint's cabletow.json holds the filter's statistics, counted
+    over every robot's observations (at least the 3 x 64 sampled), and rllib:PATH acts on the normalized
+    observation: dropping the statistics changes its actions.  Without it nothing is recorded."""
+    from agents import rllib_train as R
+    from cabletow_env import cabletow_v0
+
+    cfg = T.resolve_config(data=TINY)
+    R.train_rllib(cfg, tmp_path / "run", progress=False)
+    meta = json.loads((tmp_path / "run" / "final" / R.META_FILE).read_text())
+    stats = meta["obs_filter"]
+    pol = R.RLlibPolicy.load(tmp_path / "run" / "final")
+    dim = int(pol.module.observation_space.shape[0])
+    assert len(stats["mean"]) == len(stats["std"]) == dim and stats["count"] >= 3 * 64 and stats["clip"] == 10.0
+    assert min(stats["std"]) >= 0.0 and max(stats["std"]) > 0.0
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3)
+    obs, _ = env.reset(seed=1)
+    bare = R.RLlibPolicy(pol.module)
+    for p in (pol, bare):
+        p.reset(env, seed=1)
+    a, b = pol.act(obs), bare.act(obs)
+    assert pol.obs_filter == stats and max(float(np.abs(a[k] - b[k]).max()) for k in a) > 1e-3
+    with pytest.raises(ValueError, match=r"observation statistics have 3 entries, the module takes"):
+        R.RLlibPolicy(pol.module, obs_filter={"mean": [0, 0, 0], "std": [1, 1, 1], "clip": 10.0})
+    off = T.resolve_config(data={**TINY, "train": {**TINY["train"], "normalize_obs": False, "eval_every": 0}})
+    R.train_rllib(off, tmp_path / "off", progress=False)
+    assert json.loads((tmp_path / "off" / "final" / R.META_FILE).read_text())["obs_filter"] is None
+
+
+def test_reward_normalization_is_the_frameworks_default_and_refused_on_rllib():
+    assert T.resolve_config(data={})["train"]["normalize_reward"] is True  # SB3: VecNormalize
+    assert T.resolve_config(data=TINY)["train"]["normalize_reward"] is False  # RLlib: none on its new stack
+    with pytest.raises(T.ConfigError, match=r"train.normalize_reward is not supported with train.framework 'rllib'"
+                                            r".*allowed: false"):
+        T.resolve_config(data={**TINY, "train": {**TINY["train"], "normalize_reward": True}})
+    with pytest.raises(T.ConfigError, match=r"train.normalize_reward must be true, false or null "
+                                            r"\(the framework's default\), got 'yes'"):
+        T.resolve_config(data={"train": {"normalize_reward": "yes"}})
