@@ -15,6 +15,8 @@ config key                             RLlib
 ``ppo.n_epochs``, ``ppo.batch_size``   ``num_epochs``, ``minibatch_size`` (env steps: / team size)
 ``ppo.n_steps`` x ``train.n_copies``   ``train_batch_size_per_learner`` (env steps, as SB3's rollout)
 ``ppo.net_arch``                       ``DefaultModelConfig(fcnet_hiddens=...)``
+``ppo.policy: ctde``                   :class:`agents.rllib_ctde.CTDEPPOTorchRLModule`: the critic reads
+                                       ``[own observation | global state]``, the actor its own part
 ``train.total_timesteps``              agent steps, as in SB3: the run stops when RLlib's
                                        ``num_env_steps_sampled_lifetime`` x team size reaches it
 ``rllib.num_env_runners``              ``env_runners(num_env_runners=...)`` (0: sample in the driver)
@@ -110,6 +112,18 @@ def team_size(cfg: Mapping[str, Any]) -> int:
         probe.close()
 
 
+def ctde_actor_dim(cfg: Mapping[str, Any]) -> int:
+    """The actor's inputs of a ``ppo.policy: ctde`` run: the training observation without the global state."""
+    from .ctde import GLOBAL_STATE_DIM
+
+    probe = env_creator(cfg)
+    try:
+        full = int(probe.get_observation_space(probe.possible_agents[0]).shape[0])
+    finally:
+        probe.close()
+    return full - GLOBAL_STATE_DIM
+
+
 def build_config(cfg: Mapping[str, Any], n: int | None = None):
     """RLlib ``PPOConfig`` for the resolved training config ``cfg`` (see the module's table); ``n``:
     the team size (default: :func:`team_size`)."""
@@ -125,6 +139,15 @@ def build_config(cfg: Mapping[str, Any], n: int | None = None):
     n = int(n or team_size(cfg))
     arch = p["net_arch"]
     hidden = list(arch["pi"]) if isinstance(arch, Mapping) else list(arch)
+    model = DefaultModelConfig(fcnet_hiddens=hidden, fcnet_activation="tanh", vf_share_layers=False)
+    spec = RLModuleSpec()
+    if p["policy"] == "ctde":  # the critic reads [own | global state], the actor its own part (agents.rllib_ctde)
+        import dataclasses
+
+        from .rllib_ctde import CTDEPPOTorchRLModule
+
+        spec = RLModuleSpec(module_class=CTDEPPOTorchRLModule,
+                            model_config={**dataclasses.asdict(model), "actor_dim": ctde_actor_dim(cfg)})
     runners = dict(num_env_runners=int(r["num_env_runners"]), num_envs_per_env_runner=int(r["num_envs_per_env_runner"]))
     if t["normalize_obs"]:
         from .rllib_filter import make_connector
@@ -135,9 +158,7 @@ def build_config(cfg: Mapping[str, Any], n: int | None = None):
         .environment(ENV_NAME, env_config=dict(cfg))
         .env_runners(**runners)
         .multi_agent(policies={MODULE_ID}, policy_mapping_fn=lambda agent_id, *a, **kw: MODULE_ID)
-        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={MODULE_ID: RLModuleSpec()}),
-                   model_config=DefaultModelConfig(fcnet_hiddens=hidden, fcnet_activation="tanh",
-                                                   vf_share_layers=False))
+        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={MODULE_ID: spec}), model_config=model)
         .training(lr=float(p["learning_rate"]), gamma=float(p["gamma"]), lambda_=float(p["gae_lambda"]),
                   clip_param=float(p["clip_range"]), entropy_coeff=float(p["ent_coef"]),
                   vf_loss_coeff=float(p["vf_coef"]), num_epochs=int(p["n_epochs"]),
@@ -259,7 +280,12 @@ def _init_module_from(algo: Any, path: str, waypoints: Mapping[str, Any], normal
         if not norm:
             raise ValueError(f"train.init_from {str(path)!r} was trained without observation statistics, so its actor "
                              "takes raw observations; set train.normalize_obs: false to fine-tune it")
-        seed_obs_filter(algo, stats_from_vecnormalize(norm, src.actor_dim))
+        dim = int(algo.get_module(MODULE_ID).observation_space.shape[0])
+        if len(norm["mean"]) < dim:
+            raise ValueError(f"train.init_from {str(path)!r} has observation statistics for {len(norm['mean'])} inputs, "
+                             f"the RLlib module takes {dim} (a CTDE module needs a CTDE policy's statistics); set "
+                             "train.normalize_obs: false to start from its actor alone")
+        seed_obs_filter(algo, stats_from_vecnormalize(norm, dim))
     state = sb3_actor_to_rllib(path, algo.get_module(MODULE_ID).state_dict(), waypoints,
                                fold_normalization=not normalize_obs)
     algo.learner_group.foreach_learner(lambda learner: learner.module[MODULE_ID].load_state_dict(state))
@@ -483,10 +509,16 @@ class RLlibPolicy(Policy):
         self.fingerprint = dict(fingerprint) if fingerprint else None
         self.allow_fingerprint_mismatch = bool(allow_fingerprint_mismatch)
         self.obs_filter = dict(obs_filter) if obs_filter else None
-        dim = int(module.observation_space.shape[0]) if getattr(module, "observation_space", None) is not None else None
-        if self.obs_filter is not None and dim is not None and len(self.obs_filter["mean"]) != dim:
-            raise ValueError(f"RLlib policy {name!r}: its observation statistics have {len(self.obs_filter['mean'])} "
-                             f"entries, the module takes {dim}")
+        #: the module's inputs, and the actor's: fewer for a CTDE module (agents.rllib_ctde), whose remaining
+        #: inputs, the critic's global state, are fed as zeros here
+        self.module_dim = int(module.observation_space.shape[0])
+        self.actor_dim = int(getattr(module, "actor_dim", self.module_dim))
+        if self.obs_filter is not None:
+            if len(self.obs_filter["mean"]) != self.module_dim:
+                raise ValueError(f"RLlib policy {name!r}: its observation statistics have {len(self.obs_filter['mean'])} "
+                                 f"entries, the module takes {self.module_dim}")
+            d = self.actor_dim
+            self._actor_filter = {**self.obs_filter, "mean": self.obs_filter["mean"][:d], "std": self.obs_filter["std"][:d]}
         self.env = None
 
     @classmethod
@@ -518,7 +550,7 @@ class RLlibPolicy(Policy):
         from .ppo_policy import check_fingerprint
 
         self.env = env
-        self.input.reset(env, int(self.module.observation_space.shape[0]), "the RLlib module")
+        self.input.reset(env, self.actor_dim, "the RLlib module")
         check_fingerprint(self.fingerprint, env, f"RLlib checkpoint {self.name!r}", self.allow_fingerprint_mismatch)
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -530,7 +562,9 @@ class RLlibPolicy(Policy):
         if self.obs_filter is not None:
             from .rllib_filter import normalize
 
-            obs = normalize(obs, self.obs_filter)
+            obs = normalize(obs, self._actor_filter)
+        if self.actor_dim < self.module_dim:
+            obs = np.concatenate([obs, np.zeros((obs.shape[0], self.module_dim - self.actor_dim), obs.dtype)], axis=1)
         with torch.no_grad():
             out = self.module.forward_inference({"obs": torch.as_tensor(obs, dtype=torch.float32)})
         logits = out["action_dist_inputs"].numpy()

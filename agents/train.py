@@ -141,8 +141,8 @@ DEFAULTS: dict[str, Any] = {
         # `cabletow train` (fine-tuning under a changed config, which --resume refuses); "" = fresh.
         "init_from": "",
         # "sb3": stable-baselines3 PPO (everything above); "rllib": RLlib PPO on its new API stack with one
-        # module shared by the robots (agents.rllib_train; needs ray[rllib]; resumable; init_from copies an SB3
-        # policy's actor; critic_warmup holds the actor; normalize_obs is one running filter shared by the
+        # module shared by the robots (agents.rllib_train; needs ray[rllib]; resumable; ppo.policy ctde gives it
+        # the global-state critic of agents.rllib_ctde; init_from copies an SB3 policy's actor; critic_warmup holds the actor; normalize_obs is one running filter shared by the
         # robots (agents.rllib_filter); normalize_reward, env.mix, env.team_sizes and multi-stage curricula
         # are rejected)
         "framework": "sb3",
@@ -254,7 +254,6 @@ def _validate(cfg: dict[str, Any]) -> None:
         for key in ("num_env_runners", "num_envs_per_env_runner"):
             need(isinstance(r[key], int) and r[key] >= (0 if key == "num_env_runners" else 1),
                  f"rllib.{key} must be an integer >= {0 if key == 'num_env_runners' else 1}, got {r[key]!r}")
-        need(p["policy"] == "mlp", "train.framework 'rllib' trains the shared MLP module; ppo.policy must be 'mlp'")
         # RLlib builds every env of a runner from one creator call signature, so per-copy scenes or team
         # sizes and stage switches (which the SB3 path sets copy by copy) are not available there
         for key, val, allowed in (("env.mix", cfg["env"]["mix"], "[]"),

@@ -89,7 +89,7 @@ BUGS = {
         "agents/shield.py", "    active = gaps < activation\n", "    active = gaps < 2 * activation\n"),
     # the RLlib path's observation filter (run against tests/test_rllib_train.py only: RLLIB_TESTS)
     "RLlib policy acts on raw observations": (
-        "agents/rllib_train.py", "            obs = normalize(obs, self.obs_filter)\n", "            obs = obs\n"),
+        "agents/rllib_train.py", "            obs = normalize(obs, self._actor_filter)\n", "            obs = obs\n"),
     "RLlib filter recorded with the variance as its std": (
         "agents/rllib_filter.py", '"std": rs.std.astype(float).tolist()', '"std": rs.var.astype(float).tolist()'),
     "RLlib filter seeded with SB3's std as its variance": (

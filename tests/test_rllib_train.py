@@ -124,12 +124,17 @@ def test_a_run_resumes_from_its_latest_checkpoint_with_its_step_count(tmp_path):
     assert T.load_yaml(run / "config.yaml")["train"]["total_timesteps"] == 384
 
 
-@pytest.mark.parametrize("normalize_obs", [False, True])
-def test_init_from_puts_the_sb3_actor_into_the_rllib_module(normalize_obs):
+@pytest.mark.parametrize("path, policy, normalize_obs", [
+    ("agents/checkpoints/generalist.zip", "mlp", False),
+    ("agents/checkpoints/generalist.zip", "mlp", True),
+    ("agents/checkpoints/generalist_ctde.zip", "ctde", True),
+])
+def test_init_from_puts_the_sb3_actor_into_the_rllib_module(path, policy, normalize_obs):
     """train.init_from with an SB3 policy zip (the shipped behaviour clone): the RLlib module of the learner and of
     the env runner then act as the SB3 policy does, on the states that policy visits.  Without normalize_obs the
     SB3 observation statistics are folded into the first layer, so the difference is float32 rounding only; with
-    it the env runners' filter starts from them (RLlib divides by std + 1e-6 where SB3 takes sqrt(var + 1e-8))."""
+    it the env runners' filter starts from them (RLlib divides by std + 1e-6 where SB3 takes sqrt(var + 1e-8)).
+    An SB3 CTDE actor goes into the RLlib CTDE module (agents.rllib_ctde) with the statistics of all its inputs."""
     import ray
 
     from agents import rllib_train as R
@@ -137,8 +142,7 @@ def test_init_from_puts_the_sb3_actor_into_the_rllib_module(normalize_obs):
     from cabletow_env import cabletow_v0
     from cabletow_env.backends import connect
 
-    path = "agents/checkpoints/generalist.zip"
-    cfg = T.resolve_config(data={**TINY, "ppo": {**TINY["ppo"], "net_arch": [128, 128]},
+    cfg = T.resolve_config(data={**TINY, "ppo": {**TINY["ppo"], "net_arch": [128, 128], "policy": policy},
                                  "train": {**TINY["train"], "init_from": path, "normalize_obs": normalize_obs}})
     started = connect(None) if not ray.is_initialized() else False
     algo = R.build_config(cfg, 3).build_algo()
@@ -172,6 +176,8 @@ def test_init_from_puts_the_sb3_actor_into_the_rllib_module(normalize_obs):
             raw, want = bare.act(obs), sb3.act(obs)
             assert max(float(np.abs(raw[a] - want[a]).max()) for a in raw) > 0.05
         # the critic is the module's own (fresh), and a network of another size is named
+        if policy == "ctde":
+            return
         with pytest.raises(ValueError, match=r"actor layer 0 is \(128, 106\), the RLlib module's \(16, 106\)"):
             small = dict(algo.get_module(R.MODULE_ID).state_dict())
             small["encoder.actor_encoder.net.mlp.0.weight"] = small["encoder.actor_encoder.net.mlp.0.weight"][:16]
@@ -185,8 +191,8 @@ def test_init_from_puts_the_sb3_actor_into_the_rllib_module(normalize_obs):
 def test_rllib_config_errors_are_named():
     with pytest.raises(T.ConfigError, match="train.framework must be 'sb3' or 'rllib'"):
         T.resolve_config(data={"train": {"framework": "jax"}})
-    with pytest.raises(T.ConfigError, match="ppo.policy must be 'mlp'"):
-        T.resolve_config(data={"train": {"framework": "rllib"}, "ppo": {"policy": "ctde"}})
+    with pytest.raises(T.ConfigError, match="ppo.policy must be 'mlp' or 'ctde'"):
+        T.resolve_config(data={"train": {"framework": "rllib"}, "ppo": {"policy": "mappo"}})
 
 
 @pytest.mark.parametrize("data, key", [
@@ -330,3 +336,45 @@ def test_reward_normalization_is_the_frameworks_default_and_refused_on_rllib():
     with pytest.raises(T.ConfigError, match=r"train.normalize_reward must be true, false or null "
                                             r"\(the framework's default\), got 'yes'"):
         T.resolve_config(data={"train": {"normalize_reward": "yes"}})
+
+
+def test_the_ctde_actor_reads_only_the_robots_own_observation(tmp_path):
+    """ppo.policy: ctde on RLlib: the module's input is [own observation | global state] (106 + 152 for the default
+    observation); changing only the global part leaves the action distribution bit for bit and changes the value,
+    changing the own part changes the action.  rllib:PATH of a CTDE run then acts from the robot's observation
+    alone, any team size."""
+    import ray
+    import torch
+
+    from agents import rllib_train as R
+    from agents.ctde import GLOBAL_STATE_DIM
+    from cabletow_env.backends import connect
+    from cabletow_env.evaluation import make_env, run_episode
+    from cabletow_env.policy import make_policy
+
+    cfg = T.resolve_config(data={**TINY, "ppo": {**TINY["ppo"], "policy": "ctde"}})
+    started = connect(None) if not ray.is_initialized() else False
+    algo = R.build_config(cfg, 3).build_algo()
+    try:
+        m = algo.get_module(R.MODULE_ID)
+        assert m.actor_dim == R.ctde_actor_dim(cfg) == 106 and m.observation_space.shape == (106 + GLOBAL_STATE_DIM,)
+        g = torch.Generator().manual_seed(0)
+        x = torch.randn(8, 106 + GLOBAL_STATE_DIM, generator=g)
+        y = x.clone()
+        y[:, 106:] = torch.randn(8, GLOBAL_STATE_DIM, generator=g) * 5
+        z = x.clone()
+        z[:, :106] += 1.0
+        with torch.no_grad():
+            a_x, a_y, a_z = (m.forward_inference({"obs": t})["action_dist_inputs"] for t in (x, y, z))
+            v_x, v_y = m.compute_values({"obs": x}), m.compute_values({"obs": y})
+        assert torch.equal(a_x, a_y) and not torch.allclose(a_x, a_z) and not torch.allclose(v_x, v_y)
+    finally:
+        algo.stop()
+        if started:
+            ray.shutdown()
+    R.train_rllib({**cfg, "train": {**cfg["train"], "eval_every": 0}}, tmp_path / "run", progress=False)
+    pol = make_policy(f"rllib:{tmp_path / 'run' / 'final'}")
+    assert (pol.actor_dim, pol.module_dim) == (106, 106 + GLOBAL_STATE_DIM)
+    assert len(pol.obs_filter["mean"]) == 106 + GLOBAL_STATE_DIM
+    res = run_episode(make_env("open_field", n_robots=2, max_cycles=10), pol, seed=0)
+    assert res.metrics["steps"] == 10
