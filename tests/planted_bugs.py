@@ -94,9 +94,11 @@ BUGS = {
         "agents/rllib_filter.py", '"std": rs.std.astype(float).tolist()', '"std": rs.var.astype(float).tolist()'),
     "RLlib filter seeded with SB3's std as its variance": (
         "agents/rllib_filter.py", "np.asarray(var, dtype=np.float64) * max(", "np.sqrt(np.asarray(var, dtype=np.float64)) * max("),
+    "RLlib CTDE actor reads the last inputs (the global state)": (
+        "agents/rllib_ctde.py", "batch[Columns.OBS][..., : self.actor_dim]", "batch[Columns.OBS][..., -self.actor_dim:]"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
-FILE_TESTS = {"agents/rllib_train.py": ["tests/test_rllib_train.py"], "agents/rllib_filter.py": ["tests/test_rllib_train.py"]}
+FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
 
 
 def run(name: str) -> tuple[bool, list[str]]:
