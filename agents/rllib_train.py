@@ -298,18 +298,19 @@ META_FILE = "cabletow.json"
 
 
 def checkpoint_meta(cfg: Mapping[str, Any]) -> dict[str, Any]:
-    """What :data:`META_FILE` records of a run of ``cfg`` (beside the agent steps :func:`_save` adds): the
-    training env's fingerprint and the waypoint settings."""
+    """What :data:`META_FILE` records of a run of ``cfg`` (beside what :func:`_save` adds): the training env's
+    fingerprint, the waypoint settings and the safety filter's settings (``shield``, None without one: a module
+    trained behind the filter acts through it, as SB3 checkpoints do)."""
     from cabletow_env.fingerprint import env_fingerprint
 
-    from .train import _EnvFactory, _stage_scenario, waypoint_cfg
+    from .train import _EnvFactory, _stage_scenario, shield_settings, waypoint_cfg
 
     env = _EnvFactory(dict(cfg), _stage_scenario(cfg, 0))()
     try:
         fp = env_fingerprint(env)
     finally:
         env.close()
-    return {"fingerprint": fp, "waypoints": dict(waypoint_cfg(cfg))}
+    return {"fingerprint": fp, "waypoints": dict(waypoint_cfg(cfg)), "shield": shield_settings(cfg)}
 
 
 def obs_filter_stats(algo: Any) -> dict[str, Any] | None:
@@ -476,7 +477,7 @@ def _evaluate(algo: Any, cfg: Mapping[str, Any], meta: Mapping[str, Any], scenar
               run_dir: Path, evaluate_policy: Any) -> dict[str, Any]:
     t = cfg["train"]
     policy = RLlibPolicy(algo.get_module(MODULE_ID), name="rllib", waypoints=meta["waypoints"],
-                         fingerprint=meta["fingerprint"], obs_filter=obs_filter_stats(algo))
+                         fingerprint=meta["fingerprint"], obs_filter=obs_filter_stats(algo), shield=meta["shield"])
     seeds = range(t["eval_seed"], t["eval_seed"] + t["eval_episodes"])
     res = evaluate_policy(policy, cfg["env"], scenario, seeds)
     writer.add_scalar(f"eval/{scenario}/success_rate", res["success_rate"], steps)
@@ -493,14 +494,15 @@ class RLlibPolicy(Policy):
     the env observation plus the next A* waypoints, computed here as :class:`agents.ppo_policy.PPOPolicy`
     does (the waypoint settings of ``configs/train``'s ``observation`` section), normalized with the run's
     observation statistics when it had ``train.normalize_obs`` (``obs_filter``, :func:`agents.rllib_filter.normalize`;
-    read from the checkpoint's :data:`META_FILE`, never updated here).
+    read from the checkpoint's :data:`META_FILE`, never updated here).  A module trained behind the LiDAR
+    safety filter (train config ``shield``) acts through it with the recorded settings (``shield``).
     """
 
     name = "rllib"
 
     def __init__(self, module: Any, name: str = "rllib", waypoints: Mapping[str, Any] | None = None,
                  fingerprint: Mapping[str, Any] | None = None, allow_fingerprint_mismatch: bool = False,
-                 obs_filter: Mapping[str, Any] | None = None):
+                 obs_filter: Mapping[str, Any] | None = None, shield: Mapping[str, Any] | None = None):
         from .observation import DEFAULT_WAYPOINTS, PolicyInput
 
         self.module = module
@@ -519,6 +521,11 @@ class RLlibPolicy(Policy):
                                  f"entries, the module takes {self.module_dim}")
             d = self.actor_dim
             self._actor_filter = {**self.obs_filter, "mean": self.obs_filter["mean"][:d], "std": self.obs_filter["std"][:d]}
+        self.shield = None
+        if shield:
+            from .shield import Shield
+
+            self.shield = Shield(**shield)
         self.env = None
 
     @classmethod
@@ -544,7 +551,8 @@ class RLlibPolicy(Policy):
         # URI with an empty scheme and fail
         return cls(RLModule.from_checkpoint(str(sub.resolve())), name=f"rllib:{root.name}",
                    waypoints=meta.get("waypoints"), fingerprint=meta.get("fingerprint"),
-                   allow_fingerprint_mismatch=allow_fingerprint_mismatch, obs_filter=meta.get("obs_filter"))
+                   allow_fingerprint_mismatch=allow_fingerprint_mismatch, obs_filter=meta.get("obs_filter"),
+                   shield=meta.get("shield"))
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         from .ppo_policy import check_fingerprint
@@ -552,6 +560,8 @@ class RLlibPolicy(Policy):
         self.env = env
         self.input.reset(env, self.actor_dim, "the RLlib module")
         check_fingerprint(self.fingerprint, env, f"RLlib checkpoint {self.name!r}", self.allow_fingerprint_mismatch)
+        if self.shield:
+            self.shield.reset(env.unwrapped)
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         import torch
@@ -559,6 +569,7 @@ class RLlibPolicy(Policy):
         if not observations:
             return {}
         agents, obs = self.input(observations)
+        raw = np.stack([observations[a] for a in agents]) if self.shield else None
         if self.obs_filter is not None:
             from .rllib_filter import normalize
 
@@ -570,4 +581,6 @@ class RLlibPolicy(Policy):
         logits = out["action_dist_inputs"].numpy()
         mean = logits[:, : logits.shape[1] // 2]
         actions = np.clip(mean, -1.0, 1.0).astype(np.float32)
+        if self.shield:
+            actions = self.shield(actions, raw)
         return {a: actions[k] for k, a in enumerate(agents)}

@@ -378,3 +378,34 @@ def test_the_ctde_actor_reads_only_the_robots_own_observation(tmp_path):
     assert len(pol.obs_filter["mean"]) == 106 + GLOBAL_STATE_DIM
     res = run_episode(make_env("open_field", n_robots=2, max_cycles=10), pol, seed=0)
     assert res.metrics["steps"] == 10
+
+
+def test_a_module_trained_behind_the_shield_acts_through_it(tmp_path):
+    """shield.enabled on the RLlib path: the training env filters every command (agents.training_env), so the
+    checkpoint records the filter's settings and rllib:PATH applies them: its actions are the bare module's
+    actions passed through agents.shield.Shield with those settings.  The robot starts with its nose 0.02 m from
+    a wall (inside the 0.03 m margin), so the filter must change every command that does not back away."""
+    from placed import box, placed_env
+
+    from agents import rllib_train as R
+    from agents.shield import Shield
+
+    data = {**TINY, "shield": {"enabled": True, "brake": 0.7, "rotation": True},
+            "train": {**TINY["train"], "eval_every": 0}}
+    R.train_rllib(T.resolve_config(data=data), tmp_path / "run", progress=False)
+    meta = json.loads((tmp_path / "run" / "final" / R.META_FILE).read_text())
+    assert meta["shield"] == {"margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7, "rotation": True}
+    pol = R.RLlibPolicy.load(tmp_path / "run" / "final")
+    bare = R.RLlibPolicy(pol.module, obs_filter=pol.obs_filter)
+    ref = Shield(**meta["shield"])
+    # one robot at x = 1.23 facing +x, its nose at 1.48; the wall's face at 1.50
+    env = placed_env(n=1, obstacles=[box((1.7, 0.0), (0.4, 3.0))], lidar=True)
+    obs, _ = env.reset(seed=0)
+    for p in (pol, bare):
+        p.reset(env, seed=0)
+    ref.reset(env.unwrapped)
+    got, b = pol.act(obs), bare.act(obs)
+    want = ref(b["robot_0"][None], obs["robot_0"][None])[0]
+    assert np.array_equal(got["robot_0"], want) and not np.array_equal(got["robot_0"], b["robot_0"])
+    # the front ray's closing speed is held at or below (0.02 - 0.03) / 0.3 m/s: the robot backs off
+    assert got["robot_0"][0] * 1.0 <= -0.01 / 0.3 + 1e-6
