@@ -59,7 +59,8 @@ jobs:
     --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --json docs/results/learned_contact_shield_scaling.json
   learned_rllib: >-
     eval --policy rllib:agents/checkpoints/rllib_random rllib:agents/checkpoints/rllib_random_warm
-    ppo:agents/checkpoints/generalist_ctde.zip --scenario random
+    ppo:agents/checkpoints/generalist_ctde.zip rllib:agents/checkpoints/rllib_ctde_random
+    ppo:agents/checkpoints/generalist_ctde_rotation.zip --scenario random
     --n-robots 3 --episodes 20 --seed 0 --json docs/results/learned_rllib.json
   clone_n3: >-
     eval --policy ppo:agents/checkpoints/clone_n3.zip --scenario open_field cluttered diagonal_gap narrow_gap random
@@ -102,8 +103,17 @@ jobs:
   learned_rotation_scaling: >-
     eval --policy ppo:agents/checkpoints/generalist_ctde_rotation.zip --scenario scaling_gap
     --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --backend ray --json docs/results/learned_rotation_scaling.json
+  learned_ctde_horizon: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_horizon.zip --scenario open_field cluttered diagonal_gap
+    narrow_gap random --n-robots 3 --episodes 20 --seed 0 --backend ray --json docs/results/learned_ctde_horizon.json
+  learned_ctde_horizon_team_size: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_horizon.zip --scenario open_field cluttered
+    --n-robots 1 2 4 6 --episodes 20 --seed 0 --backend ray --json docs/results/learned_ctde_horizon_team_size.json
+  learned_horizon_scaling: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_horizon.zip --scenario scaling_gap
+    --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --backend ray --json docs/results/learned_horizon_scaling.json
   bench_act_shield: >-
-    bench act --policy ppo:agents/checkpoints/generalist_ctde_rotation.zip ppo:agents/checkpoints/generalist_ctde_brake.zip
+    bench act --policy ppo:agents/checkpoints/generalist_ctde_horizon.zip ppo:agents/checkpoints/generalist_ctde_rotation.zip ppo:agents/checkpoints/generalist_ctde_brake.zip
     ppo:agents/checkpoints/generalist_ctde_contact_shield.zip ppo:agents/checkpoints/generalist_ctde_contact.zip
     --n 1 3 6 12 --scenario cluttered --steps 200 --json docs/results/bench_act_shield.json
   bench_env: bench env --json docs/results/bench_env.json
