@@ -225,8 +225,8 @@ def sb3_actor_to_rllib(path: str | Path, dst: Mapping[str, Any], waypoints: Mapp
       ``W (x - m) / s + b = (W / s) x + (b - (W / s) m)`` with ``s = sqrt(var + eps)``. This is exact wherever
       no input lies beyond SB3's clip (10 standard deviations).  Without it the layer is copied as it is, and
       the run's observation filter starts from those statistics (:func:`_init_module_from`).
-    * The critic stays as built (fresh): a CTDE critic reads the global state, which this module's critic does
-      not get, and SB3's value head is in units of its reward normalization.
+    * The critic stays as built (fresh): SB3's value head is in units of its reward normalization, which the
+      RLlib path does not have.
     """
     import torch
 
