@@ -94,6 +94,8 @@ BUGS = {
         "agents/rllib_filter.py", '"std": rs.std.astype(float).tolist()', '"std": rs.var.astype(float).tolist()'),
     "RLlib filter seeded with SB3's std as its variance": (
         "agents/rllib_filter.py", "np.asarray(var, dtype=np.float64) * max(", "np.sqrt(np.asarray(var, dtype=np.float64)) * max("),
+    "RLlib policy without its recorded safety filter": (
+        "agents/rllib_train.py", 'shield=meta.get("shield"))', "shield=None)"),
     "RLlib CTDE actor reads the last inputs (the global state)": (
         "agents/rllib_ctde.py", "batch[Columns.OBS][..., : self.actor_dim]", "batch[Columns.OBS][..., -self.actor_dim:]"),
 }
