@@ -40,8 +40,12 @@ class CTDEPPOTorchRLModule(DefaultPPOTorchRLModule):
         if not 0 < self.actor_dim < full:
             raise ValueError(f"CTDEPPOTorchRLModule: actor_dim must be in 1..{full - 1} (the observation has {full} "
                              f"inputs, the global state after the robot's own), got {self.actor_dim}")
-        mlp = self.encoder.actor_encoder.net.mlp
-        first = mlp[0]
+        try:  # the layout of RLlib's default MLP encoder (ray 2.61): encoder.actor_encoder.net.mlp[0] is a Linear
+            mlp = self.encoder.actor_encoder.net.mlp
+            first = mlp[0]
+        except (AttributeError, IndexError, TypeError) as e:
+            raise ValueError("CTDEPPOTorchRLModule expects RLlib's default MLP actor encoder "
+                             f"(encoder.actor_encoder.net.mlp), which this RLlib does not build: {e}") from None
         if not isinstance(first, nn.Linear):
             raise ValueError(f"CTDEPPOTorchRLModule expects an MLP actor encoder, its first layer is {type(first).__name__}")
         mlp[0] = nn.Linear(self.actor_dim, first.out_features, bias=first.bias is not None)

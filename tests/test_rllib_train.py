@@ -409,3 +409,21 @@ def test_a_module_trained_behind_the_shield_acts_through_it(tmp_path):
     assert np.array_equal(got["robot_0"], want) and not np.array_equal(got["robot_0"], b["robot_0"])
     # the front ray's closing speed is held at or below (0.02 - 0.03) / 0.3 m/s: the robot backs off
     assert got["robot_0"][0] * 1.0 <= -0.01 / 0.3 + 1e-6
+
+
+def test_the_ctde_module_names_a_bad_actor_size():
+    """actor_dim must leave a global part: 1..D-1 for D inputs; 0 and D are errors naming the allowed range."""
+    import dataclasses
+
+    import gymnasium as gym
+    from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+
+    from agents.rllib_ctde import CTDEPPOTorchRLModule
+
+    cfg = dataclasses.asdict(DefaultModelConfig(fcnet_hiddens=[8], fcnet_activation="tanh", vf_share_layers=False))
+    obs, act = gym.spaces.Box(-1, 1, (10,), np.float32), gym.spaces.Box(-1, 1, (3,), np.float32)
+    m = CTDEPPOTorchRLModule(observation_space=obs, action_space=act, model_config={**cfg, "actor_dim": 4})
+    assert m.encoder.actor_encoder.net.mlp[0].in_features == 4 and m.encoder.critic_encoder.net.mlp[0].in_features == 10
+    for bad in (0, 10):
+        with pytest.raises(ValueError, match=rf"actor_dim must be in 1\.\.9 \(the observation has 10 inputs.*got {bad}"):
+            CTDEPPOTorchRLModule(observation_space=obs, action_space=act, model_config={**cfg, "actor_dim": bad})
