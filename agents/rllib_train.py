@@ -103,25 +103,25 @@ def env_creator(config: Mapping[str, Any]):
     return CableTowMultiAgentEnv(_EnvFactory(cfg, _stage_scenario(cfg, 0))())
 
 
-def team_size(cfg: Mapping[str, Any]) -> int:
-    """Robots in the training env of ``cfg`` (the scenario's team when ``env.n_robots`` is not set)."""
+def _probe(cfg: Mapping[str, Any]) -> tuple[int, int]:
+    """The training env of ``cfg``'s team size and per-robot observation size."""
     probe = env_creator(cfg)
     try:
-        return len(probe.possible_agents)
+        return len(probe.possible_agents), int(probe.get_observation_space(probe.possible_agents[0]).shape[0])
     finally:
         probe.close()
+
+
+def team_size(cfg: Mapping[str, Any]) -> int:
+    """Robots in the training env of ``cfg`` (the scenario's team when ``env.n_robots`` is not set)."""
+    return _probe(cfg)[0]
 
 
 def ctde_actor_dim(cfg: Mapping[str, Any]) -> int:
     """The actor's inputs of a ``ppo.policy: ctde`` run: the training observation without the global state."""
     from .ctde import GLOBAL_STATE_DIM
 
-    probe = env_creator(cfg)
-    try:
-        full = int(probe.get_observation_space(probe.possible_agents[0]).shape[0])
-    finally:
-        probe.close()
-    return full - GLOBAL_STATE_DIM
+    return _probe(cfg)[1] - GLOBAL_STATE_DIM
 
 
 def build_config(cfg: Mapping[str, Any], n: int | None = None):
@@ -136,7 +136,9 @@ def build_config(cfg: Mapping[str, Any], n: int | None = None):
 
     register_env(ENV_NAME, env_creator)
     p, t, r = cfg["ppo"], cfg["train"], cfg["rllib"]
-    n = int(n or team_size(cfg))
+    if not n or p["policy"] == "ctde":
+        n_probe, obs_dim = _probe(cfg)
+        n = int(n or n_probe)
     arch = p["net_arch"]
     hidden = list(arch["pi"]) if isinstance(arch, Mapping) else list(arch)
     model = DefaultModelConfig(fcnet_hiddens=hidden, fcnet_activation="tanh", vf_share_layers=False)
@@ -146,8 +148,10 @@ def build_config(cfg: Mapping[str, Any], n: int | None = None):
 
         from .rllib_ctde import CTDEPPOTorchRLModule
 
+        from .ctde import GLOBAL_STATE_DIM
+
         spec = RLModuleSpec(module_class=CTDEPPOTorchRLModule,
-                            model_config={**dataclasses.asdict(model), "actor_dim": ctde_actor_dim(cfg)})
+                            model_config={**dataclasses.asdict(model), "actor_dim": obs_dim - GLOBAL_STATE_DIM})
     runners = dict(num_env_runners=int(r["num_env_runners"]), num_envs_per_env_runner=int(r["num_envs_per_env_runner"]))
     if t["normalize_obs"]:
         from .rllib_filter import make_connector
@@ -213,7 +217,7 @@ def _scalar(result: Mapping[str, Any], *path: str) -> float | None:
 
 
 def sb3_actor_to_rllib(path: str | Path, dst: Mapping[str, Any], waypoints: Mapping[str, Any] | None = None,
-                       fold_normalization: bool = True) -> dict[str, Any]:
+                       fold_normalization: bool = True, src: Any = None) -> dict[str, Any]:
     """The RLlib module state ``dst`` (``DefaultPPOTorchRLModule.state_dict()``) with the actor of the SB3 policy
     zip ``path`` (a ``cabletow train`` or ``cabletow imitate`` result, plain or CTDE) in place of its own.
 
@@ -233,7 +237,7 @@ def sb3_actor_to_rllib(path: str | Path, dst: Mapping[str, Any], waypoints: Mapp
     from .ppo_policy import PPOPolicy
     from .train import check_init_waypoints
 
-    src = PPOPolicy.load(path)
+    src = src if src is not None else PPOPolicy.load(path)  # ``src``: ``path`` already loaded
     check_init_waypoints(src, str(path), waypoints)
     sd = src.model.policy.state_dict()
     out = {k: v.clone() for k, v in dst.items()}
@@ -272,10 +276,10 @@ def _init_module_from(algo: Any, path: str, waypoints: Mapping[str, Any], normal
     (:func:`agents.rllib_filter.stats_from_vecnormalize`)."""
     from .ppo_policy import PPOPolicy
 
+    src = PPOPolicy.load(path)
     if normalize_obs:
         from .rllib_filter import stats_from_vecnormalize
 
-        src = PPOPolicy.load(path)
         norm = src.meta.get("normalize")
         if not norm:
             raise ValueError(f"train.init_from {str(path)!r} was trained without observation statistics, so its actor "
@@ -287,7 +291,7 @@ def _init_module_from(algo: Any, path: str, waypoints: Mapping[str, Any], normal
                              "train.normalize_obs: false to start from its actor alone")
         seed_obs_filter(algo, stats_from_vecnormalize(norm, dim))
     state = sb3_actor_to_rllib(path, algo.get_module(MODULE_ID).state_dict(), waypoints,
-                               fold_normalization=not normalize_obs)
+                               fold_normalization=not normalize_obs, src=src)
     algo.learner_group.foreach_learner(lambda learner: learner.module[MODULE_ID].load_state_dict(state))
     algo.env_runner_group.sync_weights(from_worker_or_learner_group=algo.learner_group, inference_only=True)
 
@@ -519,8 +523,10 @@ class RLlibPolicy(Policy):
             if len(self.obs_filter["mean"]) != self.module_dim:
                 raise ValueError(f"RLlib policy {name!r}: its observation statistics have {len(self.obs_filter['mean'])} "
                                  f"entries, the module takes {self.module_dim}")
-            d = self.actor_dim
-            self._actor_filter = {**self.obs_filter, "mean": self.obs_filter["mean"][:d], "std": self.obs_filter["std"][:d]}
+            d = self.actor_dim  # arrays once here, not lists converted at every step
+            self._actor_filter = {"mean": np.asarray(self.obs_filter["mean"][:d], dtype=np.float64),
+                                  "std": np.asarray(self.obs_filter["std"][:d], dtype=np.float64),
+                                  "clip": float(self.obs_filter["clip"])}
         self.shield = None
         if shield:
             from .shield import Shield

@@ -142,9 +142,9 @@ DEFAULTS: dict[str, Any] = {
         "init_from": "",
         # "sb3": stable-baselines3 PPO (everything above); "rllib": RLlib PPO on its new API stack with one
         # module shared by the robots (agents.rllib_train; needs ray[rllib]; resumable; ppo.policy ctde gives it
-        # the global-state critic of agents.rllib_ctde; init_from copies an SB3 policy's actor; critic_warmup holds the actor; normalize_obs is one running filter shared by the
-        # robots (agents.rllib_filter); normalize_reward, env.mix, env.team_sizes and multi-stage curricula
-        # are rejected)
+        # the global-state critic of agents.rllib_ctde; init_from copies an SB3 policy's actor; critic_warmup
+        # holds the actor; normalize_obs is one running filter shared by the robots, agents.rllib_filter;
+        # normalize_reward, env.mix, env.team_sizes and multi-stage curricula are rejected)
         "framework": "sb3",
     },
     # Behaviour-cloning steps on expert demonstrations between PPO updates (agents.bc_regularizer): after
@@ -260,8 +260,7 @@ def _validate(cfg: dict[str, Any]) -> None:
                                   ("env.team_sizes", cfg["env"]["team_sizes"], "[]")):
             need(not val, f"{key} is not supported with train.framework 'rllib' (got {val!r}); allowed: {allowed}, "
                           "or train.framework 'sb3'")
-        # RLlib's new API stack has no reward-normalizing connector; observations it normalizes
-        # (agents.rllib_filter)
+        # RLlib's new API stack has no reward-normalizing connector (observations: agents.rllib_filter)
         need(not t["normalize_reward"], "train.normalize_reward is not supported with train.framework 'rllib' (got "
              f"{t['normalize_reward']!r}; RLlib's new API stack has no reward normalization); allowed: false, "
              "or train.framework 'sb3'")
