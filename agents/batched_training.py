@@ -6,11 +6,13 @@ generator, the A* path), so episodes start exactly as they do in the one-by-one 
 it steps all worlds with the stages of :mod:`cabletow_env.stages` and appends the waypoint features
 from :class:`~agents.observation.BatchWaypointFeatures` (the path is replanned only when a load leaves
 it; no snapshot per step).  The ``path_progress`` shaping uses the same arc-length-to-go arithmetic
-(:func:`~agents.observation.to_go_batch`) as ``TrainingEnv``.
+(:func:`~agents.observation.to_go_batch`) as ``TrainingEnv``; with the per-robot shaping of
+``TrainingEnv`` (``own_contact``, ``own_crossing``) the rewards are ``[B, n]``, from the core's
+``collided`` and ``crossing`` flags, else the team reward ``[B]``.
 
 Multi-agent batched API (what :class:`agents.vec_env.BatchedVecEnv` uses): ``reset(seed)`` -> obs
 ``[B, n, D]``; ``step(actions [B, n, 3])`` -> obs, rewards ``[B]``, terminated ``[B]``, truncated ``[B]``,
-infos, with same-step autoreset (see :mod:`cabletow_env.batched`: ``infos["final_obs"]``,
+(or ``[B, n]``, above) infos, with same-step autoreset (see :mod:`cabletow_env.batched`: ``infos["final_obs"]``,
 ``infos["_final_obs"]``, ``infos["episode"]``).  ``tests/test_batched_training.py`` checks that the SB3
 view of it gives the same transitions as :class:`agents.vec_env.ParallelVecEnv` over ``TrainingEnv`` copies.
 """
@@ -48,6 +50,7 @@ class BatchedTrainingEnv(PerWorldCalls):
                                               replan_distance=first.obs_cfg["replan_distance"],
                                               past_goal=wf.past_goal)
         self.path_progress = first.path_progress
+        self.own_contact, self.own_crossing = first.own_contact, first.own_crossing
         #: CTDE training: each robot's row ends with the critic's global state (agents.ctde.global_states)
         self.global_state = first.global_state
         self.core: Worlds | None = None
@@ -124,6 +127,9 @@ class BatchedTrainingEnv(PerWorldCalls):
             # potential-based shaping; skipped on the step where the path was replanned
             r = r + np.where(same, self.path_progress * (self._to_go - to_go), 0.0)
             self._to_go = to_go
+        if self.own_contact or self.own_crossing:
+            # per-robot credit, as TrainingEnv: the robot whose body began a contact / whose cable crosses
+            r = (r[:, None] - self.own_contact * out.collided - self.own_crossing * core.crossing)
         infos: dict[str, Any] = {"end_reason": out.end_reason}
         done = out.terminated | out.truncated
         if done.any():

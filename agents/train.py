@@ -89,8 +89,10 @@ DEFAULTS: dict[str, Any] = {
     # Training-side reward shaping (added to the env's reward during training only):
     # path_progress x decrease of the load's arc length to go along the A* path (potential-based);
     # own_contact: each robot pays this in every step in which its own body began a contact, on top of the
-    # team's reward.collision, which every robot pays for any contact (per-robot credit for contacts).
-    "shaping": {"path_progress": 0.0, "own_contact": 0.0},
+    # team's reward.collision, which every robot pays for any contact (per-robot credit for contacts);
+    # own_crossing: each robot pays this in every step in which its own cable's straight segment crosses an
+    # obstacle (a robot on the far side of an obstacle from the load, which its cable pulls it into).
+    "shaping": {"path_progress": 0.0, "own_contact": 0.0, "own_crossing": 0.0},
     # A LiDAR safety filter on every robot's command (agents.shield), in training and in the saved policy
     # (a checkpoint trained with it applies it when it acts): the policy learns with the filter in the loop.
     "shield": {"enabled": False, **SHIELD_DEFAULTS},
@@ -302,12 +304,10 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(len(mix) <= t["n_copies"], f"env.mix has {len(mix)} scenarios but only train.n_copies = {t['n_copies']} env copies")
     from .ctde import MAX_ROBOTS
 
-    own = cfg["shaping"]["own_contact"]
-    need(isinstance(own, (int, float)) and not isinstance(own, bool) and own >= 0,
-         f"shaping.own_contact must be a number >= 0, got {own!r}")
-    need(not own or not steps_batched(cfg),
-         "shaping.own_contact is a per-robot reward, which the batched worlds (one team reward per world) do not "
-         "give; set train.batched = false")
+    for key in ("own_contact", "own_crossing"):
+        own = cfg["shaping"][key]
+        need(isinstance(own, (int, float)) and not isinstance(own, bool) and own >= 0,
+             f"shaping.{key} must be a number >= 0, got {own!r}")
 
     sh = cfg["shield"]
     need(isinstance(sh["enabled"], bool), f"shield.enabled must be true or false, got {sh['enabled']!r}")
@@ -394,6 +394,7 @@ class _EnvFactory:
         return TrainingEnv(self.env_cfg, self.cfg["observation"], self.cfg["randomize"], scenario=self.scenario,
                            path_progress=self.cfg["shaping"]["path_progress"],
                            own_contact=self.cfg["shaping"]["own_contact"],
+                           own_crossing=self.cfg["shaping"]["own_crossing"],
                            global_state=self.cfg["ppo"]["policy"] == "ctde", shield=shield_settings(self.cfg))
 
 

@@ -15,6 +15,9 @@
 * optionally charges each robot ``own_contact`` in every step in which its own body
   began a contact (the env's per-robot ``collision`` info), on top of the team's
   contact penalty: credit for a contact goes to the robot that made it;
+* optionally charges each robot ``own_crossing`` in every step in which the straight segment of its own
+  cable crosses an obstacle (the env's ``cable_crosses_obstacle`` info): a robot on the far side of an
+  obstacle from the load is pulled into it by its own cable, so the penalty goes to that robot;
 * rebuilds the inner env only when the scenario or the physics changed, and
   resets it with a seed drawn from its own generator (seeded by ``reset(seed)``),
   so a run is reproducible from the VecEnv's seed.
@@ -98,7 +101,7 @@ class TrainingEnv(ParallelEnv):
     def __init__(self, env_cfg: Mapping[str, Any], obs_cfg: Mapping[str, Any],
                  randomize: Mapping[str, Any] | None = None, scenario: str | None = None,
                  path_progress: float = 0.0, global_state: bool = False, own_contact: float = 0.0,
-                 shield: Mapping[str, float] | None = None):
+                 shield: Mapping[str, float] | None = None, own_crossing: float = 0.0):
         self.path_progress = float(path_progress)
         #: the LiDAR safety filter applied to every action before the env sees it (agents.shield), or None
         self.shield = None
@@ -108,6 +111,7 @@ class TrainingEnv(ParallelEnv):
             self.shield = Shield(**shield)
         self._last_obs: dict[str, np.ndarray] = {}
         self.own_contact = float(own_contact)
+        self.own_crossing = float(own_crossing)
         self.global_state = bool(global_state)
         self._to_go: float | None = None
         self._path_id: int | None = None
@@ -222,6 +226,10 @@ class TrainingEnv(ParallelEnv):
         if self.own_contact:
             # the env's "collision" info: this robot's body began a contact in this step
             rew = {a: r - (self.own_contact if infos.get(a, {}).get("collision") else 0.0) for a, r in rew.items()}
+        if self.own_crossing:
+            # the env's "cable_crosses_obstacle" info: this robot's cable segment crosses an obstacle now
+            rew = {a: r - (self.own_crossing if infos.get(a, {}).get("cable_crosses_obstacle") else 0.0)
+                   for a, r in rew.items()}
         return self._with_global(obs), rew, term, trunc, infos
 
     def close(self) -> None:

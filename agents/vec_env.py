@@ -409,7 +409,8 @@ class BatchedVecEnv(VecEnv):
     The semantics of :class:`ParallelVecEnv`: ``TimeLimit.truncated`` and ``terminal_observation`` in the
     slot infos at an episode's end (the batch autoresets in the same step), Monitor-style ``episode``
     (``r``, ``l``, ``t``), the env's metrics under ``env_episode``, ``is_success``; ``seed()`` gives slot
-    ``i`` ``seed + i`` and world ``b`` is reset with the seed of its first slot.  Between episode ends
+    ``i`` ``seed + i`` and world ``b`` is reset with the seed of its first slot.  A batch reward ``[B]``
+    (the team's) goes to every robot's slot of the world, a ``[B, n]`` one robot by robot.  Between episode ends
     the slot infos are empty dicts (the per-robot cable infos of the parallel env are not copied into
     them).  ``env_method``/``get_attr``/``set_attr`` reach the world owning each slot.
     """
@@ -445,7 +446,9 @@ class BatchedVecEnv(VecEnv):
         n = self.n_agents
         obs, r, term, trunc, infos = self.batch.step(self._actions.reshape(self.B, n, -1))
         self._len += 1
-        self._ret += r[:, None]
+        r = np.asarray(r, dtype=np.float64)
+        r = r if r.ndim == 2 else np.repeat(r[:, None], n, axis=1)  # [B] team reward or [B, n] per robot
+        self._ret += r
         done = term | trunc
         slot_infos: list[dict] = [{} for _ in range(self.num_envs)]
         if done.any():
@@ -464,7 +467,7 @@ class BatchedVecEnv(VecEnv):
                 self._ret[b] = 0.0
                 self._len[b] = 0
                 self._t0[b] = now
-        return (obs.reshape(self.num_envs, -1), np.repeat(r.astype(np.float32), n), np.repeat(done, n), slot_infos)
+        return (obs.reshape(self.num_envs, -1), r.astype(np.float32).reshape(-1), np.repeat(done, n), slot_infos)
 
     def _worlds(self, indices: VecEnvIndices) -> list[int]:
         out: list[int] = []

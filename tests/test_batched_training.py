@@ -15,12 +15,12 @@ from baselines.global_planner import path_waypoints
 from cabletow_env import cabletow_v0
 
 
-def _cfg(shield=False, **env):
+def _cfg(shield=False, shaping=None, **env):
     return resolve_config(data={
         # a wide shield (the gaps here stay above 0.6 m: the loads are 1 m away), so that it filters
         "shield": {"enabled": shield, "margin": 0.6, "activation": 1.2},
         "env": {"scenario": "cluttered", "n_robots": 3, "max_cycles": 40, "lidar": False, **env},
-        "shaping": {"path_progress": 1.0},
+        "shaping": {"path_progress": 1.0, **(shaping or {})},
         "observation": {"replan_distance": 0.03},  # small: the loads leave their paths and are replanned
         "randomize": {"load_mass": [0.8, 1.2], "cable_length": [0.9, 1.1]},
     })
@@ -50,10 +50,15 @@ def _same_transitions(old, new, seed: int, steps: int = 90) -> int:
     return ends
 
 
-@pytest.mark.parametrize("env,shield", [({}, False), ({"mix": ["cluttered", "random"], "lidar": True}, False),
-                                       ({"mix": ["cluttered", "random"], "lidar": True}, True)])
-def test_batched_training_vec_env_matches_the_one_by_one_path(env, shield):
-    cfg = _cfg(shield, **env)
+MIX = {"mix": ["cluttered", "random"], "lidar": True}
+PER_ROBOT = {"own_contact": 0.3, "own_crossing": 0.2}
+
+
+@pytest.mark.parametrize("env,shield,shaping", [({}, False, None), (MIX, False, None), (MIX, True, None),
+                                                (MIX, False, PER_ROBOT)])
+def test_batched_training_vec_env_matches_the_one_by_one_path(env, shield, shaping):
+    """With the per-robot shaping too (own_contact, own_crossing: rewards [B, n] in the batch)."""
+    cfg = _cfg(shield, shaping, **env)
     mix = cfg["env"]["mix"]
     scen = [mix[c % len(mix)] if mix else cfg["env"]["scenario"] for c in range(3)]
     old = ParallelVecEnv([_EnvFactory(cfg, s) for s in scen])
@@ -191,3 +196,43 @@ def test_a_new_episode_in_the_same_scene_reuses_the_heuristic_and_plans_the_same
     fresh = gp.GlobalPlanner(replan_distance=1.0).plan(env.snapshot())  # seed 1's scene, new planner
     np.testing.assert_array_equal(paths[1], fresh)
     assert len(calls) == 2
+
+
+class _TwoWorlds:
+    """A stand-in batch of 2 worlds x 2 robots whose rewards are given per step."""
+
+    B, n, possible_agents = 2, 2, ["robot_0", "robot_1"]
+
+    def __init__(self, rewards):
+        from gymnasium import spaces
+
+        self.rewards = list(rewards)
+        self.single_observation_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+
+    def reset(self, seed=None, options=None):
+        return np.zeros((2, 2, 1), np.float32), {}
+
+    def step(self, actions):
+        r = np.asarray(self.rewards.pop(0), dtype=float)
+        done = np.array([not self.rewards, False])  # world 0 ends at the last step
+        infos = {}
+        if done.any():
+            infos = {"final_obs": np.zeros((2, 2, 1), np.float32), "_final_obs": done,
+                     "episode": [{"success": True}, None]}
+        return np.zeros((2, 2, 1), np.float32), r, done, np.zeros(2, bool), infos
+
+
+def test_batched_vec_env_gives_team_rewards_to_every_slot_and_per_robot_rewards_slot_by_slot():
+    """Slot b * n + k is robot k of world b: a team reward [B] goes to both robots of its world, a [B, n]
+    reward robot by robot, and a slot's episode return sums its own robot's rewards (1 + 10 and 2 + 20)."""
+    v = BatchedVecEnv(_TwoWorlds([[5.0, 6.0], [[1.0, 2.0], [3.0, 4.0]], [[10.0, 20.0], [30.0, 40.0]]]))
+    v.reset()
+    actions = np.zeros((4, 3), np.float32)
+    _, r, _, _ = v.step(actions)
+    assert r.tolist() == [5.0, 5.0, 6.0, 6.0]
+    _, r, _, _ = v.step(actions)
+    assert r.tolist() == [1.0, 2.0, 3.0, 4.0]
+    _, r, done, infos = v.step(actions)
+    assert r.tolist() == [10.0, 20.0, 30.0, 40.0] and done.tolist() == [True, True, False, False]
+    assert [infos[k]["episode"]["r"] for k in (0, 1)] == [5.0 + 1.0 + 10.0, 5.0 + 2.0 + 20.0]

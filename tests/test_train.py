@@ -364,13 +364,51 @@ def test_own_contact_charges_only_the_robot_that_touched():
     assert touched >= 1  # the test saw a contact
 
 
-def test_own_contact_is_refused_on_the_batched_worlds():
-    with pytest.raises(ConfigError, match="shaping.own_contact is a per-robot reward"):
-        T.resolve_config(data=SHORT, sets=["shaping.own_contact=0.2", "train.batched=true"])
-    with pytest.raises(ConfigError, match="shaping.own_contact must be a number >= 0"):
-        T.resolve_config(data=SHORT, sets=["shaping.own_contact=-1", "train.batched=false"])
-    cfg = T.resolve_config(data=SHORT, sets=["shaping.own_contact=0.2", "ppo.policy=ctde", "train.batched=false"])
-    assert cfg["shaping"]["own_contact"] == 0.2
+def test_own_contact_and_own_crossing_are_checked_and_allowed_on_the_batched_worlds():
+    for key in ("own_contact", "own_crossing"):
+        with pytest.raises(ConfigError, match=f"shaping.{key} must be a number >= 0"):
+            T.resolve_config(data=SHORT, sets=[f"shaping.{key}=-1"])
+        with pytest.raises(ConfigError, match=f"shaping.{key}: expected a number, got True"):
+            T.resolve_config(data=SHORT, sets=[f"shaping.{key}=true"])
+        cfg = T.resolve_config(data=SHORT, sets=[f"shaping.{key}=0.2", "ppo.policy=ctde", "train.batched=true"])
+        assert cfg["shaping"][key] == 0.2
+
+
+def _crossing_scene():
+    """Two robots 0.98 m out from attachments (0, -0.25) and (0, 0.25), at (0, -1.23) and (0, 1.23); the box
+    x -0.1 .. 0.1, y 0.5 .. 0.7 lies across robot 1's cable (the segment x = 0, y 0.25 .. 1.23) and nowhere
+    near robot 0's (y -0.25 .. -1.23) or any body (robot 1's body ends 0.3 m from it)."""
+    from placed import box
+
+    return {"name": "placed", "bounds": [-5.0, -5.0, 10.0, 5.0], "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+            "goal": {"x": 6.0, "y": 0.0, "tolerance": 0.3},
+            "start_noise": {"xy": 0.0, "theta": 0.0, "cable": [0.98, 0.98]},
+            "obstacles": [box((0.0, 0.6), (0.2, 0.2))]}
+
+
+def test_own_crossing_charges_only_the_robot_whose_cable_crosses_an_obstacle():
+    """Both robots walk forward for 5 steps (0.5 m/s x 0.25 s: robot 1's cable still crosses the 0.2 m box
+    and robot 0's crosses nothing).  Per step robot 1 gets exactly own_crossing = 0.25 less than without the
+    shaping, robot 0 the same reward; the batched worlds give the same per-robot rewards, as [B, n]."""
+    from agents.batched_training import BatchedTrainingEnv
+
+    cfg = T.resolve_config()
+    env_cfg = dict(cfg["env"], scenario=_crossing_scene(), n_robots=2, lidar=False)
+    plain = TrainingEnv(env_cfg, cfg["observation"])
+    shaped = TrainingEnv(env_cfg, cfg["observation"], own_crossing=0.25)
+    batch = BatchedTrainingEnv([TrainingEnv(env_cfg, cfg["observation"], own_crossing=0.25)])
+    for e in (plain, shaped, batch):
+        e.reset(seed=1)
+    fwd = {a: np.array([1.0, 0.0, 0.0], np.float32) for a in plain.possible_agents}
+    for _ in range(5):
+        _, r0, *_ = plain.step(fwd)
+        _, r1, _, _, infos = shaped.step(fwd)
+        _, rb, *_ = batch.step(np.stack([fwd[a] for a in plain.possible_agents])[None])
+        assert [infos[a]["cable_crosses_obstacle"] for a in ("robot_0", "robot_1")] == [False, True]
+        assert r0["robot_0"] - r1["robot_0"] == 0.0
+        assert r0["robot_1"] - r1["robot_1"] == pytest.approx(0.25, abs=1e-12)
+        assert rb.shape == (1, 2)
+        assert rb[0].tolist() == [r1["robot_0"], r1["robot_1"]]
 
 
 def test_a_run_with_the_shield_saves_it_and_its_policy_acts_through_it(tmp_path):
@@ -422,3 +460,30 @@ def test_a_run_with_the_shield_saves_it_and_its_policy_acts_through_it(tmp_path)
     assert T.shield_settings(T.resolve_config(data=SHORT, sets=["shield.enabled=true", "shield.brake=0.7",
                                                                  "shield.rotation=true"])) == {
         "margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7, "rotation": True}
+
+
+def test_batched_worlds_charge_own_contact_to_the_robot_that_touched():
+    """Robot 1 backs from (0, 1.23) into the box across its cable (y 0.5 .. 0.7), robot 0 stands: the batched
+    world's reward row is the one-by-one TrainingEnv's per-robot rewards, bit for bit, and in the steps in
+    which robot 1's body began a contact it pays own_contact = 0.3 more than without the shaping."""
+    from agents.batched_training import BatchedTrainingEnv
+
+    cfg = T.resolve_config()
+    env_cfg = dict(cfg["env"], scenario=_crossing_scene(), n_robots=2, lidar=False)
+    kw = {"own_contact": 0.3, "own_crossing": 0.2}
+    plain, shaped = TrainingEnv(env_cfg, cfg["observation"]), TrainingEnv(env_cfg, cfg["observation"], **kw)
+    batch = BatchedTrainingEnv([TrainingEnv(env_cfg, cfg["observation"], **kw)])
+    for e in (plain, shaped, batch):
+        e.reset(seed=1)
+    act = {"robot_0": np.zeros(3, np.float32), "robot_1": np.array([-1.0, 0.0, 0.0], np.float32)}
+    touched = 0
+    for _ in range(40):
+        _, r0, *_ = plain.step(act)
+        _, r1, _, _, infos = shaped.step(act)
+        _, rb, *_ = batch.step(np.stack([act["robot_0"], act["robot_1"]])[None])
+        assert rb[0].tolist() == [r1["robot_0"], r1["robot_1"]]
+        hit, cross = bool(infos["robot_1"]["collision"]), bool(infos["robot_1"]["cable_crosses_obstacle"])
+        touched += hit
+        assert r0["robot_1"] - r1["robot_1"] == pytest.approx(0.3 * hit + 0.2 * cross, abs=1e-12)
+        assert r0["robot_0"] == r1["robot_0"]
+    assert touched >= 1  # robot 1 reached the box
