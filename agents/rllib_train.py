@@ -18,7 +18,10 @@ config key                             RLlib
 ``ppo.policy: ctde``                   :class:`agents.rllib_ctde.CTDEPPOTorchRLModule`: the critic reads
                                        ``[own observation | global state]``, the actor its own part
 ``train.total_timesteps``              agent steps, as in SB3: the run stops when RLlib's
-                                       ``num_env_steps_sampled_lifetime`` x team size reaches it
+                                       ``num_env_steps_sampled_lifetime`` x team size (the mean over
+                                       the copies with ``env.team_sizes``) reaches it
+``env.mix``, ``env.team_sizes``        copy ``c`` of the runners' env copies runs the scene and team of
+                                       SB3's copy ``c`` (:func:`copy_index`, :func:`copy_env`)
 ``rllib.num_env_runners``              ``env_runners(num_env_runners=...)`` (0: sample in the driver)
 ``rllib.num_envs_per_env_runner``      ``env_runners(num_envs_per_env_runner=...)``
 ``train.critic_warmup``                the learner (:func:`warmup_learner_class`) holds the actor
@@ -35,7 +38,7 @@ as soon as every robot is done, terminated or truncated (the wrapper sets each `
 every robot has that same flag; a team whose robots end with different flags would never reset).
 The team reward is one shared number that RLlib adds up over the robots, so its
 ``episode_return_mean`` is n times the team's return; the run reports ``team_return_mean`` (the
-sum divided by the team size) beside it.
+mean over the robots of each robot's mean return, :func:`team_return`) beside it.
 
 A run directory holds ``config.yaml``, ``checkpoints/iter_<k>`` (RLlib checkpoints, the last two
 kept) with ``checkpoints/latest.json`` (the newest, its agent steps and iteration: what ``cabletow train
@@ -95,12 +98,66 @@ def CableTowMultiAgentEnv(par_env: Any):  # noqa: N802 - a class factory: RLlib 
     return _wrapper_class()(par_env)
 
 
-def env_creator(config: Mapping[str, Any]):
-    """RLlib env creator: ``config`` is the resolved training config (``cabletow train``'s schema)."""
-    from .train import _EnvFactory, _stage_scenario
+#: creator calls per env runner (worker index) in this process: RLlib's vector copies' indices (see env_creator)
+_CALLS: dict[int, int] = {}
 
-    cfg = dict(config)
-    return CableTowMultiAgentEnv(_EnvFactory(cfg, _stage_scenario(cfg, 0))())
+
+def copy_index(config: Mapping[str, Any]) -> int:
+    """Index ``c`` of the env copy being built, over all env runners: ``(worker - 1) x k + v`` for remote runner
+    ``worker`` (1, 2, ...) and ``v`` for the driver's (worker 0), with ``k = rllib.num_envs_per_env_runner``.
+
+    RLlib 2.61's ``MultiAgentEnvRunner.make_env`` builds the ``k`` copies of a runner one after another from
+    one ``EnvContext`` whose ``vector_index`` is 0 for all of them, so ``v`` is counted here: the creator's
+    calls for that worker in this process, modulo ``k`` (a runner that rebuilds its env builds all ``k``
+    again, in order).  A plain mapping (not an ``EnvContext``) is copy 0 and is not counted."""
+    worker = getattr(config, "worker_index", None)
+    if worker is None:
+        return 0
+    k = max(1, int(config["rllib"]["num_envs_per_env_runner"]))
+    calls = _CALLS.get(worker, 0)
+    _CALLS[worker] = calls + 1
+    return (max(int(worker), 1) - 1) * k + calls % k
+
+
+def copy_env(cfg: Mapping[str, Any], c: int):
+    """Env copy ``c`` of the run: the scene and team size that copy ``c`` has on the SB3 path
+    (``mix[c % m]``, :func:`agents.train.team_size_of_copy`), or stage 0's scene and ``env.n_robots``."""
+    from .train import _EnvFactory, _stage_scenario, team_size_of_copy
+
+    mix, sizes = cfg["env"]["mix"], cfg["env"]["team_sizes"]
+    scene = mix[c % len(mix)] if mix else _stage_scenario(cfg, 0)
+    env = CableTowMultiAgentEnv(_EnvFactory(cfg, scene, team_size_of_copy(sizes, c, max(1, len(mix))))())
+    if sizes:
+        # RLlib's vector env takes every robot's spaces from copy 0: name the robots of the largest team there
+        # (one space for all robots; the observation does not depend on the team size)
+        obs, act = env.get_observation_space(env.possible_agents[0]), env.get_action_space(env.possible_agents[0])
+        ids = [f"robot_{i}" for i in range(max(sizes))]
+        env.observation_spaces = {a: obs for a in ids}
+        env.action_spaces = {a: act for a in ids}
+    return env
+
+
+def env_copies(cfg: Mapping[str, Any]) -> int:
+    """Env copies a run of ``cfg`` samples from: ``max(1, rllib.num_env_runners) x rllib.num_envs_per_env_runner``."""
+    r = cfg["rllib"]
+    return max(1, int(r["num_env_runners"])) * int(r["num_envs_per_env_runner"])
+
+
+def mean_team_size(cfg: Mapping[str, Any]) -> float:
+    """Mean team size over the run's env copies (``env.team_sizes``), or None without team sizes."""
+    from .train import team_size_of_copy
+
+    sizes = cfg["env"]["team_sizes"]
+    if not sizes:
+        return None
+    m = max(1, len(cfg["env"]["mix"]))
+    return float(np.mean([team_size_of_copy(sizes, c, m) for c in range(env_copies(cfg))]))
+
+
+def env_creator(config: Mapping[str, Any]):
+    """RLlib env creator: ``config`` is the resolved training config (``cabletow train``'s schema), in the
+    env runners RLlib's ``EnvContext`` of it; the copy's scene and team size come from :func:`copy_index`."""
+    return copy_env(dict(config), copy_index(config))
 
 
 def _probe(cfg: Mapping[str, Any]) -> tuple[int, int]:
@@ -166,7 +223,7 @@ def build_config(cfg: Mapping[str, Any], n: int | None = None):
         .training(lr=float(p["learning_rate"]), gamma=float(p["gamma"]), lambda_=float(p["gae_lambda"]),
                   clip_param=float(p["clip_range"]), entropy_coeff=float(p["ent_coef"]),
                   vf_loss_coeff=float(p["vf_coef"]), num_epochs=int(p["n_epochs"]),
-                  minibatch_size=max(1, int(p["batch_size"]) // n),
+                  minibatch_size=max(1, int(int(p["batch_size"]) // (mean_team_size(cfg) or n))),
                   train_batch_size_per_learner=int(p["n_steps"]) * int(t["n_copies"]))
         .learners(learner_class=warmup_learner_class())
         .debugging(seed=int(t["seed"]))
@@ -405,6 +462,8 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
             ray.shutdown()
         raise
     steps0 = steps
+    # agent steps per env step: the team size, or the mean over the copies with env.team_sizes
+    per_env_step = mean_team_size(cfg) or n
     warmup = int(t["critic_warmup"])
     writer = SummaryWriter(str(run_dir / "tb"))
     final_eval, interrupted = None, False
@@ -426,9 +485,9 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
             if lifetime0 is None:  # the counter this process started from (restored or 0), before this iteration
                 lifetime0 = (env_steps or 0.0) - (per_iter or 0.0)
             if env_steps is not None:  # agent steps, SB3's unit, counted from the resumed step count
-                steps = steps0 + int(round(env_steps - lifetime0)) * n
+                steps = steps0 + int(round((env_steps - lifetime0) * per_env_step))
             ret = _scalar(res, "env_runners", "episode_return_mean")
-            scalars = {"rollout/team_return_mean": None if ret is None else ret / n,
+            scalars = {"rollout/team_return_mean": team_return(res, n),
                        "rollout/episode_return_mean_summed_over_robots": ret,
                        "rollout/ep_len_mean": _scalar(res, "env_runners", "episode_len_mean"),
                        "train/policy_loss": _scalar(res, "learners", MODULE_ID, "policy_loss"),
@@ -453,7 +512,7 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
                     shutil.rmtree(kept.pop(0), ignore_errors=True)
             if t["eval_every"] and steps - last_eval >= t["eval_every"]:
                 last_eval = steps
-                final_eval = _evaluate(algo, cfg, meta, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
+                final_eval = _evaluate(algo, cfg, meta, steps, writer, run_dir, evaluate_policy)
         final = run_dir / "final"
         _save(algo, final, meta, steps)
         last = ckpt_dir / f"iter_{it}"
@@ -464,7 +523,7 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
         while len(kept) > 2:
             shutil.rmtree(kept.pop(0), ignore_errors=True)
         if t["eval_every"] and not interrupted:
-            final_eval = _evaluate(algo, cfg, meta, _stage_scenario(cfg, 0), steps, writer, run_dir, evaluate_policy)
+            final_eval = _evaluate(algo, cfg, meta, steps, writer, run_dir, evaluate_policy)
     finally:
         writer.close()
         algo.stop()
@@ -477,17 +536,36 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
             "interrupted": interrupted, "checkpoint": str(run_dir / "final")}
 
 
-def _evaluate(algo: Any, cfg: Mapping[str, Any], meta: Mapping[str, Any], scenario: str, steps: int, writer: Any,
+def team_return(result: Mapping[str, Any], n: int) -> float | None:
+    """The team's mean episode return from an RLlib result: the mean over the robots of each robot's mean return
+    (``agent_episode_returns_mean``; every robot of a team gets the team reward, so each equals the team's
+    return, whatever the team size), or ``episode_return_mean`` / ``n`` (RLlib's sum over the robots) without it."""
+    per_agent = (result.get("env_runners") or {}).get("agent_episode_returns_mean")
+    if isinstance(per_agent, Mapping) and per_agent:
+        return float(np.mean([float(v) for v in per_agent.values()]))
+    ret = _scalar(result, "env_runners", "episode_return_mean")
+    return None if ret is None else ret / n
+
+
+def _evaluate(algo: Any, cfg: Mapping[str, Any], meta: Mapping[str, Any], steps: int, writer: Any,
               run_dir: Path, evaluate_policy: Any) -> dict[str, Any]:
+    """The run's evaluation, as on the SB3 path: every scene of ``env.mix`` (else stage 0's) with
+    ``env.n_robots``; returns the last scene's result with ``success_rate`` the mean over the scenes."""
+    from .train import _stage_scenario
+
     t = cfg["train"]
     policy = RLlibPolicy(algo.get_module(MODULE_ID), name="rllib", waypoints=meta["waypoints"],
                          fingerprint=meta["fingerprint"], obs_filter=obs_filter_stats(algo), shield=meta["shield"])
     seeds = range(t["eval_seed"], t["eval_seed"] + t["eval_episodes"])
-    res = evaluate_policy(policy, cfg["env"], scenario, seeds)
-    writer.add_scalar(f"eval/{scenario}/success_rate", res["success_rate"], steps)
+    scenes = list(dict.fromkeys(cfg["env"]["mix"])) or [_stage_scenario(cfg, 0)]
+    results = {sc: evaluate_policy(policy, cfg["env"], sc, seeds) for sc in scenes}
+    for sc, res in results.items():
+        writer.add_scalar(f"eval/{sc}/success_rate", res["success_rate"], steps)
     with (run_dir / "eval.jsonl").open("a") as f:
-        f.write(json.dumps({"step": steps, "stage": 0, scenario: res}, default=float) + "\n")
-    return res
+        f.write(json.dumps({"step": steps, "stage": 0, **results}, default=float) + "\n")
+    out = dict(results[scenes[-1]])
+    out["success_rate"] = float(np.mean([r["success_rate"] for r in results.values()]))
+    return out
 
 
 class RLlibPolicy(Policy):

@@ -146,7 +146,8 @@ DEFAULTS: dict[str, Any] = {
         # module shared by the robots (agents.rllib_train; needs ray[rllib]; resumable; ppo.policy ctde gives it
         # the global-state critic of agents.rllib_ctde; init_from copies an SB3 policy's actor; critic_warmup
         # holds the actor; normalize_obs is one running filter shared by the robots, agents.rllib_filter;
-        # normalize_reward, env.mix, env.team_sizes and multi-stage curricula are rejected)
+        # env.mix and env.team_sizes spread over the runners' env copies as over SB3's; normalize_reward and
+        # multi-stage curricula are rejected)
         "framework": "sb3",
     },
     # Behaviour-cloning steps on expert demonstrations between PPO updates (agents.bc_regularizer): after
@@ -256,12 +257,14 @@ def _validate(cfg: dict[str, Any]) -> None:
         for key in ("num_env_runners", "num_envs_per_env_runner"):
             need(isinstance(r[key], int) and r[key] >= (0 if key == "num_env_runners" else 1),
                  f"rllib.{key} must be an integer >= {0 if key == 'num_env_runners' else 1}, got {r[key]!r}")
-        # RLlib builds every env of a runner from one creator call signature, so per-copy scenes or team
-        # sizes and stage switches (which the SB3 path sets copy by copy) are not available there
-        for key, val, allowed in (("env.mix", cfg["env"]["mix"], "[]"),
-                                  ("env.team_sizes", cfg["env"]["team_sizes"], "[]")):
-            need(not val, f"{key} is not supported with train.framework 'rllib' (got {val!r}); allowed: {allowed}, "
-                          "or train.framework 'sb3'")
+        # env.mix and env.team_sizes: copy c of the runners' env copies gets the scene and team size that copy c
+        # has on the SB3 path (agents.rllib_train.copy_index), so the copies must cover each entry once
+        copies = max(1, r["num_env_runners"]) * r["num_envs_per_env_runner"]
+        for key in ("mix", "team_sizes"):
+            val = cfg["env"][key]
+            need(len(val) <= copies, f"env.{key} has {len(val)} entries but a run with train.framework 'rllib' "
+                 f"samples from max(1, rllib.num_env_runners) x rllib.num_envs_per_env_runner = {copies} env copies; "
+                 f"allowed: at most {copies} entries, or more env copies")
         # RLlib's new API stack has no reward-normalizing connector (observations: agents.rllib_filter)
         need(not t["normalize_reward"], "train.normalize_reward is not supported with train.framework 'rllib' (got "
              f"{t['normalize_reward']!r}; RLlib's new API stack has no reward normalization); allowed: false, "

@@ -196,8 +196,6 @@ def test_rllib_config_errors_are_named():
 
 
 @pytest.mark.parametrize("data, key", [
-    ({"env": {"mix": ["open_field", "cluttered"]}}, "env.mix"),
-    ({"env": {"team_sizes": [2, 3]}}, "env.team_sizes"),
     ({"curriculum": [{"scenario": "open_field", "until_step": 10}, {"scenario": "cluttered"}]}, "a curriculum of several stages"),
 ])
 def test_rllib_rejects_what_it_would_ignore(data, key):
@@ -206,6 +204,77 @@ def test_rllib_rejects_what_it_would_ignore(data, key):
     with pytest.raises(T.ConfigError, match=rf"{key}.*not supported with train.framework 'rllib'.*allowed"):
         T.resolve_config(data=data)
     T.resolve_config(data={**data, "train": {**data["train"], "framework": "sb3"}})  # the SB3 path takes it
+
+
+@pytest.mark.parametrize("key, val", [("mix", ["open_field", "cluttered", "random"]), ("team_sizes", [1, 2, 3])])
+def test_rllib_mix_and_team_sizes_need_as_many_env_copies(key, val):
+    """Three entries over 1 runner x 2 env copies: an error naming the key, the count and what is allowed;
+    2 runners x 2 copies take them."""
+    data = {"env": {key: val}, "train": {"framework": "rllib", "n_copies": 4}}
+    with pytest.raises(T.ConfigError, match=rf"env.{key} has 3 entries .* = 2 env copies; allowed: at most 2"):
+        T.resolve_config(data={**data, "rllib": {"num_env_runners": 1, "num_envs_per_env_runner": 2}})
+    cfg = T.resolve_config(data={**data, "rllib": {"num_env_runners": 2, "num_envs_per_env_runner": 2}})
+    assert cfg["env"][key] == val
+
+
+def test_copy_index_counts_the_vector_copies_of_each_env_runner():
+    """RLlib hands every vector copy of a runner the same EnvContext: with 2 copies per runner, runner 2's calls
+    are copies 2, 3 (then 2, 3 again when it rebuilds its env), the driver's runner (worker 0) copies 0, 1;
+    a plain mapping is copy 0 and is not counted."""
+    from ray.rllib.env.env_context import EnvContext
+
+    from agents import rllib_train as R
+
+    cfg = T.resolve_config(data={"train": {"framework": "rllib"}, "rllib": {"num_envs_per_env_runner": 2}})
+    R._CALLS.clear()
+    w2, w0 = EnvContext(cfg, worker_index=2), EnvContext(cfg, worker_index=0)
+    assert [R.copy_index(w2) for _ in range(4)] == [2, 3, 2, 3]
+    assert [R.copy_index(cfg), R.copy_index(w0), R.copy_index(cfg), R.copy_index(w0)] == [0, 0, 0, 1]
+    R._CALLS.clear()
+
+
+def test_an_rllib_run_builds_the_scenes_and_team_sizes_of_the_sb3_copies():
+    """env.mix [open_field, cluttered] x env.team_sizes [2, 3] on 4 env copies of the driver's runner: copy c
+    runs mix[c % 2] with team_sizes[c // 2] (the SB3 order), every copy names the 3 robots' spaces, and one
+    PPO iteration samples the mixed teams (one agent step per robot: 2.5 per env step on average)."""
+    import ray
+
+    from agents import rllib_train as R
+    from cabletow_env.backends import connect
+
+    data = {**TINY, "env": {**TINY["env"], "mix": ["open_field", "cluttered"], "team_sizes": [2, 3]},
+            "train": {**TINY["train"], "n_copies": 4}, "rllib": {"num_envs_per_env_runner": 4}}
+    cfg = T.resolve_config(data=data)
+    assert R.mean_team_size(cfg) == 2.5
+    started = connect(None) if not ray.is_initialized() else False
+    algo = R.build_config(cfg).build_algo()
+    try:
+        envs = [e.unwrapped for e in algo.env_runner.env.envs]
+        assert [(e.par_env.scenario, len(e.possible_agents)) for e in envs] == \
+            [("open_field", 2), ("cluttered", 2), ("open_field", 3), ("cluttered", 3)]
+        assert all(sorted(e.observation_spaces) == ["robot_0", "robot_1", "robot_2"] for e in envs)
+        res = algo.train()
+        assert res["env_runners"]["num_env_steps_sampled"] >= 4 * 32
+        # each copy sampled 32 steps of a 30-step episode, so episodes ended: the 3-robot teams took part
+        assert sorted(res["env_runners"]["agent_episode_returns_mean"]) == ["robot_0", "robot_1", "robot_2"]
+        assert R.team_return(res, 3) is not None
+    finally:
+        algo.stop()
+        if started:
+            ray.shutdown()
+
+
+def test_team_return_is_each_robots_return_whatever_the_team_size():
+    """Three robots (two of them in every team, the third in half the episodes) all get the team reward 5: RLlib's
+    per-robot means are 5 each, its sum over the robots 12.5; the team return is 5.  Without the per-robot means,
+    the sum / n."""
+    from agents.rllib_train import team_return
+
+    res = {"env_runners": {"agent_episode_returns_mean": {"robot_0": 5.0, "robot_1": 5.0, "robot_2": 5.0},
+                           "episode_return_mean": 12.5}}
+    assert team_return(res, 3) == 5.0
+    assert team_return({"env_runners": {"episode_return_mean": 12.0}}, 3) == 4.0
+    assert team_return({"env_runners": {}}, 3) is None
 
 
 def _module_state(run_dir):
