@@ -120,6 +120,8 @@ jobs:
   bench_env_batched: >-
     bench env --batch 1 8 32 128 --n 3 --lidar both --steps 2000 --rounds 5 --json docs/results/bench_env_batched.json
   bench_train: bench train --steps 12000 --processes 1 --batched 16 32 --json docs/results/bench_train.json
+  bench_train_rllib: >-
+    bench train --steps 12000 --processes 1 --batched 32 --rllib 0 1 2 --json docs/results/bench_train_rllib.json
   bench_train_ctde: >-
     bench train --policy ctde --steps 12000 --processes 1 --copies 5 --batched 5 32 --torch-threads 1 2 --json docs/results/bench_train_ctde.json
   bench_planner: bench planner --json docs/results/bench_planner.json --plot docs/planner_times.png

@@ -98,9 +98,23 @@ BUGS = {
         "agents/rllib_train.py", 'shield=meta.get("shield"))', "shield=None)"),
     "RLlib CTDE actor reads the last inputs (the global state)": (
         "agents/rllib_ctde.py", "batch[Columns.OBS][..., : self.actor_dim]", "batch[Columns.OBS][..., -self.actor_dim:]"),
+    "RLlib copies all get runner 1's first index": (
+        "agents/rllib_train.py", "return (max(int(worker), 1) - 1) * k + calls % k", "return (max(int(worker), 1) - 1) * k"),
+    "RLlib copies take the team size before the scene": (
+        "agents/rllib_train.py", "team_size_of_copy(sizes, c, max(1, len(mix)))", "team_size_of_copy(sizes, c, 1)"),
+    # the per-robot shaping on the batched worlds (tests/test_train.py, tests/test_batched_training.py)
+    "batched own_crossing paid by every robot of the world": (
+        "agents/batched_training.py", "- self.own_crossing * core.crossing)",
+        "- self.own_crossing * core.crossing.any(axis=1, keepdims=True))"),
+    "batched own_contact with the sign flipped": (
+        "agents/batched_training.py", "- self.own_contact * out.collided", "+ self.own_contact * out.collided"),
+    "per-robot rewards in world-major slots transposed": (
+        "agents/vec_env.py", "r.astype(np.float32).reshape(-1)", "r.astype(np.float32).T.reshape(-1)"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
+FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched_training.py"]
+                   for m in ("batched_training", "vec_env")})
 
 
 def run(name: str) -> tuple[bool, list[str]]:
