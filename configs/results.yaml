@@ -124,4 +124,6 @@ jobs:
     bench train --steps 12000 --processes 1 --batched 32 --rllib 0 1 2 --json docs/results/bench_train_rllib.json
   bench_train_ctde: >-
     bench train --policy ctde --steps 12000 --processes 1 --copies 5 --batched 5 32 --torch-threads 1 2 --json docs/results/bench_train_ctde.json
+  bench_planner_targets: >-
+    bench planner --n 3 6 12 --variants parallel --json docs/results/bench_planner_targets.json
   bench_planner: bench planner --json docs/results/bench_planner.json --plot docs/planner_times.png
