@@ -143,7 +143,7 @@ def env_copies(cfg: Mapping[str, Any]) -> int:
     return max(1, int(r["num_env_runners"])) * int(r["num_envs_per_env_runner"])
 
 
-def mean_team_size(cfg: Mapping[str, Any]) -> float:
+def mean_team_size(cfg: Mapping[str, Any]) -> float | None:
     """Mean team size over the run's env copies (``env.team_sizes``), or None without team sizes."""
     from .train import team_size_of_copy
 
@@ -539,7 +539,8 @@ def train_rllib(cfg: dict[str, Any], run_dir: str | Path, progress: bool = True,
 def team_return(result: Mapping[str, Any], n: int) -> float | None:
     """The team's mean episode return from an RLlib result: the mean over the robots of each robot's mean return
     (``agent_episode_returns_mean``; every robot of a team gets the team reward, so each equals the team's
-    return, whatever the team size), or ``episode_return_mean`` / ``n`` (RLlib's sum over the robots) without it."""
+    return, whatever the team size; with the per-robot shaping, the mean robot's), or ``episode_return_mean`` / ``n``
+    (RLlib's sum over the robots) without it."""
     per_agent = (result.get("env_runners") or {}).get("agent_episode_returns_mean")
     if isinstance(per_agent, Mapping) and per_agent:
         return float(np.mean([float(v) for v in per_agent.values()]))
@@ -550,7 +551,8 @@ def team_return(result: Mapping[str, Any], n: int) -> float | None:
 def _evaluate(algo: Any, cfg: Mapping[str, Any], meta: Mapping[str, Any], steps: int, writer: Any,
               run_dir: Path, evaluate_policy: Any) -> dict[str, Any]:
     """The run's evaluation, as on the SB3 path: every scene of ``env.mix`` (else stage 0's) with
-    ``env.n_robots``; returns the last scene's result with ``success_rate`` the mean over the scenes."""
+    ``env.n_robots``; returns the row that ``eval.jsonl`` gets, ``{"step", "stage", scene: result, ...}``
+    (the SB3 path's format)."""
     from .train import _stage_scenario
 
     t = cfg["train"]
@@ -561,11 +563,10 @@ def _evaluate(algo: Any, cfg: Mapping[str, Any], meta: Mapping[str, Any], steps:
     results = {sc: evaluate_policy(policy, cfg["env"], sc, seeds) for sc in scenes}
     for sc, res in results.items():
         writer.add_scalar(f"eval/{sc}/success_rate", res["success_rate"], steps)
+    row = {"step": steps, "stage": 0, **results}
     with (run_dir / "eval.jsonl").open("a") as f:
-        f.write(json.dumps({"step": steps, "stage": 0, **results}, default=float) + "\n")
-    out = dict(results[scenes[-1]])
-    out["success_rate"] = float(np.mean([r["success_rate"] for r in results.values()]))
-    return out
+        f.write(json.dumps(row, default=float) + "\n")
+    return row
 
 
 class RLlibPolicy(Policy):

@@ -43,8 +43,8 @@ def _trial(config: dict[str, Any]) -> dict[str, Any]:
     else:
         summary = train(cfg, run_dir, progress=False)
     ev = summary.get("final_eval") or {}
-    # SB3 runs report {scenario: result, ...}, RLlib runs one result: the mean over the evaluated scenes
-    scenes = [ev] if "success_rate" in ev else [v for v in ev.values() if isinstance(v, dict) and "success_rate" in v]
+    # both frameworks report {"step", "stage", scenario: result, ...}: the mean over the evaluated scenes
+    scenes = [v for v in ev.values() if isinstance(v, dict) and "success_rate" in v]
     metrics = {"success_rate": statistics.mean(float(r["success_rate"]) for r in scenes) if scenes else float("nan"),
                "mean_collisions": statistics.mean(float(r["mean_collisions"] or 0.0) for r in scenes) if scenes else 0.0,
                "num_timesteps": int(summary["num_timesteps"]), "run_dir": str(run_dir)}

@@ -67,7 +67,7 @@ def test_a_tiny_run_trains_checkpoints_and_runs_through_the_harness(tmp_path, mo
     cfg = T.resolve_config(data=TINY)
     s = __import__("agents.rllib_train", fromlist=["train_rllib"]).train_rllib(cfg, tmp_path / "run", progress=False)
     assert s["num_timesteps"] >= 192 and s["num_timesteps"] % 3 == 0  # agent steps: env steps x 3 robots
-    assert (tmp_path / "run" / "eval.jsonl").is_file() and s["final_eval"]["episodes"] == 1
+    assert (tmp_path / "run" / "eval.jsonl").is_file() and s["final_eval"]["open_field"]["episodes"] == 1
     pol = make_policy(f"rllib:{tmp_path / 'run' / 'final'}")
     res = run_episode(make_env("open_field", n_robots=2, max_cycles=10), pol, seed=0)
     assert res.metrics["steps"] == 10 and res.metrics["policy"] == "rllib:final"
