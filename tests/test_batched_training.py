@@ -225,7 +225,7 @@ class _TwoWorlds:
 
 def test_batched_vec_env_gives_team_rewards_to_every_slot_and_per_robot_rewards_slot_by_slot():
     """Slot b * n + k is robot k of world b: a team reward [B] goes to both robots of its world, a [B, n]
-    reward robot by robot, and a slot's episode return sums its own robot's rewards (1 + 10 and 2 + 20)."""
+    reward robot by robot, and a slot's episode return sums its own robot's rewards (5 + 1 + 10 and 5 + 2 + 20)."""
     v = BatchedVecEnv(_TwoWorlds([[5.0, 6.0], [[1.0, 2.0], [3.0, 4.0]], [[10.0, 20.0], [30.0, 40.0]]]))
     v.reset()
     actions = np.zeros((4, 3), np.float32)
