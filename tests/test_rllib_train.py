@@ -496,3 +496,29 @@ def test_the_ctde_module_names_a_bad_actor_size():
     for bad in (0, 10):
         with pytest.raises(ValueError, match=rf"actor_dim must be in 1\.\.9 \(the observation has 10 inputs.*got {bad}"):
             CTDEPPOTorchRLModule(observation_space=obs, action_space=act, model_config={**cfg, "actor_dim": bad})
+
+
+def test_remote_env_runners_build_their_own_copies():
+    """2 remote env runners x 2 copies, env.mix [open_field, cluttered] x env.team_sizes [2, 3]: runner 1 holds copies
+    0 and 1 (2 robots), runner 2 copies 2 and 3 (3 robots), each building its copies in its own process; the driver's
+    runner builds none."""
+    import ray
+
+    from agents import rllib_train as R
+    from cabletow_env.backends import connect
+
+    data = {**TINY, "env": {**TINY["env"], "mix": ["open_field", "cluttered"], "team_sizes": [2, 3]},
+            "train": {**TINY["train"], "n_copies": 4}, "rllib": {"num_env_runners": 2, "num_envs_per_env_runner": 2}}
+    cfg = T.resolve_config(data=data)
+    started = connect(None) if not ray.is_initialized() else False
+    algo = R.build_config(cfg).build_algo()
+    try:
+        got = algo.env_runner_group.foreach_env_runner(
+            lambda r: (r.worker_index, None if r.env is None else
+                       [(e.unwrapped.par_env.scenario, len(e.unwrapped.possible_agents)) for e in r.env.envs]))
+        assert sorted(got) == [(0, None), (1, [("open_field", 2), ("cluttered", 2)]),
+                               (2, [("open_field", 3), ("cluttered", 3)])]
+    finally:
+        algo.stop()
+        if started:
+            ray.shutdown()
