@@ -77,7 +77,8 @@ DEFAULTS: dict[str, Any] = {
         # Train teams of several sizes at once: env copy c has one of team_sizes (its own
         # VecEnv slots; the observation does not depend on the team size).  []: env.n_robots everywhere.
         # Evaluations use env.n_robots.  With env.mix the scenes vary fastest: copy c runs mix[c % m] with
-        # team_sizes[(c // m) % len(team_sizes)] (m = len(mix)), so m x len(team_sizes) copies cover every pair.
+        # team_sizes[(c // m) % len(team_sizes)] (m = len(mix)): it needs m x len(team_sizes) copies or more, so
+        # that every (scene, team size) pair has one.
         "team_sizes": [],
     },
     # past_goal: waypoints past the goal are clamped onto it ("clamp") or continue on the ray from the load
@@ -265,6 +266,10 @@ def _validate(cfg: dict[str, Any]) -> None:
             need(len(val) <= copies, f"env.{key} has {len(val)} entries but a run with train.framework 'rllib' "
                  f"samples from max(1, rllib.num_env_runners) x rllib.num_envs_per_env_runner = {copies} env copies; "
                  f"allowed: at most {copies} entries, or more env copies")
+        pairs = len(cfg["env"]["mix"]) * len(cfg["env"]["team_sizes"])
+        need(pairs <= copies, f"env.mix x env.team_sizes needs {pairs} env copies, one per (scene, team size), but "
+             f"a run with train.framework 'rllib' samples from max(1, rllib.num_env_runners) x "
+             f"rllib.num_envs_per_env_runner = {copies}; allowed: at least {pairs} env copies, or fewer scenes or sizes")
         # RLlib's new API stack has no reward-normalizing connector (observations: agents.rllib_filter)
         need(not t["normalize_reward"], "train.normalize_reward is not supported with train.framework 'rllib' (got "
              f"{t['normalize_reward']!r}; RLlib's new API stack has no reward normalization); allowed: false, "
@@ -329,6 +334,11 @@ def _validate(cfg: dict[str, Any]) -> None:
          f"env.team_sizes must be a list of team sizes from 1 to {MAX_ROBOTS}, got {sizes!r}")
     need(len(sizes) <= t["n_copies"],
          f"env.team_sizes has {len(sizes)} sizes but only train.n_copies = {t['n_copies']} env copies")
+    # copy c runs mix[c % m] with team_sizes[(c // m) % len]: fewer than m x len copies would leave sizes unused
+    need(not (mix and sizes) or len(mix) * len(sizes) <= t["n_copies"],
+         f"env.mix ({len(mix)} scenes) x env.team_sizes ({len(sizes)} sizes) needs {len(mix) * len(sizes)} env copies, "
+         f"one per (scene, team size), but train.n_copies = {t['n_copies']}; allowed: train.n_copies >= "
+         f"{len(mix) * len(sizes)}, or fewer scenes or sizes")
     for k, st in enumerate(stages):
         need(isinstance(st, Mapping) and "scenario" in st,
              f"curriculum[{k}] must be a mapping with a 'scenario' key, got {st!r}")

@@ -217,6 +217,20 @@ def test_rllib_mix_and_team_sizes_need_as_many_env_copies(key, val):
     assert cfg["env"][key] == val
 
 
+def test_every_scene_and_team_size_pair_needs_an_env_copy():
+    """2 scenes x 2 sizes are 4 pairs: 3 copies (or SB3 copies) leave one size unused, which is an error naming the
+    count; 4 take them."""
+    env = {"mix": ["open_field", "cluttered"], "team_sizes": [2, 3]}
+    with pytest.raises(T.ConfigError, match=r"needs 4 env copies, one per \(scene, team size\).* = 3; allowed"):
+        T.resolve_config(data={"env": env, "train": {"framework": "rllib", "n_copies": 4},
+                               "rllib": {"num_envs_per_env_runner": 3}})
+    with pytest.raises(T.ConfigError, match=r"needs 4 env copies.*train.n_copies = 3; allowed"):
+        T.resolve_config(data={"env": env, "train": {"n_copies": 3}})
+    T.resolve_config(data={"env": env, "train": {"framework": "rllib", "n_copies": 4},
+                           "rllib": {"num_envs_per_env_runner": 4}})
+    T.resolve_config(data={"env": env, "train": {"n_copies": 4}})
+
+
 def test_copy_index_counts_the_vector_copies_of_each_env_runner():
     """RLlib hands every vector copy of a runner the same EnvContext: with 2 copies per runner, runner 2's calls
     are copies 2, 3 (then 2, 3 again when it rebuilds its env), the driver's runner (worker 0) copies 0, 1;

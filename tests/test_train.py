@@ -294,21 +294,17 @@ def test_init_from_a_ctde_run_brings_its_critic_and_all_its_statistics(tmp_path)
 
 
 def test_team_sizes_give_each_copy_its_own_team(tmp_path):
-    """env.team_sizes [1, 2, 4] over 3 copies with a 2-scene mix: scenes vary fastest, copy c runs mix[c % 2]
-    with team_sizes[c // 2]: (open_field, 1), (cluttered, 1), (open_field, 2): 1 + 1 + 2 = 4 slots; with 6
-    copies every pair once, 2 x (1 + 2 + 4) = 14 slots; a short CTDE run trains on them."""
+    """env.team_sizes [1, 2, 4] with a 2-scene mix: scenes vary fastest, copy c runs mix[c % 2] with
+    team_sizes[c // 2].  3 copies would run (open_field, 1), (cluttered, 1), (open_field, 2) and never size 4:
+    an error naming the 6 copies needed; with 6 copies every pair once, 2 x (1 + 2 + 4) = 14 slots; a short
+    CTDE run trains on them."""
     from agents.train import build_vec_env
 
     data = json.loads(json.dumps(SHORT))
     data["env"].update({"mix": ["open_field", "cluttered"], "team_sizes": [1, 2, 4]})
     data["train"].update({"n_copies": 3, "total_timesteps": 14 * 64 * 2, "eval_every": 0, "batched": False})
-    venv = build_vec_env(T.resolve_config(data=data))
-    try:
-        assert venv.num_envs == 4
-        assert venv.get_attr("scenario") == ["open_field", "cluttered", "open_field", "open_field"]
-        assert [len(a) for a in venv.venv.copy_agents] == [1, 1, 2]
-    finally:
-        venv.close()
+    with pytest.raises(ConfigError, match=r"needs 6 env copies, one per \(scene, team size\), but train.n_copies = 3"):
+        T.resolve_config(data=data)
     data["train"]["n_copies"] = 6
     venv = build_vec_env(T.resolve_config(data=data))
     try:
