@@ -79,6 +79,9 @@ jobs:
   expert_load_distance: >-
     eval --policy expert:configs/expert_load_distance.yaml --scenario open_field cluttered diagonal_gap narrow_gap random
     --n-robots 3 --episodes 3 --seed 0 --backend ray --task-cpus expert=1 --json docs/results/expert_load_distance.json
+  expert_load_distance_narrow: >-
+    eval --policy expert:configs/expert_load_distance.yaml --scenario narrow_gap --n-robots 3 --episodes 20 --seed 0
+    --backend ray --task-cpus expert=1 --json docs/results/expert_load_distance_narrow.json
   expert_load_distance_scaling: >-
     eval --policy expert:configs/expert_load_distance.yaml --scenario scaling_gap --n-robots 7 8 9 10 11 12
     --episodes 3 --seed 0 --backend ray --task-cpus expert=1 --json docs/results/expert_load_distance_scaling.json
