@@ -121,12 +121,11 @@ def copy_index(config: Mapping[str, Any]) -> int:
 
 def copy_env(cfg: Mapping[str, Any], c: int):
     """Env copy ``c`` of the run: the scene and team size that copy ``c`` has on the SB3 path
-    (``mix[c % m]``, :func:`agents.train.team_size_of_copy`), or stage 0's scene and ``env.n_robots``."""
-    from .train import _EnvFactory, _stage_scenario, team_size_of_copy
+    (:func:`agents.train.copy_factory`), or stage 0's scene and ``env.n_robots``."""
+    from .train import copy_factory
 
-    mix, sizes = cfg["env"]["mix"], cfg["env"]["team_sizes"]
-    scene = mix[c % len(mix)] if mix else _stage_scenario(cfg, 0)
-    env = CableTowMultiAgentEnv(_EnvFactory(cfg, scene, team_size_of_copy(sizes, c, max(1, len(mix))))())
+    sizes = cfg["env"]["team_sizes"]
+    env = CableTowMultiAgentEnv(copy_factory(cfg, c)())
     if sizes:
         # RLlib's vector env takes every robot's spaces from copy 0: name the robots of the largest team there
         # (one space for all robots; the observation does not depend on the team size)

@@ -398,7 +398,7 @@ class _EnvFactory:
     ``env.n_robots`` (one entry of ``env.team_sizes``)."""
 
     def __init__(self, cfg: Mapping[str, Any], scenario: str, n_robots: int | None = None):
-        self.cfg, self.scenario = dict(cfg), scenario
+        self.cfg, self.scenario, self.n_robots = dict(cfg), scenario, n_robots
         self.env_cfg = dict(cfg["env"], n_robots=int(n_robots)) if n_robots is not None else dict(cfg["env"])
 
     def __call__(self) -> Any:
@@ -423,17 +423,22 @@ def steps_batched(cfg: Mapping[str, Any]) -> bool:
     return bool(cfg["train"]["batched"])
 
 
+def copy_factory(cfg: Mapping[str, Any], c: int, stage: int = 0) -> _EnvFactory:
+    """The factory of env copy ``c``: scene ``mix[c % m]`` (else the stage's) with the team of
+    :func:`team_size_of_copy`; the SB3 copies and RLlib's (``agents.rllib_train.copy_env``) are built from it."""
+    mix = cfg["env"]["mix"]
+    scene = mix[c % len(mix)] if mix else _stage_scenario(cfg, stage)
+    return _EnvFactory(cfg, scene, team_size_of_copy(cfg["env"]["team_sizes"], c, max(1, len(mix))))
+
+
 def build_vec_env(cfg: Mapping[str, Any], stage: int = 0, seed: int | None = None):
     from stable_baselines3.common.vec_env import VecNormalize
 
     from .vec_env import ParallelVecEnv
 
     t = cfg["train"]
-    mix = cfg["env"]["mix"]
-    scen = [mix[c % len(mix)] for c in range(t["n_copies"])] if mix else [_stage_scenario(cfg, stage)] * t["n_copies"]
-    sizes, m = cfg["env"]["team_sizes"], max(1, len(mix))
-    team = [team_size_of_copy(sizes, c, m) for c in range(len(scen))]
-    fns = [_EnvFactory(cfg, sc, k) for sc, k in zip(scen, team)]
+    fns = [copy_factory(cfg, c, stage) for c in range(t["n_copies"])]
+    team = [f.n_robots for f in fns]
     if steps_batched(cfg):
         import itertools
 
