@@ -100,8 +100,9 @@ BUGS = {
         "agents/rllib_ctde.py", "batch[Columns.OBS][..., : self.actor_dim]", "batch[Columns.OBS][..., -self.actor_dim:]"),
     "RLlib copies all get runner 1's first index": (
         "agents/rllib_train.py", "return (max(int(worker), 1) - 1) * k + calls % k", "return (max(int(worker), 1) - 1) * k"),
-    "RLlib copies take the team size before the scene": (
-        "agents/rllib_train.py", "team_size_of_copy(sizes, c, max(1, len(mix)))", "team_size_of_copy(sizes, c, 1)"),
+    "env copies take the team size before the scene": (
+        "agents/train.py", 'team_size_of_copy(cfg["env"]["team_sizes"], c, max(1, len(mix)))',
+        'team_size_of_copy(cfg["env"]["team_sizes"], c, 1)'),
     # the per-robot shaping on the batched worlds (tests/test_train.py, tests/test_batched_training.py)
     "batched own_crossing paid by every robot of the world": (
         "agents/batched_training.py", "- self.own_crossing * core.crossing)",
@@ -115,6 +116,7 @@ BUGS = {
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
 FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched_training.py"]
                    for m in ("batched_training", "vec_env")})
+FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py"]
 
 
 def run(name: str) -> tuple[bool, list[str]]:
