@@ -93,6 +93,9 @@ def load_expert_config(config: str | Path | Mapping[str, Any] | None = None, **o
             raise ValueError(f"expert config.{key}: must be > 0, got {base[key]!r}")
     if not isinstance(base["escape_modes"], bool):
         raise ValueError(f"expert config.escape_modes: must be true or false, got {base['escape_modes']!r}")
+    k = base["escape_exact_replans"]
+    if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+        raise ValueError(f"expert config.escape_exact_replans: must be an integer >= 0 (0 = off), got {k!r}")
     if not base["stall_planned"] >= 0 or not 0 <= base["stall_ratio"] <= 1:
         raise ValueError(f"expert config: stall_planned must be >= 0 m and stall_ratio in [0, 1], got "
                          f"{base['stall_planned']!r} and {base['stall_ratio']!r}")
@@ -123,6 +126,7 @@ class ExpertPolicy(Policy):
         self.global_planner = GlobalPlanner(**self.cfg["global_planner"])
         self.dec_cfg = DecentralizedConfig.from_dict(self.cfg["decentralized"])
         self.centralized: Any = None
+        self.exact: Any = None  # the same planner with the exact stick/slip model, built at the first stall
         self._central_key: Any = None
         self.decentralized: list[DecentralizedPlanner] = []
         self.perception = Perception(self.cfg["perception"], seed=self.seed, **self.cfg["lidar"])
@@ -141,11 +145,12 @@ class ExpertPolicy(Policy):
             "replan_time_s": [], "mode_switches": 0, "solver_failures": 0, "centralized_mode_failures": 0,
             "fallbacks": 0, "stop_commands": 0, "global_failures": 0, "global_replans": 0,
             "decentralized_time_s": [], "decentralized_failures": 0, "decentralized_failure_status": {},
-            "modes": [], "min_clearance_replans": 0, "stalls": 0, "escapes": 0,
+            "modes": [], "min_clearance_replans": 0, "stalls": 0, "escapes": 0, "exact_replans": 0,
             "failed_run": 0, "max_failed_run": 0, "global_failed_last": False,
         }
         self._banned: set[tuple[int, ...]] = set()  # modes the load did not follow in the current stall
         self._plan_load: np.ndarray | None = None  # the load's position when self.plan was made
+        self._exact_left = 0  # replans still to plan with the exact stick/slip model (escape_exact_replans)
         self._acting = True  # every episode starts acting; a DAgger labeller is told otherwise (set_acting)
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -165,18 +170,33 @@ class ExpertPolicy(Policy):
             dcfg = dataclasses.replace(self.dec_cfg, n_robots=min(self.dec_cfg.n_robots, snap.n_robots - 1))
             self.decentralized = [DecentralizedPlanner(params, dcfg) for _ in range(snap.n_robots)]
         self.global_planner.forget_path()
-        if hasattr(self.centralized, "reset"):
-            self.centralized.reset(self.seed)  # episodes do not depend on the ones before them
+        for planner in (self.centralized, self.exact):
+            if hasattr(planner, "reset"):
+                planner.reset(self.seed)  # episodes do not depend on the ones before them
         for d in self.decentralized:
             d.reset()
         perceived = self._perceive(snap)
         self._update_global_path(perceived)
 
-    def _make_centralized(self, params: Any) -> Any:
-        """The centralized planner (E1's :class:`baselines.centralized.CentralizedPlanner`)."""
+    def _make_centralized(self, params: Any, exact: bool = False) -> Any:
+        """The centralized planner (E1's :class:`baselines.centralized.CentralizedPlanner`); ``exact``: the same
+        configuration with the exact stick/slip model (``friction: coulomb``)."""
         from baselines.centralized import CentralizedConfig, CentralizedPlanner
 
-        return CentralizedPlanner(params, CentralizedConfig.from_dict(self.cfg["centralized"]), seed=self.seed)
+        central = dict(self.cfg["centralized"], **({"friction": "coulomb"} if exact else {}))
+        return CentralizedPlanner(params, CentralizedConfig.from_dict(central), seed=self.seed)
+
+    def _planner_for_replan(self, params: Any) -> Any:
+        """The planner of this replan: the exact-friction one while ``escape_exact_replans`` after a stall
+        last, else the configured one.  The exact one is built at the first stall that needs it."""
+        if self._exact_left <= 0 or getattr(getattr(self.centralized, "cfg", None), "friction", "coulomb") == "coulomb":
+            return self.centralized
+        if self.exact is None:
+            self.exact = self._make_centralized(params, exact=True)
+            self.exact.reset(self.seed)
+        self._exact_left -= 1
+        self.m["exact_replans"] += 1
+        return self.exact
 
     # ------------------------------------------------------------------ perception
 
@@ -322,8 +342,13 @@ class ExpertPolicy(Policy):
         kw: dict[str, Any] = {}
         if self._stalled(snap):
             self.m["stalls"] += 1
-            if hasattr(self.centralized, "hold_min_clearance"):
-                self.centralized.hold_min_clearance()
+            for planner in (self.centralized, self.exact):
+                if hasattr(planner, "hold_min_clearance"):
+                    planner.hold_min_clearance()
+            # the model's prediction failed: plan the next replans with the exact stick/slip model, in which a
+            # pull below friction moves nothing (the smooth model lets it creep the load, so a team pulling from
+            # the sides at the mouth of narrow_gap kept "planning progress" while the load stood still)
+            self._exact_left = max(self._exact_left, int(self.cfg["escape_exact_replans"]))
             # escape: the mode the load did not follow is not solved again while the stall lasts; each further
             # stall in a row adds its mode, so the team tries other formations instead of repeating one
             if self.plan is not None and self.cfg["escape_modes"]:
@@ -332,10 +357,11 @@ class ExpertPolicy(Policy):
         else:
             self._banned.clear()
         t0 = time.perf_counter()
-        plan = self.centralized.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan, **kw)
+        planner = self._planner_for_replan(snap.params)
+        plan = planner.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan, **kw)
         self.m["replan_time_s"].append(time.perf_counter() - t0)
         self.m["centralized_mode_failures"] += int(getattr(plan, "n_failed", 0))
-        d_pref = getattr(getattr(self.centralized, "cfg", None), "d_team", math.nan)
+        d_pref = getattr(getattr(planner, "cfg", None), "d_team", math.nan)
         if plan.success and getattr(plan, "d_team", math.nan) < d_pref:
             self.m["min_clearance_replans"] += 1  # the preferred team clearance blocked the way
         if plan.success:
@@ -394,6 +420,7 @@ class ExpertPolicy(Policy):
             "min_clearance_replans": int(m["min_clearance_replans"]),
             "stalls": int(m["stalls"]),
             "escapes": int(m["escapes"]),
+            "exact_replans": int(m["exact_replans"]),
             "stop_commands": int(m["stop_commands"]),
             "global_failures": int(m["global_failures"]),
             "global_replans": int(m["global_replans"]),
@@ -447,12 +474,10 @@ class ExpertPolicy(Policy):
         self.close()
 
     def close(self) -> None:
-        if self.centralized is not None:
-            try:
-                self.centralized.close()
-            finally:
-                self.centralized = None
-                self._central_key = None
+        planners, self.centralized, self.exact, self._central_key = (self.centralized, self.exact), None, None, None
+        for planner in planners:
+            if planner is not None:
+                planner.close()
 
 
 

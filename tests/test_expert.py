@@ -3,6 +3,8 @@ planner defined here), and full expert episodes on the paper's scenarios (slow).
 
 import math
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -131,11 +133,14 @@ class _TranslatingPlanner:
 
 
 class _StubExpert(ExpertPolicy):
-    def __init__(self, planner, **kw):
-        self._stub = planner
+    def __init__(self, planner, exact=None, **kw):
+        self._stub, self._stub_exact, self.built_exact = planner, exact, 0
         super().__init__(**kw)
 
-    def _make_centralized(self, params):
+    def _make_centralized(self, params, exact=False):
+        if exact:
+            self.built_exact += 1
+            return self._stub_exact
         return self._stub
 
 
@@ -277,6 +282,84 @@ def test_escape_from_a_constructed_stall():
     assert pol.metrics()["escapes"] == 2
     with pytest.raises(ValueError, match="escape_modes"):
         load_expert_config(escape_modes="yes")
+    env.close()
+
+
+class _FrictionPlanner(_RecordingPlanner):
+    """The stand-in with a friction model in its config, as the real planner has (``cfg.friction``)."""
+
+    def __init__(self, friction, **kw):
+        super().__init__(**kw)
+        self.cfg = SimpleNamespace(friction=friction, d_team=0.0)
+        self.seeds, self.holds = [], 0
+
+    def reset(self, seed):
+        self.seeds.append(seed)
+
+    def hold_min_clearance(self):
+        self.holds += 1
+
+
+def test_a_stall_hands_the_next_replans_to_the_exact_friction_model():
+    """With the smooth model configured, a stall (0.3 m planned, 0 moved) makes the next
+    ``escape_exact_replans`` = 2 replans plan with the exact stick/slip planner, built once at that stall
+    and reset with the episode's seed; the replan after them is the smooth planner's again.  A second stall
+    while the exact planner plans starts the count again.  With ``escape_exact_replans: 0`` the exact planner
+    is never built."""
+    import dataclasses
+
+    from cabletow_env.snapshot import BodyState
+
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3)
+    env.reset(seed=0)
+    smooth, exact = _FrictionPlanner("smooth", speed=0.3), _FrictionPlanner("coulomb", speed=0.3)
+    pol = _StubExpert(smooth, exact=exact, escape_exact_replans=2)
+    pol.reset(env, seed=7)
+    snap = env.unwrapped.snapshot()
+    x0, y0 = snap.load.position
+
+    def at(t, dx):
+        return dataclasses.replace(snap, time=snap.time + t, load=BodyState(x0 + dx, y0, 0.0, 0.0, 0.0, 0.0))
+
+    pol._replan(at(0.0, 0.0))
+    assert (smooth.calls, exact.calls, pol.built_exact) == (1, 0, 0)
+    pol._replan(at(1.0, 0.0))  # planned 0.3 m, moved 0: a stall, the exact model plans
+    assert (smooth.calls, exact.calls, pol.built_exact) == (1, 1, 1) and exact.seeds == [7]
+    assert smooth.holds == 1  # the clearance hold goes to the planner that was built then
+    pol._replan(at(2.0, 0.3))  # the load followed (0.3 of 0.3 m): the second of the two exact replans
+    assert (smooth.calls, exact.calls) == (1, 2)
+    pol._replan(at(3.0, 0.6))  # back to the configured model
+    assert (smooth.calls, exact.calls) == (2, 2)
+    pol._replan(at(4.0, 0.6))  # another stall: the exact model again, built once only
+    pol._replan(at(5.0, 0.6))  # a stall while the exact one plans: two more from here
+    pol._replan(at(6.0, 0.9))
+    pol._replan(at(7.0, 1.2))
+    assert (smooth.calls, exact.calls, pol.built_exact) == (3, 5, 1)
+    m = pol.metrics()
+    assert m["exact_replans"] == 5 and m["stalls"] == 3
+
+    off = _StubExpert(_FrictionPlanner("smooth", speed=0.3), exact=_FrictionPlanner("coulomb"), escape_exact_replans=0)
+    off.reset(env, seed=0)
+    off._replan(at(0.0, 0.0))
+    off._replan(at(1.0, 0.0))
+    assert off.metrics()["stalls"] == 1 and off.built_exact == 0 and off.metrics()["exact_replans"] == 0
+    for bad in (-1, 1.5, True, "5"):
+        with pytest.raises(ValueError, match="escape_exact_replans: (expected|must be)"):
+            load_expert_config(escape_exact_replans=bad)
+    env.close()
+
+
+def test_the_exact_planner_keeps_the_configured_planner_settings():
+    """The escape's planner is the configured one with ``friction: coulomb`` and nothing else changed."""
+    env = cabletow_v0.parallel_env(scenario="narrow_gap", n_robots=3)
+    env.reset(seed=0)
+    pol = ExpertPolicy(centralized={"d_team": 0.4, "parallel": False})
+    planner = pol._make_centralized(env.unwrapped.snapshot().params, exact=True)
+    try:
+        assert planner.cfg.friction == "coulomb" and planner.cfg.d_team == 0.4 and planner.cfg.parallel is False
+    finally:
+        planner.close()
+    assert pol.cfg["centralized"] == {"d_team": 0.4, "parallel": False}  # the expert's own config is unchanged
     env.close()
 
 
