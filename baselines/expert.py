@@ -151,6 +151,8 @@ class ExpertPolicy(Policy):
         self._banned: set[tuple[int, ...]] = set()  # modes the load did not follow in the current stall
         self._plan_load: np.ndarray | None = None  # the load's position when self.plan was made
         self._exact_left = 0  # replans still to plan with the exact stick/slip model (escape_exact_replans)
+        #: one record per replan (``python -m baselines.expert --trace`` prints them): what the team did and chose
+        self.replan_log: list[dict[str, Any]] = []
         self._acting = True  # every episode starts acting; a DAgger labeller is told otherwise (set_acting)
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -340,7 +342,8 @@ class ExpertPolicy(Policy):
         lp = np.array([snap.load.x, snap.load.y])
         obstacles = [o for o in snap.obstacles if polygon_distance(lp[None, :], np.asarray(o, float)) <= radius]
         kw: dict[str, Any] = {}
-        if self._stalled(snap):
+        stalled = self._stalled(snap)
+        if stalled:
             self.m["stalls"] += 1
             for planner in (self.centralized, self.exact):
                 if hasattr(planner, "hold_min_clearance"):
@@ -359,6 +362,7 @@ class ExpertPolicy(Policy):
         t0 = time.perf_counter()
         planner = self._planner_for_replan(snap.params)
         plan = planner.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan, **kw)
+        self._log_replan(snap, stalled, planner, plan, kw.get("exclude", []))
         self.m["replan_time_s"].append(time.perf_counter() - t0)
         self.m["centralized_mode_failures"] += int(getattr(plan, "n_failed", 0))
         d_pref = getattr(getattr(planner, "cfg", None), "d_team", math.nan)
@@ -381,6 +385,24 @@ class ExpertPolicy(Policy):
             self.m["max_failed_run"] = max(self.m["max_failed_run"], self.m["failed_run"])
             # keep the previous plan (it is indexed by time, i.e. shifted), or with none act() commands stop
             self.m["fallbacks"] += 1
+
+    def _log_replan(self, snap: Snapshot, stalled: bool, planner: Any, plan: Any, excluded: list) -> None:
+        load = snap.load
+        end = np.asarray(plan.load)[-1] if plan.success and getattr(plan, "load", None) is not None else None
+        self.replan_log.append({
+            "t": round(float(snap.time), 3),
+            "load": [round(float(v), 3) for v in (load.x, load.y, load.theta)],
+            "load_speed": round(float(math.hypot(load.vx, load.vy)), 3),
+            "stalled": bool(stalled),
+            "friction": str(getattr(getattr(planner, "cfg", None), "friction", "?")),
+            "success": bool(plan.success),
+            "mode": [int(v) for v in plan.mode] if plan.success else None,
+            "excluded": [list(m) for m in excluded],
+            "plan_load_end": None if end is None else [round(float(v), 3) for v in end[:2]],
+            "tension_n": [round(float(c.tension), 2) for c in snap.cables],
+            "taut": [bool(c.taut) for c in snap.cables],
+            "robots": [[round(float(r.x), 3), round(float(r.y), 3)] for r in snap.robots],
+        })
 
     # ------------------------------------------------------------------ reporting
 
@@ -496,12 +518,15 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - CLI entr
     ap.add_argument("--load", default=None)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=1)
+    ap.add_argument("--config", default=None, help="an expert config YAML (configs/expert.yaml's keys)")
     ap.add_argument("--perception", default=None, choices=PERCEPTION_MODES)
     ap.add_argument("--json", default=None, help="write the per-episode metrics here")
+    ap.add_argument("--trace", action="store_true",
+                    help="print one JSON line per replan (time, load, stall, friction model, mode, plan end, tensions)")
     args = ap.parse_args(argv)
     overrides = {"perception": args.perception} if args.perception else {}
     env = make_env(args.scenario, n_robots=args.n_robots, load=args.load)
-    pol = ExpertPolicy(**overrides)
+    pol = ExpertPolicy(args.config, **overrides)
     rows = []
     keys = ("success", "end_reason", "time_to_goal_s", "steps", "collisions", "min_clearance_m",
             "slack_taut_switches", "n_replans", "replan_time_median_s", "replan_time_max_s", "mode_switches",
@@ -513,6 +538,9 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - CLI entr
             t0 = time.perf_counter()
             res = run_episode(env, pol, args.seed + k, on_step=lambda _: bar.update(1))
             bar.close()
+            if args.trace:
+                for rec in pol.replan_log:
+                    print(json.dumps({"seed": args.seed + k, **rec}), flush=True)
             m = res.metrics
             m["wall_time_s"] = time.perf_counter() - t0
             rows.append(m)

@@ -337,6 +337,12 @@ def test_a_stall_hands_the_next_replans_to_the_exact_friction_model():
     assert (smooth.calls, exact.calls, pol.built_exact) == (3, 5, 1)
     m = pol.metrics()
     assert m["exact_replans"] == 5 and m["stalls"] == 3
+    log = pol.replan_log  # one record per replan, naming the model that planned it
+    assert [r["friction"] for r in log] == ["smooth", "coulomb", "coulomb", "smooth", "coulomb", "coulomb", "coulomb",
+                                            "smooth"]
+    assert [r["stalled"] for r in log] == [False, True, False, False, True, True, False, False]
+    assert log[1]["load"][0] == pytest.approx(x0, abs=1e-3) and log[1]["excluded"] == [[1, 1, 1]]
+    assert log[0]["plan_load_end"][0] == pytest.approx(x0 + 0.3 * 3.75, abs=1e-3)  # 0.3 m/s over the 3.75 s plan
 
     off = _StubExpert(_FrictionPlanner("smooth", speed=0.3), exact=_FrictionPlanner("coulomb"), escape_exact_replans=0)
     off.reset(env, seed=0)
