@@ -536,11 +536,24 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - CLI entr
         for k in range(args.episodes):
             bar = tqdm(desc=f"expert {args.scenario} seed {args.seed + k}", unit="step", leave=False)
             t0 = time.perf_counter()
-            res = run_episode(env, pol, args.seed + k, on_step=lambda _: bar.update(1))
+            contacts: list[dict[str, Any]] = []
+
+            def observe(env_, obs, actions=None, *rest, infos=None, seed=args.seed + k):
+                # --trace: the time and kind of every contact that begins (the env's running counts)
+                if not args.trace or actions is None:
+                    return
+                counts = env_.unwrapped.episode_metrics()["collisions_by_kind"]
+                seen = {kind: sum(1 for c in contacts if c["contact"] == kind) for kind in counts}
+                for kind, count in counts.items():
+                    contacts.extend({"seed": seed, "t": round(float(env_.unwrapped.snapshot().time), 3),
+                                     "contact": kind} for _ in range(int(count) - seen[kind]))
+
+            res = run_episode(env, pol, args.seed + k, on_step=lambda _: bar.update(1), observer=observe)
             bar.close()
             if args.trace:
-                for rec in pol.replan_log:
-                    print(json.dumps({"seed": args.seed + k, **rec}), flush=True)
+                for rec in sorted([{"seed": args.seed + k, **r} for r in pol.replan_log] + contacts,
+                                  key=lambda r: (r["t"], "contact" in r)):
+                    print(json.dumps(rec), flush=True)
             m = res.metrics
             m["wall_time_s"] = time.perf_counter() - t0
             rows.append(m)
