@@ -318,12 +318,13 @@ class ExpertPolicy(Policy):
 
     def _stalled(self, snap: Snapshot) -> bool:
         """The last plan had the load move at least ``stall_planned`` m by now, and it moved less than
-        ``stall_ratio`` of that: the real load did not follow the plan.  With the planner's exact stick/slip
-        (baselines.central_nlp, "Friction") a plan no longer predicts motion from a pull below friction, so a
-        stall means that the team did not execute the plan (robots lagging, a cable not yet taut, the load
-        against an obstacle).  The escape (``_replan``): the next replans use the minimum team clearance, so
-        that the robots may line up closer to the obstacles, and (``escape_modes``) do not solve the modes the
-        load did not follow while the stall lasts."""
+        ``stall_ratio`` of that: the real load did not follow the plan.  Either the team did not execute the
+        plan (robots lagging, a cable not yet taut, the load against an obstacle), or, with the default smooth
+        friction, the plan leaned on the creep that model lets a pull below friction make.  The escape
+        (``_replan``): the next replans use the minimum team clearance, so that the robots may line up closer to
+        the obstacles; the next ``escape_exact_replans`` plan with the exact stick/slip model
+        (baselines.central_nlp, "Friction"), in which such a pull moves nothing; and (``escape_modes``) they do
+        not solve the modes the load did not follow while the stall lasts."""
         if self.plan is None or self._plan_load is None or not self.cfg["stall_planned"] > 0:
             return False
         if not self._acting:  # a labeller: the load follows another policy (set_acting)
@@ -359,11 +360,11 @@ class ExpertPolicy(Policy):
                 kw["exclude"] = sorted(self._banned)
         else:
             self._banned.clear()
+        planner = self._planner_for_replan(snap.params)  # building the exact planner is not replan time
         t0 = time.perf_counter()
-        planner = self._planner_for_replan(snap.params)
         plan = planner.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan, **kw)
-        self._log_replan(snap, stalled, planner, plan, kw.get("exclude", []))
         self.m["replan_time_s"].append(time.perf_counter() - t0)
+        self._log_replan(snap, stalled, planner, plan, kw.get("exclude", []))
         self.m["centralized_mode_failures"] += int(getattr(plan, "n_failed", 0))
         d_pref = getattr(getattr(planner, "cfg", None), "d_team", math.nan)
         if plan.success and getattr(plan, "d_team", math.nan) < d_pref:
