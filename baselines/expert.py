@@ -57,7 +57,7 @@ from baselines.global_planner import (
 )
 from baselines.perception import PERCEPTION_MODES, Perception
 from cabletow_env.config import load_yaml, merge_checked
-from cabletow_env.geometry import wrap_angle
+from cabletow_env.geometry import attachment_world, wrap_angle
 from cabletow_env.policy import Overlay, Policy
 from cabletow_env.snapshot import BodyState, Snapshot
 
@@ -189,8 +189,8 @@ class ExpertPolicy(Policy):
         return CentralizedPlanner(params, CentralizedConfig.from_dict(central), seed=self.seed)
 
     def _planner_for_replan(self, params: Any) -> Any:
-        """The planner of this replan: the exact-friction one while ``escape_exact_replans`` after a stall
-        last, else the configured one.  The exact one is built at the first stall that needs it."""
+        """The planner of this replan: the exact-friction one while the ``escape_exact_replans`` after a creep
+        stall last, else the configured one.  The exact one is built at the first stall that needs it."""
         if self._exact_left <= 0 or getattr(getattr(self.centralized, "cfg", None), "friction", "coulomb") == "coulomb":
             return self.centralized
         if self.exact is None:
@@ -322,9 +322,10 @@ class ExpertPolicy(Policy):
         plan (robots lagging, a cable not yet taut, the load against an obstacle), or, with the default smooth
         friction, the plan leaned on the creep that model lets a pull below friction make.  The escape
         (``_replan``): the next replans use the minimum team clearance, so that the robots may line up closer to
-        the obstacles; the next ``escape_exact_replans`` plan with the exact stick/slip model
-        (baselines.central_nlp, "Friction"), in which such a pull moves nothing; and (``escape_modes``) they do
-        not solve the modes the load did not follow while the stall lasts."""
+        the obstacles; when the stalled plan's own pull stayed below friction (``_planned_pull_below_friction``),
+        the next ``escape_exact_replans`` plan with the exact stick/slip model (baselines.central_nlp,
+        "Friction"), in which such a pull moves nothing; and (``escape_modes``) they do not solve the modes the
+        load did not follow while the stall lasts."""
         if self.plan is None or self._plan_load is None or not self.cfg["stall_planned"] > 0:
             return False
         if not self._acting:  # a labeller: the load follows another policy (set_acting)
@@ -333,6 +334,26 @@ class ExpertPolicy(Policy):
         planned = float(np.hypot(*(self.plan.sample(tau, self.plan.load)[:2] - self.plan.load[0, :2])))
         moved = float(np.hypot(*(snap.load.position - self._plan_load)))
         return planned >= self.cfg["stall_planned"] and moved < self.cfg["stall_ratio"] * planned
+
+    def _planned_pull_below_friction(self, snap: Snapshot) -> bool:
+        """Whether the last plan's own net cable pull on the load, ``|sum_i T_i e_i|`` at each knot executed
+        by now (``e_i`` from the load's attachment point to robot ``i``), stayed below the ground friction
+        ``mu_tan m g`` throughout: then whatever load motion it planned in that time was creep (the smooth
+        model's), which the real load does not make."""
+        plan = self.plan
+        if plan is None or getattr(plan, "tension", None) is None:
+            return False
+        t = np.asarray(plan.t, float)
+        k = max(1, int(np.searchsorted(t, snap.time - plan.start_time, side="right")))
+        load, robots, tension = np.asarray(plan.load)[:k], np.asarray(plan.robots)[:k], np.asarray(plan.tension)[:k]
+        c, s = np.cos(load[:, 2]), np.sin(load[:, 2])
+        pull = np.zeros((k, 2))
+        for i, cable in enumerate(snap.cables):
+            ax, ay = cable.attachment_local
+            px, py = attachment_world(load[:, 0], load[:, 1], c, s, ax, ay)
+            d = robots[:, i, :] - np.column_stack([px, py])
+            pull += tension[:, i, None] * d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+        return bool(np.max(np.linalg.norm(pull, axis=1)) < snap.params.load.friction_force)
 
     def _replan(self, snap: Snapshot) -> None:
         self._update_global_path(snap)
@@ -343,16 +364,20 @@ class ExpertPolicy(Policy):
         lp = np.array([snap.load.x, snap.load.y])
         obstacles = [o for o in snap.obstacles if polygon_distance(lp[None, :], np.asarray(o, float)) <= radius]
         kw: dict[str, Any] = {}
+        creep = False
         stalled = self._stalled(snap)
         if stalled:
             self.m["stalls"] += 1
             for planner in (self.centralized, self.exact):
                 if hasattr(planner, "hold_min_clearance"):
                     planner.hold_min_clearance()
-            # the model's prediction failed: plan the next replans with the exact stick/slip model, in which a
-            # pull below friction moves nothing (the smooth model lets it creep the load, so a team pulling from
-            # the sides at the mouth of narrow_gap kept "planning progress" while the load stood still)
-            self._exact_left = max(self._exact_left, int(self.cfg["escape_exact_replans"]))
+            # a plan that moved the load with a pull below friction leaned on the smooth model's creep: plan the
+            # next replans with the exact stick/slip model, in which such a pull moves nothing (a team pulling
+            # from the sides at the mouth of narrow_gap kept "planning progress" while the load stood still).
+            # A stall with a pull above friction (the load against an obstacle) keeps the configured model.
+            creep = self._planned_pull_below_friction(snap)
+            if creep:
+                self._exact_left = max(self._exact_left, int(self.cfg["escape_exact_replans"]))
             # escape: the mode the load did not follow is not solved again while the stall lasts; each further
             # stall in a row adds its mode, so the team tries other formations instead of repeating one
             if self.plan is not None and self.cfg["escape_modes"]:
@@ -364,7 +389,7 @@ class ExpertPolicy(Policy):
         t0 = time.perf_counter()
         plan = planner.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan, **kw)
         self.m["replan_time_s"].append(time.perf_counter() - t0)
-        self._log_replan(snap, stalled, planner, plan, kw.get("exclude", []))
+        self._log_replan(snap, stalled, creep, planner, plan, kw.get("exclude", []))
         self.m["centralized_mode_failures"] += int(getattr(plan, "n_failed", 0))
         d_pref = getattr(getattr(planner, "cfg", None), "d_team", math.nan)
         if plan.success and getattr(plan, "d_team", math.nan) < d_pref:
@@ -387,7 +412,7 @@ class ExpertPolicy(Policy):
             # keep the previous plan (it is indexed by time, i.e. shifted), or with none act() commands stop
             self.m["fallbacks"] += 1
 
-    def _log_replan(self, snap: Snapshot, stalled: bool, planner: Any, plan: Any, excluded: list) -> None:
+    def _log_replan(self, snap: Snapshot, stalled: bool, creep: bool, planner: Any, plan: Any, excluded: list) -> None:
         load = snap.load
         end = np.asarray(plan.load)[-1] if plan.success and getattr(plan, "load", None) is not None else None
         self.replan_log.append({
@@ -395,6 +420,7 @@ class ExpertPolicy(Policy):
             "load": [round(float(v), 3) for v in (load.x, load.y, load.theta)],
             "load_speed": round(float(math.hypot(load.vx, load.vy)), 3),
             "stalled": bool(stalled),
+            "creep": bool(creep),  # the stalled plan's pull stayed below friction
             "friction": str(getattr(getattr(planner, "cfg", None), "friction", "?")),
             "success": bool(plan.success),
             "mode": [int(v) for v in plan.mode] if plan.success else None,

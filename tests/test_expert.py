@@ -286,12 +286,18 @@ def test_escape_from_a_constructed_stall():
 
 
 class _FrictionPlanner(_RecordingPlanner):
-    """The stand-in with a friction model in its config, as the real planner has (``cfg.friction``)."""
+    """The stand-in with a friction model in its config, as the real planner has (``cfg.friction``), and
+    ``tension`` N in every cable of its plans."""
 
-    def __init__(self, friction, **kw):
+    def __init__(self, friction, tension=0.0, **kw):
         super().__init__(**kw)
         self.cfg = SimpleNamespace(friction=friction, d_team=0.0)
-        self.seeds, self.holds = [], 0
+        self.seeds, self.holds, self.tension = [], 0, tension
+
+    def plan(self, snap, local_goal, obstacles, prev=None, exclude=()):
+        p = super().plan(snap, local_goal, obstacles, prev, exclude)
+        p.tension = np.full((len(p.t), snap.n_robots), float(self.tension))
+        return p
 
     def reset(self, seed):
         self.seeds.append(seed)
@@ -301,7 +307,8 @@ class _FrictionPlanner(_RecordingPlanner):
 
 
 def test_a_stall_hands_the_next_replans_to_the_exact_friction_model():
-    """With the smooth model configured, a stall (0.3 m planned, 0 moved) makes the next
+    """With the smooth model configured, a stall (0.3 m planned, 0 moved) of a plan whose cables pull nothing
+    (so its motion was creep) makes the next
     ``escape_exact_replans`` = 2 replans plan with the exact stick/slip planner, built once at that stall
     and reset with the episode's seed; the replan after them is the smooth planner's again.  A second stall
     while the exact planner plans starts the count again.  With ``escape_exact_replans: 0`` the exact planner
@@ -349,9 +356,50 @@ def test_a_stall_hands_the_next_replans_to_the_exact_friction_model():
     off._replan(at(0.0, 0.0))
     off._replan(at(1.0, 0.0))
     assert off.metrics()["stalls"] == 1 and off.built_exact == 0 and off.metrics()["exact_replans"] == 0
+    # the same stall of plans that pull 10 N per cable (open_field's robots stand ahead of the 1 kg load, whose
+    # friction is 4.905 N): not creep, so the configured model keeps planning
+    strong = _StubExpert(_FrictionPlanner("smooth", tension=10.0, speed=0.3), exact=_FrictionPlanner("coulomb"),
+                         escape_exact_replans=2)
+    strong.reset(env, seed=0)
+    strong._replan(at(0.0, 0.0))
+    strong._replan(at(1.0, 0.0))
+    assert strong.metrics()["stalls"] == 1 and strong.built_exact == 0 and not strong.replan_log[1]["creep"]
+    assert log[1]["creep"]
     for bad in (-1, 1.5, True, "5"):
         with pytest.raises(ValueError, match="escape_exact_replans: (expected|must be)"):
             load_expert_config(escape_exact_replans=bad)
+    env.close()
+
+
+def test_planned_pull_below_friction_by_hand():
+    """The creep test of a stalled plan, on the 1 kg load (friction mu m g = 0.5 x 9.81 = 4.905 N) at rest at
+    the origin, heading 0, over a 1 s plan executed to its end.  One cable straight ahead of its attachment
+    point at 4.8 N: below.  At 5.0 N: not.  Two cables at +-60 deg from the x axis, 4 N each: 8 N of tension,
+    but a net pull of 2 x 4 cos 60 = 4 N, below; at 5 N each the net 5 N is not."""
+    import dataclasses
+
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, load="nominal")
+    env.reset(seed=0)
+    pol = ExpertPolicy()
+    snap = env.unwrapped.snapshot()
+    snap = dataclasses.replace(snap, time=1.0)
+    att = [np.asarray(c.attachment_local, float) for c in snap.cables]  # load frame = world frame here
+    t = np.array([0.0, 0.5, 1.0])
+
+    def plan(angles_deg, tensions):
+        robots = np.zeros((3, 3, 2))
+        for i, (a, _) in enumerate(zip(angles_deg, tensions)):
+            robots[:, i] = att[i] + 0.9 * np.array([np.cos(np.radians(a)), np.sin(np.radians(a))])
+        T = np.zeros((3, 3))
+        T[:, : len(tensions)] = tensions
+        return SimpleNamespace(t=t, start_time=0.0, load=np.zeros((3, 3)), robots=robots, tension=T)
+
+    for angles, tensions, below in [((0,), (4.8,), True), ((0,), (5.0,), False),
+                                    ((60, -60), (4.0, 4.0), True), ((60, -60), (5.0, 5.0), False)]:
+        pol.plan = plan(angles, tensions)
+        assert pol._planned_pull_below_friction(snap) is below, (angles, tensions)
+    pol.plan = SimpleNamespace(t=t, start_time=0.0)  # a plan without tensions (a stand-in): never creep
+    assert pol._planned_pull_below_friction(snap) is False
     env.close()
 
 
