@@ -61,7 +61,11 @@ from cabletow_env.geometry import attachment_world, wrap_angle
 from cabletow_env.policy import Overlay, Policy
 from cabletow_env.snapshot import BodyState, Snapshot
 
-__all__ = ["ExpertPolicy", "load_expert_config", "wall_boxes"]
+__all__ = ["ExpertPolicy", "load_expert_config", "wall_boxes", "ESCAPE_EXACT_WHEN"]
+
+#: which stalls hand the next replans to the exact stick/slip model (``escape_exact_when``): those whose plan
+#: pulled below friction (``creep``), or every one (``stall``)
+ESCAPE_EXACT_WHEN = ("creep", "stall")
 
 
 def _default_config_path() -> Path:
@@ -96,6 +100,9 @@ def load_expert_config(config: str | Path | Mapping[str, Any] | None = None, **o
     k = base["escape_exact_replans"]
     if isinstance(k, bool) or not isinstance(k, int) or k < 0:
         raise ValueError(f"expert config.escape_exact_replans: must be an integer >= 0 (0 = off), got {k!r}")
+    if base["escape_exact_when"] not in ESCAPE_EXACT_WHEN:
+        raise ValueError(f"expert config.escape_exact_when: {base['escape_exact_when']!r} not allowed; "
+                         f"allowed: {', '.join(ESCAPE_EXACT_WHEN)}")
     if not base["stall_planned"] >= 0 or not 0 <= base["stall_ratio"] <= 1:
         raise ValueError(f"expert config: stall_planned must be >= 0 m and stall_ratio in [0, 1], got "
                          f"{base['stall_planned']!r} and {base['stall_ratio']!r}")
@@ -376,7 +383,7 @@ class ExpertPolicy(Policy):
             # from the sides at the mouth of narrow_gap kept "planning progress" while the load stood still).
             # A stall with a pull above friction (the load against an obstacle) keeps the configured model.
             creep = self._planned_pull_below_friction(snap)
-            if creep:
+            if creep or self.cfg["escape_exact_when"] == "stall":
                 self._exact_left = max(self._exact_left, int(self.cfg["escape_exact_replans"]))
             # escape: the mode the load did not follow is not solved again while the stall lasts; each further
             # stall in a row adds its mode, so the team tries other formations instead of repeating one

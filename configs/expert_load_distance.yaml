@@ -1,6 +1,4 @@
 # The expert with 0.1 m instead of 0.03 m between each robot's box and the load in its decentralized planner
 # (the robot-robot distance is 0.1 m too); measured on scaling_gap with 7-12 robots (docs/expert.md), not the default.
-# Measured without the exact-friction escape after a stall (escape_exact_replans: 0), as its tables were made.
 # `cabletow eval --policy expert:configs/expert_load_distance.yaml ...`
 decentralized: {load_distance: 0.1}
-escape_exact_replans: 0

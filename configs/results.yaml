@@ -73,9 +73,15 @@ jobs:
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
     --episodes 3 --seed 0 --backend ray --task-cpus expert=1 --json docs/results/expert.json
-  expert_narrow: >-
-    eval --policy expert --scenario narrow_gap --n-robots 3 --episodes 20 --seed 0 --backend ray --task-cpus expert=1
-    --json docs/results/expert_narrow.json
+  expert_exact_narrow: >-
+    eval --policy expert:configs/expert_exact_escape.yaml --scenario narrow_gap --n-robots 3 --episodes 20 --seed 0
+    --backend ray --task-cpus expert=1 --json docs/results/expert_exact_narrow.json
+  expert_exact_random: >-
+    eval --policy expert:configs/expert_exact_escape.yaml --scenario random --n-robots 3 --episodes 20 --seed 0
+    --backend ray --task-cpus expert=1 --json docs/results/expert_exact_random.json
+  expert_exact: >-
+    eval --policy expert:configs/expert_exact_escape.yaml --scenario open_field cluttered diagonal_gap narrow_gap random
+    --n-robots 3 --episodes 3 --seed 0 --backend ray --task-cpus expert=1 --json docs/results/expert_exact.json
   expert_random: >-
     eval --policy expert --scenario random --n-robots 3 --episodes 20 --seed 0 --backend ray --task-cpus expert=1
     --json docs/results/expert_random.json

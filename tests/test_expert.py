@@ -364,6 +364,14 @@ def test_a_stall_hands_the_next_replans_to_the_exact_friction_model():
     strong._replan(at(0.0, 0.0))
     strong._replan(at(1.0, 0.0))
     assert strong.metrics()["stalls"] == 1 and strong.built_exact == 0 and not strong.replan_log[1]["creep"]
+    every = _StubExpert(_FrictionPlanner("smooth", tension=10.0, speed=0.3), exact=_FrictionPlanner("coulomb"),
+                        escape_exact_replans=2, escape_exact_when="stall")  # every stall hands over
+    every.reset(env, seed=0)
+    every._replan(at(0.0, 0.0))
+    every._replan(at(1.0, 0.0))
+    assert every.built_exact == 1 and every.metrics()["exact_replans"] == 1
+    with pytest.raises(ValueError, match="escape_exact_when.*allowed: creep, stall"):
+        load_expert_config(escape_exact_when="always")
     assert log[1]["creep"]
     for bad in (-1, 1.5, True, "5"):
         with pytest.raises(ValueError, match="escape_exact_replans: (expected|must be)"):
