@@ -111,12 +111,22 @@ BUGS = {
         "agents/batched_training.py", "- self.own_contact * out.collided", "+ self.own_contact * out.collided"),
     "per-robot rewards in world-major slots transposed": (
         "agents/vec_env.py", "r.astype(np.float32).reshape(-1)", "r.astype(np.float32).T.reshape(-1)"),
+    # the expert's exact-friction escape (tests/test_expert.py)
+    "exact escape at every stall, creep or not": (
+        "baselines/expert.py", 'if creep or self.cfg["escape_exact_when"] == "stall":', "if True:"),
+    "creep check sums the cable tensions instead of the force vectors": (
+        "baselines/expert.py",
+        "pull += tension[:, i, None] * d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)",
+        "pull[:, 0] += tension[:, i]"),
+    "exact planner built with the smooth model": (
+        "baselines/expert.py", '**({"friction": "coulomb"} if exact else {})', "**{}"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
 FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched_training.py"]
                    for m in ("batched_training", "vec_env")})
 FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py"]
+FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]
 
 
 def run(name: str) -> tuple[bool, list[str]]:
@@ -130,7 +140,8 @@ def run(name: str) -> tuple[bool, list[str]]:
     try:
         path.write_text(original.replace(old, new))
         env = dict(os.environ, SDL_VIDEODRIVER="dummy", MPLBACKEND="Agg")
-        out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *FILE_TESTS.get(rel, TESTS)],
+        out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "not slow",
+                              *FILE_TESTS.get(rel, TESTS)],
                              cwd=ROOT, env=env, capture_output=True, text=True)
     finally:
         path.write_text(original)
