@@ -531,9 +531,12 @@ class ExpertPolicy(Policy):
 
     def close(self) -> None:
         planners, self.centralized, self.exact, self._central_key = (self.centralized, self.exact), None, None, None
-        for planner in planners:
-            if planner is not None:
-                planner.close()
+        try:
+            if planners[0] is not None:
+                planners[0].close()
+        finally:  # the exact planner's pool is closed even if the first close raised
+            if planners[1] is not None:
+                planners[1].close()
 
 
 

@@ -411,6 +411,19 @@ def test_planned_pull_below_friction_by_hand():
     env.close()
 
 
+def test_close_closes_the_exact_planner_when_the_first_close_raises():
+    class _Raising(_TranslatingPlanner):
+        def close(self):
+            raise RuntimeError("pool already gone")
+
+    exact = _TranslatingPlanner()
+    pol = _StubExpert(_Raising(), exact=exact)
+    pol.centralized, pol.exact = pol._stub, exact
+    with pytest.raises(RuntimeError, match="pool already gone"):
+        pol.close()
+    assert exact.closed and pol.centralized is None and pol.exact is None
+
+
 def test_the_exact_planner_keeps_the_configured_planner_settings():
     """The escape's planner is the configured one with ``friction: coulomb`` and nothing else changed."""
     env = cabletow_v0.parallel_env(scenario="narrow_gap", n_robots=3)
