@@ -73,6 +73,9 @@ jobs:
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
     --episodes 3 --seed 0 --backend ray --task-cpus expert=1 --json docs/results/expert.json
+  expert_narrow: >-
+    eval --policy expert --scenario narrow_gap --n-robots 3 --episodes 20 --seed 0 --backend ray --task-cpus expert=1
+    --json docs/results/expert_narrow.json
   expert_exact_narrow: >-
     eval --policy expert:configs/expert_exact_escape.yaml --scenario narrow_gap --n-robots 3 --episodes 20 --seed 0
     --backend ray --task-cpus expert=1 --json docs/results/expert_exact_narrow.json
