@@ -574,16 +574,16 @@ def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - CLI entr
             bar = tqdm(desc=f"expert {args.scenario} seed {args.seed + k}", unit="step", leave=False)
             t0 = time.perf_counter()
             contacts: list[dict[str, Any]] = []
+            seen: dict[str, int] = {}  # contacts of each kind already recorded
 
             def observe(env_, obs, actions=None, *rest, infos=None, seed=args.seed + k):
                 # --trace: the time and kind of every contact that begins (the env's running counts)
                 if not args.trace or actions is None:
                     return
-                counts = env_.unwrapped.episode_metrics()["collisions_by_kind"]
-                seen = {kind: sum(1 for c in contacts if c["contact"] == kind) for kind in counts}
-                for kind, count in counts.items():
-                    contacts.extend({"seed": seed, "t": round(float(env_.unwrapped.snapshot().time), 3),
-                                     "contact": kind} for _ in range(int(count) - seen[kind]))
+                t = round(float(env_.unwrapped.snapshot().time), 3)
+                for kind, count in env_.unwrapped.episode_metrics()["collisions_by_kind"].items():
+                    contacts.extend({"seed": seed, "t": t, "contact": kind} for _ in range(int(count) - seen.get(kind, 0)))
+                    seen[kind] = int(count)
 
             res = run_episode(env, pol, args.seed + k, on_step=lambda _: bar.update(1), observer=observe)
             bar.close()
