@@ -31,6 +31,13 @@ Formulation (``N`` intervals of ``dt``; node 0 is the current state)
   condition, slightly conservative over the 0.6 s horizon), with a quarter of
   the dual variables; ``||A^T lam||`` does not depend on ``phi`` (A's rows are a
   rotated orthonormal frame), so its row is added once.
+* the slack ``eps`` softens the margin.  With ``slack_per_node`` each node has its own
+  ``eps`` (the dual ``lam`` stays shared).  This matters when a margin is already violated
+  at node 1, which the robot cannot move out of (from rest ``dt^2/2 accel_max`` = 0.01 m):
+  a teammate's swept box can cover the robot's current footprint.  One shared ``eps`` then
+  has to absorb node 1's violation, so it relaxes every later node by as much, and the plan
+  does not restore the distance.  With one ``eps`` per node only node 1 pays; the later
+  nodes must still keep the distance or pay for their own violation.
 
 The NLP is built once with CasADi SX and ``nlpsol('ipopt')``; everything that
 changes per step (initial state, goal, obstacle vertices) is a parameter, and
@@ -77,6 +84,7 @@ class DecentralizedConfig:
     n_robots: int = 4  # other-robot slots (nearest; the expert uses min(this, n - 1))
     max_vertices: int = 8  # vertex slots per obstacle; larger polygons use their bounding box
     shared_duals: bool = True  # one (lam, eps) per obstacle for the whole horizon (see module docs)
+    slack_per_node: bool = True  # with shared_duals: one eps per obstacle and node (see module docs)
     obstacle_radius: float = 3.0  # m: obstacles farther than this from the robot are left out
     fallback_decay: float = 0.5
     max_iter: int = 60
@@ -185,8 +193,9 @@ class DecentralizedPlanner:
         X = ca.SX.sym("X", 6, N + 1)
         U = ca.SX.sym("U", 3, N + 1)
         n_dual = P if cfg.shared_duals else P * N
+        n_eps = P * N if (cfg.slack_per_node or not cfg.shared_duals) else P
         LAM = ca.SX.sym("lam", 4, n_dual)
-        EPS = ca.SX.sym("eps", n_dual)
+        EPS = ca.SX.sym("eps", n_eps)
         x0 = ca.SX.sym("x0", 6)
         goal = ca.SX.sym("goal", 3)
         OB = ca.SX.sym("ob", 2 * K, P)  # column j: slot j's vertices (x1, y1, x2, y2, ...)
@@ -224,9 +233,10 @@ class DecentralizedPlanner:
             for j in range(P):
                 V = ca.reshape(OB[:, j], 2, K).T  # (K, 2)
                 col = j if cfg.shared_duals else (k - 1) * P + j
+                ecol = (k - 1) * P + j if n_eps > P else col
                 d = (cfg.safety_distance if j < cfg.n_obstacles
                      else cfg.load_distance if j == cfg.n_obstacles else cfg.robot_distance)
-                rows = separation_vertices(V, A, b, LAM[:, col], EPS[col], d)
+                rows = separation_vertices(V, A, b, LAM[:, col], EPS[ecol], d)
                 if cfg.shared_duals and k > 1:
                     # ||A(phi)^T lam|| does not depend on phi (A's rows are a rotated orthonormal
                     # frame), so the norm row is the same at every node: keep the margins only
@@ -375,12 +385,15 @@ class DecentralizedPlanner:
         return self._x[:6 * (self.N + 1)].reshape(self.N + 1, 6).copy()
 
 
-def benchmark(steps: int = 200, seed: int = 0) -> dict[str, float]:
-    """Closed-loop timing (3-robot team slots): a robot (kinematic tracker) follows a line past boxes, the load, a robot."""
+def benchmark(steps: int = 200, seed: int = 0, overrides: Mapping[str, Any] | None = None) -> dict[str, float]:
+    """Closed-loop timing (3-robot team slots): a robot (kinematic tracker) follows a line past boxes, the load, a robot.
+
+    ``overrides``: :class:`DecentralizedConfig` fields to change (``n_robots`` is 2, as in a 3-robot team).
+    """
     from cabletow_env.params import PhysicalParams
 
     params = PhysicalParams()
-    planner = DecentralizedPlanner(params, DecentralizedConfig(n_robots=2))  # as in a 3-robot team
+    planner = DecentralizedPlanner(params, DecentralizedConfig.from_dict({"n_robots": 2, **dict(overrides or {})}))
     rng = np.random.default_rng(seed)
     state = np.zeros(6)
     obstacles = [_dummy_box(np.array([2.0, 0.35]), 0.6), _dummy_box(np.array([4.0, -0.4]), 0.6),
@@ -405,8 +418,37 @@ def benchmark(steps: int = 200, seed: int = 0) -> dict[str, float]:
             "final_x": float(state[0])}
 
 
+def _main(argv: list[str] | None = None) -> None:  # pragma: no cover - CLI entry point
+    """``python -m baselines.decentralized [--set KEY=VALUE ...] [--rounds R]``: per-solve time; with ``--set``, the
+    default and the changed config alternate in the same run, and the ratio of their medians is printed."""
+    import argparse
+
+    from baselines.bench_planner import _parse_overrides
+
+    ap = argparse.ArgumentParser(description=_main.__doc__)
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="DecentralizedConfig override (repeatable), e.g. --set slack_per_node=true")
+    ap.add_argument("--rounds", type=int, default=3, help="benchmark runs per config (alternating)")
+    ap.add_argument("--steps", type=int, default=200)
+    args = ap.parse_args(argv)
+    variants = {"default": {}}
+    if args.overrides:
+        variants[" ".join(args.overrides)] = _parse_overrides(args.overrides)
+    medians: dict[str, list[float]] = {k: [] for k in variants}
+    for _ in range(args.rounds):
+        for name, ov in variants.items():
+            r = benchmark(steps=args.steps, overrides=ov)
+            medians[name].append(r["median_ms"])
+            print(f"{name}: {r['solves']} solves, wall median {r['median_ms']:.2f} ms, "
+                  f"p90 {r['p90_ms']:.2f} ms, max {r['max_ms']:.2f} ms; CPU median {r['cpu_median_ms']:.2f} ms, "
+                  f"max {r['cpu_max_ms']:.2f} ms; failures {r['failures']}, final x {r['final_x']:.2f} m", flush=True)
+    mid = {k: float(np.median(v)) for k, v in medians.items()}
+    for name, m in mid.items():
+        line = f"median of {args.rounds} run medians, {name}: {m:.2f} ms"
+        if name != "default":
+            line += f" ({m / mid['default']:.2f}x the default)"
+        print(line)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    r = benchmark()
-    print(f"decentralized planner: {r['solves']} solves, wall median {r['median_ms']:.2f} ms, "
-          f"p90 {r['p90_ms']:.2f} ms, max {r['max_ms']:.2f} ms; CPU median {r['cpu_median_ms']:.2f} ms, "
-          f"max {r['cpu_max_ms']:.2f} ms; failures {r['failures']}, final x {r['final_x']:.2f} m")
+    _main()

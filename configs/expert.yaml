@@ -8,7 +8,7 @@ goal_stop_fraction: 0.5      # stop commanding once the load is within this frac
 stall_planned: 0.1           # m: a replan period in which the last plan moved the load at least this far (0 = off) ...
 stall_ratio: 0.3             # ... and the load moved less than this fraction of it is a stall (see ExpertPolicy._stalled)
 escape_modes: true           # after a stall, do not solve the stalled modes again while the stall lasts (counted as escapes)
-escape_exact_replans: 0      # after a stall, plan this many replans with the exact stick/slip model (friction: coulomb); 0 = off (see configs/expert_exact_escape.yaml)
+escape_exact_replans: 5      # after a stall, plan this many replans with the exact stick/slip model (friction: coulomb); 0 = off (configs/expert_no_exact_escape.yaml)
 escape_exact_when: creep     # creep: only a stall whose plan's own cable pull stayed below friction; stall: every stall
 obstacle_radius: 6.0         # m: obstacles farther than this from the load are not passed to the centralized planner
 heading_speed_min: 0.1       # m/s: below this planned speed a robot keeps its heading; above it, it faces along its motion, forwards or backwards

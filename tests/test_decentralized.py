@@ -104,3 +104,27 @@ def test_swept_box_hand_numbers():
     np.testing.assert_allclose(box.max(axis=0), [1.15, 2.55], atol=1e-12)
     x, y = box[:, 0], box[:, 1]
     assert 0.5 * (np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) > 0  # anticlockwise
+
+
+@pytest.mark.parametrize("per_node", [True, False])
+def test_slack_per_node_restores_the_robot_distance(per_node):
+    """A teammate's box 0.02 m beside the robot, inside the 0.1 m robot distance; the goal is where the robot stands.
+
+    Node 1 cannot be moved out (from rest, at most dt^2/2 * 2 m/s^2 = 0.01 m), so its margin needs slack.
+    With one slack per node the later nodes must still keep 0.1 m: the plan ends >= 0.1 m away
+    (0.08 m sideways costs 20 x 0.08^2 = 0.13 of goal cost against 1e4 x 0.08^2 = 64 of slack).
+    With one slack shared by every node, node 1's slack (0.07 m) covers the whole horizon: the plan ends inside 0.1 m.
+    """
+    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(n_robots=1, slack_per_node=per_node))
+    other = box_polygon(0.0, -0.32, 0.0, 0.5, 0.3)  # its top edge at y = -0.17; the robot's bottom edge at -0.15
+    state = np.zeros(6)
+    assert polygon_distance(box_polygon(0.0, 0.0, 0.0, 0.5, 0.3), other) == pytest.approx(0.02)
+    res = p.solve(state, np.zeros(3), [], None, [other])
+    assert res.success
+    end = res.positions[-1]
+    d_end = polygon_distance(box_polygon(end[0], end[1], 0.0, 0.5, 0.3), other)
+    if per_node:
+        assert d_end >= 0.1, f"plan ends {d_end:.3f} m from the teammate"
+        assert res.command[1] > 0.0  # moving away (+y, the robot's left)
+    else:
+        assert d_end < 0.1
