@@ -120,6 +120,9 @@ BUGS = {
         "pull[:, 0] += tension[:, i]"),
     "exact planner built with the smooth model": (
         "baselines/expert.py", '**({"friction": "coulomb"} if exact else {})', "**{}"),
+    # the decentralized planner's soft margins (tests/test_decentralized.py)
+    "one slack per obstacle shared by every node": (
+        "baselines/decentralized.py", "ecol = (k - 1) * P + j if n_eps > P else col", "ecol = col"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -127,6 +130,7 @@ FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched
                    for m in ("batched_training", "vec_env")})
 FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py"]
 FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]
+FILE_TESTS["baselines/decentralized.py"] = ["tests/test_decentralized.py"]
 
 
 def run(name: str) -> tuple[bool, list[str]]:
