@@ -106,6 +106,9 @@ def load_expert_config(config: str | Path | Mapping[str, Any] | None = None, **o
     if not base["stall_planned"] >= 0 or not 0 <= base["stall_ratio"] <= 1:
         raise ValueError(f"expert config: stall_planned must be >= 0 m and stall_ratio in [0, 1], got "
                          f"{base['stall_planned']!r} and {base['stall_ratio']!r}")
+    w = base["stall_standstill_s"]
+    if isinstance(w, bool) or not isinstance(w, (int, float)) or not w >= 0:
+        raise ValueError(f"expert config.stall_standstill_s: must be a number of seconds >= 0 (0 = off), got {w!r}")
     DecentralizedConfig.from_dict(base["decentralized"])  # validate early
     return base
 
@@ -152,11 +155,13 @@ class ExpertPolicy(Policy):
             "replan_time_s": [], "mode_switches": 0, "solver_failures": 0, "centralized_mode_failures": 0,
             "fallbacks": 0, "stop_commands": 0, "global_failures": 0, "global_replans": 0,
             "decentralized_time_s": [], "decentralized_failures": 0, "decentralized_failure_status": {},
-            "modes": [], "min_clearance_replans": 0, "stalls": 0, "escapes": 0, "exact_replans": 0,
+            "modes": [], "min_clearance_replans": 0, "stalls": 0, "standstills": 0, "escapes": 0, "exact_replans": 0,
             "failed_run": 0, "max_failed_run": 0, "global_failed_last": False,
         }
         self._banned: set[tuple[int, ...]] = set()  # modes the load did not follow in the current stall
         self._plan_load: np.ndarray | None = None  # the load's position when self.plan was made
+        self._load_history: list[tuple[float, np.ndarray]] = []  # (time, load position) at the replans (standstill)
+        self._standstill = False  # the last stall was a standstill
         self._exact_left = 0  # replans still to plan with the exact stick/slip model (escape_exact_replans)
         #: one record per replan (``python -m baselines.expert --trace`` prints them): what the team did and chose
         self.replan_log: list[dict[str, Any]] = []
@@ -332,11 +337,28 @@ class ExpertPolicy(Policy):
         the obstacles; when the stalled plan's own pull stayed below friction (``_planned_pull_below_friction``),
         the next ``escape_exact_replans`` plan with the exact stick/slip model (baselines.central_nlp,
         "Friction"), in which such a pull moves nothing; and (``escape_modes``) they do not solve the modes the
-        load did not follow while the stall lasts."""
-        if self.plan is None or self._plan_load is None or not self.cfg["stall_planned"] > 0:
+        load did not follow while the stall lasts.
+
+        A **standstill** is a stall too: the load moved less than ``stall_planned`` over the last
+        ``stall_standstill_s`` seconds of replans, whatever the plans predicted.  The comparison with the plan
+        cannot see a team whose every plan predicts (almost) no motion far from the goal: in the random world of
+        seed 18 the load stood still from t = 19 s to the time limit while each plan moved it 0.01-0.03 m, so
+        nothing changed."""
+        self._standstill = False
+        if not self.cfg["stall_planned"] > 0 or not self._acting:  # off, or a labeller (set_acting)
             return False
-        if not self._acting:  # a labeller: the load follows another policy (set_acting)
+        window = float(self.cfg["stall_standstill_s"])
+        hist = self._load_history
+        hist.append((float(snap.time), np.asarray(snap.load.position, float).copy()))
+        if self.plan is None or self._plan_load is None:
             return False
+        if window > 0:
+            old = [k for k, (t, _) in enumerate(hist) if t <= snap.time - window + 1e-9]
+            if old:
+                del hist[:old[-1]]  # hist[0] is now the latest replan at least `window` s ago
+                if float(np.hypot(*(hist[-1][1] - hist[0][1]))) < self.cfg["stall_planned"]:
+                    self._standstill = True
+                    return True
         tau = snap.time - self.plan.start_time
         planned = float(np.hypot(*(self.plan.sample(tau, self.plan.load)[:2] - self.plan.load[0, :2])))
         moved = float(np.hypot(*(snap.load.position - self._plan_load)))
@@ -375,6 +397,7 @@ class ExpertPolicy(Policy):
         stalled = self._stalled(snap)
         if stalled:
             self.m["stalls"] += 1
+            self.m["standstills"] += int(self._standstill)
             for planner in (self.centralized, self.exact):
                 if hasattr(planner, "hold_min_clearance"):
                     planner.hold_min_clearance()
@@ -427,6 +450,7 @@ class ExpertPolicy(Policy):
             "load": [round(float(v), 3) for v in (load.x, load.y, load.theta)],
             "load_speed": round(float(math.hypot(load.vx, load.vy)), 3),
             "stalled": bool(stalled),
+            "standstill": bool(stalled and self._standstill),  # the stall was a standstill (see _stalled)
             "creep": bool(creep),  # the stalled plan's pull stayed below friction
             "friction": str(getattr(getattr(planner, "cfg", None), "friction", "?")),
             "success": bool(plan.success),
@@ -455,7 +479,9 @@ class ExpertPolicy(Policy):
                        f"consecutive replans ({m['solver_failures']} failed replans in all)")
         if m["stalls"]:
             out.append(f"stalled {m['stalls']} times: the load moved less than {self.cfg['stall_ratio']:g} of "
-                       "the distance its plan predicted")
+                       "the distance its plan predicted"
+                       + (f" ({m['standstills']} standstills: less than {self.cfg['stall_planned']:g} m in "
+                          f"{self.cfg['stall_standstill_s']:g} s)" if m["standstills"] else ""))
         return out
 
     def metrics(self) -> dict[str, Any]:
@@ -475,6 +501,7 @@ class ExpertPolicy(Policy):
             "fallbacks": int(m["fallbacks"]),
             "min_clearance_replans": int(m["min_clearance_replans"]),
             "stalls": int(m["stalls"]),
+            "standstills": int(m["standstills"]),
             "escapes": int(m["escapes"]),
             "exact_replans": int(m["exact_replans"]),
             "stop_commands": int(m["stop_commands"]),

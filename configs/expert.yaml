@@ -7,6 +7,7 @@ extend_goal: true            # near the end the local goal stays local_goal_dist
 goal_stop_fraction: 0.5      # stop commanding once the load is within this fraction of the goal tolerance
 stall_planned: 0.1           # m: a replan period in which the last plan moved the load at least this far (0 = off) ...
 stall_ratio: 0.3             # ... and the load moved less than this fraction of it is a stall (see ExpertPolicy._stalled)
+stall_standstill_s: 5.0      # s: the load moving less than stall_planned over this long is a stall too, whatever the plans said (0 = off)
 escape_modes: true           # after a stall, do not solve the stalled modes again while the stall lasts (counted as escapes)
 escape_exact_replans: 5      # after a stall, plan this many replans with the exact stick/slip model (friction: coulomb); 0 = off (configs/expert_no_exact_escape.yaml)
 escape_exact_when: creep     # creep: only a stall whose plan's own cable pull stayed below friction; stall: every stall

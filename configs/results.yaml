@@ -76,33 +76,15 @@ jobs:
   expert_narrow: >-
     eval --policy expert --scenario narrow_gap --n-robots 3 --episodes 20 --seed 0 --backend ray --task-cpus expert=1
     --json docs/results/expert_narrow.json
-  expert_exact_narrow: >-
-    eval --policy expert:configs/expert_exact_escape.yaml --scenario narrow_gap --n-robots 3 --episodes 20 --seed 0
-    --backend ray --task-cpus expert=1 --json docs/results/expert_exact_narrow.json
-  expert_exact_random: >-
-    eval --policy expert:configs/expert_exact_escape.yaml --scenario random --n-robots 3 --episodes 20 --seed 0
-    --backend ray --task-cpus expert=1 --json docs/results/expert_exact_random.json
-  expert_exact: >-
-    eval --policy expert:configs/expert_exact_escape.yaml --scenario open_field cluttered diagonal_gap narrow_gap random
-    --n-robots 3 --episodes 3 --seed 0 --backend ray --task-cpus expert=1 --json docs/results/expert_exact.json
   expert_random: >-
     eval --policy expert --scenario random --n-robots 3 --episodes 20 --seed 0 --backend ray --task-cpus expert=1
     --json docs/results/expert_random.json
-  expert_load_distance: >-
-    eval --policy expert:configs/expert_load_distance.yaml --scenario open_field cluttered diagonal_gap narrow_gap random
-    --n-robots 3 --episodes 3 --seed 0 --backend ray --task-cpus expert=1 --json docs/results/expert_load_distance.json
-  expert_load_distance_narrow: >-
-    eval --policy expert:configs/expert_load_distance.yaml --scenario narrow_gap --n-robots 3 --episodes 20 --seed 0
-    --backend ray --task-cpus expert=1 --json docs/results/expert_load_distance_narrow.json
-  expert_load_distance_scaling: >-
-    eval --policy expert:configs/expert_load_distance.yaml --scenario scaling_gap --n-robots 7 8 9 10 11 12
-    --episodes 3 --seed 0 --backend ray --task-cpus expert=1 --json docs/results/expert_load_distance_scaling.json
   expert_scaling: >-
     eval --policy expert --scenario scaling_gap --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 3 --seed 0
     --backend ray --task-cpus expert=1 --json docs/results/expert_scaling.json
-  expert_safe_scaling: >-
-    eval --policy safe:expert --scenario scaling_gap --n-robots 7 8 9 10 11 12 --episodes 3 --seed 0
-    --backend ray --task-cpus safe=1 --json docs/results/expert_safe_scaling.json
+  expert_shared_slack_scaling: >-
+    eval --policy expert:configs/expert_shared_slack.yaml --scenario scaling_gap --n-robots 7 8 9 10 11 12
+    --episodes 3 --seed 0 --backend ray --task-cpus expert=1 --json docs/results/expert_shared_slack_scaling.json
   baselines: >-
     eval --policy random scripted --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
     --episodes 20 --seed 0 --json docs/results/baselines.json

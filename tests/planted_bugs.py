@@ -120,6 +120,9 @@ BUGS = {
         "pull[:, 0] += tension[:, i]"),
     "exact planner built with the smooth model": (
         "baselines/expert.py", '**({"friction": "coulomb"} if exact else {})', "**{}"),
+    "standstill measured from the last replan instead of the window's start": (
+        "baselines/expert.py", "if float(np.hypot(*(hist[-1][1] - hist[0][1]))) < self.cfg[\"stall_planned\"]:",
+        "if float(np.hypot(*(hist[-1][1] - hist[-2][1]))) < self.cfg[\"stall_planned\"]:"),
     # the decentralized planner's soft margins (tests/test_decentralized.py)
     "one slack per obstacle shared by every node": (
         "baselines/decentralized.py", "ecol = (k - 1) * P + j if n_eps > P else col", "ecol = col"),

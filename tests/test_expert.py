@@ -285,6 +285,45 @@ def test_escape_from_a_constructed_stall():
     env.close()
 
 
+def test_a_standstill_is_a_stall_whatever_the_plans_predict():
+    """Every plan predicts no motion (speed 0), so the comparison with the plan never fires.  Replans every 1 s:
+    the load moving 0.09 m in the 5 s from t = 0 (< stall_planned 0.1 m) is a standstill at t = 5 s, not before;
+    it excludes the mode, as any stall does.  Moving 0.021 m/s (0.105 m in 5 s) is none, and no motion is none with
+    ``stall_standstill_s: 0``; with 2 s, no motion is a standstill at t = 2, 3 and 4 s."""
+    import dataclasses
+
+    from cabletow_env.snapshot import BodyState
+
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3)
+    env.reset(seed=0)
+    snap = env.unwrapped.snapshot()
+    x0, y0 = snap.load.position
+
+    def at(t, dx):
+        return dataclasses.replace(snap, time=snap.time + t, load=BodyState(x0 + dx, y0, 0.0, 0.0, 0.0, 0.0))
+
+    pol = _StubExpert(_RecordingPlanner(speed=0.0))
+    pol.reset(env, seed=0)
+    for t in range(5):
+        pol._replan(at(float(t), 0.018 * t))
+    assert pol.metrics()["stalls"] == 0
+    pol._replan(at(5.0, 0.09))
+    m = pol.metrics()
+    assert m["stalls"] == 1 and m["standstills"] == 1 and pol.centralized.excluded[-1] == [(1, 1, 1)]
+    assert pol.replan_log[-1]["standstill"] and pol.replan_log[-1]["stalled"]
+    assert "1 standstills: less than 0.1 m in 5 s" in " ".join(pol.failure_reasons())
+
+    for cfg, step, expected in (({}, 0.021, 0), ({"stall_standstill_s": 0}, 0.0, 0), ({"stall_standstill_s": 2.0}, 0.0, 3)):
+        pol = _StubExpert(_RecordingPlanner(speed=0.0), **cfg)
+        pol.reset(env, seed=0)
+        for t in range(7 if step else 5):
+            pol._replan(at(float(t), step * t))
+        assert pol.metrics()["standstills"] == expected, (cfg, step)
+    for bad in (-1.0, "5", True):
+        with pytest.raises(ValueError, match="stall_standstill_s: (must be|expected)"):
+            load_expert_config(stall_standstill_s=bad)
+
+
 class _FrictionPlanner(_RecordingPlanner):
     """The stand-in with a friction model in its config, as the real planner has (``cfg.friction``), and
     ``tension`` N in every cable of its plans."""
