@@ -25,7 +25,7 @@ Formulation (``N`` intervals of ``dt``; node 0 is the current state)
   ``(A(phi) o_j - b(phi, p))^T lam >= d - eps`` for every obstacle vertex ``o_j``,
   ``||A^T lam|| <= 1``, ``lam, eps >= 0`` (so a polygon is padded to a fixed
   vertex count by repeating a vertex, which changes nothing).  With
-  ``shared_duals`` (default) one ``(lam, eps)`` per obstacle serves every node:
+  ``shared_duals`` (default) one ``lam`` per obstacle serves every node:
   the separating direction ``A(phi_k)^T lam`` still turns with the robot, and a
   feasible point certifies the clearance at every node (a sufficient
   condition, slightly conservative over the 0.6 s horizon), with a quarter of
@@ -83,7 +83,7 @@ class DecentralizedConfig:
     n_obstacles: int = 3  # environment obstacle slots (nearest)
     n_robots: int = 4  # other-robot slots (nearest; the expert uses min(this, n - 1))
     max_vertices: int = 8  # vertex slots per obstacle; larger polygons use their bounding box
-    shared_duals: bool = True  # one (lam, eps) per obstacle for the whole horizon (see module docs)
+    shared_duals: bool = True  # one lam per obstacle for the whole horizon (see module docs)
     slack_per_node: bool = True  # with shared_duals: one eps per obstacle and node (see module docs)
     obstacle_radius: float = 3.0  # m: obstacles farther than this from the robot are left out
     fallback_decay: float = 0.5

@@ -20,6 +20,12 @@ Cascade (paper Fig. 2 and Algorithm 1):
    its nearest teammates sweep over the planning horizon at their current
    velocities; it faces along its planned motion, forwards or backwards.
 
+Stalls: a replan at which the load did not follow the last plan, or stood
+still for ``stall_standstill_s`` whatever the plans said, is a stall
+(:meth:`ExpertPolicy._stalled`); the next replans exclude the stalled modes,
+use the minimum team clearance and, after a pull below friction, plan with
+the exact stick/slip model (``escape_exact_replans``).
+
 Robustness: a failed centralized solve keeps the previous plan (which is
 indexed by time, i.e. shifted), and with no previous plan the team is
 commanded to stop; a failed decentralized solve returns that robot's
