@@ -113,7 +113,7 @@ def load_expert_config(config: str | Path | Mapping[str, Any] | None = None, **o
         raise ValueError(f"expert config: stall_planned must be >= 0 m and stall_ratio in [0, 1], got "
                          f"{base['stall_planned']!r} and {base['stall_ratio']!r}")
     w = base["stall_standstill_s"]
-    if isinstance(w, bool) or not isinstance(w, (int, float)) or not w >= 0:
+    if not w >= 0:  # merge_checked has checked that it is a number (not a bool)
         raise ValueError(f"expert config.stall_standstill_s: must be a number of seconds >= 0 (0 = off), got {w!r}")
     DecentralizedConfig.from_dict(base["decentralized"])  # validate early
     return base
@@ -167,7 +167,6 @@ class ExpertPolicy(Policy):
         self._banned: set[tuple[int, ...]] = set()  # modes the load did not follow in the current stall
         self._plan_load: np.ndarray | None = None  # the load's position when self.plan was made
         self._load_history: list[tuple[float, np.ndarray]] = []  # (time, load position) at the replans (standstill)
-        self._standstill = False  # the last stall was a standstill
         self._exact_left = 0  # replans still to plan with the exact stick/slip model (escape_exact_replans)
         #: one record per replan (``python -m baselines.expert --trace`` prints them): what the team did and chose
         self.replan_log: list[dict[str, Any]] = []
@@ -334,8 +333,8 @@ class ExpertPolicy(Policy):
         xy = np.clip(pos + D * to_final / dist, [xmin + mg, ymin + mg], [xmax - mg, ymax - mg])
         return np.array([xy[0], xy[1], goal[2]])
 
-    def _stalled(self, snap: Snapshot) -> bool:
-        """The last plan had the load move at least ``stall_planned`` m by now, and it moved less than
+    def _stalled(self, snap: Snapshot) -> str | None:
+        """The kind of stall at this replan (``"plan"``, ``"standstill"``), or None.  The last plan had the load move at least ``stall_planned`` m by now, and it moved less than
         ``stall_ratio`` of that: the real load did not follow the plan.  Either the team did not execute the
         plan (robots lagging, a cable not yet taut, the load against an obstacle), or, with the default smooth
         friction, the plan leaned on the creep that model lets a pull below friction make.  The escape
@@ -350,25 +349,22 @@ class ExpertPolicy(Policy):
         cannot see a team whose every plan predicts (almost) no motion far from the goal: in the random world of
         seed 18 the load stood still from t = 19 s to the time limit while each plan moved it 0.01-0.03 m, so
         nothing changed."""
-        self._standstill = False
         if not self.cfg["stall_planned"] > 0 or not self._acting:  # off, or a labeller (set_acting)
-            return False
+            return None
         window = float(self.cfg["stall_standstill_s"])
         hist = self._load_history
         hist.append((float(snap.time), np.asarray(snap.load.position, float).copy()))
+        while len(hist) > 1 and hist[1][0] <= snap.time - window + 1e-9:
+            del hist[0]  # hist[0]: the latest replan at least `window` s ago (or the oldest kept)
         if self.plan is None or self._plan_load is None:
-            return False
-        if window > 0:
-            old = [k for k, (t, _) in enumerate(hist) if t <= snap.time - window + 1e-9]
-            if old:
-                del hist[:old[-1]]  # hist[0] is now the latest replan at least `window` s ago
-                if float(np.hypot(*(hist[-1][1] - hist[0][1]))) < self.cfg["stall_planned"]:
-                    self._standstill = True
-                    return True
+            return None
+        if window > 0 and hist[0][0] <= snap.time - window + 1e-9:
+            if float(np.hypot(*(hist[-1][1] - hist[0][1]))) < self.cfg["stall_planned"]:
+                return "standstill"
         tau = snap.time - self.plan.start_time
         planned = float(np.hypot(*(self.plan.sample(tau, self.plan.load)[:2] - self.plan.load[0, :2])))
         moved = float(np.hypot(*(snap.load.position - self._plan_load)))
-        return planned >= self.cfg["stall_planned"] and moved < self.cfg["stall_ratio"] * planned
+        return "plan" if planned >= self.cfg["stall_planned"] and moved < self.cfg["stall_ratio"] * planned else None
 
     def _planned_pull_below_friction(self, snap: Snapshot) -> bool:
         """Whether the last plan's own net cable pull on the load, ``|sum_i T_i e_i|`` at each knot executed
@@ -400,10 +396,10 @@ class ExpertPolicy(Policy):
         obstacles = [o for o in snap.obstacles if polygon_distance(lp[None, :], np.asarray(o, float)) <= radius]
         kw: dict[str, Any] = {}
         creep = False
-        stalled = self._stalled(snap)
-        if stalled:
+        stall = self._stalled(snap)
+        if stall is not None:
             self.m["stalls"] += 1
-            self.m["standstills"] += int(self._standstill)
+            self.m["standstills"] += int(stall == "standstill")
             for planner in (self.centralized, self.exact):
                 if hasattr(planner, "hold_min_clearance"):
                     planner.hold_min_clearance()
@@ -425,7 +421,7 @@ class ExpertPolicy(Policy):
         t0 = time.perf_counter()
         plan = planner.plan(snap, local_goal=goal, obstacles=obstacles, prev=self.plan, **kw)
         self.m["replan_time_s"].append(time.perf_counter() - t0)
-        self._log_replan(snap, stalled, creep, planner, plan, kw.get("exclude", []))
+        self._log_replan(snap, stall, creep, planner, plan, kw.get("exclude", []))
         self.m["centralized_mode_failures"] += int(getattr(plan, "n_failed", 0))
         d_pref = getattr(getattr(planner, "cfg", None), "d_team", math.nan)
         if plan.success and getattr(plan, "d_team", math.nan) < d_pref:
@@ -448,15 +444,16 @@ class ExpertPolicy(Policy):
             # keep the previous plan (it is indexed by time, i.e. shifted), or with none act() commands stop
             self.m["fallbacks"] += 1
 
-    def _log_replan(self, snap: Snapshot, stalled: bool, creep: bool, planner: Any, plan: Any, excluded: list) -> None:
+    def _log_replan(self, snap: Snapshot, stall: str | None, creep: bool, planner: Any, plan: Any,
+                    excluded: list) -> None:
         load = snap.load
         end = np.asarray(plan.load)[-1] if plan.success and getattr(plan, "load", None) is not None else None
         self.replan_log.append({
             "t": round(float(snap.time), 3),
             "load": [round(float(v), 3) for v in (load.x, load.y, load.theta)],
             "load_speed": round(float(math.hypot(load.vx, load.vy)), 3),
-            "stalled": bool(stalled),
-            "standstill": bool(stalled and self._standstill),  # the stall was a standstill (see _stalled)
+            "stalled": stall is not None,
+            "standstill": stall == "standstill",  # the stall was a standstill (see _stalled)
             "creep": bool(creep),  # the stalled plan's pull stayed below friction
             "friction": str(getattr(getattr(planner, "cfg", None), "friction", "?")),
             "success": bool(plan.success),
