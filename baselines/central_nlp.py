@@ -541,7 +541,7 @@ class CentralNLP:
 
         nlp = {"x": w, "p": p, "f": J, "g": G}
         base = {
-            "print_level": 0, "sb": "yes", "max_iter": int(cfg.max_iter), "max_cpu_time": float(cfg.max_cpu_time),
+            "print_level": 0, "sb": "yes", "max_iter": cfg.iteration_cap(n), "max_cpu_time": float(cfg.max_cpu_time),
             "tol": float(cfg.tol), "acceptable_tol": float(cfg.acceptable_tol), "acceptable_iter": int(cfg.acceptable_iter),
             # an "acceptable" stop must still be feasible enough for the independent check
             "acceptable_constr_viol_tol": 0.5 * float(cfg.feasibility_tol),
@@ -559,6 +559,9 @@ class CentralNLP:
         ipopt = dict(base, warm_start_init_point="yes", warm_start_bound_push=push, warm_start_slack_bound_push=push,
                      warm_start_mult_bound_push=push, mu_init=float(cfg.mu_init))
         ipopt.update(cfg.ipopt)
+        #: The IPOPT options every solve of this NLP uses (``max_iter`` is the limit that binds; see
+        #: :class:`baselines.central_config.CentralizedConfig`'s ``max_cpu_time``).
+        self.ipopt_options = dict(ipopt)
         opts = {"print_time": False, "error_on_fail": False}
         self.solver = ca.nlpsol("central", "ipopt", nlp, dict(opts, ipopt=ipopt))
         if self.coulomb:  # cold starts from the towing guess, then from rest (see "Friction")

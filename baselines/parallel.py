@@ -8,7 +8,7 @@ Workers are stopped by :meth:`SolverPool.close`, and the pool is rebuilt when a
 worker dies or a task times out (the affected solves are reported as failed).
 
 Faults: each task has its own deadline, ``task_timeout`` (default: 3 x IPOPT's
-``max_cpu_time`` + 5 s, i.e. 11 s for the default 2 s; IPOPT counts CPU time,
+``max_cpu_time`` + 5 s, i.e. 95 s for the default 30 s; IPOPT counts CPU time,
 and wall time on a loaded 2-core machine runs up to about 3x it) times its
 place in the queue (task i of a batch waits for ``i // workers`` rounds).  A
 task past its deadline (a stopped, SIGSTOP, or stuck worker) is a failed mode

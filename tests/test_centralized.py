@@ -248,6 +248,33 @@ def test_failing_solve_reports_instead_of_raising():
         assert plan.robots.shape == (8, 2, 2)  # a record is still returned
 
 
+def test_solves_stop_at_an_iteration_count_not_at_a_cpu_time():
+    """A replan depends on its inputs alone.  IPOPT's CPU-time cap counts the process's CPU time, which grows
+    with what else runs on the machine, so solves stop at min(max_iter, iteration_budget / n^1.5) iterations and
+    max_cpu_time is only a safety net.  By hand: 4160 / 9^1.5 = 4160 / 27 = 154 -> max_iter 150;
+    4160 / 10^1.5 = 131.5 -> 131; 4160 / 12^1.5 = 4160 / 41.57 = 100.07 -> 100."""
+    cfg = CentralizedConfig()
+    assert [cfg.iteration_cap(n) for n in (1, 3, 9, 10, 12)] == [150, 150, 150, 131, 100]
+    assert cfg.max_cpu_time >= 30.0
+    # a budget of 8.5 iterations x n^1.5 stops a 2-robot solve at 8.5 / 2^1.5 = 3.005 -> 3 iterations
+    small = CentralizedConfig(parallel=False, horizon=8, iteration_budget=8.5)
+    plans = []
+    for _ in range(2):
+        with CentralizedPlanner(PhysicalParams(n_robots=2), small) as pl:
+            assert pl.nlp.ipopt_options["max_iter"] == 3
+            assert pl.nlp.ipopt_options["max_cpu_time"] == small.max_cpu_time
+            plans.append(pl.plan(make_snap(2), np.array([3.0, 0.0, 0.0]), []))
+    assert all(r["iters"] <= 3 for r in plans[0].per_mode)
+    assert any(r["status"] == "Maximum_Iterations_Exceeded" for r in plans[0].per_mode)
+    # the same inputs give the same plan, number for number
+    np.testing.assert_array_equal(plans[0].robots, plans[1].robots)
+    assert [r["iters"] for r in plans[0].per_mode] == [r["iters"] for r in plans[1].per_mode]
+    with pytest.raises(ValueError, match="iteration_budget"):
+        CentralizedConfig(iteration_budget=0.5)
+    with pytest.raises(ValueError, match="n_robots"):
+        cfg.iteration_cap(0)
+
+
 def test_bad_inputs_raise_clear_errors(planner3):
     with pytest.raises(ValueError, match="n_robots=3"):
         planner3.plan(make_snap(2), np.array([1.0, 0.0]), [])
