@@ -8,7 +8,9 @@ carries at the end of an episode) a flat dict:
 ``time_to_goal_s``        simulated time at success (None otherwise)
 ``steps``                 policy steps taken
 ``end_reason``            ``success``, ``max_cycles``, ``collision``, ``blowup: ...`` or ``running``
-``collisions``            number of contact events (a contact beginning), all kinds
+``collisions``            number of contact events (a contact beginning), all kinds; a
+                          contact counts once for each robot it involves (a robot-robot
+                          contact is two events) and once for the load on an obstacle
 ``collisions_by_kind``    ``robot_obstacle``, ``load_obstacle``, ``robot_load``, ``robot_robot``
 ``cable_crossings``       times a cable's straight segment started crossing an obstacle
 ``min_clearance_m``       smallest distance between the team (load and robot boxes) and

@@ -74,6 +74,8 @@ def test_robot_robot_collision():
         flags |= [info["robot_0"]["collision"], info["robot_1"]["collision"]]
     _only(_kinds(env), "robot_robot")
     assert flags.all()  # both robots are flagged
+    # one contact begins (robot 0 steps into robot 1 and stays against it): one event per robot it involves
+    assert env.episode_metrics()["collisions"] == 2
 
 
 def test_no_collision_when_nothing_touches():
