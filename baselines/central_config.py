@@ -58,17 +58,14 @@ class CentralizedConfig:
     traction_envelope: bound |u_i| by the force-speed envelope (else by f_stall).  u_extra_accel: m/s^2 added to the bound (times m_r).
     tension_max_factor: T_i <= factor * f_stall.  omega_max: bound on the load's yaw rate (rad/s).
     bounds_margin: m kept from the world bounds by the robots (the load centre keeps at least its half-diagonal + 5 cm).
-    max_iter, iteration_budget, max_cpu_time: IPOPT limits per solve.  A solve stops after
-        min(max_iter, iteration_budget / n^1.5) iterations (:meth:`iteration_cap`): with the defaults 150 up to
-        9 robots and 131 / 114 / 100 with 10 / 11 / 12, about 2 s of CPU per solve on the 2-core development
-        machine (median CPU per iteration 12-13 ms with 9 robots and 20 ms with 12, growing about as n^1.5).  The
-        limit is a count so that a replan depends on its inputs alone.  max_cpu_time is only a safety net far
-        above that work (the longest solve measured, 9 robots on scaling_gap, took 13 s of CPU): IPOPT counts the
-        process's CPU time, which grows with what else runs on the machine, and a cap that binds makes an
-        episode depend on it.  With a 2 s cap, 9 robots on scaling_gap seed 1 (``python -m baselines.expert
-        --scenario scaling_gap --n-robots 9 --seed 1``) reached the goal in 23.65 s with 20 contacts alone and
-        in 22.55 s with 5 beside a busy process (8 of 100 solves stopped at the cap after 110-147 iterations);
-        with the count alone both runs gave the same episode.
+    max_iter, max_cpu_time: IPOPT limits per solve.  max_iter is the limit that binds, a count, so that a replan
+        depends on its inputs alone; max_cpu_time is only a safety net far above 150 iterations (the longest solve
+        measured, 9 robots on scaling_gap, took 13 s of CPU).  IPOPT counts the process's CPU time, which grows
+        with what else runs on the machine, and a CPU limit that binds makes an episode depend on it: with 2 s,
+        9 robots on scaling_gap seed 1 (``python -m baselines.expert --scenario scaling_gap --n-robots 9 --seed 1``)
+        reached the goal in 23.65 s with 20 contacts alone and in 22.55 s with 5 beside a busy process (8 of 100
+        solves stopped at the limit after 110-147 iterations); with 150 iterations alone, both runs gave the same
+        episode (docs/expert.md, "Solve limits").
         tol, acceptable_tol, acceptable_iter: IPOPT's termination
         (tol 1e-3 / acceptable_iter 2 took 3-13 % fewer iterations than 1e-4 / 5 on replayed replans, n = 3, 6, 12;
         acceptable_tol 1 with acceptable_constr_viol_tol = feasibility_tol / 2 another 13-15 %, n = 3, 6).
@@ -131,7 +128,6 @@ class CentralizedConfig:
     omega_max: float = 2.0
     bounds_margin: float = 0.3
     max_iter: int = 150
-    iteration_budget: float = 4160.0
     max_cpu_time: float = 30.0
     tol: float = 1e-3
     acceptable_tol: float = 1.0
@@ -181,7 +177,6 @@ class CentralizedConfig:
             ("relax_hold", self.relax_hold >= 0, "an integer >= 0"),
             ("taut_from_knot", 0 <= self.taut_from_knot < self.horizon, "an integer in [0, horizon)"),
             ("max_cpu_time", self.max_cpu_time > 0, "> 0"),
-            ("iteration_budget", self.iteration_budget >= 1, ">= 1"),
             ("scholtes", len(self.scholtes) >= 1 and all(s > 0 for s in self.scholtes), "a non-empty list of positive numbers"),
         ]
         for f in dataclasses.fields(self):
@@ -206,12 +201,6 @@ class CentralizedConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
-
-    def iteration_cap(self, n_robots: int) -> int:
-        """IPOPT's ``max_iter`` for a team of ``n_robots``: min(max_iter, iteration_budget / n^1.5), at least 1."""
-        if isinstance(n_robots, bool) or not isinstance(n_robots, int) or n_robots < 1:
-            raise ValueError(f"n_robots must be an integer >= 1, got {n_robots!r}")
-        return max(1, min(self.max_iter, int(self.iteration_budget / n_robots**1.5)))
 
 
 # ----------------------------------------------------------------------------- plan record

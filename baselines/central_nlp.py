@@ -198,6 +198,7 @@ from cabletow_env.params import PhysicalParams
 from .central_config import CentralizedConfig
 from .duality import halfspaces_from_vertices, separation_hform, separation_vertices, signed_area
 from .parallel import CONVERGED
+from .solver_threads import single_threaded_blas
 
 __all__ = ["CentralNLP", "team_shapes", "neighbour_pairs"]
 
@@ -541,7 +542,7 @@ class CentralNLP:
 
         nlp = {"x": w, "p": p, "f": J, "g": G}
         base = {
-            "print_level": 0, "sb": "yes", "max_iter": cfg.iteration_cap(n), "max_cpu_time": float(cfg.max_cpu_time),
+            "print_level": 0, "sb": "yes", "max_iter": int(cfg.max_iter), "max_cpu_time": float(cfg.max_cpu_time),
             "tol": float(cfg.tol), "acceptable_tol": float(cfg.acceptable_tol), "acceptable_iter": int(cfg.acceptable_iter),
             # an "acceptable" stop must still be feasible enough for the independent check
             "acceptable_constr_viol_tol": 0.5 * float(cfg.feasibility_tol),
@@ -563,6 +564,7 @@ class CentralNLP:
         #: :class:`baselines.central_config.CentralizedConfig`'s ``max_cpu_time``).
         self.ipopt_options = dict(ipopt)
         opts = {"print_time": False, "error_on_fail": False}
+        single_threaded_blas()  # an episode must not depend on the BLAS threads (baselines.solver_threads)
         self.solver = ca.nlpsol("central", "ipopt", nlp, dict(opts, ipopt=ipopt))
         if self.coulomb:  # cold starts from the towing guess, then from rest (see "Friction")
             self.solver = _ColdRetrySolver(self, self.solver)

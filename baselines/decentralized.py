@@ -60,6 +60,7 @@ import numpy as np
 
 from baselines.duality import polygon_distance, separation_vertices
 from baselines.perception import bounding_box
+from baselines.solver_threads import single_threaded_blas
 
 __all__ = ["DecentralizedConfig", "DecentralizedPlanner", "DecentralizedResult", "select_obstacles", "swept_box",
            "benchmark"]
@@ -262,6 +263,7 @@ class DecentralizedPlanner:
             "ipopt.warm_start_mult_bound_push": 1e-6,
             "ipopt.mu_init": 1e-2,
         }
+        single_threaded_blas()  # an episode must not depend on the BLAS threads (baselines.solver_threads)
         self.solver = ca.nlpsol("decentralized", "ipopt", nlp, opts)
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
         nx = w.shape[0]

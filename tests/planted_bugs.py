@@ -129,8 +129,12 @@ BUGS = {
     # the centralized solves' limits (tests/test_centralized.py): a count, not the machine's CPU clock
     "solves capped at 2 s of CPU time again": (
         "baselines/central_config.py", "    max_cpu_time: float = 30.0\n", "    max_cpu_time: float = 2.0\n"),
-    "iteration cap without the team size": (
-        "baselines/central_nlp.py", '"max_iter": cfg.iteration_cap(n),', '"max_iter": int(cfg.max_iter),'),
+    "centralized planner's BLAS left on one thread per core": (
+        "baselines/central_nlp.py", "        single_threaded_blas()  # an episode", "        (lambda: None)()  # an episode"),
+    "decentralized planner's BLAS left on one thread per core": (
+        "baselines/decentralized.py", "        single_threaded_blas()  # an episode", "        (lambda: None)()  # an episode"),
+    "IPOPT's max_iter not taken from the config": (
+        "baselines/central_nlp.py", '"max_iter": int(cfg.max_iter),', '"max_iter": 3000,'),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -138,7 +142,7 @@ FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched
                    for m in ("batched_training", "vec_env")})
 FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py"]
 FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]
-FILE_TESTS["baselines/decentralized.py"] = ["tests/test_decentralized.py"]
+FILE_TESTS["baselines/decentralized.py"] = ["tests/test_decentralized.py", "tests/test_centralized.py"]
 FILE_TESTS["baselines/central_config.py"] = TESTS + ["tests/test_centralized.py"]
 FILE_TESTS["baselines/central_nlp.py"] = ["tests/test_centralized.py"]
 

@@ -249,15 +249,11 @@ def test_failing_solve_reports_instead_of_raising():
 
 
 def test_solves_stop_at_an_iteration_count_not_at_a_cpu_time():
-    """A replan depends on its inputs alone.  IPOPT's CPU-time cap counts the process's CPU time, which grows
-    with what else runs on the machine, so solves stop at min(max_iter, iteration_budget / n^1.5) iterations and
-    max_cpu_time is only a safety net.  By hand: 4160 / 9^1.5 = 4160 / 27 = 154 -> max_iter 150;
-    4160 / 10^1.5 = 131.5 -> 131; 4160 / 12^1.5 = 4160 / 41.57 = 100.07 -> 100."""
-    cfg = CentralizedConfig()
-    assert [cfg.iteration_cap(n) for n in (1, 3, 9, 10, 12)] == [150, 150, 150, 131, 100]
-    assert cfg.max_cpu_time >= 30.0
-    # a budget of 8.5 iterations x n^1.5 stops a 2-robot solve at 8.5 / 2^1.5 = 3.005 -> 3 iterations
-    small = CentralizedConfig(parallel=False, horizon=8, iteration_budget=8.5)
+    """A replan depends on its inputs alone.  IPOPT's CPU-time limit counts the process's CPU time, which grows
+    with what else runs on the machine, so solves stop at max_iter and max_cpu_time is only a safety net (the
+    longest solve measured took 13 s of CPU)."""
+    assert CentralizedConfig().max_cpu_time >= 30.0
+    small = CentralizedConfig(parallel=False, horizon=8, max_iter=3)
     plans = []
     for _ in range(2):
         with CentralizedPlanner(PhysicalParams(n_robots=2), small) as pl:
@@ -269,10 +265,6 @@ def test_solves_stop_at_an_iteration_count_not_at_a_cpu_time():
     # the same inputs give the same plan, number for number
     np.testing.assert_array_equal(plans[0].robots, plans[1].robots)
     assert [r["iters"] for r in plans[0].per_mode] == [r["iters"] for r in plans[1].per_mode]
-    with pytest.raises(ValueError, match="iteration_budget"):
-        CentralizedConfig(iteration_budget=0.5)
-    with pytest.raises(ValueError, match="n_robots"):
-        cfg.iteration_cap(0)
 
 
 def test_bad_inputs_raise_clear_errors(planner3):
@@ -525,3 +517,26 @@ def test_coulomb_plans_satisfy_every_constraint_and_coulombs_law():
         assert plan.success, plan.status
         check_plan(plan, pl.params, pl.cfg, [OBSTACLE], slack_now=[False] * 3)
         assert plan.load[-1, 0] - plan.load[0, 0] > 0.1
+
+
+@pytest.mark.parametrize("planner", ["centralized", "decentralized"])
+def test_the_planners_run_the_solvers_blas_on_one_thread(planner):
+    """CasADi's OpenBLAS starts one thread per core; its threaded sums differ in the last digits, and an episode
+    amplifies them (docs/expert.md, "Solve limits").  A fresh process (nothing pinned yet, no thread variable set)
+    that builds one planner must end with one BLAS thread."""
+    import os
+    import subprocess
+    import sys
+
+    build = {"centralized": "from baselines.centralized import CentralizedPlanner, CentralizedConfig; "
+                            "from cabletow_env.params import PhysicalParams; "
+                            "CentralizedPlanner(PhysicalParams(n_robots=1), CentralizedConfig(parallel=False, horizon=4))",
+             "decentralized": "from baselines.decentralized import DecentralizedPlanner, DecentralizedConfig; "
+                              "from cabletow_env.params import PhysicalParams; "
+                              "DecentralizedPlanner(PhysicalParams(), DecentralizedConfig())"}[planner]
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+    code = ("from baselines.solver_threads import solver_blas_threads as t; before = t(); "
+            f"{build}; print(before, t())")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    before, after = out.stdout.split()
+    assert after == "1", out.stdout  # (before: the library's default, one per core; the pin is what this checks)
