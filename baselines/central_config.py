@@ -64,8 +64,9 @@ class CentralizedConfig:
         with what else runs on the machine, and a CPU limit that binds makes an episode depend on it: with 2 s,
         9 robots on scaling_gap seed 1 (``python -m baselines.expert --scenario scaling_gap --n-robots 9 --seed 1``)
         reached the goal in 23.65 s with 20 contacts alone and in 22.55 s with 5 beside a busy process (8 of 100
-        solves stopped at the limit after 110-147 iterations); with 150 iterations alone, both runs gave the same
-        episode (docs/expert.md, "Solve limits").
+        solves stopped at the limit after 110-147 iterations; both runs with two BLAS threads, see
+        baselines.solver_threads); with 150 iterations alone, both runs gave the same episode (docs/expert.md,
+        "Solve limits").
         tol, acceptable_tol, acceptable_iter: IPOPT's termination
         (tol 1e-3 / acceptable_iter 2 took 3-13 % fewer iterations than 1e-4 / 5 on replayed replans, n = 3, 6, 12;
         acceptable_tol 1 with acceptable_constr_viol_tol = feasibility_tol / 2 another 13-15 %, n = 3, 6).
