@@ -25,9 +25,13 @@ def _openblas() -> ctypes.CDLL | None:
         import casadi
 
         found = sorted(Path(casadi.__file__).parent.glob("libcasadi-tp-openblas*"))
-        if not found:
-            return None
-        _LIB = ctypes.CDLL(str(found[0]))
+        try:
+            lib = ctypes.CDLL(str(found[0])) if found else None
+            if lib is not None:
+                lib.openblas_set_num_threads, lib.openblas_get_num_threads  # noqa: B018 (both must exist)
+        except (OSError, AttributeError):  # another build of CasADi: leave its BLAS as it is
+            lib = None
+        _LIB = lib
     return _LIB
 
 
