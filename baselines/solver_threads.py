@@ -7,6 +7,7 @@ and an episode of the expert amplifies the last-digit differences: 9 robots on `
 ``OMP_NUM_THREADS=1``, the setting Ray gives a task with one CPU.  So the planners call
 :func:`single_threaded_blas` before they build a solver, and an episode is the same in a script, in a test
 and on Ray.  The modes are solved in parallel by processes (:mod:`baselines.parallel`), not by BLAS threads.
+The setting holds for the whole process, so also for any other CasADi solver in it.
 """
 
 from __future__ import annotations
