@@ -334,7 +334,9 @@ class ExpertPolicy(Policy):
         return np.array([xy[0], xy[1], goal[2]])
 
     def _stalled(self, snap: Snapshot) -> str | None:
-        """The kind of stall at this replan (``"plan"``, ``"standstill"``), or None.  The last plan had the load move at least ``stall_planned`` m by now, and it moved less than
+        """The kind of stall at this replan (``"plan"``, ``"standstill"``), or None.
+
+        A plan stall: the last plan had the load move at least ``stall_planned`` m by now, and it moved less than
         ``stall_ratio`` of that: the real load did not follow the plan.  Either the team did not execute the
         plan (robots lagging, a cable not yet taut, the load against an obstacle), or, with the default smooth
         friction, the plan leaned on the creep that model lets a pull below friction make.  The escape
@@ -352,13 +354,14 @@ class ExpertPolicy(Policy):
         if not self.cfg["stall_planned"] > 0 or not self._acting:  # off, or a labeller (set_acting)
             return None
         window = float(self.cfg["stall_standstill_s"])
+        cut = snap.time - window + 1e-9  # replans at or before this are at least `window` s ago
         hist = self._load_history
         hist.append((float(snap.time), np.asarray(snap.load.position, float).copy()))
-        while len(hist) > 1 and hist[1][0] <= snap.time - window + 1e-9:
+        while len(hist) > 1 and hist[1][0] <= cut:
             del hist[0]  # hist[0]: the latest replan at least `window` s ago (or the oldest kept)
         if self.plan is None or self._plan_load is None:
             return None
-        if window > 0 and hist[0][0] <= snap.time - window + 1e-9:
+        if window > 0 and hist[0][0] <= cut:
             if float(np.hypot(*(hist[-1][1] - hist[0][1]))) < self.cfg["stall_planned"]:
                 return "standstill"
         tau = snap.time - self.plan.start_time

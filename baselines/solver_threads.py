@@ -28,11 +28,11 @@ def _openblas() -> ctypes.CDLL | None:
         found = sorted(Path(casadi.__file__).parent.glob("libcasadi-tp-openblas*"))
         try:
             lib = ctypes.CDLL(str(found[0])) if found else None
-            if lib is not None:
-                lib.openblas_set_num_threads, lib.openblas_get_num_threads  # noqa: B018 (both must exist)
-        except (OSError, AttributeError):  # another build of CasADi: leave its BLAS as it is
+        except OSError:
             lib = None
-        _LIB = lib
+        calls = ("openblas_set_num_threads", "openblas_get_num_threads")
+        # another build of CasADi: leave its BLAS as it is
+        _LIB = lib if lib is not None and all(hasattr(lib, c) for c in calls) else None
     return _LIB
 
 

@@ -3,6 +3,9 @@
 import dataclasses
 import math
 import multiprocessing as mp
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -524,10 +527,6 @@ def test_the_planners_run_the_solvers_blas_on_one_thread(planner):
     """CasADi's OpenBLAS starts one thread per core; its threaded sums differ in the last digits, and an episode
     amplifies them (docs/expert.md, "Solve limits").  A fresh process (nothing pinned yet, no thread variable set)
     that builds one planner must end with one BLAS thread."""
-    import os
-    import subprocess
-    import sys
-
     build = {"centralized": "from baselines.centralized import CentralizedPlanner, CentralizedConfig; "
                             "from cabletow_env.params import PhysicalParams; "
                             "CentralizedPlanner(PhysicalParams(n_robots=1), CentralizedConfig(parallel=False, horizon=4))",
