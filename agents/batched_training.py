@@ -48,7 +48,7 @@ class BatchedTrainingEnv(PerWorldCalls):
         wf = first.inner.features
         self.features = BatchWaypointFeatures(self.B, k=wf.k, spacing=wf.spacing, clip=wf.clip,
                                               replan_distance=first.obs_cfg["replan_distance"],
-                                              past_goal=wf.past_goal)
+                                              past_goal=wf.past_goal, crossing=wf.crossing)
         self.path_progress = first.path_progress
         self.own_contact, self.own_crossing = first.own_contact, first.own_crossing
         #: CTDE training: each robot's row ends with the critic's global state (agents.ctde.global_states)
@@ -112,7 +112,7 @@ class BatchedTrainingEnv(PerWorldCalls):
             a = self.shield(a, self._obs).astype(np.float64)
         out = core.step(a)
         before = [w.path for w in self.features.items]
-        feats, proj = self.features(core.state, self._snapshot)
+        feats, proj = self.features(core.state, self._snapshot, core.crossing)
         parts = [out.obs, feats]
         if self.global_state:
             from .ctde import global_states

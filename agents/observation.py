@@ -9,6 +9,12 @@ once per reset and replanned only when the load strays more than
 ``replan_distance`` from it (the planner's own cache does the test); when A*
 finds no path the straight segment from the load to the goal stands in.
 
+With ``crossing`` on, one more column follows the waypoints: 1.0 while the robot's own cable, the straight
+segment from the robot to its attachment on the load, crosses an obstacle (the env's
+``cable_crosses_obstacle``), else 0.0.  Like the A* path it uses the map, not the robot's sensors.  It exists
+for the random worlds' stuck episodes: a robot that walked round the far side of an obstacle is held against
+it by its own cable, and nothing else in the input says so (docs/learning.md).
+
 :class:`WaypointFeatures` computes the extra features from a snapshot (used by
 the wrapper during training and by :class:`agents.ppo_policy.PPOPolicy` at run
 time, so both see exactly the same numbers); :class:`WaypointObservation` is
@@ -89,12 +95,14 @@ def to_go_batch(nseg: np.ndarray, proj) -> np.ndarray:
 
 PAST_GOAL = ("clamp", "extend")
 #: The waypoint features of new datasets and trainings (:func:`waypoint_features_batch`).
-DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend"}
+DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend",
+                     "crossing": False}
 
 
 def waypoint_settings(stored: Mapping[str, Any] | None) -> dict[str, Any]:
     """The full waypoint settings of a checkpoint or dataset from what it stored.  Settings stored
-    without ``past_goal`` come from before it existed: their features were clamped at the goal."""
+    without ``past_goal`` come from before it existed: their features were clamped at the goal; settings
+    without ``crossing`` had no crossing column."""
     stored = dict(stored or {})
     return {**DEFAULT_WAYPOINTS, "past_goal": "clamp", **stored} if stored else dict(DEFAULT_WAYPOINTS)
 
@@ -169,10 +177,12 @@ class WaypointFeatures:
     :param clip: each relative coordinate is clipped to ``[-clip, clip]`` m (> 0).
     :param replan_distance: replan when the load is farther than this from the path (m).
     :param past_goal: waypoints past the goal: ``"clamp"`` or ``"extend"`` (:func:`waypoint_features_batch`).
+    :param crossing: append one more column per robot, 1.0 while the robot's own cable crosses an obstacle
+        (the env's ``cable_crosses_obstacle``), else 0.0 (module docs).
     """
 
     def __init__(self, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0,
-                 past_goal: str = "clamp", planner_kwargs: dict[str, Any] | None = None):
+                 past_goal: str = "clamp", planner_kwargs: dict[str, Any] | None = None, crossing: bool = False):
         if int(k) != k or k < 1:
             raise ValueError(f"waypoints k must be a positive integer, got {k!r}")
         if not spacing > 0:
@@ -181,7 +191,10 @@ class WaypointFeatures:
             raise ValueError(f"waypoint clip must be > 0 m, got {clip!r}")
         if past_goal not in PAST_GOAL:
             raise ValueError(f"past_goal must be one of {', '.join(PAST_GOAL)}, got {past_goal!r}")
+        if not isinstance(crossing, (bool, np.bool_)):
+            raise ValueError(f"waypoint crossing must be true or false, got {crossing!r}")
         self.k, self.spacing, self.clip, self.past_goal = int(k), float(spacing), float(clip), past_goal
+        self.crossing = bool(crossing)
         self._planner_kwargs = dict(planner_kwargs or {}, replan_distance=replan_distance)
         self.planner = GlobalPlanner(**self._planner_kwargs)
         self.path: np.ndarray | None = None
@@ -190,7 +203,7 @@ class WaypointFeatures:
 
     @property
     def size(self) -> int:
-        return 2 * self.k
+        return 2 * self.k + int(self.crossing)
 
     def _plan(self, snap: Any) -> np.ndarray:
         try:
@@ -215,7 +228,7 @@ class WaypointFeatures:
         self.path = self._plan(snap)
 
     def __call__(self, snap: Any) -> np.ndarray:
-        """Features for every robot, shape ``(n_robots, 2k)``, float32."""
+        """Features for every robot, shape ``(n_robots, size)``, float32."""
         if self.path is None:
             self.reset(snap)
         else:
@@ -223,8 +236,12 @@ class WaypointFeatures:
         paths, nseg = pad_paths([self.path])
         rows = [snap.load] + list(snap.robots)
         state = np.array([[[r.x, r.y, r.theta] for r in rows]])
-        return waypoint_features_batch(paths, nseg, state, self.k, self.spacing, self.clip,
-                                       past_goal=self.past_goal)[0]
+        feats = waypoint_features_batch(paths, nseg, state, self.k, self.spacing, self.clip,
+                                        past_goal=self.past_goal)[0]
+        if self.crossing:
+            col = np.array([[c.crosses_obstacle] for c in snap.cables], dtype=np.float32)
+            feats = np.concatenate([feats, col], axis=1)
+        return feats
 
 
 class BatchWaypointFeatures:
@@ -237,9 +254,10 @@ class BatchWaypointFeatures:
     """
 
     def __init__(self, B: int, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0,
-                 past_goal: str = "clamp"):
+                 past_goal: str = "clamp", crossing: bool = False):
         self.items = [WaypointFeatures(k=k, spacing=spacing, clip=clip, replan_distance=replan_distance,
-                                       past_goal=past_goal) for _ in range(B)]
+                                       past_goal=past_goal, crossing=crossing) for _ in range(B)]
+        self.crossing = self.items[0].crossing
         self.k, self.spacing, self.clip = self.items[0].k, self.items[0].spacing, self.items[0].clip
         self.past_goal = past_goal
         self.replan_distance = float(replan_distance)
@@ -251,7 +269,7 @@ class BatchWaypointFeatures:
 
     @property
     def size(self) -> int:
-        return 2 * self.k
+        return 2 * self.k + int(self.crossing)
 
     def _set_path(self, b: int) -> None:
         self._geom = None
@@ -267,10 +285,13 @@ class BatchWaypointFeatures:
         self.items[b].reset(snap)
         self._set_path(b)
 
-    def __call__(self, state: np.ndarray, snapshot: Callable[[int], Any]):
-        """Features (B, n, 2k) float32 for body states (B, n+1, 6); ``snapshot(b)`` gives world ``b``'s
-        snapshot when its load left its path.  Also returns the :func:`project_batch` result (for the
+    def __call__(self, state: np.ndarray, snapshot: Callable[[int], Any], crossing: np.ndarray | None = None):
+        """Features (B, n, size) float32 for body states (B, n+1, 6); ``snapshot(b)`` gives world ``b``'s
+        snapshot when its load left its path; ``crossing`` (B, n) are the worlds' cable-crossing flags,
+        needed when the features carry them.  Also returns the :func:`project_batch` result (for the
         path-progress shaping)."""
+        if self.crossing and crossing is None:
+            raise ValueError("these waypoint features carry the cable-crossing column: pass crossing (B, n)")
         if self._geom is None:
             self._geom = path_geometry(self.paths, self.nseg)
         proj = project_batch(self.paths, self.nseg, state[:, 0, :2], self._geom)
@@ -283,8 +304,11 @@ class BatchWaypointFeatures:
                 self._set_path(b)
             self._geom = path_geometry(self.paths, self.nseg)
             proj = project_batch(self.paths, self.nseg, state[:, 0, :2], self._geom)
-        return waypoint_features_batch(self.paths, self.nseg, state, self.k, self.spacing, self.clip, proj,
-                                       past_goal=self.past_goal), proj
+        feats = waypoint_features_batch(self.paths, self.nseg, state, self.k, self.spacing, self.clip, proj,
+                                        past_goal=self.past_goal)
+        if self.crossing:
+            feats = np.concatenate([feats, np.asarray(crossing, dtype=np.float32)[:, :, None]], axis=2)
+        return feats, proj
 
 
 class PolicyInput:
@@ -306,7 +330,7 @@ class PolicyInput:
         self.env = env
         self.features = BatchWaypointFeatures(1, k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
                                               replan_distance=wp["replan_distance"],
-                                              past_goal=wp["past_goal"])
+                                              past_goal=wp["past_goal"], crossing=wp["crossing"])
         size = int(np.prod(env.observation_space(env.possible_agents[0]).shape))
         if size == want:
             self.augment = False
@@ -315,7 +339,8 @@ class PolicyInput:
             self.features.reset_world(0, env.unwrapped.snapshot())
         else:
             raise ValueError(f"observation size mismatch: the env gives {size} values per agent "
-                             f"({size + self.features.size} with {wp['k']} waypoints appended) but {what} "
+                             f"({size + self.features.size} with {wp['k']} waypoints"
+                             f"{' and the crossing flag' if wp['crossing'] else ''} appended) but {what} "
                              f"expects {want}")
 
     def __call__(self, observations: dict[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
@@ -326,7 +351,8 @@ class PolicyInput:
             if self.env is None or self.features is None:
                 raise RuntimeError("the policy's reset(env) must be called before act()")
             base = self.env.unwrapped
-            feats, _ = self.features(base.body_states()[None], lambda b: base.snapshot())
+            feats, _ = self.features(base.body_states()[None], lambda b: base.snapshot(),
+                                     base.cable_crossings()[None] if self.features.crossing else None)
             obs = np.concatenate([obs, feats[0][[robot_index(a) for a in agents]]], axis=1)
         return agents, obs
 
@@ -335,17 +361,20 @@ class WaypointObservation(BaseParallelWrapper):
     """Append :class:`WaypointFeatures` to every agent's (Box) observation."""
 
     def __init__(self, env: Any, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0,
-                 past_goal: str = "clamp"):
+                 past_goal: str = "clamp", crossing: bool = False):
         super().__init__(env)
         self.features = WaypointFeatures(k=k, spacing=spacing, clip=clip, replan_distance=replan_distance,
-                                         past_goal=past_goal)
+                                         past_goal=past_goal, crossing=crossing)
         self._spaces: dict[str, spaces.Box] = {}
         for agent in env.possible_agents:
             base = env.observation_space(agent)
             if not isinstance(base, spaces.Box) or len(base.shape) != 1:
                 raise ValueError(f"WaypointObservation needs a flat Box observation, agent {agent!r} has {base}")
-            low = np.concatenate([base.low.astype(np.float32), np.full(self.features.size, -self.features.clip, np.float32)])
-            high = np.concatenate([base.high.astype(np.float32), np.full(self.features.size, self.features.clip, np.float32)])
+            c, w = self.features.clip, 2 * self.features.k
+            low = np.concatenate([base.low.astype(np.float32), np.full(w, -c, np.float32),
+                                  np.zeros(int(self.features.crossing), np.float32)])
+            high = np.concatenate([base.high.astype(np.float32), np.full(w, c, np.float32),
+                                   np.ones(int(self.features.crossing), np.float32)])
             self._spaces[agent] = spaces.Box(low, high, dtype=np.float32)
 
     def observation_space(self, agent: str) -> spaces.Box:

@@ -35,6 +35,11 @@ def body_states_from_state(state: np.ndarray, n: int) -> np.ndarray:
 def _features(states: np.ndarray, snap0: Any, cfg: Mapping[str, Any]) -> np.ndarray:
     from .observation import BatchWaypointFeatures
 
+    if cfg.get("crossing"):
+        from .dataset import DatasetError
+
+        raise DatasetError("the cable-crossing column (waypoints crossing: true) cannot be rebuilt from a recorded "
+                           "episode: the files store no crossing flags; load with crossing: false")
     feats = BatchWaypointFeatures(1, k=cfg["k"], spacing=cfg["spacing"], clip=cfg["clip"],
                                   replan_distance=cfg["replan_distance"], past_goal=cfg["past_goal"])
     feats.reset_world(0, snap0)

@@ -82,8 +82,11 @@ DEFAULTS: dict[str, Any] = {
         "team_sizes": [],
     },
     # past_goal: waypoints past the goal are clamped onto it ("clamp") or continue on the ray from the load
-    # through the goal ("extend"; see agents.observation.waypoint_features_batch)
-    "observation": {"waypoints": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend"},
+    # through the goal ("extend"; see agents.observation.waypoint_features_batch); crossing: one more input
+    # column per robot, 1 while its own cable crosses an obstacle (agents.observation).  train.init_from a
+    # checkpoint without it gets a zero-weight column, so the run starts from the same policy.
+    "observation": {"waypoints": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend",
+                    "crossing": False},
     # Curriculum: list of stages {scenario, until_step (agent steps) and/or until_success (eval success rate)}.
     # The last stage runs to the end. Empty list: train on env.scenario throughout.
     "curriculum": [],
@@ -300,6 +303,7 @@ def _validate(cfg: dict[str, Any]) -> None:
 
     need(o["past_goal"] in PAST_GOAL,
          f"observation.past_goal must be one of {', '.join(PAST_GOAL)}, got {o['past_goal']!r}")
+    need(isinstance(o["crossing"], bool), f"observation.crossing must be true or false, got {o['crossing']!r}")
     for name, rng in cfg["randomize"].items():
         need(isinstance(rng, (list, tuple)) and (len(rng) == 0 or (len(rng) == 2 and all(isinstance(v, (int, float)) for v in rng)
                                                               and 0 < rng[0] <= rng[1])),
@@ -462,7 +466,7 @@ def waypoint_cfg(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """The config's ``observation`` section as waypoint settings (the keys of ``DEFAULT_WAYPOINTS``)."""
     o = cfg["observation"]
     return {"k": o["waypoints"], "spacing": o["spacing"], "clip": o["clip"], "replan_distance": o["replan_distance"],
-            "past_goal": o["past_goal"]}
+            "past_goal": o["past_goal"], "crossing": o["crossing"]}
 
 
 def shield_settings(cfg: Mapping[str, Any]) -> dict[str, float] | None:
@@ -563,20 +567,30 @@ def _init_from(model: Any, venv: Any, path: str, waypoints: Mapping[str, Any] | 
 
     Same architecture: every tensor is copied.  A plain policy into a CTDE model (``ppo.policy: ctde``):
     the actor (its MLP, action head and log std) and the statistics of the actor's inputs are copied,
-    and the critic, whose input is wider, starts fresh.
+    and the critic, whose input is wider, starts fresh.  A source trained without the cable-crossing
+    column into a run with it (``observation.crossing``): the column is added with zero weights
+    (:mod:`agents.widen`), so the run starts from the source's policy and value function.
     """
     from .ppo_policy import PPOPolicy
 
     src = PPOPolicy.load(path)
-    check_init_waypoints(src, path, waypoints)
+    widen = bool(waypoints and waypoints.get("crossing") and not src.waypoint_cfg.get("crossing"))
+    check_init_waypoints(src, path, {**waypoints, "crossing": False} if widen else waypoints)
+    src_actor, src_obs = src.actor_dim, src.obs_dim
+    src_state = src.model.policy.state_dict()
+    norm = src.meta.get("normalize")
+    if widen:
+        from .widen import widen_normalize, widen_state
+
+        src_state, norm = widen_state(src_state, src_actor), widen_normalize(norm, src_actor)
+        src_actor, src_obs = src_actor + 1, src_obs + 1
     ctde_meta = getattr(model.policy, "actor_dim", None)
     target_actor = int(ctde_meta) if ctde_meta is not None else model.observation_space.shape[0]
-    if src.actor_dim != target_actor:
-        raise ConfigError(f"train.init_from {path!r}: its actor takes {src.actor_dim} observation values, "
+    if src_actor != target_actor:
+        raise ConfigError(f"train.init_from {path!r}: its actor takes {src_actor} observation values, "
                           f"this config gives {target_actor}")
-    src_state = src.model.policy.state_dict()
     dst_state = model.policy.state_dict()
-    if src.obs_dim == model.observation_space.shape[0]:
+    if src_obs == model.observation_space.shape[0]:
         try:
             model.policy.load_state_dict(src_state)
         except RuntimeError as e:
@@ -591,10 +605,9 @@ def _init_from(model: Any, venv: Any, path: str, waypoints: Mapping[str, Any] | 
                                   f"this network ({tuple(dst_state[k].shape) if k in dst_state else 'absent'})")
             copied[k] = v
         model.policy.load_state_dict({**dst_state, **copied})
-    norm = src.meta.get("normalize")
     if norm and getattr(venv, "norm_obs", False):
         mean, var = venv.obs_rms.mean.copy(), venv.obs_rms.var.copy()
-        d = src.actor_dim
+        d = src_actor
         src_mean, src_var = (np.asarray(norm[k], dtype=np.float64) for k in ("mean", "var"))
         # A CTDE source into a CTDE model brings its critic's statistics too (its critic was copied);
         # otherwise only the actor's prefix fits.

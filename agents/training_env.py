@@ -132,7 +132,8 @@ class TrainingEnv(ParallelEnv):
         raw = make_cabletow(self.env_cfg, scenario=scenario, physics=physics)
         o = self.obs_cfg
         return WaypointObservation(raw, k=o["waypoints"], spacing=o["spacing"], clip=o["clip"],
-                                   replan_distance=o["replan_distance"], past_goal=o["past_goal"])
+                                   replan_distance=o["replan_distance"], past_goal=o["past_goal"],
+                                   crossing=bool(o.get("crossing", False)))
 
     # -- curriculum ---------------------------------------------------------------
     def set_scenario(self, scenario: str) -> None:

@@ -367,6 +367,12 @@ class CableTowEnv(ParallelEnv):
         self._require_reset("body_states()")
         return np.array(self._state, dtype=float)
 
+    def cable_crossings(self) -> np.ndarray:
+        """``(n,)`` bool, a copy: whether each robot's cable, as the straight segment from the robot to its
+        attachment point on the load, crosses an obstacle now (the infos' ``cable_crosses_obstacle``)."""
+        self._require_reset("cable_crossings()")
+        return np.array(self._crossing, dtype=bool)
+
     def snapshot(self) -> Snapshot:
         """A plain, read-only record of the world for planners (no pymunk objects)."""
         self._require_reset("snapshot()")

@@ -15,18 +15,19 @@ from baselines.global_planner import path_waypoints
 from cabletow_env import cabletow_v0
 
 
-def _cfg(shield=False, shaping=None, **env):
+def _cfg(shield=False, shaping=None, observation=None, **env):
     return resolve_config(data={
         # a wide shield (the gaps here stay above 0.6 m: the loads are 1 m away), so that it filters
         "shield": {"enabled": shield, "margin": 0.6, "activation": 1.2},
         "env": {"scenario": "cluttered", "n_robots": 3, "max_cycles": 40, "lidar": False, **env},
         "shaping": {"path_progress": 1.0, **(shaping or {})},
-        "observation": {"replan_distance": 0.03},  # small: the loads leave their paths and are replanned
+        # small replan distance: the loads leave their paths and are replanned
+        "observation": {"replan_distance": 0.03, **(observation or {})},
         "randomize": {"load_mass": [0.8, 1.2], "cable_length": [0.9, 1.1]},
     })
 
 
-def _same_transitions(old, new, seed: int, steps: int = 90) -> int:
+def _same_transitions(old, new, seed: int, steps: int = 90, record: list | None = None) -> int:
     """Step both VecEnvs with the same random actions (with a sideways drift, so the loads leave their paths)
     and assert the same reset, observations, rewards, dones and terminal infos, bit for bit; the episode ends."""
     np.testing.assert_array_equal(old.reset(), new.reset())
@@ -37,6 +38,8 @@ def _same_transitions(old, new, seed: int, steps: int = 90) -> int:
         oa, ra, da, ia = old.step(a)
         ob, rb, db, ib = new.step(a)
         np.testing.assert_array_equal(oa, ob, err_msg=f"obs t={t}")
+        if record is not None:
+            record.append(ob)
         np.testing.assert_array_equal(ra, rb, err_msg=f"reward t={t}")
         np.testing.assert_array_equal(da, db)
         for x, y in zip(ia, ib):
