@@ -135,12 +135,21 @@ BUGS = {
         "baselines/decentralized.py", "        single_threaded_blas()  # an episode", "        (lambda: None)()  # an episode"),
     "IPOPT's max_iter not taken from the config": (
         "baselines/central_nlp.py", '"max_iter": int(cfg.max_iter),', '"max_iter": 3000,'),
+    # the cable-crossing input column and widening a checkpoint for it (tests/test_crossing_input.py)
+    "crossing column of the batched worlds from the first robot's cable for all": (
+        "agents/observation.py", "np.asarray(crossing, dtype=np.float32)[:, :, None]",
+        "np.repeat(np.asarray(crossing, dtype=np.float32)[:, :1, None], crossing.shape[1], axis=1)"),
+    "widened network's new column placed first": (
+        "agents/train.py", "widen_state(src_state, src_actor), widen_normalize(norm, src_actor)",
+        "widen_state(src_state, 0), widen_normalize(norm, 0)"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
 FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched_training.py"]
                    for m in ("batched_training", "vec_env")})
-FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py"]
+FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py", "tests/test_crossing_input.py"]
+FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/test_batched_training.py",
+                                       "tests/test_ppo_policy.py"]
 FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]
 FILE_TESTS["baselines/decentralized.py"] = ["tests/test_decentralized.py", "tests/test_centralized.py"]
 FILE_TESTS["baselines/central_config.py"] = TESTS + ["tests/test_centralized.py"]
