@@ -142,12 +142,24 @@ BUGS = {
     "widened network's new column placed first": (
         "agents/train.py", "widen_state(src_state, src_actor), widen_normalize(norm, src_actor)",
         "widen_state(src_state, 0), widen_normalize(norm, 0)"),
+    # the learned agents' inputs: the critic's global state, the waypoints' frame, the observation statistics
+    "critic's global state with the robots relative to the goal, not the load": (
+        "agents/ctde.py", "rows[:, :n, 0:2] = robots[:, :, :2] - load[:, None, :2]",
+        "rows[:, :n, 0:2] = robots[:, :, :2] - goal[:, None, :]"),
+    "waypoints' lateral coordinate with the rotation's sign flipped": (
+        "agents/observation.py", "local[..., 1] = c * dy - sn * dx", "local[..., 1] = c * dy + sn * dx"),
+    "deployed policy scales its inputs by the variance instead of the standard deviation": (
+        "agents/ppo_policy.py",
+        'self._std = np.sqrt(np.asarray(norm["var"], dtype=np.float64) + float(norm.get("epsilon", 1e-8)))',
+        'self._std = np.asarray(norm["var"], dtype=np.float64) + float(norm.get("epsilon", 1e-8))'),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
 FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched_training.py"]
                    for m in ("batched_training", "vec_env")})
 FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py", "tests/test_crossing_input.py"]
+FILE_TESTS["agents/ctde.py"] = ["tests/test_ctde.py"]
+FILE_TESTS["agents/ppo_policy.py"] = ["tests/test_ppo_policy.py"]
 FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/test_batched_training.py",
                                        "tests/test_ppo_policy.py"]
 FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]

@@ -279,3 +279,21 @@ def test_the_shipped_generalist_tows_the_load_to_the_goal_in_open_field():
     for seed in (0, 1, 2):
         res = run_episode(cabletow_v0.parallel_env(scenario="open_field", n_robots=3), pol, seed=seed)
         assert res.metrics["success"], (seed, res.metrics["end_reason"])
+
+
+def test_the_network_sees_the_observation_scaled_by_the_recorded_mean_and_standard_deviation(checkpoint):
+    """Recorded statistics mean 1 and variance 4 (epsilon 0): every input reaches the network as (x - 1) / 2,
+    clipped to the recorded +-clip_obs (here 3, so the far-away entries show the clip)."""
+    src = PPOPolicy.load(checkpoint)
+    d = src.obs_dim
+    pol = PPOPolicy(src.model, {**src.meta, "normalize": {"mean": [1.0] * d, "var": [4.0] * d, "clip_obs": 3.0,
+                                                          "epsilon": 0.0}}, path="stats")
+    env = cabletow_v0.parallel_env(scenario="cluttered")
+    obs, _ = env.reset(seed=3)
+    pol.reset(env)
+    _, raw = pol.input(obs)  # the unscaled rows: env observation and waypoints
+    pol.reset(env)
+    _, seen = pol.observation_batch(obs)
+    want = np.clip((raw - 1.0) / 2.0, -3.0, 3.0)
+    assert (np.abs(want) == 3.0).any() and (np.abs(want) < 3.0).any()
+    np.testing.assert_allclose(seen, want, rtol=1e-6, atol=1e-6)
