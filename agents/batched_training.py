@@ -48,7 +48,8 @@ class BatchedTrainingEnv(PerWorldCalls):
         wf = first.inner.features
         self.features = BatchWaypointFeatures(self.B, k=wf.k, spacing=wf.spacing, clip=wf.clip,
                                               replan_distance=first.obs_cfg["replan_distance"],
-                                              past_goal=wf.past_goal, crossing=wf.crossing)
+                                              past_goal=wf.past_goal, crossing=wf.crossing,
+                                              path_margin=wf.path_margin)
         self.path_progress = first.path_progress
         self.own_contact, self.own_crossing = first.own_contact, first.own_crossing
         #: CTDE training: each robot's row ends with the critic's global state (agents.ctde.global_states)

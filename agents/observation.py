@@ -96,13 +96,13 @@ def to_go_batch(nseg: np.ndarray, proj) -> np.ndarray:
 PAST_GOAL = ("clamp", "extend")
 #: The waypoint features of new datasets and trainings (:func:`waypoint_features_batch`).
 DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend",
-                     "crossing": False}
+                     "crossing": False, "path_margin": 0.3}
 
 
 def waypoint_settings(stored: Mapping[str, Any] | None) -> dict[str, Any]:
     """The full waypoint settings of a checkpoint or dataset from what it stored.  Settings stored
     without ``past_goal`` come from before it existed: their features were clamped at the goal; settings
-    without ``crossing`` had no crossing column."""
+    without ``crossing`` had no crossing column, without ``path_margin`` the planner's 0.3 m."""
     stored = dict(stored or {})
     return {**DEFAULT_WAYPOINTS, "past_goal": "clamp", **stored} if stored else dict(DEFAULT_WAYPOINTS)
 
@@ -179,10 +179,12 @@ class WaypointFeatures:
     :param past_goal: waypoints past the goal: ``"clamp"`` or ``"extend"`` (:func:`waypoint_features_batch`).
     :param crossing: append one more column per robot, 1.0 while the robot's own cable crosses an obstacle
         (the env's ``cable_crosses_obstacle``), else 0.0 (module docs).
+    :param path_margin: the A* path's soft clearance around the load (m, >= 0; ``GlobalPlanner``'s ``margin``).
     """
 
     def __init__(self, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0,
-                 past_goal: str = "clamp", planner_kwargs: dict[str, Any] | None = None, crossing: bool = False):
+                 past_goal: str = "clamp", planner_kwargs: dict[str, Any] | None = None, crossing: bool = False,
+                 path_margin: float = 0.3):
         if int(k) != k or k < 1:
             raise ValueError(f"waypoints k must be a positive integer, got {k!r}")
         if not spacing > 0:
@@ -195,7 +197,10 @@ class WaypointFeatures:
             raise ValueError(f"waypoint crossing must be true or false, got {crossing!r}")
         self.k, self.spacing, self.clip, self.past_goal = int(k), float(spacing), float(clip), past_goal
         self.crossing = bool(crossing)
-        self._planner_kwargs = dict(planner_kwargs or {}, replan_distance=replan_distance)
+        if isinstance(path_margin, bool) or not isinstance(path_margin, (int, float)) or not path_margin >= 0:
+            raise ValueError(f"waypoint path_margin must be a number >= 0 m, got {path_margin!r}")
+        self.path_margin = float(path_margin)
+        self._planner_kwargs = dict(planner_kwargs or {}, replan_distance=replan_distance, margin=self.path_margin)
         self.planner = GlobalPlanner(**self._planner_kwargs)
         self.path: np.ndarray | None = None
         self.n_plans = 0
@@ -254,9 +259,10 @@ class BatchWaypointFeatures:
     """
 
     def __init__(self, B: int, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0,
-                 past_goal: str = "clamp", crossing: bool = False):
+                 past_goal: str = "clamp", crossing: bool = False, path_margin: float = 0.3):
         self.items = [WaypointFeatures(k=k, spacing=spacing, clip=clip, replan_distance=replan_distance,
-                                       past_goal=past_goal, crossing=crossing) for _ in range(B)]
+                                       past_goal=past_goal, crossing=crossing, path_margin=path_margin)
+                      for _ in range(B)]
         self.crossing = self.items[0].crossing
         self.k, self.spacing, self.clip = self.items[0].k, self.items[0].spacing, self.items[0].clip
         self.past_goal = past_goal
@@ -330,7 +336,8 @@ class PolicyInput:
         self.env = env
         self.features = BatchWaypointFeatures(1, k=wp["k"], spacing=wp["spacing"], clip=wp["clip"],
                                               replan_distance=wp["replan_distance"],
-                                              past_goal=wp["past_goal"], crossing=wp["crossing"])
+                                              past_goal=wp["past_goal"], crossing=wp["crossing"],
+                                              path_margin=wp["path_margin"])
         size = int(np.prod(env.observation_space(env.possible_agents[0]).shape))
         if size == want:
             self.augment = False
@@ -361,10 +368,10 @@ class WaypointObservation(BaseParallelWrapper):
     """Append :class:`WaypointFeatures` to every agent's (Box) observation."""
 
     def __init__(self, env: Any, k: int = 4, spacing: float = 0.75, clip: float = 6.0, replan_distance: float = 1.0,
-                 past_goal: str = "clamp", crossing: bool = False):
+                 past_goal: str = "clamp", crossing: bool = False, path_margin: float = 0.3):
         super().__init__(env)
         self.features = WaypointFeatures(k=k, spacing=spacing, clip=clip, replan_distance=replan_distance,
-                                         past_goal=past_goal, crossing=crossing)
+                                         past_goal=past_goal, crossing=crossing, path_margin=path_margin)
         self._spaces: dict[str, spaces.Box] = {}
         for agent in env.possible_agents:
             base = env.observation_space(agent)

@@ -85,8 +85,9 @@ DEFAULTS: dict[str, Any] = {
     # through the goal ("extend"; see agents.observation.waypoint_features_batch); crossing: one more input
     # column per robot, 1 while its own cable crosses an obstacle (agents.observation).  train.init_from a
     # checkpoint without it gets a zero-weight column, so the run starts from the same policy.
+    # path_margin: the A* path's soft clearance around the load (m; baselines.global_planner's margin)
     "observation": {"waypoints": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend",
-                    "crossing": False},
+                    "crossing": False, "path_margin": 0.3},
     # Curriculum: list of stages {scenario, until_step (agent steps) and/or until_success (eval success rate)}.
     # The last stage runs to the end. Empty list: train on env.scenario throughout.
     "curriculum": [],
@@ -304,6 +305,7 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(o["past_goal"] in PAST_GOAL,
          f"observation.past_goal must be one of {', '.join(PAST_GOAL)}, got {o['past_goal']!r}")
     need(isinstance(o["crossing"], bool), f"observation.crossing must be true or false, got {o['crossing']!r}")
+    need(o["path_margin"] >= 0, f"observation.path_margin must be >= 0 m, got {o['path_margin']!r}")
     for name, rng in cfg["randomize"].items():
         need(isinstance(rng, (list, tuple)) and (len(rng) == 0 or (len(rng) == 2 and all(isinstance(v, (int, float)) for v in rng)
                                                               and 0 < rng[0] <= rng[1])),
@@ -466,7 +468,7 @@ def waypoint_cfg(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """The config's ``observation`` section as waypoint settings (the keys of ``DEFAULT_WAYPOINTS``)."""
     o = cfg["observation"]
     return {"k": o["waypoints"], "spacing": o["spacing"], "clip": o["clip"], "replan_distance": o["replan_distance"],
-            "past_goal": o["past_goal"], "crossing": o["crossing"]}
+            "past_goal": o["past_goal"], "crossing": o["crossing"], "path_margin": float(o["path_margin"])}
 
 
 def shield_settings(cfg: Mapping[str, Any]) -> dict[str, float] | None:
@@ -555,7 +557,9 @@ def check_init_waypoints(src: Any, path: str, waypoints: Mapping[str, Any] | Non
     """``train.init_from``'s policy ``src`` must have been trained on the run's waypoint features (both frameworks)."""
     if waypoints is None:
         return
-    diff = {k: (src.waypoint_cfg.get(k), v) for k, v in waypoints.items() if src.waypoint_cfg.get(k) != v}
+    # path_margin changes where the path runs, not what the features mean: a policy may go on under another one
+    diff = {k: (src.waypoint_cfg.get(k), v) for k, v in waypoints.items()
+            if k != "path_margin" and src.waypoint_cfg.get(k) != v}
     if diff:
         raise ConfigError(f"train.init_from {str(path)!r} was trained on other waypoint features than this config "
                           "gives: " + ", ".join(f"{k} {a!r} != {b!r}" for k, (a, b) in diff.items())
