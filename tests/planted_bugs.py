@@ -152,6 +152,8 @@ BUGS = {
         "agents/ppo_policy.py",
         'self._std = np.sqrt(np.asarray(norm["var"], dtype=np.float64) + float(norm.get("epsilon", 1e-8)))',
         'self._std = np.asarray(norm["var"], dtype=np.float64) + float(norm.get("epsilon", 1e-8))'),
+    "deployed policy plans its waypoints' path with the default margin, not the recorded one": (
+        "agents/observation.py", 'path_margin=wp["path_margin"])', "path_margin=0.3)"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -160,7 +162,7 @@ FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched
 FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py", "tests/test_crossing_input.py"]
 FILE_TESTS["agents/ctde.py"] = ["tests/test_ctde.py"]
 FILE_TESTS["agents/ppo_policy.py"] = ["tests/test_ppo_policy.py"]
-FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/test_batched_training.py",
+FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/test_path_margin.py", "tests/test_batched_training.py",
                                        "tests/test_ppo_policy.py"]
 FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]
 FILE_TESTS["baselines/decentralized.py"] = ["tests/test_decentralized.py", "tests/test_centralized.py"]
