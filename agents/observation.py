@@ -36,7 +36,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from baselines.global_planner import GlobalPlanner, NoPathError, path_waypoints
 
-__all__ = ["WaypointFeatures", "WaypointObservation", "BatchWaypointFeatures", "PolicyInput", "DEFAULT_WAYPOINTS", "PAST_GOAL", "waypoint_settings", "robot_index", "pad_paths",
+__all__ = ["check_path_margin", "WaypointFeatures", "WaypointObservation", "BatchWaypointFeatures", "PolicyInput", "DEFAULT_WAYPOINTS", "PAST_GOAL", "waypoint_settings", "robot_index", "pad_paths",
            "path_geometry", "project_batch", "waypoint_features_batch", "to_go_batch"]
 
 
@@ -97,6 +97,13 @@ PAST_GOAL = ("clamp", "extend")
 #: The waypoint features of new datasets and trainings (:func:`waypoint_features_batch`).
 DEFAULT_WAYPOINTS = {"k": 4, "spacing": 0.75, "clip": 6.0, "replan_distance": 1.0, "past_goal": "extend",
                      "crossing": False, "path_margin": 0.3}
+
+
+def check_path_margin(value: Any) -> float:
+    """``value`` as a path margin (m): a number >= 0, else ``ValueError`` naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+        raise ValueError(f"waypoint path_margin must be a number >= 0 m, got {value!r}")
+    return float(value)
 
 
 def waypoint_settings(stored: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -197,9 +204,7 @@ class WaypointFeatures:
             raise ValueError(f"waypoint crossing must be true or false, got {crossing!r}")
         self.k, self.spacing, self.clip, self.past_goal = int(k), float(spacing), float(clip), past_goal
         self.crossing = bool(crossing)
-        if isinstance(path_margin, bool) or not isinstance(path_margin, (int, float)) or not path_margin >= 0:
-            raise ValueError(f"waypoint path_margin must be a number >= 0 m, got {path_margin!r}")
-        self.path_margin = float(path_margin)
+        self.path_margin = check_path_margin(path_margin)
         self._planner_kwargs = dict(planner_kwargs or {}, replan_distance=replan_distance, margin=self.path_margin)
         self.planner = GlobalPlanner(**self._planner_kwargs)
         self.path: np.ndarray | None = None

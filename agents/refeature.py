@@ -42,7 +42,7 @@ def _features(states: np.ndarray, snap0: Any, cfg: Mapping[str, Any]) -> np.ndar
                            "episode: the files store no crossing flags; load with crossing: false")
     feats = BatchWaypointFeatures(1, k=cfg["k"], spacing=cfg["spacing"], clip=cfg["clip"],
                                   replan_distance=cfg["replan_distance"], past_goal=cfg["past_goal"],
-                                  path_margin=cfg.get("path_margin", 0.3))
+                                  path_margin=cfg["path_margin"])
     feats.reset_world(0, snap0)
     out = np.empty((len(states), states.shape[1] - 1, feats.size), np.float32)
     for t, s in enumerate(states):

@@ -304,7 +304,6 @@ def _validate(cfg: dict[str, Any]) -> None:
 
     need(o["past_goal"] in PAST_GOAL,
          f"observation.past_goal must be one of {', '.join(PAST_GOAL)}, got {o['past_goal']!r}")
-    need(isinstance(o["crossing"], bool), f"observation.crossing must be true or false, got {o['crossing']!r}")
     need(o["path_margin"] >= 0, f"observation.path_margin must be >= 0 m, got {o['path_margin']!r}")
     for name, rng in cfg["randomize"].items():
         need(isinstance(rng, (list, tuple)) and (len(rng) == 0 or (len(rng) == 2 and all(isinstance(v, (int, float)) for v in rng)

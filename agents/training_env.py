@@ -133,7 +133,7 @@ class TrainingEnv(ParallelEnv):
         o = self.obs_cfg
         return WaypointObservation(raw, k=o["waypoints"], spacing=o["spacing"], clip=o["clip"],
                                    replan_distance=o["replan_distance"], past_goal=o["past_goal"],
-                                   crossing=bool(o.get("crossing", False)), path_margin=o.get("path_margin", 0.3))
+                                   crossing=o["crossing"], path_margin=o["path_margin"])
 
     # -- curriculum ---------------------------------------------------------------
     def set_scenario(self, scenario: str) -> None:

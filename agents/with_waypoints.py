@@ -19,16 +19,15 @@ __all__ = ["copy_with_waypoints", "main"]
 
 def copy_with_waypoints(src: str | Path, dst: str | Path, path_margin: float) -> dict:
     """Write ``dst``: ``src`` with its recorded ``path_margin`` set; returns the new waypoint settings."""
-    from .observation import waypoint_settings
+    from .observation import check_path_margin, waypoint_settings
     from .ppo_policy import META_KEY, PPOPolicy
 
-    if isinstance(path_margin, bool) or not isinstance(path_margin, (int, float)) or not path_margin >= 0:
-        raise ValueError(f"path_margin must be a number >= 0 m, got {path_margin!r}")
+    path_margin = check_path_margin(path_margin)
     if Path(dst).resolve() == Path(src).resolve():
         raise ValueError(f"destination {str(dst)!r} is the source; write the copy elsewhere")
     pol = PPOPolicy.load(src)
     meta = copy.deepcopy(dict(pol.meta))
-    meta["waypoints"] = {**waypoint_settings(meta.get("waypoints")), "path_margin": float(path_margin)}
+    meta["waypoints"] = {**waypoint_settings(meta.get("waypoints")), "path_margin": path_margin}
     setattr(pol.model, META_KEY, meta)
     pol.model.save(str(dst))
     return meta["waypoints"]
