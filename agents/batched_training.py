@@ -7,8 +7,8 @@ it steps all worlds with the stages of :mod:`cabletow_env.stages` and appends th
 from :class:`~agents.observation.BatchWaypointFeatures` (the path is replanned only when a load leaves
 it; no snapshot per step).  The ``path_progress`` shaping uses the same arc-length-to-go arithmetic
 (:func:`~agents.observation.to_go_batch`) as ``TrainingEnv``; with the per-robot shaping of
-``TrainingEnv`` (``own_contact``, ``own_crossing``) the rewards are ``[B, n]``, from the core's
-``collided`` and ``crossing`` flags, else the team reward ``[B]``.
+``TrainingEnv`` (``own_contact``, ``own_crossing``, ``own_touching``, ``load_touching``) the rewards are
+``[B, n]``, from the core's ``collided``, ``crossing`` and ``touching`` flags, else the team reward ``[B]``.
 
 Multi-agent batched API (what :class:`agents.vec_env.BatchedVecEnv` uses): ``reset(seed)`` -> obs
 ``[B, n, D]``; ``step(actions [B, n, 3])`` -> obs, rewards ``[B]``, terminated ``[B]``, truncated ``[B]``,
@@ -52,6 +52,7 @@ class BatchedTrainingEnv(PerWorldCalls):
                                               path_margin=wf.path_margin)
         self.path_progress = first.path_progress
         self.own_contact, self.own_crossing = first.own_contact, first.own_crossing
+        self.own_touching, self.load_touching = first.own_touching, first.load_touching
         #: CTDE training: each robot's row ends with the critic's global state (agents.ctde.global_states)
         self.global_state = first.global_state
         self.core: Worlds | None = None
@@ -128,9 +129,11 @@ class BatchedTrainingEnv(PerWorldCalls):
             # potential-based shaping; skipped on the step where the path was replanned
             r = r + np.where(same, self.path_progress * (self._to_go - to_go), 0.0)
             self._to_go = to_go
-        if self.own_contact or self.own_crossing:
-            # per-robot credit, as TrainingEnv: the robot whose body began a contact / whose cable crosses
-            r = (r[:, None] - self.own_contact * out.collided - self.own_crossing * core.crossing)
+        if self.own_contact or self.own_crossing or self.own_touching or self.load_touching:
+            # per-robot credit, as TrainingEnv: the robot whose body began a contact / whose cable crosses /
+            # whose body touches something; the load on an obstacle costs every robot
+            r = (r[:, None] - self.own_contact * out.collided - self.own_crossing * core.crossing
+                 - self.own_touching * core.touching[:, 1:] - self.load_touching * core.touching[:, :1])
         infos: dict[str, Any] = {"end_reason": out.end_reason}
         done = out.terminated | out.truncated
         if done.any():

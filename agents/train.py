@@ -96,8 +96,13 @@ DEFAULTS: dict[str, Any] = {
     # own_contact: each robot pays this in every step in which its own body began a contact, on top of the
     # team's reward.collision, which every robot pays for any contact (per-robot credit for contacts);
     # own_crossing: each robot pays this in every step in which its own cable's straight segment crosses an
-    # obstacle (a robot on the far side of an obstacle from the load, which its cable pulls it into).
-    "shaping": {"path_progress": 0.0, "own_contact": 0.0, "own_crossing": 0.0},
+    # obstacle (a robot on the far side of an obstacle from the load, which its cable pulls it into);
+    # own_touching: each robot pays this in every step at whose end a contact of its body is in progress (the
+    # env's "touching" info: a robot pressed against a wall pays for as long as it stays there, where
+    # own_contact and reward.collision charge only the contact's begin);
+    # load_touching: every robot pays this in every step at whose end the load touches an obstacle.
+    "shaping": {"path_progress": 0.0, "own_contact": 0.0, "own_crossing": 0.0, "own_touching": 0.0,
+                "load_touching": 0.0},
     # A LiDAR safety filter on every robot's command (agents.shield), in training and in the saved policy
     # (a checkpoint trained with it applies it when it acts): the policy learns with the filter in the loop.
     "shield": {"enabled": False, **SHIELD_DEFAULTS},
@@ -317,7 +322,7 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(len(mix) <= t["n_copies"], f"env.mix has {len(mix)} scenarios but only train.n_copies = {t['n_copies']} env copies")
     from .ctde import MAX_ROBOTS
 
-    for key in ("own_contact", "own_crossing"):
+    for key in ("own_contact", "own_crossing", "own_touching", "load_touching"):
         own = cfg["shaping"][key]
         need(isinstance(own, (int, float)) and not isinstance(own, bool) and own >= 0,
              f"shaping.{key} must be a number >= 0, got {own!r}")
@@ -413,6 +418,8 @@ class _EnvFactory:
                            path_progress=self.cfg["shaping"]["path_progress"],
                            own_contact=self.cfg["shaping"]["own_contact"],
                            own_crossing=self.cfg["shaping"]["own_crossing"],
+                           own_touching=self.cfg["shaping"]["own_touching"],
+                           load_touching=self.cfg["shaping"]["load_touching"],
                            global_state=self.cfg["ppo"]["policy"] == "ctde", shield=shield_settings(self.cfg))
 
 

@@ -18,6 +18,10 @@
 * optionally charges each robot ``own_crossing`` in every step in which the straight segment of its own
   cable crosses an obstacle (the env's ``cable_crosses_obstacle`` info): a robot on the far side of an
   obstacle from the load is pulled into it by its own cable, so the penalty goes to that robot;
+* optionally charges each robot ``own_touching`` in every step at whose end a contact of its body is in
+  progress (the env's ``touching`` info), and every robot ``load_touching`` in every step at whose end the
+  load touches an obstacle: a contact costs for as long as it lasts, where the env's ``collision`` weight and
+  ``own_contact`` charge its begin only (a robot held against a wall by its cable begins few contacts);
 * rebuilds the inner env only when the scenario or the physics changed, and
   resets it with a seed drawn from its own generator (seeded by ``reset(seed)``),
   so a run is reproducible from the VecEnv's seed.
@@ -101,7 +105,8 @@ class TrainingEnv(ParallelEnv):
     def __init__(self, env_cfg: Mapping[str, Any], obs_cfg: Mapping[str, Any],
                  randomize: Mapping[str, Any] | None = None, scenario: str | None = None,
                  path_progress: float = 0.0, global_state: bool = False, own_contact: float = 0.0,
-                 shield: Mapping[str, float] | None = None, own_crossing: float = 0.0):
+                 shield: Mapping[str, float] | None = None, own_crossing: float = 0.0,
+                 own_touching: float = 0.0, load_touching: float = 0.0):
         self.path_progress = float(path_progress)
         #: the LiDAR safety filter applied to every action before the env sees it (agents.shield), or None
         self.shield = None
@@ -112,6 +117,7 @@ class TrainingEnv(ParallelEnv):
         self._last_obs: dict[str, np.ndarray] = {}
         self.own_contact = float(own_contact)
         self.own_crossing = float(own_crossing)
+        self.own_touching, self.load_touching = float(own_touching), float(load_touching)
         self.global_state = bool(global_state)
         self._to_go: float | None = None
         self._path_id: int | None = None
@@ -231,6 +237,10 @@ class TrainingEnv(ParallelEnv):
             # the env's "cable_crosses_obstacle" info: this robot's cable segment crosses an obstacle now
             rew = {a: r - (self.own_crossing if infos.get(a, {}).get("cable_crosses_obstacle") else 0.0)
                    for a, r in rew.items()}
+        if self.own_touching:
+            rew = {a: r - (self.own_touching if infos.get(a, {}).get("touching") else 0.0) for a, r in rew.items()}
+        if self.load_touching and self._inner.unwrapped.world.touch[0] > 0:
+            rew = {a: r - self.load_touching for a, r in rew.items()}
         return self._with_global(obs), rew, term, trunc, infos
 
     def close(self) -> None:

@@ -16,7 +16,7 @@ reset with ``seed=s`` gives the same trajectory, episode after episode, as
 ``parallel_env(...).reset(seed=s + b)`` stepped with the same actions (``tests/test_batched.py``).
 
 Info arrays (values of the step's last state, before any autoreset): ``cable_length``, ``cable_angle``,
-``tension``, ``taut``, ``cable_crosses_obstacle``, ``collision`` ``[B, n]``; ``end_reason`` ``[B]``
+``tension``, ``taut``, ``cable_crosses_obstacle``, ``collision``, ``touching`` ``[B, n]``; ``end_reason`` ``[B]``
 (``"running"`` where the episode goes on).
 
 :class:`CentralizedVectorEnv` is the same batch as a ``gymnasium.vector.VectorEnv`` for the
@@ -175,6 +175,7 @@ class BatchedCableTowEnv(PerWorldCalls):
         c = self.core
         return {"cable_length": c.length.copy(), "cable_angle": c.angle.copy(), "tension": c.tension.copy(),
                 "taut": c.taut.copy(), "cable_crosses_obstacle": c.crossing.copy(), "collision": collided,
+                "touching": c.touching[:, 1:].copy(),
                 "end_reason": end_reason}
 
     # ---------------------------------------------------------------- extras

@@ -75,7 +75,9 @@ contact deeper than ``max_penetration``: ``infos[agent]["end_reason"]`` says
 which), and optionally at the first collision (``termination.on_collision``);
 it is truncated at ``max_cycles``.  ``infos[agent]`` carries the cable's
 ``cable_length``, ``cable_angle``, ``tension``, ``taut`` and
-``cable_crosses_obstacle`` and a ``collision`` flag; at the end of an
+``cable_crosses_obstacle``, a ``collision`` flag (the robot's body began a
+contact in this step) and a ``touching`` flag (a contact of the robot's body
+is in progress at the end of the step, however long ago it began); at the end of an
 episode also ``episode`` (the metrics of :mod:`cabletow_env.metrics`) and
 ``end_reason``.
 

@@ -347,7 +347,7 @@ class CableTowEnv(ParallelEnv):
         t = self.world.tension
         return {a: {"cable_length": float(length[i]), "cable_angle": float(angle[i]), "tension": float(t[i]),
                     "taut": bool(self._taut[i]), "cable_crosses_obstacle": bool(self._crossing[i]),
-                    "collision": bool(collided[i])}
+                    "collision": bool(collided[i]), "touching": bool(self.world.touch[1 + i] > 0)}
                 for i, a in enumerate(self.possible_agents) if a in self._agent_set}
 
     # ---------------------------------------------------------------- extras

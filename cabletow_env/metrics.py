@@ -12,6 +12,10 @@ carries at the end of an episode) a flat dict:
                           contact counts once for each robot it involves (a robot-robot
                           contact is two events) and once for the load on an obstacle
 ``collisions_by_kind``    ``robot_obstacle``, ``load_obstacle``, ``robot_load``, ``robot_robot``
+``contact_time_s``        simulated time in which some contact was in progress at the end of a
+                          step (a robot touching anything, or the load an obstacle): a robot
+                          pressed against a wall for 2 s counts 2 s, however often the contact
+                          begins
 ``cable_crossings``       times a cable's straight segment started crossing an obstacle
 ``min_clearance_m``       smallest distance between the team (load and robot boxes) and
                           any obstacle over the episode (0 in contact; None without obstacles)
@@ -35,7 +39,7 @@ from .physics import COLLISION_KINDS
 
 __all__ = ["BatchMetrics", "EpisodeMetrics"]
 
-_FLOAT_FIELDS = ("time", "min_clearance", "max_overstretch", "max_tension", "path_length", "effort")
+_FLOAT_FIELDS = ("time", "min_clearance", "max_overstretch", "max_tension", "path_length", "effort", "contact_time")
 _INT_FIELDS = ("steps", "switches", "cable_crossings")
 
 
@@ -79,6 +83,7 @@ class BatchMetrics:
             "end_reason": str(self.end_reason[b]),
             "collisions": int(self.collisions[b].sum()),
             "collisions_by_kind": {k: int(v) for k, v in zip(COLLISION_KINDS, self.collisions[b])},
+            "contact_time_s": float(self.contact_time[b]),
             "cable_crossings": int(self.cable_crossings[b]),
             "min_clearance_m": None if not np.isfinite(mc) else float(mc),
             "slack_taut_switches": int(self.switches[b]),

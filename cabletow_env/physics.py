@@ -142,10 +142,14 @@ class World:
         for i, b in enumerate(self.robots):
             self._body_index[b] = i
         self.step_events: list[tuple[str, int]] = []
-        space.on_collision(CT_ROBOT, CT_OBSTACLE, begin=self._begin_robot_obstacle)
-        space.on_collision(CT_LOAD, CT_OBSTACLE, begin=self._begin_load_obstacle)
-        space.on_collision(CT_ROBOT, CT_LOAD, begin=self._begin_robot_load)
-        space.on_collision(CT_ROBOT, CT_ROBOT, begin=self._begin_robot_robot)
+        # contacts in progress, kept by begin/separate pairs (Chipmunk calls separate exactly once for every
+        # arbiter whose begin it called): touch[0] counts the load's contacts with obstacles, touch[1 + i]
+        # robot i's contacts of any kind (obstacles, the load, teammates)
+        self.touch = np.zeros(self.n + 1, dtype=np.int64)
+        space.on_collision(CT_ROBOT, CT_OBSTACLE, begin=self._begin_robot_obstacle, separate=self._end_robot_one)
+        space.on_collision(CT_LOAD, CT_OBSTACLE, begin=self._begin_load_obstacle, separate=self._end_load_obstacle)
+        space.on_collision(CT_ROBOT, CT_LOAD, begin=self._begin_robot_load, separate=self._end_robot_one)
+        space.on_collision(CT_ROBOT, CT_ROBOT, begin=self._begin_robot_robot, separate=self._end_robot_robot)
 
         # batch read of body state: rows in space order, mapped to [load, robot_0..n-1]
         self._buf = batch.Buffer()
@@ -180,20 +184,42 @@ class World:
         except (ImportError, AttributeError):
             self._cp = None
 
-    # --- collision callbacks (called by Chipmunk only when a contact begins) ---
+    # --- collision callbacks: begin (a contact begins: an event) and separate (it ends) ---
     def _begin_robot_obstacle(self, arbiter, space, data):
-        self.step_events.append((KIND_ROBOT_OBSTACLE, self._body_index[arbiter.bodies[0]]))
+        i = self._body_index[arbiter.bodies[0]]
+        self.step_events.append((KIND_ROBOT_OBSTACLE, i))
+        self.touch[1 + i] += 1
 
     def _begin_load_obstacle(self, arbiter, space, data):
         self.step_events.append((KIND_LOAD_OBSTACLE, -1))
+        self.touch[0] += 1
 
     def _begin_robot_load(self, arbiter, space, data):
-        self.step_events.append((KIND_ROBOT_LOAD, self._body_index[arbiter.bodies[0]]))
+        i = self._body_index[arbiter.bodies[0]]
+        self.step_events.append((KIND_ROBOT_LOAD, i))
+        self.touch[1 + i] += 1
 
     def _begin_robot_robot(self, arbiter, space, data):
-        a, b = arbiter.bodies
-        self.step_events.append((KIND_ROBOT_ROBOT, self._body_index[a]))
-        self.step_events.append((KIND_ROBOT_ROBOT, self._body_index[b]))
+        a, b = (self._body_index[x] for x in arbiter.bodies)
+        self.step_events.append((KIND_ROBOT_ROBOT, a))
+        self.step_events.append((KIND_ROBOT_ROBOT, b))
+        self.touch[1 + a] += 1
+        self.touch[1 + b] += 1
+
+    # Chipmunk also calls separate while it frees a space whose shapes are still touching; their bodies are
+    # gone by then (``arbiter.bodies`` asserts), and the counts no longer matter: skip those calls.
+    def _end_robot_one(self, arbiter, space, data):
+        body = arbiter.shapes[0].body
+        if body is not None:
+            self.touch[1 + self._body_index[body]] -= 1
+
+    def _end_load_obstacle(self, arbiter, space, data):
+        self.touch[0] -= 1
+
+    def _end_robot_robot(self, arbiter, space, data):
+        for shape in arbiter.shapes:
+            if shape.body is not None:
+                self.touch[1 + self._body_index[shape.body]] -= 1
 
     # --- stepping ---
     def command(self, v_world: np.ndarray, yaw_rate: np.ndarray, speeds: np.ndarray) -> None:

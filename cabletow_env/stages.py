@@ -96,6 +96,9 @@ class Worlds:
         self.tension = np.zeros((B, n))
         self.taut = np.zeros((B, n), dtype=bool)
         self.crossing = np.zeros((B, n), dtype=bool)
+        # contacts in progress at the end of the step: [:, 0] the load on an obstacle, [:, 1 + i] robot i
+        # touching anything (the worlds' begin/separate counts, :attr:`cabletow_env.physics.World.touch`)
+        self.touching = np.zeros((B, n + 1), dtype=bool)
         self.dist = np.zeros(B)
         self.steps = np.zeros(B, dtype=np.int64)
         self.goal = np.zeros((B, 2))
@@ -125,6 +128,7 @@ class Worlds:
         self.tension[b] = env.world.tension
         self.taut[b] = env._taut
         self.crossing[b] = env._crossing
+        self.touching[b] = env.world.touch > 0
         self.dist[b] = env._dist
         self.steps[b] = env._steps
         self.goal[b] = env._goal
@@ -170,6 +174,7 @@ class Worlds:
             self.tension[b] = world.tension
             self.impulse[b] = world.drive_impulse_sum()
             self._events[b] = world.step_events
+            self.touching[b] = world.touch > 0
 
     def readout(self) -> None:
         """Cable geometry, taut flags, crossings, clearance and LiDAR from the new body states."""
@@ -214,6 +219,7 @@ class Worlds:
         m.time[:] = self.steps * self.params.policy_dt
         m.switches += self._switches
         m.cable_crossings += self._new_crossings
+        m.contact_time += self.touching.any(axis=1) * self.params.policy_dt
         m.max_overstretch[:] = np.fmax(m.max_overstretch, self.length.max(axis=1) - self.l0)
         m.max_tension[:] = np.fmax(m.max_tension, self.tension.max(axis=1))
         m.path_length += np.hypot(st[:, 0, 0] - prev_xy[:, 0], st[:, 0, 1] - prev_xy[:, 1])
@@ -329,6 +335,6 @@ class Worlds:
     def infos(self, b: int, collided: np.ndarray) -> list[dict[str, Any]]:
         """The per-robot info dicts of world ``b`` (what ``parallel_env`` returns)."""
         ln, an, t, tt, cr = (x[b].tolist() for x in (self.length, self.angle, self.tension, self.taut, self.crossing))
-        col = collided.tolist()
+        col, tch = collided.tolist(), self.touching[b, 1:].tolist()
         return [{"cable_length": ln[i], "cable_angle": an[i], "tension": t[i], "taut": tt[i],
-                 "cable_crosses_obstacle": cr[i], "collision": col[i]} for i in range(self.n)]
+                 "cable_crosses_obstacle": cr[i], "collision": col[i], "touching": tch[i]} for i in range(self.n)]

@@ -7,7 +7,7 @@ import pytest
 from cabletow_env import cabletow_v0
 from cabletow_env.batched import BatchedCableTowEnv, CentralizedVectorEnv
 
-INFO_KEYS = ("cable_length", "cable_angle", "tension", "taut", "cable_crosses_obstacle", "collision")
+INFO_KEYS = ("cable_length", "cable_angle", "tension", "taut", "cable_crosses_obstacle", "collision", "touching")
 
 
 def _single_runs(kwargs, seeds, actions):

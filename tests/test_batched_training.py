@@ -54,13 +54,14 @@ def _same_transitions(old, new, seed: int, steps: int = 90, record: list | None 
 
 
 MIX = {"mix": ["cluttered", "random"], "lidar": True}
-PER_ROBOT = {"own_contact": 0.3, "own_crossing": 0.2}
+PER_ROBOT = {"own_contact": 0.3, "own_crossing": 0.2, "own_touching": 0.05, "load_touching": 0.1}
 
 
 @pytest.mark.parametrize("env,shield,shaping", [({}, False, None), (MIX, False, None), (MIX, True, None),
                                                 (MIX, False, PER_ROBOT)])
 def test_batched_training_vec_env_matches_the_one_by_one_path(env, shield, shaping):
-    """With the per-robot shaping too (own_contact, own_crossing: rewards [B, n] in the batch)."""
+    """With the per-robot shaping too (own_contact, own_crossing, own_touching, load_touching: rewards [B, n]
+    in the batch)."""
     cfg = _cfg(shield, shaping, **env)
     mix = cfg["env"]["mix"]
     scen = [mix[c % len(mix)] if mix else cfg["env"]["scenario"] for c in range(3)]

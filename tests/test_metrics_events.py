@@ -214,6 +214,7 @@ def test_metrics_at_reset():
     assert env.episode_metrics() == {
         "success": False, "time_to_goal_s": None, "steps": 0, "end_reason": "running", "collisions": 0,
         "collisions_by_kind": {"robot_obstacle": 0, "load_obstacle": 0, "robot_load": 0, "robot_robot": 0},
+        "contact_time_s": 0.0,
         "cable_crossings": 0, "min_clearance_m": None, "slack_taut_switches": 0, "max_overstretch_m": 0.0,
         "max_tension_n": 0.0, "load_path_length_m": 0.0, "effort_ns": 0.0}
 

@@ -1,0 +1,100 @@
+"""Contacts in progress: the ``touching`` info, ``contact_time_s`` and the per-step contact shaping.
+
+Geometry (``placed_env`` defaults, as in tests/test_metrics_events.py): the load, 0.5 x 0.5 m, at the origin
+facing +x; one robot (0.5 x 0.3 m) on the front cable, attachment (0.25, 0), its centre at 0.25 + 0.98 = 1.23
+and its nose at 1.48, facing +x; policy step 0.05 s, full forward command 1 m/s.
+"""
+
+import numpy as np
+import pytest
+from placed import box, placed_env
+
+from agents import train as T
+from agents.batched_training import BatchedTrainingEnv
+from agents.training_env import TrainingEnv
+from cabletow_env.config import ConfigError
+
+FWD, BACK = np.array([1.0, 0.0, 0.0], np.float32), np.array([-1.0, 0.0, 0.0], np.float32)
+DT = 0.05
+# a wall whose face is at x = 1.8: 0.32 m ahead of the robot's nose
+WALL = [box((2.0, 0.0), (0.4, 2.0))]
+# a post across the cable (x 0.6 .. 0.7, y -0.15 .. 0.15): 0.35 m ahead of the load's face, 0.53 m behind the
+# robot's tail (1.23 - 0.25 = 0.98), so the robot walking on drags the load into it and touches nothing
+POST = [box((0.65, 0.0), (0.1, 0.3))]
+
+
+def _scene(obstacles):
+    return {"name": "placed", "bounds": [-5.0, -5.0, 10.0, 5.0], "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+            "goal": {"x": 6.0, "y": 0.0, "tolerance": 0.3},
+            "start_noise": {"xy": 0.0, "theta": 0.0, "cable": [0.98, 0.98]}, "obstacles": list(obstacles)}
+
+
+def test_a_robot_held_against_a_wall_touches_in_every_step_but_begins_one_contact():
+    """The robot walks 0.32 m to the wall (at 1 m/s at most: not before the 7th step) and keeps pushing for 4 s:
+    from its first touching step on it touches in every step, while a single contact began; the episode's contact
+    time is 0.05 s per touching step.  Backing off, it stops touching within 0.15 s and the time stops growing."""
+    env = placed_env(n=1, obstacles=WALL)
+    env.reset(seed=0)
+    touching = []
+    for _ in range(80):
+        touching.append(env.step({"robot_0": FWD})[4]["robot_0"]["touching"])
+    first = touching.index(True)
+    assert first >= 6  # 0-based: 6 steps x 0.05 m at most = 0.30 m < 0.32 m
+    assert all(touching[first:])
+    m = env.unwrapped.episode_metrics()
+    assert m["collisions"] == 1 and m["collisions_by_kind"]["robot_obstacle"] == 1
+    assert m["contact_time_s"] == pytest.approx(DT * (80 - first), abs=1e-9)
+    assert m["contact_time_s"] >= 2.5  # it got there within 1.5 s (dragging the load), then pushed on
+    back = [env.step({"robot_0": BACK})[4]["robot_0"]["touching"] for _ in range(20)]
+    assert not any(back[3:])
+    assert env.unwrapped.episode_metrics()["contact_time_s"] == pytest.approx(DT * (80 - first + sum(back)), abs=1e-9)
+    assert env.unwrapped.world.touch.tolist() == [0, 0]
+
+
+def test_the_load_dragged_into_a_post_counts_as_contact_time_while_no_robot_touches():
+    """The load's face reaches the post after 0.35 m; from then on the load presses against it (its count in
+    ``world.touch[0]``), the robot's ``touching`` stays False and the contact time grows by 0.05 s per step."""
+    env = placed_env(n=1, obstacles=POST)
+    env.reset(seed=0)
+    load = []
+    for _ in range(60):
+        info = env.step({"robot_0": FWD})[4]["robot_0"]
+        assert not info["touching"]
+        load.append(bool(env.unwrapped.world.touch[0] > 0))
+    first = load.index(True)
+    assert first >= 6 and all(load[first:])
+    m = env.unwrapped.episode_metrics()
+    assert m["collisions_by_kind"] == {"robot_obstacle": 0, "load_obstacle": 1, "robot_load": 0, "robot_robot": 0}
+    assert m["contact_time_s"] == pytest.approx(DT * (60 - first), abs=1e-9)
+
+
+@pytest.mark.parametrize("obstacles", [WALL, POST], ids=["robot on a wall", "load on a post"])
+def test_per_step_contact_shaping_charges_every_touching_step_one_by_one_and_batched(obstacles):
+    """own_touching 0.1 per step the robot touches, load_touching 0.25 per step the load touches an obstacle:
+    the shaped reward is the plain one less exactly that, step by step, and the batched world's reward row is the
+    one-by-one TrainingEnv's bit for bit."""
+    cfg = T.resolve_config()
+    env_cfg = dict(cfg["env"], scenario=_scene(obstacles), n_robots=1, lidar=False)
+    kw = {"own_touching": 0.1, "load_touching": 0.25}
+    plain, shaped = TrainingEnv(env_cfg, cfg["observation"]), TrainingEnv(env_cfg, cfg["observation"], **kw)
+    batch = BatchedTrainingEnv([TrainingEnv(env_cfg, cfg["observation"], **kw)])
+    for e in (plain, shaped, batch):
+        e.reset(seed=1)
+    charged = 0.0
+    for _ in range(40):
+        _, r0, *_ = plain.step({"robot_0": FWD})
+        _, r1, _, _, infos = shaped.step({"robot_0": FWD})
+        _, rb, *_ = batch.step(FWD[None, None])
+        robot = bool(infos["robot_0"]["touching"])
+        load = bool(shaped.inner.unwrapped.world.touch[0] > 0)
+        assert r0["robot_0"] - r1["robot_0"] == pytest.approx(0.1 * robot + 0.25 * load, abs=1e-12)
+        assert rb.shape == (1, 1) and rb[0, 0] == r1["robot_0"]
+        charged += 0.1 * robot + 0.25 * load
+    assert charged >= 0.1 * 20  # the contact lasted at least 20 steps: pressing is paid for every step
+
+
+def test_the_touching_shaping_weights_are_checked():
+    for key in ("own_touching", "load_touching"):
+        with pytest.raises(ConfigError, match=f"shaping.{key} must be a number >= 0"):
+            T.resolve_config(sets=[f"shaping.{key}=-0.1"])
+        assert T.resolve_config(sets=[f"shaping.{key}=0.05"])["shaping"][key] == 0.05
