@@ -263,6 +263,8 @@ def summarize(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "time_to_goal_mean_s": _mean(r["time_to_goal_s"] for r in rows),
         "collisions_mean": _mean(r["collisions"] for r in rows),
         "collision_free_rate": float(np.mean([r["collisions"] == 0 for r in rows])),
+        # episodes recorded before the metric existed have no contact_time_s: the mean is over those that do
+        "contact_time_mean_s": _mean(r.get("contact_time_s") for r in rows),
         "min_clearance_m": min((r["min_clearance_m"] for r in rows if r["min_clearance_m"] is not None), default=None),
         "slack_taut_switches_mean": _mean(r["slack_taut_switches"] for r in rows),
         "effort_ns_mean": _mean(r["effort_ns"] for r in rows),

@@ -20,7 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = ["tests/test_observation_table.py", "tests/test_reward.py", "tests/test_metrics_events.py",
          "tests/test_planner_checks.py", "tests/test_traction.py", "tests/test_geometry.py", "tests/test_lidar.py",
-         "tests/test_shield.py"]
+         "tests/test_shield.py", "tests/test_touching.py"]
 
 BUGS = {
     "teammates observed in the world frame": (
@@ -154,10 +154,22 @@ BUGS = {
         'self._std = np.asarray(norm["var"], dtype=np.float64) + float(norm.get("epsilon", 1e-8))'),
     "deployed policy plans its waypoints' path with the default margin, not the recorded one": (
         "agents/observation.py", 'path_margin=wp["path_margin"])', "path_margin=0.3)"),
+    # contacts in progress and the per-step contact shaping (tests/test_touching.py)
+    "a robot's contact with an obstacle or the load never ends in the counts": (
+        "cabletow_env/physics.py", "            self.touch[1 + self._body_index[body]] -= 1\n", "            pass\n"),
+    "contact time counted in the steps a contact begins, not while it lasts": (
+        "cabletow_env/stages.py", "m.contact_time += self.touching.any(axis=1) * self.params.policy_dt",
+        "m.contact_time += (np.array([len(e) for e in self._events]) > 0) * self.params.policy_dt"),
+    "batched load_touching read from robot 0's flag": (
+        "agents/batched_training.py", "- self.load_touching * core.touching[:, :1])",
+        "- self.load_touching * core.touching[:, 1:2])"),
+    "own_touching paid as a bonus": (
+        "agents/training_env.py", 'r - (self.own_touching if infos.get(a, {}).get("touching")',
+        'r + (self.own_touching if infos.get(a, {}).get("touching")'),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
-FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched_training.py"]
+FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched_training.py", "tests/test_touching.py"]
                    for m in ("batched_training", "vec_env")})
 FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py", "tests/test_crossing_input.py"]
 FILE_TESTS["agents/ctde.py"] = ["tests/test_ctde.py"]

@@ -98,3 +98,14 @@ def test_the_touching_shaping_weights_are_checked():
         with pytest.raises(ConfigError, match=f"shaping.{key} must be a number >= 0"):
             T.resolve_config(sets=[f"shaping.{key}=-0.1"])
         assert T.resolve_config(sets=[f"shaping.{key}=0.05"])["shaping"][key] == 0.05
+
+
+def test_the_summary_averages_the_contact_time_over_the_episodes_that_record_it():
+    from cabletow_env.evaluation import summarize
+
+    base = {"policy": "p", "scenario": "s", "n_robots": 1, "load": "nominal", "success": True, "time_to_goal_s": 5.0,
+            "collisions": 0, "min_clearance_m": None, "slack_taut_switches": 0, "effort_ns": 0.0,
+            "act_time_s_median": None, "end_reason": "success"}
+    rows = [dict(base, contact_time_s=1.0), dict(base, contact_time_s=3.0), dict(base)]  # the last: an older record
+    assert summarize(rows)["contact_time_mean_s"] == 2.0
+    assert summarize([dict(base)])["contact_time_mean_s"] is None
