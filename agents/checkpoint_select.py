@@ -78,8 +78,10 @@ def rank(candidates: Sequence[Mapping[str, Any]], criterion: str = "mean") -> li
             raise ValueError(f"candidate {c.get('policy')!r} has no evaluated scenes")
         contacts = [s["collisions_mean"] for s in scenes.values() if s.get("collisions_mean") is not None]
         times = [s["time_to_goal_mean_s"] for s in scenes.values() if s.get("time_to_goal_mean_s") is not None]
+        touch = [s["contact_time_mean_s"] for s in scenes.values() if s.get("contact_time_mean_s") is not None]
         rows.append({**c, "score": _score(scenes, criterion),
                      "contacts_mean": float(np.mean(contacts)) if contacts else float("inf"),
+                     "contact_time_mean_s": float(np.mean(touch)) if touch else None,
                      "time_to_goal_mean_s": float(np.mean(times)) if times else None})
     return sorted(rows, key=lambda r: (-r["score"], r["contacts_mean"],
                                        r["time_to_goal_mean_s"] if r["time_to_goal_mean_s"] is not None else float("inf")))
@@ -113,15 +115,17 @@ def select(candidates: Sequence[str], scenarios: Sequence[str], episodes: int, s
 
 
 def table(result: Mapping[str, Any]) -> str:
-    """The ranking as a Markdown table: success and contacts per scene, the score, the tie-breaks."""
+    """The ranking as a Markdown table: success and contacts per scene, the score, the tie-breaks, and the
+    contact time per episode (mean over the scenes; not a tie-break)."""
     scs = result["scenarios"]
-    lines = ["| rank | candidate | " + " | ".join(scs) + " | score | contacts/ep | time to goal (s) |",
-             "|---|---|" + "---|" * len(scs) + "---|---|---|"]
+    lines = ["| rank | candidate | " + " | ".join(scs) + " | score | contacts/ep | time to goal (s) | contact time (s/ep) |",
+             "|---|---|" + "---|" * len(scs) + "---|---|---|---|"]
     for i, r in enumerate(result["ranking"], 1):
         cells = [f"{r['scenes'][sc]['success_rate']:.0%} ({r['scenes'][sc]['collisions_mean'] or 0:.1f})" for sc in scs]
         t = "-" if r["time_to_goal_mean_s"] is None else f"{r['time_to_goal_mean_s']:.1f}"
+        ct = r.get("contact_time_mean_s")
         lines.append(f"| {i} | {r['policy']} | " + " | ".join(cells)
-                     + f" | {r['score']:.2f} | {r['contacts_mean']:.1f} | {t} |")
+                     + f" | {r['score']:.2f} | {r['contacts_mean']:.1f} | {t} | {'-' if ct is None else f'{ct:.1f}'} |")
     return "\n".join(lines)
 
 

@@ -31,6 +31,19 @@ def test_ranking_by_hand():
         S.rank([a], "median")
 
 
+def test_the_table_shows_the_contact_time_averaged_over_the_scenes_and_does_not_rank_by_it():
+    a = {"policy": "A", "scenes": {"x": dict(_scene(1.0, 2.0, 10.0), contact_time_mean_s=1.0),
+                                   "y": dict(_scene(1.0, 2.0, 10.0), contact_time_mean_s=4.0)}}
+    b = {"policy": "B", "scenes": {"x": dict(_scene(1.0, 3.0, 10.0), contact_time_mean_s=0.0),
+                                   "y": _scene(1.0, 3.0, 10.0)}}  # an older summary without the metric
+    ranking = S.rank([b, a])
+    assert [r["policy"] for r in ranking] == ["A", "B"]  # fewer contacts first, whatever the contact time
+    assert ranking[0]["contact_time_mean_s"] == 2.5 and ranking[1]["contact_time_mean_s"] == 0.0
+    lines = S.table({"scenarios": ["x", "y"], "ranking": ranking}).splitlines()
+    assert lines[0].endswith("| contact time (s/ep) |")
+    assert lines[2].endswith("| 1.00 | 2.0 | 10.0 | 2.5 |") and lines[3].endswith("| 0.0 |")
+
+
 def test_candidates_from_run_dirs_zips_and_specs(tmp_path):
     ck = tmp_path / "run" / "checkpoints"
     ck.mkdir(parents=True)
