@@ -39,7 +39,8 @@ BUGS = {
         'rw["progress"] * (self.dist - dist)', 'rw["progress"] * (dist - self.dist)'),
     "load-obstacle contact callback removed": (
         "cabletow_env/physics.py",
-        "        space.on_collision(CT_LOAD, CT_OBSTACLE, begin=self._begin_load_obstacle)\n", ""),
+        "        space.on_collision(CT_LOAD, CT_OBSTACLE, begin=self._begin_load_obstacle, separate=self._end_load_obstacle)\n",
+        ""),
     "switching penalty 0 (config default)": (
         "baselines/central_config.py", "    switch_penalty: float = 0.5\n", "    switch_penalty: float = 0.0\n"),
     "switching penalty 0 (in the selection)": (
@@ -105,8 +106,8 @@ BUGS = {
         'team_size_of_copy(cfg["env"]["team_sizes"], c, 1)'),
     # the per-robot shaping on the batched worlds (tests/test_train.py, tests/test_batched_training.py)
     "batched own_crossing paid by every robot of the world": (
-        "agents/batched_training.py", "- self.own_crossing * core.crossing)",
-        "- self.own_crossing * core.crossing.any(axis=1, keepdims=True))"),
+        "agents/batched_training.py", "- self.own_crossing * core.crossing\n",
+        "- self.own_crossing * core.crossing.any(axis=1, keepdims=True)\n"),
     "batched own_contact with the sign flipped": (
         "agents/batched_training.py", "- self.own_contact * out.collided", "+ self.own_contact * out.collided"),
     "per-robot rewards in world-major slots transposed": (
@@ -163,6 +164,9 @@ BUGS = {
     "batched load_touching read from robot 0's flag": (
         "agents/batched_training.py", "- self.load_touching * core.touching[:, :1])",
         "- self.load_touching * core.touching[:, 1:2])"),
+    # behaviour cloning (tests/test_imitation.py)
+    "clone keeps its last epoch's network, not its best validation epoch's": (
+        "agents/imitation.py", "    policy.load_state_dict(best[1])\n", "    pass\n"),
     "own_touching paid as a bonus": (
         "agents/training_env.py", 'r - (self.own_touching if infos.get(a, {}).get("touching")',
         'r + (self.own_touching if infos.get(a, {}).get("touching")'),
@@ -173,6 +177,7 @@ FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched
                    for m in ("batched_training", "vec_env")})
 FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py", "tests/test_crossing_input.py"]
 FILE_TESTS["agents/ctde.py"] = ["tests/test_ctde.py"]
+FILE_TESTS["agents/imitation.py"] = ["tests/test_imitation.py"]
 FILE_TESTS["agents/ppo_policy.py"] = ["tests/test_ppo_policy.py"]
 FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/test_path_margin.py", "tests/test_batched_training.py",
                                        "tests/test_ppo_policy.py"]

@@ -30,6 +30,36 @@ def test_behaviour_clone_fits_a_known_linear_map():
     np.testing.assert_allclose(res["normalize"]["mean"], x.mean(0), atol=1e-6)
 
 
+def test_the_clone_is_the_network_of_its_best_validation_epoch_not_its_last():
+    """The validation episodes are labelled -W x where the training ones are W x, so the more the clone fits the
+    training rows the worse it does on the validation rows: the best validation epoch comes before the last, and
+    the returned network must be that epoch's (its validation NLL, recomputed here, is the history's at
+    ``best_epoch``, below the last epoch's)."""
+    import torch
+
+    from agents.imitation import _episode_split
+
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(2000, 4)).astype(np.float32)
+    W = np.array([[0.6, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 0.4, 0]], np.float32)
+    episode = np.arange(2000) // 100
+    val = _episode_split(episode, 0.1, np.random.default_rng(0))  # the split behaviour_clone draws with seed 0
+    assert 0 < val.sum() < len(val)
+    a = np.clip(np.where(val[:, None], -1.0, 1.0) * (x @ W.T), -1, 1).astype(np.float32)
+    model = make_learner(4, seed=0)
+    res = behaviour_clone(model, x, a, episode=episode, epochs=8, batch_size=256, seed=0)
+    h = [row["val_nll"] for row in res["history"]]
+    best = res["best_epoch"]
+    assert h[best - 1] == min(h) and best < len(h) and h[-1] > h[best - 1] + 0.1
+    nrm = res["normalize"]
+    xs = np.clip((x - np.asarray(nrm["mean"])) / np.sqrt(np.asarray(nrm["var"]) + nrm["epsilon"]),
+                 -nrm["clip_obs"], nrm["clip_obs"]).astype(np.float32)
+    with torch.no_grad():
+        dist = model.policy.get_distribution(torch.as_tensor(xs[val]))
+        nll = -float(dist.log_prob(torch.as_tensor(a[val])).mean())
+    assert nll == pytest.approx(h[best - 1], abs=1e-5)
+
+
 def test_wrong_input_size_is_an_error_naming_both():
     model = make_learner(5)
     with pytest.raises(DatasetError, match="7 observation values per agent, the network takes 5"):
