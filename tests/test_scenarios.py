@@ -44,6 +44,26 @@ def test_corridor_check_blocks_a_closed_wall_and_passes_a_load_wide_gap():
     assert not _corridor_exists(gap, spec, clearance=0.6)
 
 
+def test_random_obstacles_keep_their_distance_from_the_start_and_the_goal():
+    """The generator's guarantee, over 300 draws: no obstacle within 1.9 m of the start's centre (the start
+    formation reaches about 1.6 m out: attachment 0.25 m, cable 0.98 m, robot 0.5 m long and 0.3 m wide, plus
+    0.3 m), none within the load's half-diagonal + 0.5 m of the goal."""
+    import math
+
+    from cabletow_env.scenarios import _point_polygon_distance, load_scenario_spec
+
+    spec = load_scenario_spec("random")
+    half = 0.5 * math.hypot(0.5, 0.5)
+    start, goal = np.array(spec.start[:2]), np.array(spec.goal)
+    closest = []
+    for seed in range(300):
+        obstacles = spec.build(np.random.default_rng(seed), half).obstacles
+        closest.append(min(_point_polygon_distance(start, o) for o in obstacles))
+        assert all(_point_polygon_distance(goal, o) > half + 0.5 for o in obstacles), seed
+    assert min(closest) > 1.9
+    assert min(closest) < 2.1  # the bound is reached: obstacles are drawn up to it, not far from it
+
+
 def test_random_scenario_obstacles_are_convex_and_keep_start_and_goal_free():
     from cabletow_env.scenarios import convex_polygon
 
