@@ -164,6 +164,9 @@ BUGS = {
     "batched load_touching read from robot 0's flag": (
         "agents/batched_training.py", "- self.load_touching * core.touching[:, :1])",
         "- self.load_touching * core.touching[:, 1:2])"),
+    # the random worlds' guarantees (tests/test_scenarios.py)
+    "random obstacles kept only 0.3 m from the start's centre": (
+        "cabletow_env/scenarios.py", "_clear_of(obs, spec.start[:2], 1.6 + 0.3)", "_clear_of(obs, spec.start[:2], 0.3)"),
     # behaviour cloning (tests/test_imitation.py)
     "clone keeps its last epoch's network, not its best validation epoch's": (
         "agents/imitation.py", "    policy.load_state_dict(best[1])\n", "    pass\n"),
@@ -178,6 +181,7 @@ FILE_TESTS.update({f"agents/{m}.py": ["tests/test_train.py", "tests/test_batched
 FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.py", "tests/test_crossing_input.py"]
 FILE_TESTS["agents/ctde.py"] = ["tests/test_ctde.py"]
 FILE_TESTS["agents/imitation.py"] = ["tests/test_imitation.py"]
+FILE_TESTS["cabletow_env/scenarios.py"] = TESTS + ["tests/test_scenarios.py"]
 FILE_TESTS["agents/ppo_policy.py"] = ["tests/test_ppo_policy.py"]
 FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/test_path_margin.py", "tests/test_batched_training.py",
                                        "tests/test_ppo_policy.py"]

@@ -45,23 +45,31 @@ def test_corridor_check_blocks_a_closed_wall_and_passes_a_load_wide_gap():
 
 
 def test_random_obstacles_keep_their_distance_from_the_start_and_the_goal():
-    """The generator's guarantee, over 300 draws: no obstacle within 1.9 m of the start's centre (the start
-    formation reaches about 1.6 m out: attachment 0.25 m, cable 0.98 m, robot 0.5 m long and 0.3 m wide, plus
-    0.3 m), none within the load's half-diagonal + 0.5 m of the goal."""
+    """The generator's guarantee, over 100 draws with obstacles drawn close to both: no obstacle within 1.9 m of
+    the start's centre (the start formation reaches about 1.6 m out: attachment 0.25 m, cable 0.98 m, robot
+    0.5 m long and 0.3 m wide; plus 0.3 m), none within the load's half-diagonal + 0.5 m of the goal."""
     import math
 
     from cabletow_env.scenarios import _point_polygon_distance, load_scenario_spec
 
-    spec = load_scenario_spec("random")
+    from cabletow_env.config import config_path, load_yaml
+
+    data = load_yaml(config_path("scenarios", "random.yaml"))
+    # obstacle centres drawn from 1-4 m ahead of the start and from 4.5-6.5 m (the goal is at 9 m in the shipped
+    # file; put here at 5.5 m), so both bounds are tested often
+    data["random"]["region"] = [1.0, -2.5, 6.5, 2.5]
+    data["goal"]["x"] = 5.5
+    spec = load_scenario_spec(data)
     half = 0.5 * math.hypot(0.5, 0.5)
     start, goal = np.array(spec.start[:2]), np.array(spec.goal)
-    closest = []
-    for seed in range(300):
+    near_start, near_goal = [], []
+    for seed in range(100):
         obstacles = spec.build(np.random.default_rng(seed), half).obstacles
-        closest.append(min(_point_polygon_distance(start, o) for o in obstacles))
-        assert all(_point_polygon_distance(goal, o) > half + 0.5 for o in obstacles), seed
-    assert min(closest) > 1.9
-    assert min(closest) < 2.1  # the bound is reached: obstacles are drawn up to it, not far from it
+        near_start.append(min(_point_polygon_distance(start, o) for o in obstacles))
+        near_goal.append(min(_point_polygon_distance(goal, o) for o in obstacles))
+    assert min(near_start) > 1.9 and min(near_goal) > half + 0.5
+    # the bounds are reached: obstacles are drawn up to them, not far from them
+    assert min(near_start) < 2.0 and min(near_goal) < half + 0.6
 
 
 def test_random_scenario_obstacles_are_convex_and_keep_start_and_goal_free():
