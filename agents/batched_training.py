@@ -8,7 +8,8 @@ from :class:`~agents.observation.BatchWaypointFeatures` (the path is replanned o
 it; no snapshot per step).  The ``path_progress`` shaping uses the same arc-length-to-go arithmetic
 (:func:`~agents.observation.to_go_batch`) as ``TrainingEnv``; with the per-robot shaping of
 ``TrainingEnv`` (``own_contact``, ``own_crossing``, ``own_touching``, ``load_touching``) the rewards are
-``[B, n]``, from the core's ``collided``, ``crossing`` and ``touching`` flags, else the team reward ``[B]``.
+``[B, n]``, from the core's ``collided``, ``crossing`` and ``touching`` flags, else the team reward ``[B]``
+(``load_near``, a team cost, does not make them per robot).
 
 Multi-agent batched API (what :class:`agents.vec_env.BatchedVecEnv` uses): ``reset(seed)`` -> obs
 ``[B, n, D]``; ``step(actions [B, n, 3])`` -> obs, rewards ``[B]``, terminated ``[B]``, truncated ``[B]``,
@@ -53,6 +54,7 @@ class BatchedTrainingEnv(PerWorldCalls):
         self.path_progress = first.path_progress
         self.own_contact, self.own_crossing = first.own_contact, first.own_crossing
         self.own_touching, self.load_touching = first.own_touching, first.load_touching
+        self.load_near = first.load_near
         #: CTDE training: each robot's row ends with the critic's global state (agents.ctde.global_states)
         self.global_state = first.global_state
         self.core: Worlds | None = None
@@ -129,6 +131,11 @@ class BatchedTrainingEnv(PerWorldCalls):
             # potential-based shaping; skipped on the step where the path was replanned
             r = r + np.where(same, self.path_progress * (self._to_go - to_go), 0.0)
             self._to_go = to_go
+        if self.load_near:
+            from .training_env import near_cost
+
+            # the team pays it, as TrainingEnv: a [B] cost on the team reward (per-robot rows below keep it)
+            r = r - self.load_near * near_cost(core.load_clearance(), self.features.items[0].path_margin)
         if self.own_contact or self.own_crossing or self.own_touching or self.load_touching:
             # per-robot credit, as TrainingEnv: the robot whose body began a contact / whose cable crosses /
             # whose body touches something; the load on an obstacle costs every robot

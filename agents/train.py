@@ -100,9 +100,12 @@ DEFAULTS: dict[str, Any] = {
     # own_touching: each robot pays this in every step at whose end a contact of its body is in progress (the
     # env's "touching" info: a robot pressed against a wall pays for as long as it stays there, where
     # own_contact and reward.collision charge only the contact's begin);
-    # load_touching: every robot pays this in every step at whose end the load touches an obstacle.
+    # load_touching: every robot pays this in every step at whose end the load touches an obstacle;
+    # load_near: every robot pays load_near x (1 - d / m) in every step at whose end the load's box is d < m from
+    # an obstacle, m = observation.path_margin (the clearance the waypoints' path keeps): a cost that grows
+    # before the contact does.
     "shaping": {"path_progress": 0.0, "own_contact": 0.0, "own_crossing": 0.0, "own_touching": 0.0,
-                "load_touching": 0.0},
+                "load_touching": 0.0, "load_near": 0.0},
     # A LiDAR safety filter on every robot's command (agents.shield), in training and in the saved policy
     # (a checkpoint trained with it applies it when it acts): the policy learns with the filter in the loop.
     "shield": {"enabled": False, **SHIELD_DEFAULTS},
@@ -322,7 +325,7 @@ def _validate(cfg: dict[str, Any]) -> None:
     need(len(mix) <= t["n_copies"], f"env.mix has {len(mix)} scenarios but only train.n_copies = {t['n_copies']} env copies")
     from .ctde import MAX_ROBOTS
 
-    for key in ("own_contact", "own_crossing", "own_touching", "load_touching"):
+    for key in ("own_contact", "own_crossing", "own_touching", "load_touching", "load_near"):
         own = cfg["shaping"][key]
         need(isinstance(own, (int, float)) and not isinstance(own, bool) and own >= 0,
              f"shaping.{key} must be a number >= 0, got {own!r}")
@@ -420,6 +423,7 @@ class _EnvFactory:
                            own_crossing=self.cfg["shaping"]["own_crossing"],
                            own_touching=self.cfg["shaping"]["own_touching"],
                            load_touching=self.cfg["shaping"]["load_touching"],
+                           load_near=self.cfg["shaping"]["load_near"],
                            global_state=self.cfg["ppo"]["policy"] == "ctde", shield=shield_settings(self.cfg))
 
 

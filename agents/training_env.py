@@ -22,6 +22,9 @@
   progress (the env's ``touching`` info), and every robot ``load_touching`` in every step at whose end the
   load touches an obstacle: a contact costs for as long as it lasts, where the env's ``collision`` weight and
   ``own_contact`` charge its begin only (a robot held against a wall by its cable begins few contacts);
+* optionally charges every robot ``load_near`` x (1 - d / m) in every step at whose end the load's box is
+  d < m from an obstacle, m the observation's ``path_margin`` (the clearance the waypoints' path keeps): the
+  cost grows as the load closes in, before any contact begins;
 * rebuilds the inner env only when the scenario or the physics changed, and
   resets it with a seed drawn from its own generator (seeded by ``reset(seed)``),
   so a run is reproducible from the VecEnv's seed.
@@ -40,7 +43,7 @@ from pettingzoo import ParallelEnv
 
 from .observation import WaypointObservation
 
-__all__ = ["TrainingEnv", "RANDOMIZABLE", "physics_overrides", "make_cabletow", "path_length_to_go"]
+__all__ = ["TrainingEnv", "RANDOMIZABLE", "physics_overrides", "make_cabletow", "path_length_to_go", "near_cost"]
 
 #: Randomizable quantity -> where it goes in the env's ``physics`` overrides.
 RANDOMIZABLE = {
@@ -48,6 +51,11 @@ RANDOMIZABLE = {
     "mu_tan": ("load", "mu_tan"),
     "cable_length": ("cable", "length"),
 }
+
+
+def near_cost(d: Any, margin: float) -> Any:
+    """``max(0, 1 - d / margin)``: 1 in contact, falling to 0 at ``margin`` (floats or arrays; inf gives 0)."""
+    return np.maximum(0.0, 1.0 - np.asarray(d, dtype=float) / float(margin))
 
 
 def physics_overrides(values: Mapping[str, float], load_preset: str) -> dict[str, Any]:
@@ -106,7 +114,7 @@ class TrainingEnv(ParallelEnv):
                  randomize: Mapping[str, Any] | None = None, scenario: str | None = None,
                  path_progress: float = 0.0, global_state: bool = False, own_contact: float = 0.0,
                  shield: Mapping[str, float] | None = None, own_crossing: float = 0.0,
-                 own_touching: float = 0.0, load_touching: float = 0.0):
+                 own_touching: float = 0.0, load_touching: float = 0.0, load_near: float = 0.0):
         self.path_progress = float(path_progress)
         #: the LiDAR safety filter applied to every action before the env sees it (agents.shield), or None
         self.shield = None
@@ -118,6 +126,7 @@ class TrainingEnv(ParallelEnv):
         self.own_contact = float(own_contact)
         self.own_crossing = float(own_crossing)
         self.own_touching, self.load_touching = float(own_touching), float(load_touching)
+        self.load_near = float(load_near)
         self.global_state = bool(global_state)
         self._to_go: float | None = None
         self._path_id: int | None = None
@@ -241,6 +250,9 @@ class TrainingEnv(ParallelEnv):
             rew = {a: r - (self.own_touching if infos.get(a, {}).get("touching") else 0.0) for a, r in rew.items()}
         if self.load_touching and self._inner.unwrapped.world.touch[0] > 0:
             rew = {a: r - self.load_touching for a, r in rew.items()}
+        if self.load_near:
+            cost = self.load_near * near_cost(self._inner.unwrapped.load_clearance(), self._inner.features.path_margin)
+            rew = {a: r - cost for a, r in rew.items()}
         return self._with_global(obs), rew, term, trunc, infos
 
     def close(self) -> None:

@@ -360,6 +360,11 @@ class CableTowEnv(ParallelEnv):
                              self._taut[None], np.array([self.params.cable.length]), np.asarray(self._goal)[None],
                              np.array([self._steps]), np.array([self.max_cycles]))[0]
 
+    def load_clearance(self) -> float:
+        """Distance (m) from the load's box to the nearest obstacle now (0 in contact; inf without obstacles)."""
+        self._require_reset("load_clearance()")
+        return float(self._clearance.body(self._state, 0))
+
     def body_states(self) -> np.ndarray:
         """Body states ``(n + 1, 6)`` float64, rows [load, robot_0, ...], columns x, y, theta (world, m and
         rad), vx, vy (world, m/s), omega (rad/s): a copy, the cheap per-step readout (a few us, where

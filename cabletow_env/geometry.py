@@ -178,12 +178,26 @@ class Clearance:
         """Clearance of the boxes given by body state rows [x, y, theta, ...] (the half sizes given at init)."""
         if self.empty:
             return np.inf
+        return self._boxes(state, self._lx, self._ly, self._body_r, self.centre_gaps(state[:, :2]))
+
+    def body(self, state: np.ndarray, i: int) -> float:
+        """Clearance of body ``i`` alone (row ``i`` of ``state`` and of the half sizes given at init)."""
+        if self.empty:
+            return np.inf
+        rows = slice(i, i + 1)
+        return self._boxes(state[rows], self._lx[rows], self._ly[rows], self._body_r[rows],
+                           self.centre_gaps(state[:, :2])[rows])
+
+    def _boxes(self, state: np.ndarray, lx: np.ndarray, ly: np.ndarray, body_r: np.ndarray,
+               gaps: np.ndarray) -> float:
+        """Smallest distance between the boxes (corners ``lx``, ``ly`` in each body's frame) and the obstacles;
+        ``gaps`` (m, O) are the bodies' centre distances to the obstacles' circumscribed circles."""
         c, s = np.cos(state[:, 2:3]), np.sin(state[:, 2:3])
-        x = state[:, 0:1] + c * self._lx - s * self._ly  # (m, 4)
-        y = state[:, 1:2] + s * self._lx + c * self._ly
+        x = state[:, 0:1] + c * lx - s * ly  # (m, 4)
+        y = state[:, 1:2] + s * lx + c * ly
         ex, ey = (x[:, self._nxt] - x).ravel(), (y[:, self._nxt] - y).ravel()
         x, y = x.ravel(), y.ravel()
-        bound = (self.centre_gaps(state[:, :2]) - self._body_r[:, None]).min(axis=0)  # (O,)
+        bound = (gaps - body_r[:, None]).min(axis=0)  # (O,)
         n_obs = len(bound)
         k = self.FIRST_K
         while True:

@@ -332,6 +332,11 @@ class Worlds:
             return "max_cycles"
         return "collision"
 
+    def load_clearance(self) -> np.ndarray:
+        """(B,) distance from each world's load box to its nearest obstacle now (inf without obstacles); the
+        single env's :meth:`~cabletow_env.env.CableTowEnv.load_clearance`, world by world."""
+        return np.array([c.body(self.state[b], 0) for b, c in enumerate(self.clearance.items)], dtype=float)
+
     def infos(self, b: int, collided: np.ndarray) -> list[dict[str, Any]]:
         """The per-robot info dicts of world ``b`` (what ``parallel_env`` returns)."""
         ln, an, t, tt, cr = (x[b].tolist() for x in (self.length, self.angle, self.tension, self.taut, self.crossing))

@@ -54,7 +54,7 @@ def _same_transitions(old, new, seed: int, steps: int = 90, record: list | None 
 
 
 MIX = {"mix": ["cluttered", "random"], "lidar": True}
-PER_ROBOT = {"own_contact": 0.3, "own_crossing": 0.2, "own_touching": 0.05, "load_touching": 0.1}
+PER_ROBOT = {"own_contact": 0.3, "own_crossing": 0.2, "own_touching": 0.05, "load_touching": 0.1, "load_near": 0.2}
 
 
 @pytest.mark.parametrize("env,shield,shaping", [({}, False, None), (MIX, False, None), (MIX, True, None),

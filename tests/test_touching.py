@@ -109,3 +109,43 @@ def test_the_summary_averages_the_contact_time_over_the_episodes_that_record_it(
     rows = [dict(base, contact_time_s=1.0), dict(base, contact_time_s=3.0), dict(base)]  # the last: an older record
     assert summarize(rows)["contact_time_mean_s"] == 2.0
     assert summarize([dict(base)])["contact_time_mean_s"] is None
+
+
+def test_the_load_clearance_by_hand_axis_aligned_and_turned_45_degrees():
+    """The load (0.5 x 0.5 m) at the origin, a box whose lower face is y = 0.35: 0.1 m from the load's top face;
+    turned 45 degrees at (0, -0.1), its top corner is at y = -0.1 + 0.25 sqrt 2 = 0.2536 m: 0.0964 m below the face."""
+    from cabletow_env.geometry import Clearance
+
+    c = Clearance([np.array([[-0.3, 0.35], [0.3, 0.35], [0.3, 0.55], [-0.3, 0.55]])], [(0.25, 0.25), (0.25, 0.15)])
+    far_robot = [9.0, 0.0, 0.0]
+    assert c.body(np.array([[0.0, 0.0, 0.0], far_robot]), 0) == pytest.approx(0.1, abs=1e-12)
+    assert c.body(np.array([[0.0, -0.1, np.pi / 4], far_robot]), 0) == pytest.approx(0.45 - 0.25 * np.sqrt(2), abs=1e-12)
+    # a robot box (half sizes 0.25 x 0.15) at (0, -1): its top face y = -0.85 is 1.2 m below the box's face; the
+    # team's clearance is the smaller of the two bodies'
+    state = np.array([[0.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    assert c.body(state, 1) == pytest.approx(1.2, abs=1e-12)
+    assert c.team(state) == pytest.approx(0.1, abs=1e-12)
+
+
+@pytest.mark.parametrize("gap", [0.1, 0.2])
+def test_load_near_charges_the_team_by_the_loads_gap_within_the_path_margin(gap):
+    """A post beside the load (its face ``gap`` above the load's top face, clear of the cable and the robot), the
+    team standing still: every robot pays load_near x (1 - gap / 0.3) in every step, one by one and batched
+    (0.2 x 2/3 = 0.1333 and 0.2 x 1/3 = 0.0667)."""
+    post = [box((0.0, 0.25 + gap + 0.1), (0.6, 0.2))]
+    cfg = T.resolve_config()
+    env_cfg = dict(cfg["env"], scenario=_scene(post), n_robots=1, lidar=False)
+    plain = TrainingEnv(env_cfg, cfg["observation"])
+    shaped = TrainingEnv(env_cfg, cfg["observation"], load_near=0.2)
+    batch = BatchedTrainingEnv([TrainingEnv(env_cfg, cfg["observation"], load_near=0.2)])
+    for e in (plain, shaped, batch):
+        e.reset(seed=1)
+    assert shaped.inner.features.path_margin == 0.3
+    still = np.zeros(3, np.float32)
+    for _ in range(5):
+        _, r0, *_ = plain.step({"robot_0": still})
+        _, r1, *_ = shaped.step({"robot_0": still})
+        _, rb, *_ = batch.step(still[None, None])
+        assert shaped.inner.unwrapped.load_clearance() == pytest.approx(gap, abs=1e-6)
+        assert r0["robot_0"] - r1["robot_0"] == pytest.approx(0.2 * (1 - gap / 0.3), abs=1e-6)
+        assert float(np.ravel(rb)[0]) == r1["robot_0"]
