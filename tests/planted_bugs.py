@@ -164,6 +164,12 @@ BUGS = {
     "batched load_touching read from robot 0's flag": (
         "agents/batched_training.py", "- self.load_touching * core.touching[:, :1])",
         "- self.load_touching * core.touching[:, 1:2])"),
+    "batched load_near from robot 0's clearance, not the load's": (
+        "cabletow_env/stages.py", "return np.array([c.body(self.state[b], 0) for b, c",
+        "return np.array([c.body(self.state[b], 1) for b, c"),
+    "load_near measured against the default 0.3 m, not the path margin": (
+        "agents/training_env.py", "near_cost(self._inner.unwrapped.load_clearance(), self._inner.features.path_margin)",
+        "near_cost(self._inner.unwrapped.load_clearance(), 0.3)"),
     # the random worlds' guarantees (tests/test_scenarios.py)
     "random obstacles kept only 0.3 m from the start's centre": (
         "cabletow_env/scenarios.py", "_clear_of(obs, spec.start[:2], 1.6 + 0.3)", "_clear_of(obs, spec.start[:2], 0.3)"),

@@ -127,25 +127,24 @@ def test_the_load_clearance_by_hand_axis_aligned_and_turned_45_degrees():
     assert c.team(state) == pytest.approx(0.1, abs=1e-12)
 
 
-@pytest.mark.parametrize("gap", [0.1, 0.2])
-def test_load_near_charges_the_team_by_the_loads_gap_within_the_path_margin(gap):
+@pytest.mark.parametrize("gap,margin", [(0.1, 0.3), (0.2, 0.3), (0.2, 0.5)])
+def test_load_near_charges_the_team_by_the_loads_gap_within_the_path_margin(gap, margin):
     """A post beside the load (its face ``gap`` above the load's top face, clear of the cable and the robot), the
-    team standing still: every robot pays load_near x (1 - gap / 0.3) in every step, one by one and batched
-    (0.2 x 2/3 = 0.1333 and 0.2 x 1/3 = 0.0667)."""
+    team standing still: every robot pays load_near x (1 - gap / margin) in every step, margin the observation's
+    path_margin, one by one and batched (0.2 x 2/3 = 0.1333, 0.2 x 1/3 = 0.0667, 0.2 x 3/5 = 0.12)."""
     post = [box((0.0, 0.25 + gap + 0.1), (0.6, 0.2))]
-    cfg = T.resolve_config()
+    cfg = T.resolve_config(sets=[f"observation.path_margin={margin}"])
     env_cfg = dict(cfg["env"], scenario=_scene(post), n_robots=1, lidar=False)
     plain = TrainingEnv(env_cfg, cfg["observation"])
     shaped = TrainingEnv(env_cfg, cfg["observation"], load_near=0.2)
     batch = BatchedTrainingEnv([TrainingEnv(env_cfg, cfg["observation"], load_near=0.2)])
     for e in (plain, shaped, batch):
         e.reset(seed=1)
-    assert shaped.inner.features.path_margin == 0.3
     still = np.zeros(3, np.float32)
     for _ in range(5):
         _, r0, *_ = plain.step({"robot_0": still})
         _, r1, *_ = shaped.step({"robot_0": still})
         _, rb, *_ = batch.step(still[None, None])
         assert shaped.inner.unwrapped.load_clearance() == pytest.approx(gap, abs=1e-6)
-        assert r0["robot_0"] - r1["robot_0"] == pytest.approx(0.2 * (1 - gap / 0.3), abs=1e-6)
+        assert r0["robot_0"] - r1["robot_0"] == pytest.approx(0.2 * (1 - gap / margin), abs=1e-6)
         assert float(np.ravel(rb)[0]) == r1["robot_0"]
