@@ -135,7 +135,8 @@ class BatchedTrainingEnv(PerWorldCalls):
             from .training_env import near_cost
 
             # the team pays it, as TrainingEnv: a [B] cost on the team reward (per-robot rows below keep it)
-            r = r - self.load_near * near_cost(core.load_clearance(), self.features.items[0].path_margin)
+            margin = self.features.items[0].path_margin
+            r = r - self.load_near * near_cost(core.load_clearance(below=margin), margin)
         if self.own_contact or self.own_crossing or self.own_touching or self.load_touching:
             # per-robot credit, as TrainingEnv: the robot whose body began a contact / whose cable crosses /
             # whose body touches something; the load on an obstacle costs every robot

@@ -332,10 +332,23 @@ class Worlds:
             return "max_cycles"
         return "collision"
 
-    def load_clearance(self) -> np.ndarray:
+    def load_clearance(self, below: float = np.inf) -> np.ndarray:
         """(B,) distance from each world's load box to its nearest obstacle now (inf without obstacles); the
-        single env's :meth:`~cabletow_env.env.CableTowEnv.load_clearance`, world by world."""
-        return np.array([c.body(self.state[b], 0) for b, c in enumerate(self.clearance.items)], dtype=float)
+        single env's :meth:`~cabletow_env.env.CableTowEnv.load_clearance`, world by world.
+
+        ``below``: only clearances below it are measured; a world whose load's bounding circle is at least
+        ``below`` from every obstacle's reads inf.  The exact test costs about 0.13 ms per world (a third of a
+        32-world batch step, measured here), the bound a vectorized pass over all worlds."""
+        out = np.full(self.B, np.inf)
+        cl = self.clearance
+        if np.isfinite(below):
+            bound = cl.centre_gaps(self.state[:, :1, :2])[:, 0, :].min(axis=1) - self.body_radius[0]
+            todo = np.flatnonzero(cl.has_obstacles & (bound < below))
+        else:
+            todo = np.flatnonzero(cl.has_obstacles)
+        for b in todo.tolist():
+            out[b] = cl.items[b].body(self.state[b], 0)
+        return out
 
     def infos(self, b: int, collided: np.ndarray) -> list[dict[str, Any]]:
         """The per-robot info dicts of world ``b`` (what ``parallel_env`` returns)."""

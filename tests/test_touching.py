@@ -148,3 +148,18 @@ def test_load_near_charges_the_team_by_the_loads_gap_within_the_path_margin(gap,
         assert shaped.inner.unwrapped.load_clearance() == pytest.approx(gap, abs=1e-6)
         assert r0["robot_0"] - r1["robot_0"] == pytest.approx(0.2 * (1 - gap / margin), abs=1e-6)
         assert float(np.ravel(rb)[0]) == r1["robot_0"]
+
+
+def test_batched_load_clearance_measures_only_below_the_bound_asked_for():
+    """Two worlds, the post (0.6 x 0.2 m, circumradius 0.316 m) 0.1 m and 1.0 m above the load: asked below 0.2 m,
+    the second world's bound (centre 1.45 m away, less 0.316 and the load's 0.354) is 0.78 m, so it reads inf
+    unmeasured, the first is measured (0.1 m); without a bound both are; a world without obstacles is inf."""
+    from cabletow_env.stages import Worlds
+
+    envs = [placed_env(n=1, obstacles=[box((0.0, 0.25 + g + 0.1), (0.6, 0.2))] if g else []) for g in (0.1, 1.0, 0)]
+    for e in envs:
+        e.reset(seed=0)
+    core = Worlds([e.unwrapped for e in envs])
+    np.testing.assert_allclose(core.load_clearance(), [0.1, 1.0, np.inf], atol=1e-12)
+    np.testing.assert_allclose(core.load_clearance(below=0.2), [0.1, np.inf, np.inf], atol=1e-12)
+    assert envs[0].unwrapped.load_clearance() == core.load_clearance()[0]
