@@ -165,8 +165,10 @@ BUGS = {
         "agents/batched_training.py", "- self.load_touching * core.touching[:, :1])",
         "- self.load_touching * core.touching[:, 1:2])"),
     "batched load_near from robot 0's clearance, not the load's": (
-        "cabletow_env/stages.py", "return np.array([c.body(self.state[b], 0) for b, c",
-        "return np.array([c.body(self.state[b], 1) for b, c"),
+        "cabletow_env/stages.py", "out[b] = cl.items[b].body(self.state[b], 0)", "out[b] = cl.items[b].body(self.state[b], 1)"),
+    "batched load clearance skips worlds whose bound is below the margin": (
+        "cabletow_env/stages.py", "todo = np.flatnonzero(cl.has_obstacles & (bound < below))",
+        "todo = np.flatnonzero(cl.has_obstacles & (bound >= below))"),
     "load_near measured against the default 0.3 m, not the path margin": (
         "agents/training_env.py", "near_cost(self._inner.unwrapped.load_clearance(), self._inner.features.path_margin)",
         "near_cost(self._inner.unwrapped.load_clearance(), 0.3)"),
