@@ -28,7 +28,7 @@ from cabletow_env.batched import PerWorldCalls, check_compatible
 from cabletow_env.stages import Worlds
 
 from .observation import BatchWaypointFeatures, to_go_batch
-from .training_env import TrainingEnv
+from .training_env import TrainingEnv, near_cost
 
 __all__ = ["BatchedTrainingEnv"]
 
@@ -132,8 +132,6 @@ class BatchedTrainingEnv(PerWorldCalls):
             r = r + np.where(same, self.path_progress * (self._to_go - to_go), 0.0)
             self._to_go = to_go
         if self.load_near:
-            from .training_env import near_cost
-
             # the team pays it, as TrainingEnv: a [B] cost on the team reward (per-robot rows below keep it)
             margin = self.features.items[0].path_margin
             r = r - self.load_near * near_cost(core.load_clearance(below=margin), margin)

@@ -361,7 +361,8 @@ class CableTowEnv(ParallelEnv):
                              np.array([self._steps]), np.array([self.max_cycles]))[0]
 
     def load_clearance(self) -> float:
-        """Distance (m) from the load's box to the nearest obstacle now (0 in contact; inf without obstacles)."""
+        """Distance (m) from the load's box to the nearest obstacle now (about 0 in contact, the boundaries'
+        distance; inf without obstacles)."""
         self._require_reset("load_clearance()")
         return float(self._clearance.body(self._state, 0))
 
