@@ -175,6 +175,12 @@ BUGS = {
     # the random worlds' guarantees (tests/test_scenarios.py)
     "random obstacles kept only 0.3 m from the start's centre": (
         "cabletow_env/scenarios.py", "_clear_of(obs, spec.start[:2], 1.6 + 0.3)", "_clear_of(obs, spec.start[:2], 0.3)"),
+    "random worlds' corridor without its configured margin": (
+        "cabletow_env/scenarios.py", 'load_half + r["corridor_margin"])', "load_half)"),
+    # the single-agent joint-action view (tests/test_env_api.py)
+    "joint action read component by component instead of robot by robot": (
+        "cabletow_env/joint_action.py", "acts = {ag: a[3 * i: 3 * i + 3] for i, ag in enumerate(self._agents)}",
+        "acts = {ag: a[i::len(self._agents)] for i, ag in enumerate(self._agents)}"),
     # behaviour cloning (tests/test_imitation.py)
     "clone keeps its last epoch's network, not its best validation epoch's": (
         "agents/imitation.py", "    policy.load_state_dict(best[1])\n", "    pass\n"),
@@ -190,6 +196,7 @@ FILE_TESTS["agents/train.py"] = ["tests/test_train.py", "tests/test_rllib_train.
 FILE_TESTS["agents/ctde.py"] = ["tests/test_ctde.py"]
 FILE_TESTS["agents/imitation.py"] = ["tests/test_imitation.py"]
 FILE_TESTS["cabletow_env/scenarios.py"] = TESTS + ["tests/test_scenarios.py"]
+FILE_TESTS["cabletow_env/joint_action.py"] = ["tests/test_env_api.py"]
 FILE_TESTS["agents/ppo_policy.py"] = ["tests/test_ppo_policy.py"]
 FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/test_path_margin.py", "tests/test_batched_training.py",
                                        "tests/test_ppo_policy.py"]

@@ -168,3 +168,21 @@ def test_global_state_of_a_placed_world_by_hand():
     assert st[-1] == pytest.approx(45 / 90)
     np.testing.assert_allclose(st[18:20], [6.0, 0.0])
     np.testing.assert_allclose(st[4:6], [0.0, 2.0 - 0.5 * 9.81 * 0.05], atol=2e-3)
+
+
+def test_the_joint_action_goes_to_the_robots_three_values_each_in_agent_order():
+    """The single-agent view's action is [robot_0 (sagittal, lateral, yaw), robot_1 (...), ...]: stepped with distinct
+    commands per robot, it gives bit for bit the observations and reward of parallel_env stepped with the same
+    commands as a dict (a component-major reading would hand robot_0 the sagittal commands of all robots)."""
+    from cabletow_env.joint_action import JointActionEnv
+
+    joint = JointActionEnv(scenario="cluttered", n_robots=3)
+    par = cabletow_v0.parallel_env(scenario="cluttered", n_robots=3)
+    obs_j, _ = joint.reset(seed=4)
+    obs_p, _ = par.reset(seed=4)
+    cmds = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.5], [-0.5, 0.5, -1.0]], np.float32)
+    for _ in range(10):
+        obs_j, r_j, *_ = joint.step(cmds.reshape(-1))
+        obs_p, r_p, *_ = par.step({a: cmds[i] for i, a in enumerate(par.possible_agents)})
+        np.testing.assert_array_equal(obs_j, np.concatenate([obs_p[a] for a in par.possible_agents]))
+        assert r_j == r_p["robot_0"]

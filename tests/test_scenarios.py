@@ -72,6 +72,24 @@ def test_random_obstacles_keep_their_distance_from_the_start_and_the_goal():
     assert min(near_start) < 2.0 and min(near_goal) < half + 0.6
 
 
+def test_random_obstacles_leave_a_corridor_as_wide_as_the_load_plus_the_configured_margin():
+    """``random.corridor_margin`` is honoured: with 10-14 obstacles of 1.0-1.5 m and a 0.4 m margin (dense enough
+    that about one draw in twenty has a corridor for the bare load but not for the margin), every world leaves the
+    load a corridor with 0.4 m to spare (``_corridor_exists`` is checked by hand in the test above)."""
+    import math
+
+    from cabletow_env.config import config_path, load_yaml
+    from cabletow_env.scenarios import load_scenario_spec
+
+    data = load_yaml(config_path("scenarios", "random.yaml"))
+    data["random"].update(n_obstacles=[10, 14], radius=[1.0, 1.5], corridor_margin=0.4)
+    spec = load_scenario_spec(data)
+    half = 0.5 * math.hypot(0.5, 0.5)
+    for seed in range(60):
+        obstacles = list(spec.build(np.random.default_rng(seed), half).obstacles)
+        assert _corridor_exists(obstacles, spec, clearance=half + 0.4), seed
+
+
 def test_random_scenario_obstacles_are_convex_and_keep_start_and_goal_free():
     from cabletow_env.scenarios import convex_polygon
 
