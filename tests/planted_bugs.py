@@ -177,6 +177,8 @@ BUGS = {
         "cabletow_env/scenarios.py", "_clear_of(obs, spec.start[:2], 1.6 + 0.3)", "_clear_of(obs, spec.start[:2], 0.3)"),
     "random worlds' corridor without its configured margin": (
         "cabletow_env/scenarios.py", 'load_half + r["corridor_margin"])', "load_half)"),
+    "random obstacles stretched up to twice their circle": (
+        "cabletow_env/scenarios.py", "sq = rng.uniform(0.5, 1.0)", "sq = rng.uniform(0.5, 2.0)"),
     # the single-agent joint-action view (tests/test_env_api.py)
     "joint action read component by component instead of robot by robot": (
         "cabletow_env/joint_action.py", "acts = {ag: a[3 * i: 3 * i + 3] for i, ag in enumerate(self._agents)}",

@@ -90,6 +90,28 @@ def test_random_obstacles_leave_a_corridor_as_wide_as_the_load_plus_the_configur
         assert _corridor_exists(obstacles, spec, clearance=half + 0.4), seed
 
 
+def test_random_obstacles_have_the_configured_size_count_and_place():
+    """Each obstacle is a polygon inscribed in a circle of radius at most 0.8 m (then squashed, never stretched):
+    no two vertices more than 1.6 m apart; 3-7 vertices; every vertex within 0.8 m of the centres' region
+    x 2.5 .. 7.5, y -2.5 .. 2.5; 4-7 obstacles (configs/scenarios/random.yaml)."""
+    import math
+
+    from cabletow_env.scenarios import load_scenario_spec
+
+    spec = load_scenario_spec("random")
+    widest = 0.0
+    for seed in range(100):
+        obstacles = spec.build(np.random.default_rng(seed), 0.5 * math.hypot(0.5, 0.5)).obstacles
+        assert 4 <= len(obstacles) <= 7
+        for o in obstacles:
+            assert 3 <= len(o) <= 7
+            d = np.linalg.norm(o[:, None, :] - o[None, :, :], axis=2).max()
+            widest = max(widest, d)
+            assert d <= 1.6 + 1e-9
+            assert (o[:, 0] >= 1.7 - 1e-9).all() and (o[:, 0] <= 8.3 + 1e-9).all() and (np.abs(o[:, 1]) <= 3.3 + 1e-9).all()
+    assert widest > 1.2  # the sizes reach towards the bound
+
+
 def test_random_scenario_obstacles_are_convex_and_keep_start_and_goal_free():
     from cabletow_env.scenarios import convex_polygon
 
