@@ -172,6 +172,15 @@ BUGS = {
     "load_near measured against the default 0.3 m, not the path margin": (
         "agents/training_env.py", "near_cost(self._inner.unwrapped.load_clearance(), self._inner.features.path_margin)",
         "near_cost(self._inner.unwrapped.load_clearance(), 0.3)"),
+    # the command and metrics stages (tests/test_metrics_events.py)
+    "traction caps from the load's speed, not each robot's": (
+        "cabletow_env/stages.py", "speeds = np.hypot(self.state[:, 1:, 3], self.state[:, 1:, 4])",
+        "speeds = np.hypot(self.state[:, :1, 3], self.state[:, :1, 4]) + 0 * self.state[:, 1:, 3]"),
+    "lateral command's world y without the heading's cosine": (
+        "cabletow_env/stages.py", "vy = s * cmd[..., 0] + c * cmd[..., 1]", "vy = s * cmd[..., 0] + cmd[..., 1]"),
+    "max tension from the first cable only": (
+        "cabletow_env/stages.py", "m.max_tension[:] = np.fmax(m.max_tension, self.tension.max(axis=1))",
+        "m.max_tension[:] = np.fmax(m.max_tension, self.tension[:, 0])"),
     # the random worlds' guarantees (tests/test_scenarios.py)
     "random obstacles kept only 0.3 m from the start's centre": (
         "cabletow_env/scenarios.py", "_clear_of(obs, spec.start[:2], 1.6 + 0.3)", "_clear_of(obs, spec.start[:2], 0.3)"),

@@ -227,3 +227,44 @@ def test_min_clearance_to_a_placed_obstacle():
     for _ in range(3):
         env.step(zero(env))
     assert env.episode_metrics()["min_clearance_m"] == pytest.approx(1.52)
+
+
+def test_max_tension_is_the_largest_over_every_cable():
+    """Robot 0 stands, robot 1 (at (0, 1.23), facing +y) walks away and pulls the load, which pulls on robot 0 in
+    turn: cable 1 carries more than cable 0 (robot 0 holds at most its 14 N stall force), and the episode's max
+    tension is the largest tension any cable showed in any step, cable 1's."""
+    env = placed_env(n=2)
+    env.reset(seed=0)
+    seen = [0.0, 0.0]
+    for _ in range(20):
+        info = env.step({"robot_0": np.zeros(3, np.float32), "robot_1": FWD})[4]
+        seen = [max(seen[0], info["robot_0"]["tension"]), max(seen[1], info["robot_1"]["tension"])]
+    assert seen[1] > seen[0] + 1.0
+    assert env.episode_metrics()["max_tension_n"] == seen[1]
+
+
+def test_the_lateral_command_is_the_robots_left_in_its_own_frame():
+    """Robot 1 at (0, 1.23) faces +y, so its left is -x: a full lateral command (0.5 m/s) for 10 steps (0.5 s)
+    moves it towards -x (at most 0.25 m, accelerating from rest) and not along y; its cable, 0.98 m, stays slack
+    (0.2 m sideways makes it 1.0 m only at the end)."""
+    env = placed_env(n=2)
+    env.reset(seed=0)
+    x0, y0 = env.unwrapped.body_states()[2, :2]
+    for _ in range(10):
+        env.step({"robot_0": np.zeros(3, np.float32), "robot_1": LEFT})
+    x1, y1 = env.unwrapped.body_states()[2, :2]
+    assert -0.25 <= x1 - x0 < -0.1
+    assert abs(y1 - y0) < 0.02
+
+
+def test_the_traction_cap_comes_from_each_robots_own_speed():
+    """Worlds.command gives robot i the traction envelope at its own speed: a robot moving at 0.6 m/s (the load and
+    its teammate at rest) gets 14 N x (1 - 0.6 / 1.2) = 7 N, the one at rest the stall force 14 N."""
+    from cabletow_env.stages import Worlds
+
+    env = placed_env(n=2)
+    env.reset(seed=0)
+    core = Worlds([env.unwrapped])
+    core.state[0, 2, 3:5] = (0.36, 0.48)  # robot 1: 0.6 m/s
+    *_, caps = core.command(np.zeros((1, 2, 3)))
+    np.testing.assert_allclose(caps[0], [14.0, 7.0])
