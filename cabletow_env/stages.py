@@ -341,11 +341,9 @@ class Worlds:
         32-world batch step, measured here), the bound a vectorized pass over all worlds."""
         out = np.full(self.B, np.inf)
         cl = self.clearance
-        if np.isfinite(below):
-            bound = cl.centre_gaps(self.state[:, :1, :2])[:, 0, :].min(axis=1) - self.body_radius[0]
-            todo = np.flatnonzero(cl.has_obstacles & (bound < below))
-        else:
-            todo = np.flatnonzero(cl.has_obstacles)
+        # the padding obstacles are far but finite, so with below = inf every world with obstacles is measured
+        bound = cl.centre_gaps(self.state[:, :1, :2])[:, 0, :].min(axis=1) - self.body_radius[0]
+        todo = np.flatnonzero(cl.has_obstacles & (bound < below))
         for b in todo.tolist():
             out[b] = cl.items[b].body(self.state[b], 0)
         return out
