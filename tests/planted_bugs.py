@@ -198,6 +198,19 @@ BUGS = {
     "own_touching paid as a bonus": (
         "agents/training_env.py", 'r - (self.own_touching if infos.get(a, {}).get("touching")',
         'r + (self.own_touching if infos.get(a, {}).get("touching")'),
+    # the expert's global A* planner (tests/test_global_planner.py, tests/test_path_margin.py)
+    "A*'s world walls with the load's width and height swapped": (
+        "baselines/global_planner.py",
+        "ex = abs(math.cos(th)) * fw / 2 + abs(math.sin(th)) * fh / 2",
+        "ex = abs(math.cos(th)) * fh / 2 + abs(math.sin(th)) * fw / 2"),
+    "A*'s margin cells entered at the normal step cost": (
+        "baselines/global_planner.py",
+        "                    c *= mc\n",
+        "                    c *= 1.0\n"),
+    "path heading interpolated the long way round across pi": (
+        "baselines/global_planner.py",
+        "dth = float(wrap_angle(p[k + 1, 2] - p[k, 2]))",
+        "dth = float(p[k + 1, 2] - p[k, 2])"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -216,6 +229,7 @@ FILE_TESTS["baselines/decentralized.py"] = ["tests/test_decentralized.py", "test
 FILE_TESTS["baselines/central_config.py"] = TESTS + ["tests/test_centralized.py"]
 FILE_TESTS["baselines/central_nlp.py"] = ["tests/test_centralized.py"]
 
+FILE_TESTS["baselines/global_planner.py"] = ["tests/test_global_planner.py", "tests/test_path_margin.py"]
 
 def run(name: str) -> tuple[bool, list[str]]:
     """Plant ``name``, run TESTS (or the file's FILE_TESTS); (caught, names of the failing tests)."""

@@ -109,3 +109,47 @@ def test_lookahead_and_waypoints_hand_numbers():
     np.testing.assert_allclose(wp, [[0.75, 0], [1, 0.5], [1, 1], [1, 1]], atol=1e-12)
     with pytest.raises(ValueError, match="spacing"):
         path_waypoints(path, [0, 0], 3, 0.0)
+
+
+def test_world_walls_keep_the_load_length_along_its_heading_inside_the_bounds():
+    """A 2.0 m x 0.4 m load in bounds (0, 0, 4, 3) at 0.1 m: cell centres are at 0.05 + 0.1 i.
+
+    Heading 0 (one theta bin, centred on 0): the load spans x +- 1.0 and y +- 0.2, so a centre is free iff
+    1.0 <= x <= 3.0 (centres 1.05 .. 2.95: i = 10 .. 29) and 0.2 <= y <= 2.8 (0.25 .. 2.75: j = 2 .. 27).
+    Heading pi/2 (two bins, centred on -pi/2 and pi/2): it spans x +- 0.2 and y +- 1.0, so 0.2 <= x <= 3.8
+    (i = 2 .. 37) and 1.0 <= y <= 2.0 (j = 10 .. 19).  No cell centre sits on a boundary."""
+    params = PhysicalParams(load=LoadParams(width=2.0, height=0.4))
+    snap = make_snap([], start=(2.0, 1.5, 0.0), goal=(2.5, 1.5), bounds=(0.0, 0.0, 4.0, 3.0), params=params)
+    for bins, theta, (i0, i1), (j0, j1) in ((1, 0.0, (10, 29), (2, 27)), (2, np.pi / 2, (2, 37), (10, 19))):
+        gp = GlobalPlanner(resolution=0.1, theta_bins=bins, margin=0.0)
+        gp.build_grid(snap, [])
+        free = ~gp.occupancy(theta)
+        want = np.zeros((40, 30), dtype=bool)
+        want[i0:i1 + 1, j0:j1 + 1] = True
+        np.testing.assert_array_equal(free, want, err_msg=f"heading {theta}")
+
+
+def test_entering_the_margin_costs_enough_to_detour_around_a_long_wall():
+    """One heading bin (theta 0), the 0.5 m x 0.5 m load, margin 0.3 m: a 5 m wall with its lower face at
+    y = 0.45 m beside the straight line (0, 0) -> (9, 0).  Keeping the margin needs the load's centre at
+    y <= 0.45 - 0.25 - 0.3 = -0.1 m; the cell centres are at y = -4.95 + 0.1 j, so the first row that keeps it
+    is y = -0.15 (the row at -0.05 is inside the margin, the wall itself starts at y = 0.45 - 0.25 = 0.2).
+    Dropping two rows costs about 0.2 m; riding 6 m in the margin at 4x the step cost costs 18 m more, so
+    the raw (unpruned) A* path must pass the whole wall at y <= -0.15, and the pruned one at y <= -0.1."""
+    obstacles = [rect(2, 0.45, 7, 1.5)]
+    xs = np.linspace(2.0, 7.0, 51)
+    raw = GlobalPlanner(resolution=0.1, theta_bins=1, margin=0.3, margin_cost=4.0, prune=False).plan(make_snap(obstacles))
+    assert np.interp(xs, raw[:, 0], raw[:, 1]).max() <= -0.15 + 1e-9
+    pruned = GlobalPlanner(resolution=0.1, theta_bins=1, margin=0.3, margin_cost=4.0).plan(make_snap(obstacles))
+    assert np.interp(xs, pruned[:, 0], pruned[:, 1]).max() <= -0.1 + 1e-9
+
+
+def test_path_heading_turns_the_short_way_across_pi():
+    """From theta 3.0 to theta -3.0 the short turn is +(2 pi - 6) = 0.2832 rad through pi, not -6 rad.
+    A quarter of the way along: 3.0 + 0.25 * 0.2832 = 3.0708 rad (the long way would give 3.0 - 1.5 = 1.5)."""
+    path = np.array([[0.0, 0.0, 3.0], [1.0, 0.0, -3.0]])
+    got = lookahead_point(path, [0.0, 0.0], 0.25)
+    np.testing.assert_allclose(got, [0.25, 0.0, 3.0 + 0.25 * (2 * np.pi - 6.0)], atol=1e-12)
+    # three quarters: 3.0 + 0.75 * 0.2832 = 3.2124 rad, i.e. -3.0708 after wrapping to [-pi, pi)
+    np.testing.assert_allclose(lookahead_point(path, [0.0, 0.0], 0.75)[2], 3.0 + 0.75 * (2 * np.pi - 6.0) - 2 * np.pi,
+                               atol=1e-12)
