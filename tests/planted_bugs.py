@@ -211,6 +211,23 @@ BUGS = {
         "baselines/global_planner.py",
         "dth = float(wrap_angle(p[k + 1, 2] - p[k, 2]))",
         "dth = float(p[k + 1, 2] - p[k, 2])"),
+    # the duality helpers (tests/test_duality.py) and the mode candidates (tests/test_modes.py)
+    "polygon distance misses the first polygon inside the second": (
+        "baselines/duality.py",
+        "    if len(Q) >= 3 and _inside_convex(P[0], Q):\n        return 0.0\n",
+        ""),
+    "numpy transform_hform shifts the faces by -t": (
+        "baselines/duality.py",
+        "return Gw, np.asarray(g).ravel() + Gw @ np.asarray(t).ravel()",
+        "return Gw, np.asarray(g).ravel() - Gw @ np.asarray(t).ravel()"),
+    "mode budget without the guaranteed all-taut mode": (
+        "baselines/modes.py",
+        "    push((1,) * n)\n",
+        ""),
+    "failed solves ranked by metric before violation": (
+        "baselines/modes.py",
+        "key=lambda r: (r[\"violation\"], r[\"metric\"])",
+        "key=lambda r: (r[\"metric\"], r[\"violation\"])"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -230,6 +247,8 @@ FILE_TESTS["baselines/central_config.py"] = TESTS + ["tests/test_centralized.py"
 FILE_TESTS["baselines/central_nlp.py"] = ["tests/test_centralized.py"]
 
 FILE_TESTS["baselines/global_planner.py"] = ["tests/test_global_planner.py", "tests/test_path_margin.py"]
+FILE_TESTS["baselines/duality.py"] = ["tests/test_duality.py"]
+FILE_TESTS["baselines/modes.py"] = ["tests/test_modes.py"]
 
 def run(name: str) -> tuple[bool, list[str]]:
     """Plant ``name``, run TESTS (or the file's FILE_TESTS); (caught, names of the failing tests)."""

@@ -132,3 +132,24 @@ def test_opti_front_ends_keep_clearance():
         assert polygon_distance(V, box(3, 0.5, 1, 2)) == pytest.approx(0.2, abs=1e-3)
         # without the obstacle it would sit on the goal; it must stay >= 0.5 + 0.5 + 0.2 away (left face)
         assert np.linalg.norm(sol.value(p) - [3.0, 0.5]) >= 1.2 - 1e-3
+
+
+def test_polygon_distance_is_zero_for_a_polygon_inside_the_other_either_way_round():
+    """A unit box inside a 4 x 4 box: no edge of one meets an edge of the other (their edges are 1.5 m
+    apart), yet they intersect, so the distance is 0 whichever is given first; a point inside a box too."""
+    assert polygon_distance(box(0, 0, 4, 4), box(0, 0, 1, 1)) == 0.0
+    assert polygon_distance(box(0, 0, 1, 1), box(0, 0, 4, 4)) == 0.0
+    assert polygon_distance([[0.2, -0.3]], box(0, 0, 1, 1)) == 0.0  # the expert's load-centre query
+    assert polygon_distance(box(0, 0, 1, 1), [[0.2, -0.3]]) == 0.0
+
+
+def test_numpy_transform_hform_rotates_and_translates_the_faces():
+    """The 2 x 1 box's local faces (rows (e_y, -e_x) of its anticlockwise edges): (0, 2), (-1, 0), (0, -2),
+    (1, 0), each with offset 1.  Turned by +90 deg (R = [[0, -1], [1, 0]]) and moved to t = (2, 1): rows
+    R n = (-2, 0), (0, -1), (2, 0), (0, 1), offsets 1 + (R n) . t = -3, 0, 5, 2, i.e. x >= 1.5, y >= 0,
+    x <= 2.5, y <= 2: the box 1 m wide and 2 m tall centred on (2, 1)."""
+    G, g = hform_from_vertices(box(0, 0, 2, 1))
+    R = np.array([[0.0, -1.0], [1.0, 0.0]])
+    Gw, gw = transform_hform(G, g, R, np.array([2.0, 1.0]))
+    np.testing.assert_allclose(Gw, [[-2, 0], [0, -1], [2, 0], [0, 1]], atol=1e-12)
+    np.testing.assert_allclose(gw, [-3, 0, 5, 2], atol=1e-12)
