@@ -228,6 +228,31 @@ BUGS = {
         "baselines/modes.py",
         "key=lambda r: (r[\"violation\"], r[\"metric\"])",
         "key=lambda r: (r[\"metric\"], r[\"violation\"])"),
+    # the expert's LiDAR perception (tests/test_perception.py) and the numpy actor (tests/test_numpy_actor.py)
+    "perception's load filter never predicts (clock stamped before the time step)": (
+        "baselines/perception.py",
+        "        if self._last_time is not None:\n            self.kf.predict(t - self._last_time)\n        self._last_time = t",
+        "        self._last_time = t\n        if self._last_time is not None:\n            self.kf.predict(t - self._last_time)"),
+    "Kalman process noise with dt^2 for 1/2 dt^2": (
+        "baselines/perception.py",
+        "g[:3] = 0.5 * dt**2 * np.eye(3)",
+        "g[:3] = dt**2 * np.eye(3)"),
+    "perceived boxes around the voxel centres, not the whole voxels": (
+        "baselines/perception.py",
+        "bounding_box(c, self.box_padding + 0.5 * self.voxel)",
+        "bounding_box(c, self.box_padding)"),
+    "hits at the left wall kept (wall margin outside the bounds)": (
+        "baselines/perception.py",
+        "(pts[:, 0] > xmin + m)",
+        "(pts[:, 0] > xmin - m)"),
+    "numpy actor's LeakyReLU with the default slope, not the layer's": (
+        "agents/numpy_actor.py",
+        "slope = float(module.negative_slope)",
+        "slope = 0.01"),
+    "numpy actor's ELU with alpha 1, not the layer's": (
+        "agents/numpy_actor.py",
+        "alpha = float(module.alpha)",
+        "alpha = 1.0"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -249,6 +274,8 @@ FILE_TESTS["baselines/central_nlp.py"] = ["tests/test_centralized.py"]
 FILE_TESTS["baselines/global_planner.py"] = ["tests/test_global_planner.py", "tests/test_path_margin.py"]
 FILE_TESTS["baselines/duality.py"] = ["tests/test_duality.py"]
 FILE_TESTS["baselines/modes.py"] = ["tests/test_modes.py"]
+FILE_TESTS["baselines/perception.py"] = ["tests/test_perception.py"]
+FILE_TESTS["agents/numpy_actor.py"] = ["tests/test_numpy_actor.py"]
 
 def run(name: str) -> tuple[bool, list[str]]:
     """Plant ``name``, run TESTS (or the file's FILE_TESTS); (caught, names of the failing tests)."""

@@ -98,3 +98,25 @@ def test_body_states_are_the_snapshot_poses():
     assert env.body_states()[0, 0] == snap.load.x
     with pytest.raises(RuntimeError, match="reset"):
         cabletow_v0.parallel_env(scenario="cluttered").body_states()
+
+
+@pytest.mark.parametrize("layer, hidden", [
+    (torch.nn.LeakyReLU(negative_slope=0.2), [-0.1, -0.1]),          # 0.2 * -0.5
+    (torch.nn.ELU(alpha=0.5), [0.5 * np.expm1(-0.5)] * 2),           # 0.5 * (e^-0.5 - 1) = -0.19673
+], ids=["LeakyReLU-slope-0.2", "ELU-alpha-0.5"])
+def test_the_activation_uses_the_layers_own_slope_or_alpha(layer, hidden):
+    """Hidden pre-activations W x + b = (x0, 2 x1 - 1) = (-0.5, -0.5) for x = (-0.5, 0.25), both negative,
+    where LeakyReLU's slope and ELU's alpha act; non-default values (0.2, 0.5) must be read from the layer.
+    The head gives (h0, h1 + 0.5, h0 + h1)."""
+    model = _model(dim=2, arch=(2,))
+    pol = model.policy
+    pol.mlp_extractor.policy_net[1] = layer
+    with torch.no_grad():
+        lin = pol.mlp_extractor.policy_net[0]
+        lin.weight.copy_(torch.tensor([[1.0, 0.0], [0.0, 2.0]]))
+        lin.bias.copy_(torch.tensor([0.0, -1.0]))
+        pol.action_net.weight.copy_(torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]))
+        pol.action_net.bias.copy_(torch.tensor([0.0, 0.5, 0.0]))
+    h = np.array(hidden)
+    got = NumpyActor(pol).mean(np.array([[-0.5, 0.25]], np.float32))[0]
+    np.testing.assert_allclose(got, [h[0], h[1] + 0.5, h[0] + h[1]], rtol=1e-6)

@@ -120,3 +120,63 @@ def test_perception_modes():
     snap = make_snap()
     out = Perception().update(snap)
     assert len(out.obstacles) == 1 and np.allclose(out.load, snap.load.as_array())
+
+
+def test_kalman_prediction_covariance_by_hand():
+    """Reset from a measurement with meas_std 0.1 (variance 0.01), unit velocity variance; one predict of
+    dt = 0.1 s with accel_std = 1 (q = 1).  F = [[I, dt I], [0, I]], G = [0.5 dt^2 I; dt I]:
+    P_xx = 0.01 + dt^2 * 1 + (0.5 dt^2)^2 q = 0.01 + 0.01 + 2.5e-5 = 0.020025,
+    P_xv = dt * 1 + 0.5 dt^2 * dt * q = 0.1 + 5e-4 = 0.1005,   P_vv = 1 + dt^2 q = 1.01;
+    the state moves by dt times the velocity (0 here, so it stays at the measurement)."""
+    kf = LoadKalmanFilter(0.1, 0.1, accel_std=1.0, alpha_std=1.0)
+    kf.update(np.array([1.0, 2.0, 0.5]))
+    kf.predict(0.1)
+    np.testing.assert_allclose(kf.x, [1.0, 2.0, 0.5, 0.0, 0.0, 0.0], atol=1e-12)
+    for axis in range(3):
+        assert kf.p[axis, axis] == pytest.approx(0.020025, rel=1e-12)
+        assert kf.p[axis, axis + 3] == pytest.approx(0.1005, rel=1e-12)
+        assert kf.p[axis + 3, axis + 3] == pytest.approx(1.01, rel=1e-12)
+
+
+def test_perception_tracks_a_moving_load_with_its_velocity():
+    """The load slides at 0.5 m/s along x, measured every 0.05 s with 2 cm / 0.02 rad noise.  A constant-
+    velocity filter that predicts between the measurements ends with vx near the true 0.5 m/s and no lag;
+    one that never predicts keeps vx = 0 (its velocity never correlates with the position)."""
+    import dataclasses
+
+    per = Perception(mode="lidar", load_noise_xy=0.02, load_noise_theta=0.02, seed=3)
+    base = make_snap()
+    for k in range(81):  # 4 s
+        t = 0.05 * k
+        snap = dataclasses.replace(base, time=t, step=k, load=BodyState(0.5 * t, 0.0, 0.0, 0.5, 0.0, 0.0))
+        est = per.update(snap).load
+    assert est[3] == pytest.approx(0.5, abs=0.1) and abs(est[4]) < 0.1
+    assert est[0] == pytest.approx(2.0, abs=0.05)
+
+
+def test_perceived_boxes_cover_the_whole_voxels_plus_the_padding():
+    """Ten hits at x = 3.02, 3.12, ..., 3.92, y = 2.02 fill the 0.1 m voxels [3.0, 4.0] x [2.0, 2.1] (centres
+    3.05 .. 3.95, 2.05).  The box is those cells grown by box_padding 0.05: x in [2.95, 4.05],
+    y in [1.95, 2.15], i.e. the voxel centres grown by 0.05 + half a voxel."""
+    per = Perception(mode="lidar", voxel=0.1, box_padding=0.05, seed=0)
+    hits = np.stack([3.02 + 0.1 * np.arange(10), np.full(10, 2.02)], axis=1)
+    out = per.update(make_snap(), hits)
+    assert len(out.obstacles) == 1
+    box = out.obstacles[0]
+    np.testing.assert_allclose([box[:, 0].min(), box[:, 0].max(), box[:, 1].min(), box[:, 1].max()],
+                               [2.95, 4.05, 1.95, 2.15], atol=1e-9)
+
+
+def test_hits_near_any_of_the_four_walls_are_dropped():
+    """Bounds (-5, -5, 10, 5), wall_margin 0.15: hits 0.1 m inside each wall are the wall, dropped; hits
+    0.2 m inside are kept (they could be an obstacle against the wall)."""
+    def ring(d):
+        s = np.linspace(-3, 3, 7)
+        return np.vstack([np.stack([np.full(7, -5 + d), s], 1), np.stack([np.full(7, 10 - d), s], 1),
+                          np.stack([s + 4, np.full(7, -5 + d)], 1), np.stack([s + 4, np.full(7, 5 - d)], 1)])
+
+    per = Perception(mode="lidar", seed=0)
+    per.add_points(make_snap(), ring(0.1))
+    assert len(per.map_points()) == 0
+    per.add_points(make_snap(), ring(0.2))
+    assert len(per.map_points()) == 28
