@@ -253,6 +253,27 @@ BUGS = {
         "agents/numpy_actor.py",
         "alpha = float(module.alpha)",
         "alpha = 1.0"),
+    # the learned agents' data and selection (tests/test_dataset.py, test_checkpoint_select.py, test_bc_regularizer.py, test_refeature.py)
+    "collection's unit keys without the sweep's tag": (
+        "agents/collect.py",
+        "+ (f\"|{tag}\" if tag else \"\")",
+        ""),
+    "recorded actions not clipped to the action box": (
+        "agents/collect.py",
+        "a = np.stack([np.clip(np.asarray(actions[ag], np.float64), -1.0, 1.0) for ag in agents])",
+        "a = np.stack([np.asarray(actions[ag], np.float64) for ag in agents])"),
+    "checkpoint selection runs every episode on the first validation seed": (
+        "agents/checkpoint_select.py",
+        "EpisodeTask(c, sc, seed + k, n_robots, load)",
+        "EpisodeTask(c, sc, seed, n_robots, load)"),
+    "BC regularizer trains on failed demonstrations too": (
+        "agents/bc_regularizer.py",
+        "with_waypoints=True, successful_only=True, waypoints=waypoints",
+        "with_waypoints=True, successful_only=False, waypoints=waypoints"),
+    "re-featured body states read their velocities one column early": (
+        "agents/refeature.py",
+        "rows[..., 4:7]",
+        "rows[..., 3:6]"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -276,6 +297,10 @@ FILE_TESTS["baselines/duality.py"] = ["tests/test_duality.py"]
 FILE_TESTS["baselines/modes.py"] = ["tests/test_modes.py"]
 FILE_TESTS["baselines/perception.py"] = ["tests/test_perception.py"]
 FILE_TESTS["agents/numpy_actor.py"] = ["tests/test_numpy_actor.py"]
+FILE_TESTS["agents/collect.py"] = ["tests/test_dataset.py"]
+FILE_TESTS["agents/checkpoint_select.py"] = ["tests/test_checkpoint_select.py"]
+FILE_TESTS["agents/bc_regularizer.py"] = ["tests/test_bc_regularizer.py"]
+FILE_TESTS["agents/refeature.py"] = ["tests/test_refeature.py", "tests/test_waypoints_past_goal.py"]
 
 def run(name: str) -> tuple[bool, list[str]]:
     """Plant ``name``, run TESTS (or the file's FILE_TESTS); (caught, names of the failing tests)."""

@@ -121,3 +121,23 @@ def test_a_fine_tune_with_bc_steps_stays_closer_to_the_demonstrations(tmp_path):
     m0, plain, bc = mae(clone), mae(tmp_path / "plain" / "final.zip"), mae(tmp_path / "bc" / "final.zip")
     assert abs(plain - m0) < 0.01 * m0 + 1e-4
     assert bc < 0.3 * m0, (m0, plain, bc)
+
+
+def test_from_files_keeps_only_the_successful_demonstrations(tmp_path):
+    """A scripted episode cut at 10 steps never reaches the goal (6 m away): a failed demonstration teaches
+    the failure, so a file of only that one gives no rows; next to a whole (successful) episode of T steps,
+    the rows are that episode's T x 3 robots and nothing of the failed one."""
+    from agents.collect import collect
+    from agents.dataset import DatasetError, EpisodeReader
+
+    failed, whole = tmp_path / "failed.h5", tmp_path / "whole.h5"
+    collect("scripted", ["open_field"], failed, 1, seed=100, max_cycles=10, progress=False)
+    collect("scripted", ["open_field"], whole, 1, seed=100, progress=False)
+    with pytest.raises(DatasetError, match="no successful episodes"):
+        BCRegularizer.from_files([str(failed)], steps=1)
+    with EpisodeReader(whole) as r:
+        ep = next(r.episodes())
+        assert ep.attrs["metrics"]["success"]
+        steps = ep.steps
+    reg = BCRegularizer.from_files([str(failed), str(whole)], steps=1)
+    assert reg.obs.shape[0] == reg.actions.shape[0] == 3 * steps

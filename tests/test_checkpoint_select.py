@@ -78,3 +78,29 @@ def test_select_picks_the_scripted_tow_over_random_actions(tmp_path, capsys):
     bad = p.parse_args(["scripted", "--scenario", "open_field", "--copy-best", str(tmp_path / "x.zip")])
     assert S.run(bad) == 2
     assert "every candidate must then be a ppo checkpoint" in capsys.readouterr().err
+
+
+def test_every_episode_of_a_candidate_runs_its_own_validation_seed(monkeypatch):
+    """3 episodes from seed 20000 on two scenes: each (candidate, scene) runs seeds 20000, 20001, 20002.
+    The stand-in episodes succeed by seed: A only on 20002, B on 20000 and 20001, so A's success is 1/3 and
+    B's 2/3 on each scene (with one seed for all three episodes they would be 0 and 1)."""
+    import cabletow_env.backends as backends
+
+    ran = []
+
+    def fake_run_tasks(tasks, backend, address, progress, desc=""):
+        ran.extend((t.policy, t.scenario, t.seed) for t in tasks)
+        wins = {"A": {20002}, "B": {20000, 20001}}
+        return [{"policy": t.policy, "scenario": t.scenario, "n_robots": 3, "load": "nominal",
+                 "success": t.seed in wins[t.policy], "time_to_goal_s": 10.0 if t.seed in wins[t.policy] else None,
+                 "collisions": 0, "contact_time_s": 0.0, "min_clearance_m": 1.0, "slack_taut_switches": 0,
+                 "effort_ns": 1.0, "act_time_s_median": 0.001, "end_reason": "goal"} for t in tasks]
+
+    monkeypatch.setattr(backends, "run_tasks", fake_run_tasks)
+    res = S.select(["A", "B"], ["x", "y"], episodes=3, seed=20000, progress=False)
+    for c in "AB":
+        for sc in "xy":
+            assert sorted(s for p, q, s in ran if (p, q) == (c, sc)) == [20000, 20001, 20002]
+    assert res["best"] == "B"
+    rates = {r["policy"]: [r["scenes"][sc]["success_rate"] for sc in "xy"] for r in res["ranking"]}
+    assert rates == {"A": [pytest.approx(1 / 3)] * 2, "B": [pytest.approx(2 / 3)] * 2}

@@ -219,3 +219,36 @@ def test_successful_only_keeps_failed_dagger_episodes(tmp_path):
         np.testing.assert_array_equal(got["actions"], ep["expert_actions"].reshape(-1, 3))
         assert not np.array_equal(ep["expert_actions"], ep["actions"])  # the labels, not what random did
     assert len(load_transitions([plain, dagger])["obs"]) == 3 * CYCLES * n
+
+
+def test_a_tagged_sweep_records_the_same_seeds_again_under_its_own_units(tmp_path):
+    """DAgger rounds replay the same scenes and seeds: the tag is part of each unit key
+    ("open_field|n=3|load=nominal|seed=5|round=1"), so round 1 is recorded beside round 0 instead of being
+    skipped as already there; rerunning round 1 then skips it."""
+    path = tmp_path / "d.h5"
+    assert _collect(path, episodes=1, max_cycles=10, tag="round=0")["recorded"] == 1
+    again = _collect(path, episodes=1, max_cycles=10, tag="round=1")
+    assert again["recorded"] == 1 and again["skipped"] == 0
+    assert _collect(path, episodes=1, max_cycles=10, tag="round=1")["skipped"] == 1
+    with EpisodeReader(path) as r:
+        assert [ep.attrs["unit"] for ep in r.episodes()] == ["open_field|n=3|load=nominal|seed=5|round=0",
+                                                              "open_field|n=3|load=nominal|seed=5|round=1"]
+
+
+class _Overdriven(Policy):
+    """Asks every robot for (2, -3, 0.5): beyond the action box in x and y."""
+
+    name = "overdriven"
+
+    def act(self, obs):
+        return {a: np.array([2.0, -3.0, 0.5], np.float32) for a in obs}
+
+
+def test_stored_actions_are_the_clipped_actions_the_env_applied(tmp_path):
+    """The env clips each action to [-1, 1]; the file stores what was applied, (1, -1, 0.5), so a replay or a
+    clone trained on it sees the commands that moved the robots, not the out-of-range request."""
+    path = tmp_path / "d.h5"
+    collect(_Overdriven(), ["open_field"], path, 1, seed=0, max_cycles=5, progress=False)
+    with EpisodeReader(path) as r:
+        act = next(r.episodes())["actions"]
+    np.testing.assert_array_equal(act, np.tile([1.0, -1.0, 0.5], (5, 3, 1)).astype(np.float32))
