@@ -274,6 +274,27 @@ BUGS = {
         "agents/refeature.py",
         "rows[..., 4:7]",
         "rows[..., 3:6]"),
+    # the mode pool's deadlines and warm starts (tests/test_pool_faults.py) and the scripted tow (tests/test_scripted.py)
+    "pool deadline from the batch start for every task, whatever its place in the queue": (
+        "baselines/parallel.py",
+        "deadline = min(t0 + per_task * (i // self.workers + 1), batch_end)",
+        "deadline = min(t0 + per_task, batch_end)"),
+    "warm start requested without duals passes None duals to the solver": (
+        "baselines/parallel.py",
+        "warm = task.warm and task.lam_x0 is not None and task.lam_g0 is not None",
+        "warm = task.warm"),
+    "scripted tow's world-to-robot rotation with the sign flipped": (
+        "baselines/scripted.py",
+        "v_robot = np.array([c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1]])",
+        "v_robot = np.array([c * v_world[0] - s * v_world[1], s * v_world[0] + c * v_world[1]])"),
+    "scripted tow fanned toward the other side": (
+        "baselines/scripted.py",
+        "d = heading + self.fan * np.clip(side, -1.0, 1.0)",
+        "d = heading - self.fan * np.clip(side, -1.0, 1.0)"),
+    "scripted tow slows its turn near the goal too": (
+        "baselines/scripted.py",
+        "cmd[:2] *= speed_scale",
+        "cmd *= speed_scale"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -301,6 +322,8 @@ FILE_TESTS["agents/collect.py"] = ["tests/test_dataset.py"]
 FILE_TESTS["agents/checkpoint_select.py"] = ["tests/test_checkpoint_select.py"]
 FILE_TESTS["agents/bc_regularizer.py"] = ["tests/test_bc_regularizer.py"]
 FILE_TESTS["agents/refeature.py"] = ["tests/test_refeature.py", "tests/test_waypoints_past_goal.py"]
+FILE_TESTS["baselines/parallel.py"] = ["tests/test_pool_faults.py"]
+FILE_TESTS["baselines/scripted.py"] = ["tests/test_scripted.py"]
 
 def run(name: str) -> tuple[bool, list[str]]:
     """Plant ``name``, run TESTS (or the file's FILE_TESTS); (caught, names of the failing tests)."""

@@ -75,3 +75,56 @@ def test_close_escalates_to_sigkill_for_a_stopped_worker():
     assert not procs[0].is_alive()
     assert procs[0].exitcode == -signal.SIGKILL
     del fut
+
+
+class _SlowSolver(_Solver):
+    """p[0] == 3: a healthy solve that takes 0.4 s."""
+
+    def __call__(self, x0, p, **kw):
+        if p[0] == 3:
+            time.sleep(0.4)
+        return super().__call__(x0, p, **kw)
+
+
+class _SlowNLP(_FakeNLP):
+    solver = _SlowSolver()
+
+
+def test_a_task_waiting_in_the_queue_gets_one_task_timeout_per_round_ahead_of_it():
+    """One worker, task_timeout 1 s, four healthy 0.4 s solves: they end at about 0.4, 0.8, 1.2 and 1.6 s,
+    and task i's deadline is (i + 1) x 1 s (it waits i rounds), so all four converge with >= 0.6 s to spare.
+    A deadline of 1 s from the batch start for every task would fail the last two (1.2 and 1.6 s > 1 s)."""
+    pool = SolverPool(_SlowNLP(), workers=1, task_timeout=1.0)
+    try:
+        out = pool.map([task(3) for _ in range(4)])
+        assert [r["converged"] for r in out] == [True] * 4, [r["status"] for r in out]
+        assert pool.replaced == 0
+    finally:
+        pool.close()
+
+
+class _RecordingSolver(_Solver):
+    def __init__(self):
+        self.kwargs = []
+
+    def __call__(self, x0, p, **kw):
+        self.kwargs.append(sorted(kw))
+        return super().__call__(x0, p, **kw)
+
+
+def test_a_warm_start_without_duals_runs_cold():
+    """warm=True asks for a warm start, which needs both dual vectors: with them the solver gets lam_x0 and
+    lam_g0 (warm), without them (a mode never solved before) it is called without them (cold)."""
+    from baselines.parallel import solve_task
+
+    nlp = _FakeNLP()
+    nlp.solver = _RecordingSolver()
+    z = np.zeros(2)
+    cold = SolveTask(None, z, None, None, np.array([0.0]), z - 1, z + 1, np.zeros(1), np.zeros(1), warm=True)
+    out = solve_task(nlp, cold)
+    assert out["converged"] and not out["warm"]
+    assert nlp.solver.kwargs[-1] == ["lbg", "lbx", "ubg", "ubx"]
+    warm = SolveTask(None, z, np.zeros(2), np.zeros(1), np.array([0.0]), z - 1, z + 1, np.zeros(1), np.zeros(1),
+                     warm=True)
+    assert solve_task(nlp, warm)["warm"]
+    assert nlp.solver.kwargs[-1] == ["lam_g0", "lam_x0", "lbg", "lbx", "ubg", "ubx"]
