@@ -295,6 +295,19 @@ BUGS = {
         "baselines/scripted.py",
         "cmd[:2] *= speed_scale",
         "cmd *= speed_scale"),
+    # the path cache's key, the CasADi faces and the random baseline's seed
+    "A*'s cached path served for a new goal": (
+        "baselines/global_planner.py",
+        "path_key = (grid_key, tuple(goal))",
+        "path_key = grid_key"),
+    "CasADi hform_from_vertices with inward normals": (
+        "baselines/duality.py",
+        "            n = ca.horzcat(e[1], -e[0])",
+        "            n = ca.horzcat(-e[1], e[0])"),
+    "random baseline not seeded at reset": (
+        "baselines/scripted.py",
+        "self.rng = np.random.default_rng(seed)",
+        "self.rng = np.random.default_rng()"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}

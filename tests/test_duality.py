@@ -153,3 +153,15 @@ def test_numpy_transform_hform_rotates_and_translates_the_faces():
     Gw, gw = transform_hform(G, g, R, np.array([2.0, 1.0]))
     np.testing.assert_allclose(Gw, [[-2, 0], [0, -1], [2, 0], [0, 1]], atol=1e-12)
     np.testing.assert_allclose(gw, [-3, 0, 5, 2], atol=1e-12)
+
+
+def test_hform_from_vertices_by_hand_numeric_and_casadi():
+    """The 2 x 4 box's vertices anticlockwise from (1, 2): edges e = (-2, 0), (0, -4), (2, 0), (0, 4); rows
+    (e_y, -e_x) = (0, 2), (-4, 0), (0, -2), (4, 0), offsets n . v_j = 4 each: y <= 2, x >= -1, y >= -2, x <= 1.
+    The CasADi branch (symbolic vertices, the planners' decision variables) must give the same faces."""
+    G, g = hform_from_vertices(box(0, 0, 2, 4))
+    np.testing.assert_allclose(G, [[0, 2], [-4, 0], [0, -2], [4, 0]], atol=1e-12)
+    np.testing.assert_allclose(g, [4, 4, 4, 4], atol=1e-12)
+    Gc, gc = hform_from_vertices(ca.DM(box(0, 0, 2, 4)))
+    np.testing.assert_allclose(np.array(Gc), [[0, 2], [-4, 0], [0, -2], [4, 0]], atol=1e-12)
+    np.testing.assert_allclose(np.array(gc).ravel(), [4, 4, 4, 4], atol=1e-12)

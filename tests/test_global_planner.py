@@ -153,3 +153,15 @@ def test_path_heading_turns_the_short_way_across_pi():
     # three quarters: 3.0 + 0.75 * 0.2832 = 3.2124 rad, i.e. -3.0708 after wrapping to [-pi, pi)
     np.testing.assert_allclose(lookahead_point(path, [0.0, 0.0], 0.75)[2], 3.0 + 0.75 * (2 * np.pi - 6.0) - 2 * np.pi,
                                atol=1e-12)
+
+
+def test_a_new_goal_is_planned_for_not_served_from_the_cache():
+    """Same obstacles and load pose, the goal moved from (9, 0) to (9, 3): the cached path leads to the old
+    goal, so the planner must search again and end exactly at (9, 3); asking for (9, 3) again is then cached."""
+    gp = GlobalPlanner()
+    obstacles = [rect(4, -1, 5, 1)]
+    assert np.allclose(gp.plan(make_snap(obstacles, goal=(9.0, 0.0)))[-1, :2], [9.0, 0.0])
+    path = gp.plan(make_snap(obstacles, goal=(9.0, 3.0)))
+    assert not gp.last_info["cached"]
+    np.testing.assert_allclose(path[-1, :2], [9.0, 3.0], atol=1e-12)
+    assert gp.plan(make_snap(obstacles, goal=(9.0, 3.0))) is path and gp.last_info["cached"]

@@ -41,3 +41,22 @@ def test_near_the_goal_the_walk_slows_but_the_turn_does_not():
     cmd = pol.act(obs)
     np.testing.assert_allclose(cmd["robot_0"], [-0.043259, 0.339866, 0.523599], atol=1e-6)
     np.testing.assert_allclose(cmd["robot_1"], [0.065, 0.0, 0.0], atol=1e-6)
+
+
+def test_random_actions_are_reproduced_by_their_seed():
+    """RandomPolicy draws from a generator seeded at reset: the same seed gives the same actions step after
+    step (an episode is reproducible from its seed), another seed other ones; all lie in [-1, 1]."""
+    from baselines.scripted import RandomPolicy
+
+    env = placed_env(3)
+    obs, _ = env.reset(seed=0)
+
+    def actions(seed):
+        pol = RandomPolicy()
+        pol.reset(env, seed=seed)
+        return np.stack([np.stack(list(pol.act(obs).values())) for _ in range(3)])
+
+    a, b, c = actions(7), actions(7), actions(8)
+    assert a.shape == (3, 3, 3) and np.all(np.abs(a) <= 1.0)
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, c)
