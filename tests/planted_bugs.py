@@ -308,6 +308,11 @@ BUGS = {
         "baselines/scripted.py",
         "self.rng = np.random.default_rng(seed)",
         "self.rng = np.random.default_rng()"),
+    # the transitions' width check (tests/test_dataset.py)
+    "transitions refused only when narrower than the policy's input": (
+        "agents/dataset.py",
+        "if expected_obs_dim is not None and D != expected_obs_dim:",
+        "if expected_obs_dim is not None and D < expected_obs_dim:"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -337,6 +342,7 @@ FILE_TESTS["agents/bc_regularizer.py"] = ["tests/test_bc_regularizer.py"]
 FILE_TESTS["agents/refeature.py"] = ["tests/test_refeature.py", "tests/test_waypoints_past_goal.py"]
 FILE_TESTS["baselines/parallel.py"] = ["tests/test_pool_faults.py"]
 FILE_TESTS["baselines/scripted.py"] = ["tests/test_scripted.py"]
+FILE_TESTS["agents/dataset.py"] = ["tests/test_dataset.py"]
 
 def run(name: str) -> tuple[bool, list[str]]:
     """Plant ``name``, run TESTS (or the file's FILE_TESTS); (caught, names of the failing tests)."""

@@ -252,3 +252,14 @@ def test_stored_actions_are_the_clipped_actions_the_env_applied(tmp_path):
     with EpisodeReader(path) as r:
         act = next(r.episodes())["actions"]
     np.testing.assert_array_equal(act, np.tile([1.0, -1.0, 0.5], (5, 3, 1)).astype(np.float32))
+
+
+def test_rows_of_another_width_than_the_policy_takes_are_refused(tmp_path):
+    """A file of the default observation (98 values) plus 4 waypoints (8): rows of 106 values; a policy taking
+    107 or 105 must be refused with both numbers, one taking 106 loads the 10 steps x 3 robots."""
+    path = tmp_path / "d.h5"
+    _collect(path, episodes=1, max_cycles=10)
+    for want in (107, 105):
+        with pytest.raises(DatasetError, match=f"observations have 106 values per agent, the policy takes {want}"):
+            load_transitions(path, expected_obs_dim=want)
+    assert load_transitions(path, expected_obs_dim=106)["obs"].shape == (30, 106)
