@@ -313,6 +313,11 @@ BUGS = {
         "agents/dataset.py",
         "if expected_obs_dim is not None and D != expected_obs_dim:",
         "if expected_obs_dim is not None and D < expected_obs_dim:"),
+    # the learning curve's drawing (tests/test_learning_curve_cli.py)
+    "learning curve drawn in the order the points were given": (
+        "agents/learning_curve.py",
+        "    pts = sorted(points, key=lambda p: p[\"env_steps\"])",
+        "    pts = list(points)"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -343,6 +348,7 @@ FILE_TESTS["agents/refeature.py"] = ["tests/test_refeature.py", "tests/test_wayp
 FILE_TESTS["baselines/parallel.py"] = ["tests/test_pool_faults.py"]
 FILE_TESTS["baselines/scripted.py"] = ["tests/test_scripted.py"]
 FILE_TESTS["agents/dataset.py"] = ["tests/test_dataset.py"]
+FILE_TESTS["agents/learning_curve.py"] = ["tests/test_learning_curve_cli.py"]
 
 def run(name: str) -> tuple[bool, list[str]]:
     """Plant ``name``, run TESTS (or the file's FILE_TESTS); (caught, names of the failing tests)."""

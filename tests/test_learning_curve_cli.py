@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+import numpy as np
+
 from agents.learning_curve import _mean_success, add_arguments, point_from_eval, run
 
 
@@ -55,3 +57,30 @@ def test_curve_from_two_successive_ppo_runs(tmp_path, capsys):
     assert [p["env_steps"] for p in pts] == [300, 400]  # 100 + 600 / 3 and 300 + 300 / 3
     assert run(_args(["--ppo-eval", str(a), "--ppo-eval", str(b), "--ppo-offset", "1", "--out", str(out)])) == 2
     assert "2 --ppo-eval files but 1 --ppo-offset values" in capsys.readouterr().err
+
+
+def test_the_curve_runs_in_env_step_order_with_the_phase_boundaries_between_the_phases(tmp_path, monkeypatch):
+    """Points given out of order (PPO at 10000, BC at 5000, DAgger at 9000 env steps) are drawn in step order:
+    the line's x is 5000, 9000, 10000 with y 0.2, 0.6, 0.9, and a boundary sits at the geometric mean of the
+    steps on either side of each phase change (the x axis is logarithmic): sqrt(5000 * 9000) = 6708.2 and
+    sqrt(9000 * 10000) = 9486.8."""
+    from matplotlib.figure import Figure
+
+    from agents.learning_curve import plot_learning_curve
+
+    figs = []
+    real = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (figs.append(self), real(self, *a, **k))[1])
+
+    def pt(phase, steps, rate):
+        return {"phase": phase, "label": phase, "env_steps": steps, "scenarios": {"a": {"success_rate": rate}},
+                "episodes": []}
+
+    plot_learning_curve([pt("ppo", 10000, 0.9), pt("bc", 5000, 0.2), pt("dagger", 9000, 0.6)], tmp_path / "c.png")
+    ax = figs[0].axes[0]
+    curve = [ln for ln in ax.lines if ln.get_linestyle() == "-"]
+    assert len(curve) == 1
+    np.testing.assert_allclose(curve[0].get_xdata(), [5000, 9000, 10000])
+    np.testing.assert_allclose(curve[0].get_ydata(), [0.2, 0.6, 0.9])
+    bounds = sorted(float(ln.get_xdata()[0]) for ln in ax.lines if ln.get_linestyle() == ":")
+    np.testing.assert_allclose(bounds, [6708.2039, 9486.833], rtol=1e-6)
