@@ -7,7 +7,9 @@ Each bug is an exact text replacement in one source file (it must match exactly 
 moves the code makes the script say so instead of silently testing nothing).  The file is restored after
 each run, also on Ctrl-C.  The bugs are those of issue 15's table that the suite used to miss, with two
 variants each for the switching penalty and the wall boxes, then the planner's geometry, the LiDAR's
-line sharing, the shield's braking bound and the RLlib observation filter; docs/testing.md records the outcome.
+line sharing, the shield's braking bound and the RLlib observation filter, then the expert's A*, duality,
+mode and perception helpers, the baselines, the mode pool and the learned agents' data, selection and learning
+curve; docs/testing.md records the outcome.
 """
 
 from __future__ import annotations
@@ -335,7 +337,7 @@ FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]
 FILE_TESTS["baselines/decentralized.py"] = ["tests/test_decentralized.py", "tests/test_centralized.py"]
 FILE_TESTS["baselines/central_config.py"] = TESTS + ["tests/test_centralized.py"]
 FILE_TESTS["baselines/central_nlp.py"] = ["tests/test_centralized.py"]
-
+# the expert's planner helpers and perception, the baselines, the learned agents' data and selection
 FILE_TESTS["baselines/global_planner.py"] = ["tests/test_global_planner.py", "tests/test_path_margin.py"]
 FILE_TESTS["baselines/duality.py"] = ["tests/test_duality.py"]
 FILE_TESTS["baselines/modes.py"] = ["tests/test_modes.py"]
@@ -349,6 +351,7 @@ FILE_TESTS["baselines/parallel.py"] = ["tests/test_pool_faults.py"]
 FILE_TESTS["baselines/scripted.py"] = ["tests/test_scripted.py"]
 FILE_TESTS["agents/dataset.py"] = ["tests/test_dataset.py"]
 FILE_TESTS["agents/learning_curve.py"] = ["tests/test_learning_curve_cli.py"]
+
 
 def run(name: str) -> tuple[bool, list[str]]:
     """Plant ``name``, run TESTS (or the file's FILE_TESTS); (caught, names of the failing tests)."""
