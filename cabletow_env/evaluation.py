@@ -102,11 +102,15 @@ def run_episode(env, policy: Policy, seed: int, record: bool = False, render: bo
     return EpisodeResult(metrics, snaps, frames, total)
 
 
+#: Episode metrics named with "time" that are simulated time, hence outcomes the same on every machine.
+SIMULATED_TIMES = frozenset({"time_to_goal_s", "contact_time_s"})
+
+
 def is_compute_time(key: str) -> bool:
     """Whether an episode metric measures this machine's speed rather than the episode: the compute
     times of acting, planning and labelling (``act_time_s_median``, ``global_plan_time_s``, ...); the
-    simulated ``time_to_goal_s`` is an outcome."""
-    return key != "time_to_goal_s" and "time" in key
+    simulated ``time_to_goal_s`` and ``contact_time_s`` (:data:`SIMULATED_TIMES`) are outcomes."""
+    return key not in SIMULATED_TIMES and "time" in key
 
 
 def without_compute_times(metrics: dict[str, Any]) -> dict[str, Any]:

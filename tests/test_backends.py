@@ -22,6 +22,14 @@ def test_compute_times_are_the_machine_dependent_metrics_only():
     assert not is_compute_time("time_to_goal_s") and is_compute_time("global_plan_time_s")
 
 
+
+def test_the_contact_time_is_an_outcome_not_a_compute_time():
+    """contact_time_s is simulated time (0.05 s per policy step with a contact in progress), as time_to_goal_s:
+    the same seeded episode gives it on every machine, so the comparison of two runs keeps it."""
+    row = {"contact_time_s": 0.35, "time_to_goal_s": 12.5, "act_time_s_median": 1e-3, "replan_time_max_s": 0.2}
+    assert without_compute_times(row) == {"contact_time_s": 0.35, "time_to_goal_s": 12.5}
+    assert not is_compute_time("contact_time_s") and is_compute_time("replan_time_max_s")
+
 def _tasks(policy="scripted", seeds=(0, 1, 2), **kw):
     return [EpisodeTask(policy, "open_field", s, n_robots=2, env_kwargs={"max_cycles": 60}, **kw) for s in seeds]
 
@@ -42,6 +50,7 @@ def test_evaluate_local_is_the_task_sweep():
     assert [e["seed"] for e in r["episodes"]] == [5, 6]
     for a, b in zip(r["episodes"], [run_task(t) for t in _tasks(seeds=(5, 6))]):
         _same(a, b)
+
 
 
 def test_bad_backend_arguments_are_named():
