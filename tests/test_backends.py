@@ -53,6 +53,16 @@ def test_evaluate_local_is_the_task_sweep():
 
 
 
+def test_evaluate_with_a_policy_object_plays_seeds_seed_seed_plus_1_and_so_on():
+    """A policy given as an object runs in this process: 3 episodes from seed 5 are the episodes of seeds 5, 6
+    and 7, each the one the spec string's task sweep plays for that seed (the same seed three times would
+    give three copies of the first)."""
+    r = evaluate(make_policy("random"), "open_field", 3, seed=5, n_robots=2, progress=False,
+                 env_kwargs={"max_cycles": 60})
+    assert [e["seed"] for e in r["episodes"]] == [5, 6, 7]
+    for a, b in zip(r["episodes"], run_tasks(_tasks("random", seeds=(5, 6, 7)), progress=False)):
+        _same(a, b)
+
 def test_bad_backend_arguments_are_named():
     with pytest.raises(ValueError, match="unknown backend 'dask'; allowed: local, ray"):
         run_tasks(_tasks(), backend="dask")

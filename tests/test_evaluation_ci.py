@@ -52,3 +52,25 @@ def test_summary_aggregates_by_hand():
     assert s["effort_ns_mean"] == 2.0                         # (1 + 1 + 1 + 5) / 4
     assert s["act_time_s_median"] == 0.0025                   # median of 1, 2, 3, 10 ms
     assert s["blowups"] == 1
+
+
+def test_the_mean_contact_time_counts_episodes_without_contact_as_zero():
+    """Contact times 0, 2, 0 and 1 s, and one episode recorded before the metric existed (no key).
+
+    The mean is over the four episodes that measured it, those without contact included as 0 s:
+    (0 + 2 + 0 + 1) / 4 = 0.75 s.  Averaging only the episodes with contact gives (2 + 1) / 2 = 1.5 s,
+    and counting the old episode as 0 gives 3 / 5 = 0.6 s."""
+    rows = [_row(True, 10.0) for _ in range(5)]
+    for r, ct in zip(rows, (0.0, 2.0, 0.0, 1.0)):
+        r["contact_time_s"] = ct
+    assert "contact_time_s" not in rows[4]
+    assert summarize(rows)["contact_time_mean_s"] == 0.75
+
+
+def test_the_mean_cable_switches_is_over_every_episode_not_the_successes():
+    """Switches 4, 6, 2 and 0 in a success, two timeouts and a success: the mean is over all four episodes,
+    (4 + 6 + 2 + 0) / 4 = 3.0; over the successes alone it would be (4 + 0) / 2 = 2.0."""
+    rows = [_row(True, 10.0), _row(False, None), _row(False, None), _row(True, 12.0)]
+    for r, k in zip(rows, (4, 6, 2, 0)):
+        r["slack_taut_switches"] = k
+    assert summarize(rows)["slack_taut_switches_mean"] == 3.0
