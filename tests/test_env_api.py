@@ -186,3 +186,38 @@ def test_the_joint_action_goes_to_the_robots_three_values_each_in_agent_order():
         obs_p, r_p, *_ = par.step({a: cmds[i] for i, a in enumerate(par.possible_agents)})
         np.testing.assert_array_equal(obs_j, np.concatenate([obs_p[a] for a in par.possible_agents]))
         assert r_j == r_p["robot_0"]
+
+
+def test_reset_with_a_seed_seeds_robot_i_spaces_with_the_seed_plus_i():
+    """reset(seed=7) seeds robot_i's action and observation spaces with 7 + i: a sampled action of robot_i is
+    the first sample of a fresh Box(-1, 1, (3,)) seeded with 7 + i, so robots sampling their own spaces do not
+    all draw the same action (with one seed for every space, robot_0 and robot_1 would sample equal actions),
+    and a second reset(seed=7) draws the same actions again."""
+    from gymnasium import spaces
+
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, lidar=False)
+    for _ in range(2):
+        env.reset(seed=7)
+        drawn = [env.action_space(a).sample() for a in env.possible_agents]
+        for i, a in enumerate(env.possible_agents):
+            ref = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+            ref.seed(7 + i)
+            np.testing.assert_array_equal(drawn[i], ref.sample(), err_msg=a)
+            obs_ref = spaces.Box(env.observation_space(a).low, env.observation_space(a).high, dtype=np.float32)
+            obs_ref.seed(7 + i)
+            np.testing.assert_array_equal(env.observation_space(a).sample(), obs_ref.sample(), err_msg=a)
+        assert not np.array_equal(drawn[0], drawn[1])
+
+
+def test_the_snapshot_time_counts_policy_steps():
+    """The planners' clock: after 7 policy steps of 0.05 s (10 physics substeps of 0.005 s each) the snapshot says
+    step 7 and time 7 x 0.05 = 0.35 s, not 7 x 0.005 = 0.035 s; with policy_dt = 0.1 it says 0.7 s.  At reset: 0."""
+    for dt, t7 in ((0.05, 0.35), (0.1, 0.7)):
+        env = cabletow_v0.parallel_env(scenario="open_field", n_robots=2, lidar=False, physics={"policy_dt": dt})
+        env.reset(seed=0)
+        snap = env.unwrapped.snapshot()
+        assert (snap.step, snap.time) == (0, 0.0)
+        for _ in range(7):
+            env.step({a: np.zeros(3, np.float32) for a in env.agents})
+        snap = env.unwrapped.snapshot()
+        assert snap.step == 7 and snap.time == pytest.approx(t7, abs=1e-12)
