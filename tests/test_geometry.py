@@ -8,6 +8,7 @@ import pytest
 from baselines.duality import halfspaces_from_vertices
 from cabletow_env.geometry import box_polygon, convex_hull, polygon_halfplanes, polygons_overlap, wrap_angle
 from cabletow_env.scenarios import load_scenario_spec
+from placed import placed_env
 
 
 def test_wrap_angle():
@@ -143,3 +144,22 @@ def test_simulator_and_planner_agree_on_the_cable_geometry():
     plan = nlp.unpack(w)
     np.testing.assert_allclose(plan["attach"][0], att, atol=1e-12)
     np.testing.assert_allclose(plan["cable_angle"][0], ang, atol=1e-12)
+
+
+def test_snapshot_corners_of_a_long_load_and_a_robot_turned_a_quarter_turn():
+    """A 0.8 x 0.4 m load (width along its x axis) at the origin with heading 90 degrees and one robot
+    (0.5 m long along its heading, 0.3 m wide) at 0.98 l0 out from the front attachment (0.4, 0).
+
+    Turning a load-frame point (u, v) by 90 degrees gives (-v, u).  Load corners, anticlockwise from the front-left
+    (0.4, 0.2): (-0.2, 0.4), (-0.2, -0.4), (0.2, -0.4), (0.2, 0.4).  The front attachment is at (0, 0.4) in the
+    world, so the robot sits at (0, 0.4 + 0.98) = (0, 1.38) facing +y; its corners, from the front-left (0.25, 0.15):
+    (-0.15, 1.63), (-0.15, 1.13), (0.15, 1.13), (0.15, 1.63).  With length and width swapped the load would be 0.4 m
+    along +y and the robot 0.3 m."""
+    env = placed_env(n=1, start=(0.0, 0.0, 90.0), physics={"load": {"width": 0.8, "height": 0.4}})
+    env.reset(seed=0)
+    snap = env.unwrapped.snapshot()
+    np.testing.assert_allclose([snap.robots[0].x, snap.robots[0].y, snap.robots[0].theta], [0.0, 1.38, math.pi / 2],
+                               atol=1e-9)
+    np.testing.assert_allclose(snap.load_corners(), [[-0.2, 0.4], [-0.2, -0.4], [0.2, -0.4], [0.2, 0.4]], atol=1e-9)
+    np.testing.assert_allclose(snap.robot_corners(0), [[-0.15, 1.63], [-0.15, 1.13], [0.15, 1.13], [0.15, 1.63]],
+                               atol=1e-9)
