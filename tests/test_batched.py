@@ -127,6 +127,24 @@ def test_centralized_vector_env_flattens_the_team():
         venv.step(np.zeros((2, 3, 3)))
 
 
+
+def test_the_centralized_action_is_three_values_per_robot_robot_0_first():
+    """CentralizedVectorEnv's action row is [robot_0 (sagittal, lateral, yaw), robot_1 (...), robot_2 (...)]:
+    stepped with distinct commands per world and robot it gives bit for bit the observations and rewards of the
+    batch stepped with the same commands as [B, n, 3] (a component-major reading, [all sagittal, all lateral,
+    all yaw], would give robot_0 the sagittal commands of robots 0, 1 and 2)."""
+    kw = dict(scenario="open_field", n_robots=3, lidar=False, max_cycles=20)
+    venv, batch = CentralizedVectorEnv(2, **kw), BatchedCableTowEnv(2, **kw)
+    venv.reset(seed=4)
+    batch.reset(seed=4)
+    cmds = np.array([[[1.0, 0.0, 0.0], [0.0, -1.0, 0.5], [-0.5, 0.5, -1.0]],
+                     [[0.0, 1.0, -0.5], [1.0, 0.5, 0.0], [0.0, 0.0, 1.0]]])
+    for _ in range(5):
+        obs_c, r_c, *_ = venv.step(cmds.reshape(2, 9))
+        obs_b, r_b, *_ = batch.step(cmds)
+        np.testing.assert_array_equal(obs_c, obs_b.reshape(2, -1))
+        np.testing.assert_array_equal(r_c, r_b)
+
 def test_sb3_adapter_on_batched_worlds_seeds_slots_and_flags_time_limits():
     """2 worlds x 3 robots = 6 slots; seed(5) gives slot i seed 5 + i and world 1 the seed of slot 3, i.e. 8.
     With max_cycles = 3 the third step truncates: TimeLimit.truncated and the terminal observation."""

@@ -163,3 +163,28 @@ def test_batched_load_clearance_measures_only_below_the_bound_asked_for():
     np.testing.assert_allclose(core.load_clearance(), [0.1, 1.0, np.inf], atol=1e-12)
     np.testing.assert_allclose(core.load_clearance(below=0.2), [0.1, np.inf, np.inf], atol=1e-12)
     assert envs[0].unwrapped.load_clearance() == core.load_clearance()[0]
+
+
+def test_the_batched_touching_info_is_each_robots_own_flag_not_the_loads():
+    """Two batched worlds, one robot each: in world 0 the robot walks into WALL (0.32 m ahead of its nose), in
+    world 1 it drags the load into POST and touches nothing itself.  The batched ``touching`` info of world 0's
+    robot turns True from a step >= 6 on (6 steps x 0.05 m = 0.30 m < 0.32 m) and stays True; world 1's robot's
+    stays False in every step although its load presses against the post from a step >= 6 on (0.35 m to go).
+    Reading the column of the body before (the load's) would report world 1's load contact as the robot's."""
+    from cabletow_env.batched import BatchedCableTowEnv
+
+    env = BatchedCableTowEnv(env_fns=[lambda: placed_env(n=1, obstacles=WALL), lambda: placed_env(n=1, obstacles=POST)])
+    env.reset(seed=0)
+    fwd = np.tile(FWD.astype(float), (2, 1, 1))
+    robot, load = [], []
+    for _ in range(60):
+        infos = env.step(fwd)[4]
+        assert infos["touching"].shape == (2, 1)
+        robot.append(infos["touching"][:, 0].tolist())
+        load.append(bool(env.core.touching[1, 0]))
+    wall = [r[0] for r in robot]
+    first = wall.index(True)
+    assert first >= 6 and all(wall[first:])
+    assert not any(r[1] for r in robot)
+    first_load = load.index(True)
+    assert first_load >= 6 and all(load[first_load:])
