@@ -44,6 +44,18 @@ def test_one_near_box_among_two_thousand_far_ones():
     assert cl.team(st) == pytest.approx(0.35, abs=1e-12)
 
 
+
+def test_a_team_that_moved_is_measured_from_its_new_place():
+    """Twenty 0.2 m squares in a row, centres (5 j, 2), lower faces y = 1.9 (more than the FIRST_K = 8 measured
+    first).  The 0.5 m body at (0, 0) is below square 0: 1.9 - 0.25 = 1.65 m.  Moved to (50, 0) it is below
+    square 10, again 1.65 m; the squares near its old place are 14.65 m (square 7: x 34.9 .. 35.1, to the body's
+    corner x 49.75) and more away, so ranking the obstacles by the old place's bounds would miss square 10."""
+    row = [square(5.0 * j, 2.0, 0.1) for j in range(20)]
+    cl = Clearance(row, [(0.25, 0.25)])
+    assert cl.team(np.array([[0.0, 0.0, 0.0]])) == pytest.approx(1.65, abs=1e-12)
+    assert cl.team(np.array([[50.0, 0.0, 0.0]])) == pytest.approx(1.65, abs=1e-12)
+    assert cl.body(np.array([[95.0, 0.5, 0.0]]), 0) == pytest.approx(1.15, abs=1e-12)  # square 19: 1.9 - 0.75
+
 def test_obstacle_vertex_to_team_edge():
     # a triangle pointing at the body's flat face: its apex (0.5, 0) is 0.25 m from the face x = 0.25
     tri = np.array([[0.5, 0.0], [1.5, -0.5], [1.5, 0.5]])
