@@ -60,6 +60,31 @@ def test_gap_narrower_than_the_load_blocks_the_path(gap, ok):
             make(obstacles=wall)
 
 
+
+def test_a_long_load_is_checked_by_its_short_half_size():
+    """A 1.0 x 0.4 m load covers at any heading only the disc of half its short side, 0.2 m, so that is what the
+    goal and the path must leave free (a 0.5 m check, half the long side, refuses worlds the load gets through
+    side first).  Goal (6, 0) with an obstacle face at x = 6.3 (0.3 m >= 0.2 m): accepted; face at 6.15
+    (0.15 m < 0.2 m): refused.  A 0.5 m gap in a wall across the world: the load's 0.4 m side fits, accepted
+    (inflated by 0.2 - 0.1 = 0.1 m per side, one grid cell, the grid still has 0.3 m); a 0.15 m gap, narrower than
+    2 x 0.1 m, is closed on the grid: refused."""
+    long_load = {"load": {"width": 1.0, "height": 0.4}}
+
+    def build(obstacles):
+        return cabletow_v0.parallel_env(scenario=dict(BASE, obstacles=obstacles), physics=long_load)
+
+    build([box(6.8, 0, 1, 1)])
+    with pytest.raises(ConfigError, match=r"goal.*within the load's half-size 0.2 m of obstacles\[0\]"):
+        build([box(6.65, 0, 1, 1)])
+    for gap, ok in ((0.5, True), (0.15, False)):
+        h = (6 - gap) / 2
+        wall = [box(3, gap / 2 + h / 2, 0.4, h), box(3, -gap / 2 - h / 2, 0.4, h)]
+        if ok:
+            build(wall)
+        else:
+            with pytest.raises(ConfigError, match="cannot be reached"):
+                build(wall)
+
 def test_load_overlapping_an_obstacle_at_the_start():
     # the load spans x -0.25..0.25; the box spans 0.2..0.4
     with pytest.raises(ConfigError, match=r"start: the load .* overlaps obstacles\[0\]"):
