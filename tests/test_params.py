@@ -46,3 +46,22 @@ def test_params_round_trip_and_replace():
     assert p.to_dict()["robot"]["f_stall"] == 20.0 and p.to_dict()["policy_dt"] == 0.05
     r = p.replace(policy_dt=0.1)
     assert r.policy_dt == 0.1 and r.physics_dt == pytest.approx(0.025) and p.policy_dt == 0.05
+
+
+def test_moments_of_inertia_of_the_load_and_the_robots_by_hand():
+    """A uniform box of mass m and sides a, b turns about its centre with I = m (a^2 + b^2) / 12:
+    nominal load 1 (0.5^2 + 0.5^2) / 12 = 1/24 = 0.041667 kg m^2, heavy load 5/24 = 0.208333, a robot
+    12 (0.5^2 + 0.3^2) / 12 = 0.34 kg m^2, a 0.8 x 0.4 m load of 2 kg 2 (0.64 + 0.16) / 12 = 0.133333.
+    The simulator's bodies carry these moments (a /6 would make every body twice as hard to turn)."""
+    from cabletow_env import cabletow_v0
+
+    assert LoadParams().moment == pytest.approx(1 / 24, rel=1e-12)
+    assert LoadParams(mass=5.0).moment == pytest.approx(5 / 24, rel=1e-12)
+    assert LoadParams(mass=2.0, width=0.8, height=0.4).moment == pytest.approx(0.8 / 6, rel=1e-12)
+    assert RobotParams().moment == pytest.approx(0.34, rel=1e-12)
+    for load, moment in (("nominal", 1 / 24), ("heavy", 5 / 24)):
+        env = cabletow_v0.parallel_env(scenario="open_field", load=load, lidar=False)
+        env.reset(seed=0)
+        w = env.unwrapped.world
+        assert w.load.moment == pytest.approx(moment, rel=1e-9)
+        assert [r.moment for r in w.robots] == pytest.approx([0.34] * 3, rel=1e-9)
