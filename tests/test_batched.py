@@ -112,6 +112,22 @@ def test_worlds_must_share_the_team():
         BatchedCableTowEnv(env_fns=fns)
 
 
+
+def test_worlds_must_share_the_attachments_the_robots_and_the_reward():
+    """The batch's stages read one team for all worlds: a world whose cables are fixed elsewhere on the load
+    (the default two-robot layout is (0, -0.25), (0, 0.25); here (0.25, 0.1), (-0.25, 0)), whose robots stall at
+    10 N instead of 14 N, or whose reward pays progress 2 per metre instead of 1 is refused, naming world 1 and
+    what differs; a world that differs only in its load's mass (a scene property) is accepted."""
+    def world(**kw):
+        return lambda: cabletow_v0.parallel_env(scenario="open_field", n_robots=2, lidar=False, **kw)
+
+    for kw, what in (({"physics": {"attachments": [[0.25, 0.1], [-0.25, 0.0]]}}, "physics attachments"),
+                     ({"physics": {"robot": {"f_stall": 10.0}}}, "physics robot"),
+                     ({"reward": {"progress": 2.0}}, "config section 'reward'")):
+        with pytest.raises(ValueError, match=f"world 1: {what} differs from world 0's"):
+            BatchedCableTowEnv(env_fns=[world(), world(**kw)])
+    assert BatchedCableTowEnv(env_fns=[world(), world(load="heavy")]).B == 2
+
 def test_centralized_vector_env_flattens_the_team():
     venv = CentralizedVectorEnv(2, scenario="open_field", n_robots=3, lidar=False, max_cycles=2)
     obs, _ = venv.reset(seed=4)

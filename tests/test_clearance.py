@@ -48,8 +48,8 @@ def test_one_near_box_among_two_thousand_far_ones():
 def test_a_team_that_moved_is_measured_from_its_new_place():
     """Twenty 0.2 m squares in a row, centres (5 j, 2), lower faces y = 1.9 (more than the FIRST_K = 8 measured
     first).  The 0.5 m body at (0, 0) is below square 0: 1.9 - 0.25 = 1.65 m.  Moved to (50, 0) it is below
-    square 10, again 1.65 m; the squares near its old place are 14.65 m (square 7: x 34.9 .. 35.1, to the body's
-    corner x 49.75) and more away, so ranking the obstacles by the old place's bounds would miss square 10."""
+    square 10, again 1.65 m; the squares near its old place are farther than 14.65 m (square 7 ends at x = 35.1,
+    the body's corner is at x = 49.75), so ranking the obstacles by the old place's bounds would miss square 10."""
     row = [square(5.0 * j, 2.0, 0.1) for j in range(20)]
     cl = Clearance(row, [(0.25, 0.25)])
     assert cl.team(np.array([[0.0, 0.0, 0.0]])) == pytest.approx(1.65, abs=1e-12)

@@ -38,3 +38,34 @@ def test_a_zero_traction_floor_is_a_valid_robot_and_a_negative_one_is_not():
     assert [rp.traction(v) for v in (0.0, 0.6, 1.2, 1.5)] == [14.0, 7.0, 0.0, 0.0]
     with pytest.raises(ConfigError, match="f_min_fraction: must be >= 0"):
         cabletow_v0.parallel_env(scenario="open_field", physics={"robot": {"f_min_fraction": -0.1}}, lidar=False)
+
+
+def test_custom_attachments_must_lie_on_the_loads_faces():
+    """The 0.5 x 0.5 m load's faces are |x| = 0.25 (for |y| <= 0.25) and |y| = 0.25 (for |x| <= 0.25).  (0.25, 0.1) on
+    the front face and (-0.1, -0.25) on the right face are accepted and become the cables' attachments;
+    (0.25, 0.6) lies on the front face's line but 0.35 m beyond the corner, (0.1, 0.1) inside the box, and
+    (0.4, 0.25) on the left face's line 0.15 m past the corner: each is refused naming its index."""
+    import pytest
+
+    from cabletow_env.config import ConfigError
+
+    ok = [[0.25, 0.1], [-0.1, -0.25]]
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=2, physics={"attachments": ok}, lidar=False)
+    assert env.unwrapped.params.attachments == ((0.25, 0.1), (-0.1, -0.25))
+    for bad in ([0.25, 0.6], [0.1, 0.1], [0.4, 0.25]):
+        with pytest.raises(ConfigError, match=r"physics.attachments\[1\].*is not on the load's surface"):
+            cabletow_v0.parallel_env(scenario="open_field", n_robots=2, physics={"attachments": [ok[0], bad]},
+                                     lidar=False)
+
+
+def test_an_integer_setting_takes_a_whole_float_and_refuses_a_fraction():
+    """physics.substeps is an integer (10 in configs/defaults.yaml): 4.0 is taken as the integer 4 (physics step
+    0.05 / 4 = 0.0125 s); 4.5 is refused instead of being cut to 4."""
+    import pytest
+
+    from cabletow_env.config import ConfigError
+
+    p = cabletow_v0.parallel_env(scenario="open_field", physics={"substeps": 4.0}, lidar=False).unwrapped.params
+    assert p.substeps == 4 and isinstance(p.substeps, int) and p.physics_dt == 0.0125
+    with pytest.raises(ConfigError, match=r"physics.substeps: expected an integer, got 4.5"):
+        cabletow_v0.parallel_env(scenario="open_field", physics={"substeps": 4.5}, lidar=False)

@@ -188,3 +188,27 @@ def test_the_batched_touching_info_is_each_robots_own_flag_not_the_loads():
     assert not any(r[1] for r in robot)
     first_load = load.index(True)
     assert first_load >= 6 and all(load[first_load:])
+
+
+def test_a_batched_worlds_next_episode_starts_its_counts_from_zero():
+    """One batched world, max_cycles 15, a wall face at x = 1.55, 0.07 m ahead of the robot's nose (1.48): in the
+    first episode the robot walks into it (0.07 m at 1 m/s at most: not before the 2nd step; one contact begins)
+    and is still pressing when the time limit ends the episode: 1 robot-obstacle collision and at least one step,
+    0.05 s, of contact time.  The autoreset puts the team back at the start; standing still for the 15 steps of the
+    second episode it touches nothing: 0 collisions of each kind and 0 s of contact, whatever the first counted."""
+    from cabletow_env.batched import BatchedCableTowEnv
+
+    near_wall = [box((1.75, 0.0), (0.4, 2.0))]
+    env = BatchedCableTowEnv(env_fns=[lambda: placed_env(n=1, obstacles=near_wall, max_cycles=15)])
+    env.reset(seed=0)
+    episodes = []
+    for a in [FWD] * 15 + [np.zeros(3, np.float32)] * 15:
+        infos = env.step(a.astype(float)[None, None])[4]
+        if "episode" in infos:
+            episodes.append(infos["episode"][0])
+    first, second = episodes
+    assert first["collisions"] == 1 and first["collisions_by_kind"]["robot_obstacle"] == 1
+    assert first["contact_time_s"] >= DT - 1e-12
+    assert second["steps"] == 15 and second["collisions"] == 0
+    assert second["collisions_by_kind"] == {"robot_obstacle": 0, "load_obstacle": 0, "robot_load": 0, "robot_robot": 0}
+    assert second["contact_time_s"] == 0.0
