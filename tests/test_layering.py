@@ -89,6 +89,28 @@ def test_register_policy_in_process_gets_the_argument():
         register_policy("a:b", lambda arg: None)
 
 
+
+def test_a_policy_registered_in_process_wins_over_an_installed_one_of_the_same_name(monkeypatch):
+    """"random" is an entry point of pyproject.toml (baselines' uniform random policy); registering "random" in
+    the running process replaces it there: make_policy("random:0.5") builds the registered policy with the
+    argument 0.5, and "random" is listed once."""
+    import cabletow_env.policy as policy_mod
+
+    monkeypatch.setattr(policy_mod, "_LOCAL", {})  # the registration ends with the test
+
+    class Const(Policy):
+        def __init__(self, v):
+            self.v = v
+
+        def act(self, obs):
+            return {a: np.full(3, self.v, np.float32) for a in obs}
+
+    assert type(make_policy("random")).__name__ != "Const"
+    register_policy("random", lambda arg, **kw: Const(float(arg)))
+    pol = make_policy("random:0.5")
+    assert isinstance(pol, Const) and pol.v == 0.5
+    assert policy_names().count("random") == 1
+
 def test_a_sub_command_is_one_entry_point(monkeypatch, capsys):
     """What `collect = "agents.collect"` in pyproject.toml does, with a module of the tests."""
     eps = dict(cli.entry_points(cli.COMMAND_GROUP))

@@ -139,6 +139,19 @@ def test_start_noise_that_pushes_the_team_through_a_wall():
         make(start_noise={"xy": 2.0})
 
 
+
+def test_team_extent_puts_the_robots_at_the_largest_cable_fraction():
+    """Start noise xy 0.1 m, heading 0, cable fractions 0.5 .. 0.9; three robots on the 0.5 m load's right, front and
+    left faces.  The farthest a robot gets is at 0.9 l0: the front robot's centre at x = 0.25 + 0.9 = 1.15, its nose
+    0.25 m further, 1.40, plus 0.1 m of noise: xmax 1.5; the right and left robots likewise reach y -1.5 and 1.5;
+    behind, the load's back face -0.25 - 0.1 = -0.35.  At the smallest fraction (0.5) the box would be 0.4 m
+    smaller on three sides."""
+    from cabletow_env.feasibility import team_extent
+    from cabletow_env.params import PhysicalParams
+
+    spec = load_scenario_spec(dict(BASE, start_noise={"xy": 0.1, "theta": 0.0, "cable": [0.5, 0.9]}))
+    assert team_extent(spec, PhysicalParams(n_robots=3)) == pytest.approx((-0.35, -1.5, 1.5, 1.5), abs=1e-12)
+
 def test_flood_fill_on_a_hand_grid():
     free = np.array([[1, 1, 1, 1],
                      [0, 0, 0, 1],
