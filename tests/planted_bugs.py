@@ -320,6 +320,70 @@ BUGS = {
         "agents/learning_curve.py",
         "    pts = sorted(points, key=lambda p: p[\"env_steps\"])",
         "    pts = list(points)"),
+    # the core env's modules: summaries, seeding, snapshots, config merging, batched infos, content checks
+    "summary's contact time averaged over the episodes with contact only": (
+        "cabletow_env/evaluation.py", '"contact_time_mean_s": _mean(r.get("contact_time_s") for r in rows),',
+        '"contact_time_mean_s": _mean(r.get("contact_time_s") for r in rows if r.get("contact_time_s")),'),
+    "evaluate with a policy object plays the first seed in every episode": (
+        "cabletow_env/evaluation.py", "rows.append(run_episode(env, pol, seed + k).metrics)",
+        "rows.append(run_episode(env, pol, seed).metrics)"),
+    "team clearance ranks the obstacles by the bounds of the team's earlier place": (
+        "cabletow_env/geometry.py",
+        "if last is not None and last[0].shape == centres.shape and np.array_equal(last[0], centres):",
+        "if last is not None and last[0].shape == centres.shape:"),
+    "reset seeds every robot's action space with the same seed": (
+        "cabletow_env/env.py", "self.action_spaces[a].seed(seed + i)", "self.action_spaces[a].seed(seed)"),
+    "a zero traction floor (f_min_fraction = 0) refused": (
+        "cabletow_env/env.py", 'if k in ("mu_tan", "mu_tor", "f_min_fraction"):', 'if k in ("mu_tan", "mu_tor"):'),
+    "snapshot's time counted in physics substeps": (
+        "cabletow_env/env.py", "time=self._steps * self.params.policy_dt", "time=self._steps * self.params.physics_dt"),
+    "snapshot's robot corners with length and width swapped": (
+        "cabletow_env/snapshot.py", "box_polygon(r.x, r.y, r.theta, rp.length, rp.width)",
+        "box_polygon(r.x, r.y, r.theta, rp.width, rp.length)"),
+    "snapshot's load corners with width and height swapped": (
+        "cabletow_env/snapshot.py", "box_polygon(b.x, b.y, b.theta, lp.width, lp.height)",
+        "box_polygon(b.x, b.y, b.theta, lp.height, lp.width)"),
+    "user load presets replace the shipped ones": (
+        "cabletow_env/config.py", "            merged = copy.deepcopy(dict(default))\n", "            merged = {}\n"),
+    "batched touching info read one body early (robot 0 gets the load's flag)": (
+        "cabletow_env/batched.py", '"touching": c.touching[:, 1:].copy()', '"touching": c.touching[:, :-1].copy()'),
+    "centralized vector env reads its actions component by component": (
+        "cabletow_env/batched.py", "self.batch.step(a.reshape(self.num_envs, self.batch.n, 3))",
+        "self.batch.step(a.reshape(self.num_envs, 3, self.batch.n).transpose(0, 2, 1))"),
+    "batched worlds with different attachment points accepted": (
+        "cabletow_env/batched.py",
+        'for name in ("robot", "attachments", "policy_dt", "substeps", "solver_iterations"):',
+        'for name in ("robot", "policy_dt", "substeps", "solver_iterations"):'),
+    "batched worlds with different reward weights accepted": (
+        "cabletow_env/batched.py", '_SAME_SECTIONS = ("cables", "reward", "termination", "lidar", "observation")',
+        '_SAME_SECTIONS = ("cables", "termination", "lidar", "observation")'),
+    "batched world's collision counts carried into its next episode": (
+        "cabletow_env/metrics.py", '("success", "time_to_goal", "end_reason", "collisions")',
+        '("success", "time_to_goal", "end_reason")'),
+    "attachment on a face's line beyond the load's corner accepted": (
+        "cabletow_env/env.py",
+        "if abs(abs(x) - lp.width / 2) > 1e-6 and abs(abs(y) - lp.height / 2) > 1e-6 or \\\n"
+        "                    abs(x) > lp.width / 2 + 1e-6 or abs(y) > lp.height / 2 + 1e-6:",
+        "if abs(abs(x) - lp.width / 2) > 1e-6 and abs(abs(y) - lp.height / 2) > 1e-6:"),
+    "integer setting given a fraction cut silently": (
+        "cabletow_env/config.py",
+        "        if isinstance(default, int) and not isinstance(default, bool) and isinstance(value, float) "
+        "and not value.is_integer():\n"
+        '            raise ConfigError(f"{where}: expected an integer, got {value!r}")\n', ""),
+    "content check with half the load's long side instead of its short side": (
+        "cabletow_env/feasibility.py", "r = 0.5 * min(lp.width, lp.height)  # the load",
+        "r = 0.5 * max(lp.width, lp.height)  # the load"),
+    "team extent with the robots at the smallest cable fraction": (
+        "cabletow_env/feasibility.py", 'params.cable.length, sn["cable"][1]):', 'params.cable.length, sn["cable"][0]):'),
+    "installed policies win over the ones registered in-process": (
+        "cabletow_env/policy.py", "    found: dict[str, Any] = dict(entry_points(POLICY_GROUP))\n    found.update(_LOCAL)\n",
+        "    found: dict[str, Any] = dict(_LOCAL)\n    found.update(entry_points(POLICY_GROUP))\n"),
+    "load's moment of inertia doubled (/6 for /12)": (
+        "cabletow_env/params.py", "return self.mass * (self.width**2 + self.height**2) / 12.0",
+        "return self.mass * (self.width**2 + self.height**2) / 6.0"),
+    "robots' moment of inertia doubled (/6 for /12)": (
+        "cabletow_env/params.py", "return self.mass * (self.length**2 + self.width**2) / 12.0",
+        "return self.mass * (self.length**2 + self.width**2) / 6.0"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -351,6 +415,14 @@ FILE_TESTS["baselines/parallel.py"] = ["tests/test_pool_faults.py"]
 FILE_TESTS["baselines/scripted.py"] = ["tests/test_scripted.py"]
 FILE_TESTS["agents/dataset.py"] = ["tests/test_dataset.py"]
 FILE_TESTS["agents/learning_curve.py"] = ["tests/test_learning_curve_cli.py"]
+FILE_TESTS["cabletow_env/evaluation.py"] = ["tests/test_evaluation_ci.py", "tests/test_touching.py", "tests/test_backends.py"]
+FILE_TESTS["cabletow_env/env.py"] = TESTS + ["tests/test_env_api.py", "tests/test_config.py"]
+FILE_TESTS["cabletow_env/config.py"] = ["tests/test_config.py", "tests/test_bad_input.py"]
+FILE_TESTS["cabletow_env/batched.py"] = TESTS + ["tests/test_batched.py"]
+FILE_TESTS["cabletow_env/geometry.py"] = TESTS + ["tests/test_clearance.py"]
+FILE_TESTS["cabletow_env/feasibility.py"] = ["tests/test_scenario_content.py"]
+FILE_TESTS["cabletow_env/policy.py"] = ["tests/test_layering.py"]
+FILE_TESTS["cabletow_env/params.py"] = TESTS + ["tests/test_params.py"]
 
 
 def run(name: str) -> tuple[bool, list[str]]:
