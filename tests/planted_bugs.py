@@ -337,6 +337,9 @@ BUGS = {
         "cabletow_env/env.py", 'if k in ("mu_tan", "mu_tor", "f_min_fraction"):', 'if k in ("mu_tan", "mu_tor"):'),
     "snapshot's time counted in physics substeps": (
         "cabletow_env/env.py", "time=self._steps * self.params.policy_dt", "time=self._steps * self.params.physics_dt"),
+    "LiDAR points include the rays that hit nothing (at the range)": (
+        "cabletow_env/env.py", "return [h[rng < r - 1e-9] for h, rng in zip(hits, self._lidar_ranges)]",
+        "return [h for h, rng in zip(hits, self._lidar_ranges)]"),
     "snapshot's robot corners with length and width swapped": (
         "cabletow_env/snapshot.py", "box_polygon(r.x, r.y, r.theta, rp.length, rp.width)",
         "box_polygon(r.x, r.y, r.theta, rp.width, rp.length)"),

@@ -221,3 +221,17 @@ def test_the_snapshot_time_counts_policy_steps():
             env.step({a: np.zeros(3, np.float32) for a in env.agents})
         snap = env.unwrapped.snapshot()
         assert snap.step == 7 and snap.time == pytest.approx(t7, abs=1e-12)
+
+
+def test_lidar_points_are_the_hits_inside_the_range_in_the_world_frame():
+    """One robot at (1.23, 0) facing +x (placed world: load at the origin, bounds x -5 .. 10, y -5 .. 5, walls'
+    inner faces 0.05 m inside them), four rays at 0, 90, 180 and 270 degrees: ahead the wall is 9.95 - 1.23 = 8.72 m
+    away, beyond the 6 m range, so that ray hits nothing and gives no point; left and right the walls at
+    y = +-4.95 give (1.23, 4.95) and (1.23, -4.95); behind, the load's front face x = 0.25 gives (0.25, 0)."""
+    from placed import placed_env
+
+    env = placed_env(n=1, lidar=4)
+    env.reset(seed=0)
+    np.testing.assert_allclose(env.unwrapped._lidar_ranges, [[6.0, 4.95, 0.98, 4.95]], atol=1e-6)
+    (pts,) = env.unwrapped.lidar_points()
+    np.testing.assert_allclose(pts, [[1.23, 4.95], [0.25, 0.0], [1.23, -4.95]], atol=1e-6)
