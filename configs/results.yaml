@@ -115,6 +115,15 @@ jobs:
   learned_horizon_scaling: >-
     eval --policy ppo:agents/checkpoints/generalist_ctde_horizon.zip --scenario scaling_gap
     --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --backend ray --json docs/results/learned_horizon_scaling.json
+  learned_ctde_sizes: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_sizes.zip --scenario open_field cluttered diagonal_gap
+    narrow_gap random --n-robots 3 --episodes 20 --seed 0 --backend ray --json docs/results/learned_ctde_sizes.json
+  learned_ctde_sizes_team_size: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_sizes.zip --scenario open_field cluttered
+    --n-robots 1 2 4 6 --episodes 20 --seed 0 --backend ray --json docs/results/learned_ctde_sizes_team_size.json
+  learned_sizes_scaling: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_sizes.zip --scenario scaling_gap
+    --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --backend ray --json docs/results/learned_sizes_scaling.json
   bench_act_shield: >-
     bench act --policy ppo:agents/checkpoints/generalist_ctde_horizon.zip ppo:agents/checkpoints/generalist_ctde_rotation.zip ppo:agents/checkpoints/generalist_ctde_brake.zip
     ppo:agents/checkpoints/generalist_ctde_contact_shield.zip ppo:agents/checkpoints/generalist_ctde_contact.zip
