@@ -30,16 +30,21 @@ def _model(dim=4, arch=(8, 8), activation=torch.nn.Tanh, log_std_init=0.0):
                policy_kwargs={"net_arch": list(arch), "activation_fn": activation, "log_std_init": log_std_init})
 
 
-def test_hand_set_weights_give_the_hand_computed_action():
-    """One hidden tanh layer, weights chosen so that the mean is computable by hand."""
-    model = _model(dim=2, arch=(2,), log_std_init=np.log(0.5))
-    pol = model.policy
+def _set_hand_weights(pol) -> None:
+    """Hidden layer W x + b = (x0, 2 x1 - 1); head (h0, h1 + 0.5, h0 + h1)."""
     with torch.no_grad():
         lin = pol.mlp_extractor.policy_net[0]
         lin.weight.copy_(torch.tensor([[1.0, 0.0], [0.0, 2.0]]))
         lin.bias.copy_(torch.tensor([0.0, -1.0]))
         pol.action_net.weight.copy_(torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]))
         pol.action_net.bias.copy_(torch.tensor([0.0, 0.5, 0.0]))
+
+
+def test_hand_set_weights_give_the_hand_computed_action():
+    """One hidden tanh layer, weights chosen so that the mean is computable by hand."""
+    model = _model(dim=2, arch=(2,), log_std_init=np.log(0.5))
+    pol = model.policy
+    _set_hand_weights(pol)
     actor = NumpyActor(pol)
     x = np.array([[0.5, 1.0]], np.float32)
     h = np.tanh([0.5, 2.0 * 1.0 - 1.0])  # (tanh 0.5, tanh 1)
@@ -111,12 +116,7 @@ def test_the_activation_uses_the_layers_own_slope_or_alpha(layer, hidden):
     model = _model(dim=2, arch=(2,))
     pol = model.policy
     pol.mlp_extractor.policy_net[1] = layer
-    with torch.no_grad():
-        lin = pol.mlp_extractor.policy_net[0]
-        lin.weight.copy_(torch.tensor([[1.0, 0.0], [0.0, 2.0]]))
-        lin.bias.copy_(torch.tensor([0.0, -1.0]))
-        pol.action_net.weight.copy_(torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]))
-        pol.action_net.bias.copy_(torch.tensor([0.0, 0.5, 0.0]))
+    _set_hand_weights(pol)
     h = np.array(hidden)
     got = NumpyActor(pol).mean(np.array([[-0.5, 0.25]], np.float32))[0]
     np.testing.assert_allclose(got, [h[0], h[1] + 0.5, h[0] + h[1]], rtol=1e-6)
