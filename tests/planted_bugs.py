@@ -387,6 +387,10 @@ BUGS = {
     "robots' moment of inertia doubled (/6 for /12)": (
         "cabletow_env/params.py", "return self.mass * (self.length**2 + self.width**2) / 12.0",
         "return self.mass * (self.length**2 + self.width**2) / 6.0"),
+    "recorder without infos reads the tension without its 200 N scale": (
+        "agents/collect.py", "if infos else cab[:, 2] * 200.0", "if infos else cab[:, 2]"),
+    "recorder without infos reads the cables one state entry early": (
+        "agents/collect.py", "cab = state[7 + 7 * n: 7 + 11 * n]", "cab = state[6 + 7 * n: 6 + 11 * n]"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}

@@ -263,3 +263,29 @@ def test_rows_of_another_width_than_the_policy_takes_are_refused(tmp_path):
         with pytest.raises(DatasetError, match=f"observations have 106 values per agent, the policy takes {want}"):
             load_transitions(path, expected_obs_dim=want)
     assert load_transitions(path, expected_obs_dim=106)["obs"].shape == (30, 106)
+
+
+def test_a_recorder_called_without_infos_reads_each_cables_tension_and_taut_flag_from_the_state():
+    """The observer contract lets a caller omit ``infos``; the recorder then reads cable i's tension and taut
+    flag from ``state()`` (entries 7 + 7 n + 4 i + 2 and + 3: tension / 200 N and the flag).  On a scripted
+    tow whose cables pull 0-14 N, the rows without infos equal the rows with them (float32 of x / 200 x 200)."""
+    from agents.collect import EpisodeRecorder
+
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, max_cycles=60)
+    obs, infos = env.reset(seed=3)
+    pol = ScriptedPolicy()
+    pol.reset(env, seed=3)
+    with_infos, without = EpisodeRecorder(), EpisodeRecorder()
+    with_infos(env, obs, infos=infos)
+    without(env, obs)
+    pulled = 0.0
+    for _ in range(40):
+        act = pol.act(obs)
+        obs, rew, term, trunc, infos = env.step(act)
+        with_infos(env, obs, act, rew, term, trunc, infos)
+        without(env, obs, act, rew, term, trunc)
+        pulled = max(pulled, max(infos[a]["tension"] for a in infos))
+    assert pulled > 1.0  # the cables did pull, so a wrong slice or scale shows
+    np.testing.assert_allclose(np.array(without.buf.tension), np.array(with_infos.buf.tension), rtol=1e-5, atol=1e-4)
+    np.testing.assert_array_equal(np.array(without.buf.taut), np.array(with_infos.buf.taut))
+    assert np.array(without.buf.taut).any()
