@@ -124,8 +124,17 @@ jobs:
   learned_sizes_scaling: >-
     eval --policy ppo:agents/checkpoints/generalist_ctde_sizes.zip --scenario scaling_gap
     --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --backend ray --json docs/results/learned_sizes_scaling.json
+  learned_ctde_sizes_one: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_sizes_one.zip --scenario open_field cluttered diagonal_gap
+    narrow_gap random --n-robots 3 --episodes 20 --seed 0 --backend ray --json docs/results/learned_ctde_sizes_one.json
+  learned_ctde_sizes_one_team_size: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_sizes_one.zip --scenario open_field cluttered
+    --n-robots 1 2 4 6 --episodes 20 --seed 0 --backend ray --json docs/results/learned_ctde_sizes_one_team_size.json
+  learned_sizes_one_scaling: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_sizes_one.zip --scenario scaling_gap
+    --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --backend ray --json docs/results/learned_sizes_one_scaling.json
   bench_act_shield: >-
-    bench act --policy ppo:agents/checkpoints/generalist_ctde_horizon.zip ppo:agents/checkpoints/generalist_ctde_rotation.zip ppo:agents/checkpoints/generalist_ctde_brake.zip
+    bench act --policy ppo:agents/checkpoints/generalist_ctde_sizes.zip ppo:agents/checkpoints/generalist_ctde_sizes_one.zip ppo:agents/checkpoints/generalist_ctde_horizon.zip ppo:agents/checkpoints/generalist_ctde_rotation.zip ppo:agents/checkpoints/generalist_ctde_brake.zip
     ppo:agents/checkpoints/generalist_ctde_contact_shield.zip ppo:agents/checkpoints/generalist_ctde_contact.zip
     --n 1 3 6 12 --scenario cluttered --steps 200 --json docs/results/bench_act_shield.json
   bench_env: bench env --json docs/results/bench_env.json
