@@ -391,6 +391,35 @@ BUGS = {
         "agents/collect.py", "if infos else cab[:, 2] * 200.0", "if infos else cab[:, 2]"),
     "recorder without infos reads the cables one state entry early": (
         "agents/collect.py", "cab = state[7 + 7 * n: 7 + 11 * n]", "cab = state[6 + 7 * n: 6 + 11 * n]"),
+    # cabletow report, the shield's settings and bookkeeping, the LiDAR's near-edge cache
+    "report check passes when only an earlier page drifted": (
+        "cabletow_env/report.py", "status = max(status, _page(Path(page), args))", "status = _page(Path(page), args)"),
+    "report check exits 0 on a drifted table": (
+        "cabletow_env/report.py", "            return 1\n        print(f\"{path}: every",
+        "            return 0\n        print(f\"{path}: every"),
+    "report run goes on after a failing job": (
+        "cabletow_env/report.py", "                return rc\n", ""),
+    "shield accepts an activation equal to the margin": (
+        "agents/shield.py", "activation <= margin:", "activation < margin:"),
+    "shield's filtered rate carried into the next episode": (
+        "agents/shield.py", "        self.shield.steps = self.shield.filtered = 0\n", ""),
+    "shield's braking reach without the margin": (
+        "agents/shield.py", "float(margin + np.interp(fastest", "float(np.interp(fastest"),
+    "shield's command box clips the lateral speed at the sagittal limit": (
+        "agents/shield.py", "min(max(y, -by), by)", "min(max(y, -bx), bx)"),
+    "shield reads the own velocity with vx and vy swapped": (
+        "agents/shield.py", 'self.velocity = [raw.layout.index("vx"), raw.layout.index("vy")]',
+        'self.velocity = [raw.layout.index("vy"), raw.layout.index("vx")]'),
+    "LiDAR's near edges gathered without the reuse margin": (
+        "cabletow_env/lidar.py", "near = self._gather(xy, self.max_range + self.REUSE_MARGIN)",
+        "near = self._gather(xy, self.max_range)"),
+    "LiDAR's near edges reused however far the team moved": (
+        "cabletow_env/lidar.py",
+        "if cached is not None and cached[0].shape == xy.shape and np.abs(xy - cached[0]).max() <= self.REUSE_MARGIN:",
+        "if cached is not None:"),
+    "LiDAR hit points ignore the robot's heading": (
+        "cabletow_env/lidar.py", "ang = state[1:, 2:3] + self.offsets[None, :]",
+        "ang = self.offsets[None, :] + 0 * state[1:, 2:3]"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -430,6 +459,7 @@ FILE_TESTS["cabletow_env/geometry.py"] = TESTS + ["tests/test_clearance.py"]
 FILE_TESTS["cabletow_env/feasibility.py"] = ["tests/test_scenario_content.py"]
 FILE_TESTS["cabletow_env/policy.py"] = ["tests/test_layering.py"]
 FILE_TESTS["cabletow_env/params.py"] = TESTS + ["tests/test_params.py"]
+FILE_TESTS["cabletow_env/report.py"] = ["tests/test_report.py"]
 
 
 def run(name: str) -> tuple[bool, list[str]]:

@@ -60,3 +60,44 @@ def test_lidar_opposite_rays_by_hand():
         r = obs["robot_0"][env.layout.lidar_slice] * env.config["lidar"]["range"]
         for j, v in expect.items():
             assert abs(r[j] - v) < 1e-5, (rays, j, r[j], v)
+
+
+def _box_poly(x0, x1, y0, y1):
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
+
+
+def _one_robot_state(x):
+    """Body rows [load, robot_0] (x, y, theta, vx, vy, omega): the load 6 m behind, the robot at (x, 0) facing +x."""
+    return np.array([[x - 6.0, 0.0, 0.0, 0, 0, 0], [x, 0.0, 0.0, 0, 0, 0]], dtype=float)
+
+
+def test_lidar_reused_near_set_still_sees_an_edge_that_came_into_range():
+    """Range 4 m, a wall whose face is at x = 4.5.  From x = 0 the face is 4.5 m away (beyond the range: 4.0).
+    The robot moves 0.8 m (less than the 1 m reuse margin, so the near set gathered at x = 0 is reused): the
+    face is now 4.5 - 0.8 = 3.7 m ahead, which the reused set must hold (it was gathered for range + margin)."""
+    from cabletow_env.lidar import Lidar
+
+    lid = Lidar(1, 4, 4.0, [_box_poly(4.5, 5.5, -3.0, 3.0)], (0.25, 0.15), (0.5, 0.3))
+    assert lid.scan(_one_robot_state(0.0))[0, 0] == pytest.approx(4.0)
+    assert lid.scan(_one_robot_state(0.8))[0, 0] == pytest.approx(3.7, abs=1e-5)
+
+
+def test_lidar_gathers_again_after_the_team_moved_beyond_the_reuse_margin():
+    """Range 4 m, face at x = 4.5.  From x = -2 it is 6.5 m away, beyond range + margin (5 m): not gathered.
+    After a 3 m move (beyond the 1 m reuse margin) the robot at x = 1 sees it 3.5 m ahead."""
+    from cabletow_env.lidar import Lidar
+
+    lid = Lidar(1, 4, 4.0, [_box_poly(4.5, 5.5, -3.0, 3.0)], (0.25, 0.15), (0.5, 0.3))
+    assert lid.scan(_one_robot_state(-2.0))[0, 0] == pytest.approx(4.0)
+    assert lid.scan(_one_robot_state(1.0))[0, 0] == pytest.approx(3.5, abs=1e-5)
+
+
+def test_lidar_hit_points_turn_with_the_robot_heading():
+    """Robot at (1, 2) heading 90 degrees, 4 rays with ranges 1, 2, 3, 4: ray 0 points +y -> (1, 3), ray 1 -x ->
+    (-1, 2), ray 2 -y -> (1, -1), ray 3 +x -> (5, 2)."""
+    from cabletow_env.lidar import Lidar
+
+    lid = Lidar(1, 4, 4.0, [], (0.25, 0.15), (0.5, 0.3))
+    state = np.array([[-5.0, 0.0, 0.0, 0, 0, 0], [1.0, 2.0, math.pi / 2, 0, 0, 0]])
+    pts = lid.hit_points(state, np.array([[1.0, 2.0, 3.0, 4.0]]))
+    np.testing.assert_allclose(pts[0], [[1, 3], [-1, 2], [1, -1], [5, 2]], atol=1e-12)

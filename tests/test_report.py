@@ -61,3 +61,61 @@ def test_bench_act_json_becomes_a_table_in_milliseconds(tmp_path):
     lines = table_for(p).splitlines()
     assert lines[2] == "| ppo:x | 3 | 0.45 | 0.90 | 0.44 | 1.80 | 4.0x |"
     assert lines[3] == "| expert | 12 | 1250.00 | 2000.00 | 300.00 | - | - |"
+
+
+def _report_args(tmp_path, action, pages, jobs=()):
+    import argparse
+
+    from cabletow_env.report import add_arguments
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    cfg = tmp_path / "results.yaml"
+    cfg.write_text("jobs:\n  demo: eval --json x.json\n  other: eval --json y.json\n")
+    argv = [action, *jobs, "--results", str(tmp_path / "results"), "--config", str(cfg)]
+    for page in pages:
+        argv += ["--page", str(page)]
+    return p.parse_args(argv)
+
+
+def _two_pages(tmp_path):
+    """A drifted page (its table says 'old', its JSON gives a real table) listed before an up-to-date one."""
+    res = tmp_path / "results"
+    res.mkdir()
+    (res / "demo.json").write_text(json.dumps({"runs": [{"episodes": [_episode(True, 8.0)]}]}))
+    drifted = tmp_path / "drifted.md"
+    drifted.write_text("<!-- table:demo -->\nold\n<!-- /table:demo -->\n")
+    fine = tmp_path / "fine.md"
+    fine.write_text("no tables here\n")
+    return drifted, fine
+
+
+def test_report_check_exits_1_when_any_page_drifted_not_only_the_last(tmp_path):
+    """check over [drifted, fine]: the drifted page's status 1 must survive the fine page's 0 (the worst status,
+    max(1, 0) = 1, not the last page's); and a drifted page alone gives 1, an up-to-date one 0."""
+    from cabletow_env.report import run
+
+    drifted, fine = _two_pages(tmp_path)
+    assert run(_report_args(tmp_path, "check", [drifted, fine])) == 1
+    assert run(_report_args(tmp_path, "check", [fine, drifted])) == 1
+    assert run(_report_args(tmp_path, "check", [drifted])) == 1
+    assert run(_report_args(tmp_path, "check", [fine])) == 0
+    assert drifted.read_text() == "<!-- table:demo -->\nold\n<!-- /table:demo -->\n"  # check never rewrites
+
+
+def test_report_run_stops_at_the_first_failing_job_with_its_exit_code(tmp_path, monkeypatch):
+    """Jobs demo then other; demo's command exits 3: run returns 3, never starts other and fills no table."""
+    import cabletow_env.cli as cli
+    from cabletow_env.report import run
+
+    drifted, _ = _two_pages(tmp_path)
+    calls = []
+
+    def fake_main(argv):
+        calls.append(list(argv))
+        return 3
+
+    monkeypatch.setattr(cli, "main", fake_main)
+    assert run(_report_args(tmp_path, "run", [drifted])) == 3
+    assert calls == [["eval", "--json", "x.json"]]
+    assert "old" in drifted.read_text()

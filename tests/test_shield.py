@@ -281,3 +281,78 @@ def test_the_rotation_rule_keeps_a_turning_robot_off_a_wall_beside_it():
     assert _spin_by_wall(ShieldedPolicy(Spin(), rotation=True)) == 0
     with pytest.raises(ValueError, match="shield rotation must be true or false, got 1"):
         ShieldedPolicy(Spin(), rotation=1)
+
+
+def test_activation_equal_to_the_margin_is_refused():
+    """activation = margin = 0.3 m leaves no band in which a ray is watched before the robot is inside the
+    margin: refused like activation < margin; 0.31 > 0.3 is accepted."""
+    with pytest.raises(ValueError, match="horizon > 0 and activation > margin"):
+        ShieldedPolicy(Forward(), margin=0.3, activation=0.3)
+    assert ShieldedPolicy(Forward(), margin=0.3, activation=0.31).activation == 0.31
+
+
+def test_the_command_box_clips_each_axis_with_its_own_limit():
+    """A ray to the robot's right (direction (0, -1)) with the robot 0.01 m from it, margin 0.08, horizon 0.1 s:
+    bound (0.01 - 0.08) / 0.1 = -0.7, i.e. v_y >= 0.7 m/s away from it.  The lateral limit is 0.5 m/s (VMAX),
+    so the box leaves v_y = 0.5 (not the sagittal 1.0's 0.7) and v_x = 0.2 untouched."""
+    v = filter_velocity(np.array([0.2, 0.0]), np.array([[0.0, -1.0]]), np.array([0.01]), VMAX, 0.08, 0.1, 0.3)
+    np.testing.assert_allclose(v, [0.2, 0.5], atol=1e-12)
+
+
+def test_the_braking_reach_is_the_margin_plus_the_stopping_distance_of_the_fastest_command():
+    """Fastest command hypot(1.0, 0.5) = 1.1180 m/s.  Brake 1, latency 0.05 s: stopping from it takes
+    d(0.96) = (12/14)(-1.2 x 0.96 - 1.44 ln 0.2) = 0.99906 m on the sloped envelope, then the last
+    0.158 m/s at the 2.8 N floor, 12 (1.25 - 0.9216) / (2 x 2.8) = 0.70371 m, plus 1.1180 x 0.05 = 0.05590 m of
+    latency: 1.75867 m.  So the bound starts at 0.03 + 1.75867 = 1.78867 m with margin 0.03 and 0.1 + 1.75867
+    with margin 0.1."""
+    from agents.shield import ShieldGeometry
+
+    env = placed_env(n=1, lidar=True)
+    env.reset(seed=0)
+    g = ShieldGeometry(env.unwrapped)
+    env.close()
+    d = 12 / 14 * (-1.2 * 0.96 - 1.44 * math.log(0.2)) + 12 * (1.25 - 0.96 ** 2) / 5.6 + math.hypot(1.0, 0.5) * 0.05
+    assert g.braking(np.array([1.0]), 0.03, 1.0)[1] == pytest.approx(0.03 + d, rel=2e-3)
+    assert g.braking(np.array([1.0]), 0.1, 1.0)[1] == pytest.approx(0.1 + d, rel=2e-3)
+
+
+def test_the_shield_reads_the_own_velocity_from_the_observation_vx_vy_entries():
+    """Shield.__call__ on a full observation: the braking-bound case of test_the_braking_bound_by_hand (ray 0 at
+    0.03 + 0.26839 m, brake 1) with the robot's own vx = 0.8 m/s, vy = 0 in the observation: told 0.6 - 0.2
+    = 0.4 m/s.  Read with vx and vy swapped it would see no closing speed and allow 0.6."""
+    from agents.shield import Shield
+
+    env = placed_env(n=1, lidar=True)
+    obs, _ = env.reset(seed=0)
+    raw = env.unwrapped
+    shield = Shield(brake=1.0)
+    shield.reset(raw)
+    g = shield.geometry
+    env.close()
+    gaps = np.full(len(g.dirs), 5.0)
+    gaps[0] = 0.03 + 12 / 14 * (-0.72 + 1.44 * math.log(2)) + 0.6 * 0.05
+    row = np.zeros(raw.layout.size)
+    row[g.slice] = _ray_gaps(g, gaps)[0]
+    row[raw.layout.index("vx")] = 0.8
+    out = shield(np.array([[1.0, 0.0, 0.0]]), row[None, :])
+    assert out[0, 0] * g.scale[0] == pytest.approx(0.4, abs=4e-3)
+    assert shield.steps == 1 and shield.filtered == 1
+
+
+def test_the_filtered_rate_restarts_with_each_episode():
+    """Episode 1 drives at the wall (the filter cuts many steps); after reset the robot is 0.82 m from the wall,
+    beyond the 0.3 m activation, so one step of episode 2 is filtered 0 times of 1: rate 0.0, not episode 1's
+    count carried over."""
+    policy = ShieldedPolicy(Forward())
+    env = placed_env(n=1, obstacles=[box((2.5, 0.0), (0.4, 3.0))], lidar=True)
+    obs, _ = env.reset(seed=0)
+    policy.reset(env, 0)
+    for _ in range(120):
+        obs, *_ = env.step(policy.act(obs))
+    assert policy.metrics()["shield_filtered_rate"] > 0
+    obs, _ = env.reset(seed=1)
+    policy.reset(env, 1)
+    policy.act(obs)
+    env.close()
+    assert policy.shield.steps == 1
+    assert policy.metrics()["shield_filtered_rate"] == 0.0
