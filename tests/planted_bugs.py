@@ -420,6 +420,41 @@ BUGS = {
     "LiDAR hit points ignore the robot's heading": (
         "cabletow_env/lidar.py", "ang = state[1:, 2:3] + self.offsets[None, :]",
         "ang = self.offsets[None, :] + 0 * state[1:, 2:3]"),
+    # the evaluation backends, the RLlib env creators, the renderer, the training env
+    "run_local shares an env across tasks with other env settings": (
+        "cabletow_env/backends.py", "                 repr(sorted(t.env_kwargs.items())), t.cpus)", "                 t.cpus)"),
+    "failed episode recorded under the policy's argument, not its name": (
+        "cabletow_env/backends.py", '"policy": task.policy.split(":")[0] if', '"policy": task.policy.split(":")[-1] if'),
+    "Ray address with port 65536 accepted": (
+        "cabletow_env/backends.py", "not 0 < int(port) < 65536", "not 0 < int(port) <= 65536"),
+    "connect overrides the user's RAY_worker_niceness": (
+        "cabletow_env/backends.py", 'os.environ.setdefault("RAY_worker_niceness", "0")',
+        'os.environ["RAY_worker_niceness"] = "0"'),
+    "connect ignores RAY_ADDRESS": (
+        "cabletow_env/backends.py", 'address = os.environ.get("RAY_ADDRESS", "")', 'address = ""'),
+    "connect claims a Ray it joined already connected as its own": (
+        "cabletow_env/backends.py", "    if ray.is_initialized():\n        return False",
+        "    if ray.is_initialized():\n        return True"),
+    "RLlib env_creator drops its env config": (
+        "cabletow_env/rllib.py", "return ParallelPettingZooEnv(parallel_env_creator(config))",
+        "return ParallelPettingZooEnv(parallel_env_creator(None))"),
+    "env config checks only its first key": (
+        "cabletow_env/rllib.py", "    kw = dict(config)\n    for key in kw:", "    kw = dict(config)\n    for key in list(kw)[:1]:"),
+    "slack cable crossing an obstacle not drawn red": (
+        "cabletow_env/render.py", "colour = CROSSING_CABLE if cab.crosses_obstacle else SLACK_CABLE", "colour = SLACK_CABLE"),
+    "taut cable crossing an obstacle not drawn red": (
+        "cabletow_env/render.py", "colour = CROSSING_CABLE if cab.crosses_obstacle else TAUT_CABLE", "colour = TAUT_CABLE"),
+    "slack cable sag not capped at half the chord": (
+        "cabletow_env/render.py", "h = min(math.sqrt(3.0 * c * (cable_length - c) / 8.0), 0.5 * c)",
+        "h = math.sqrt(3.0 * c * (cable_length - c) / 8.0)"),
+    "goal tolerance circle drawn at the nominal 60 px/m": (
+        "cabletow_env/render.py", "tol_px = max(2, int(round(snap.goal_tolerance * self.scale)))",
+        "tol_px = max(2, int(round(snap.goal_tolerance * 60)))"),
+    "randomized load mass set on the old scenario's preset after a switch": (
+        "agents/training_env.py", "            preset = load_scenario_spec(self._pending_scenario).load\n", "            pass\n"),
+    "training shield judges the unclipped action": (
+        "agents/training_env.py", "np.clip(np.asarray(a, dtype=float), -1.0, 1.0) if k in self._last_obs",
+        "np.asarray(a, dtype=float) if k in self._last_obs"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -460,6 +495,10 @@ FILE_TESTS["cabletow_env/feasibility.py"] = ["tests/test_scenario_content.py"]
 FILE_TESTS["cabletow_env/policy.py"] = ["tests/test_layering.py"]
 FILE_TESTS["cabletow_env/params.py"] = TESTS + ["tests/test_params.py"]
 FILE_TESTS["cabletow_env/report.py"] = ["tests/test_report.py"]
+FILE_TESTS["cabletow_env/backends.py"] = ["tests/test_backends.py"]
+FILE_TESTS["cabletow_env/rllib.py"] = ["tests/test_registration.py"]
+FILE_TESTS["cabletow_env/render.py"] = ["tests/test_render.py"]
+FILE_TESTS["agents/training_env.py"] = TESTS + ["tests/test_train.py"]
 
 
 def run(name: str) -> tuple[bool, list[str]]:

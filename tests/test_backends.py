@@ -260,3 +260,67 @@ def test_sigterm_under_ray_keeps_the_finished_episodes(ray_local, monkeypatch):
     with pytest.raises(backends.SweepInterrupted) as info:
         backends.run_ray(_tasks(seeds=(0, 1, 2)), progress=False)
     assert info.value.indices == [2] and [r["seed"] for r in info.value.rows] == [2]
+
+
+def test_run_local_builds_a_new_env_when_only_the_env_settings_change():
+    """Two random-policy tasks that differ only in env_kwargs (max_cycles 5, then 8) on open_field, which a random
+    walk cannot finish in 8 steps: each episode ends at its own cap, 5 then 8 steps; sharing the first task's
+    env would cut the second at 5 as well."""
+    tasks = [EpisodeTask("random", "open_field", 0, n_robots=2, env_kwargs={"max_cycles": m}) for m in (5, 8)]
+    rows = run_local(tasks, progress=False)
+    assert [r["steps"] for r in rows] == [5, 8]
+    assert [r["success"] for r in rows] == [False, False]
+
+
+def test_a_failed_episode_is_recorded_under_the_policy_name_before_its_argument():
+    """The spec 'ppo:/tmp/a.zip' is the policy 'ppo' with the argument '/tmp/a.zip'; 'scripted' has none."""
+    assert failed_episode(EpisodeTask("ppo:/tmp/a.zip", "open_field", 3), "x")["policy"] == "ppo"
+    assert failed_episode(EpisodeTask("scripted", "open_field", 3), "x")["policy"] == "scripted"
+
+
+def test_ray_addresses_are_parsed_with_ports_1_to_65535():
+    from cabletow_env.backends import _parse_address
+
+    assert _parse_address("10.0.0.5:6379") == ("10.0.0.5", 6379)
+    assert _parse_address("ray://head:65535") == ("head", 65535)
+    for bad in ("head:65536", "head:0", "head:", ":6379", "head"):
+        with pytest.raises(ValueError, match="is not 'auto' or HOST:PORT"):
+            _parse_address(bad)
+
+
+class _FakeRay:
+    """Records ray.init calls; ``initialized`` as the caller sets it."""
+
+    def __init__(self, initialized=False):
+        self.initialized = initialized
+        self.inits = []
+
+    def is_initialized(self):
+        return self.initialized
+
+    def init(self, address=None, **kw):
+        self.inits.append(address)
+        self.initialized = True
+
+
+def test_connect_starts_a_local_ray_joins_ray_address_and_leaves_a_connected_one(monkeypatch):
+    """No address and no RAY_ADDRESS: a local Ray of its own (init(address='local')), started here (True),
+    workers at niceness 0 unless the user set RAY_worker_niceness (5 stays 5).  RAY_ADDRESS=auto: joined
+    (init(address='auto')), not started here (False).  Ray already connected: no init, False (the caller
+    must not shut down a Ray it did not start)."""
+    import cabletow_env.backends as backends
+
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setenv("RAY_worker_niceness", "5")
+    fake = _FakeRay()
+    monkeypatch.setattr(backends, "_ray", lambda: fake)
+    assert backends.connect() is True and fake.inits == ["local"]
+    assert os.environ["RAY_worker_niceness"] == "5"
+    monkeypatch.delenv("RAY_worker_niceness")
+    fake = _FakeRay()
+    assert backends.connect() is True and os.environ["RAY_worker_niceness"] == "0"
+    monkeypatch.setenv("RAY_ADDRESS", "auto")
+    fake = _FakeRay()
+    assert backends.connect() is False and fake.inits == ["auto"]
+    fake = _FakeRay(initialized=True)
+    assert backends.connect() is False and fake.inits == []

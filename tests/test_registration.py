@@ -64,3 +64,19 @@ def test_rllib_creator_wraps_for_rllib_or_names_the_missing_extra():
             rllib.env_creator({"n_robots": 2})
     else:
         assert isinstance(rllib.env_creator({"n_robots": 2}), ParallelPettingZooEnv)
+
+
+def test_rllib_creator_builds_the_env_its_config_names():
+    """env_config {'scenario': 'cluttered', 'n_robots': 2} must reach the wrapped env: the cluttered scene with
+    robots robot_0 and robot_1 (the defaults would be open_field with another team)."""
+    pytest.importorskip("ray.rllib.env.wrappers.pettingzoo_env")
+    env = rllib.env_creator({"scenario": "cluttered", "n_robots": 2})
+    inner = env.par_env
+    inner.reset(seed=0)
+    assert inner.scenario.name == "cluttered"
+    assert list(inner.agents) == ["robot_0", "robot_1"]
+
+
+def test_creators_check_every_key_of_the_config_not_only_the_first():
+    with pytest.raises(ValueError, match="unknown key 'n_robot'"):
+        rllib.parallel_env_creator({"scenario": "open_field", "n_robot": 2})

@@ -262,3 +262,43 @@ def test_run_episode_draws_the_policy_overlay_and_clears_it():
     assert all(pixel(f, pol.x, pol.y, scale, bounds) == (255, 0, 255) for f in res.frames)
     env.reset(seed=0)
     assert pixel(env.render(), pol.x, pol.y, scale, bounds) != (255, 0, 255)
+
+
+def test_a_cable_crossing_an_obstacle_is_red_taut_or_slack():
+    """The taut-and-slack snapshot of test_taut_and_slack_cables_are_drawn_differently with every cable flagged
+    crosses_obstacle: the taut cable 0's straight segment and the slack cable 1's dashes are CROSSING_CABLE,
+    and no pixel of either keeps the plain TAUT_CABLE / SLACK_CABLE colour."""
+    from dataclasses import replace
+
+    snap = make_snapshot(lengths=(1.0, 0.6, 1.0), taut=(True, False, True))
+    snap = replace(snap, cables=tuple(replace(c, crosses_obstacle=True) for c in snap.cables))
+    ppm = 60.0
+    img = R.draw_to_array(snap, pixels_per_metre=ppm, hud=False)
+    a0, r0 = np.array(snap.cables[0].attachment_world), snap.robots[0].position
+    for t in np.linspace(0.1, 0.7, 13):
+        assert pixel(img, *(a0 + t * (r0 - a0)), ppm) == R.CROSSING_CABLE
+    a1, r1 = np.array(snap.cables[1].attachment_world), snap.robots[1].position
+    curve = R.slack_cable_curve(a1, r1, snap.params.cable.length, n=200)
+    mid = curve[(curve[:, 0] > a1[0] + 0.05) & (curve[:, 0] < r1[0] - 0.3)]
+    colours = [pixel(img, x, y, ppm) for x, y in mid]
+    assert sum(c == R.CROSSING_CABLE for c in colours) >= 0.25 * len(colours)
+    assert R.SLACK_CABLE not in colours and R.TAUT_CABLE not in colours
+
+
+def test_slack_curve_sag_is_capped_at_half_the_chord():
+    """Chord 0.2 m, cable 1.0 m: the arc-length sag sqrt(3 x 0.2 x 0.8 / 8) = 0.245 m exceeds c / 2 = 0.1 m, so the
+    mid point bulges 0.1 m to the left (+y), not 0.245."""
+    pts = R.slack_cable_curve(np.array([0.0, 0.0]), np.array([0.2, 0.0]), 1.0, n=201)
+    assert pts[100] == pytest.approx([0.1, 0.1])
+
+
+def test_the_goal_tolerance_circle_is_drawn_at_the_images_scale():
+    """max_size 300 on the 10 m x 7 m world gives 30 px/m; the goal (8.5, 3.5) is at column 255, row 105 and its
+    0.3 m tolerance circle has radius 0.3 x 30 = 9 px: along the goal's row the outermost GOAL pixel right of the
+    centre is 8 or 9 columns away (a 2 px ring), not 18 (0.3 m at the nominal 60 px/m)."""
+    snap = make_snapshot()
+    img = R.draw_to_array(snap, pixels_per_metre=60.0, max_size=300, hud=False)
+    assert img.shape == (210, 300, 3)
+    row = img[105]
+    goal_cols = [c for c in range(255, 300) if tuple(int(v) for v in row[c]) == R.GOAL]
+    assert goal_cols and 8 <= max(goal_cols) - 255 <= 9, goal_cols

@@ -483,3 +483,73 @@ def test_batched_worlds_charge_own_contact_to_the_robot_that_touched():
         assert r0["robot_1"] - r1["robot_1"] == pytest.approx(0.3 * hit + 0.2 * cross, abs=1e-12)
         assert r0["robot_0"] == r1["robot_0"]
     assert touched >= 1  # robot 1 reached the box
+
+
+def test_a_randomized_load_mass_follows_the_scenario_switched_to():
+    """load_mass drawn from [2.5, 2.5] (always 2.5 kg) overrides the mass of the preset the episode's scenario
+    uses: open_field's 'nominal' (1.0 kg by default) and, after set_scenario('narrow_gap'), that scenario's
+    'heavy' (5.0 kg by default): 2.5 kg in both episodes, not heavy's 5.0 in the second."""
+    cfg = T.resolve_config(data={"randomize": {"load_mass": [2.5, 2.5]}})
+    env = TrainingEnv(cfg["env"], cfg["observation"], cfg["randomize"])
+    env.reset(seed=0)
+    assert env.unwrapped.snapshot().params.load.mass == 2.5
+    env.set_scenario("narrow_gap")
+    env.reset()
+    snap = env.unwrapped.snapshot()
+    assert snap.scenario == "narrow_gap" and env.unwrapped.spec_.load == "heavy"
+    assert snap.params.load.mass == 2.5
+    env.close()
+
+
+def test_the_training_shield_judges_the_clipped_action():
+    """filter_actions clips each action to [-1, 1] before the shield, as the env would.  One LiDAR ray, at
+    45 degrees, sees a point exactly the 0.03 m margin beyond the robot's edge: bound 0 on v . (1, 1)/sqrt 2.
+    Action (2, 2, 0) is the command (1.0, 0.5) m/s after clipping; its excess 1.5 / sqrt 2 comes off along the
+    ray: (1 - 0.75, 0.5 - 0.75) = (0.25, -0.25) m/s, i.e. the action (0.25, -0.5, 0).  Unclipped (2.0, 1.0)
+    would give (0.5, -0.5) m/s, the action (0.5, -1.0)."""
+    cfg = T.resolve_config()
+    env = TrainingEnv(cfg["env"], cfg["observation"], shield={"margin": 0.03, "horizon": 0.3, "activation": 0.3})
+    obs, _ = env.reset(seed=0)
+    g = env.shield.geometry
+    rays = len(g.dirs)
+    j = rays // 8  # 2 pi j / rays = 45 degrees
+    assert np.allclose(g.dirs[j], [np.sqrt(0.5), np.sqrt(0.5)])
+    gaps = np.full(rays, 10.0)
+    gaps[j] = 0.03
+    row = np.zeros_like(obs["robot_0"], dtype=float)
+    row[g.slice] = np.minimum((gaps + g.own) / g.max_range, 1.0)
+    env._last_obs = {"robot_0": row}
+    out = env.filter_actions({"robot_0": np.array([2.0, 2.0, 0.0])})
+    np.testing.assert_allclose(out["robot_0"], [0.25, -0.5, 0.0], atol=1e-6)
+    env.close()
+
+
+@pytest.mark.parametrize("sets, match", [
+    (["train.total_timesteps=0"], r"train.total_timesteps must be a positive integer, got 0"),
+    (["train.checkpoint_every=0"], r"train.checkpoint_every must be a positive integer, got 0"),
+    (["train.eval_episodes=0"], r"train.eval_episodes must be >= 1, got 0"),
+    (["train.critic_warmup=-1"], r"train.critic_warmup must be an integer >= 0"),
+    (["randomize.load_mass=[0.0, 1.0]"], r"randomize.load_mass must be \[\] or \[low, high\] with 0 < low <= high"),
+    (["observation.waypoints=0"], r"observation.waypoints must be >= 1, got 0"),
+    (["observation.path_margin=-0.1"], r"observation.path_margin must be >= 0 m, got -0.1"),
+    (["ppo.n_steps=1"], r"ppo.n_steps must be >= 2, got 1"),
+    (["ppo.net_arch=[]"], r"ppo.net_arch must be a list of positive layer widths, got \[\]"),
+    (["env.mix=[open_field, cluttered, narrow_gap]", "train.n_copies=2"],
+     r"env.mix has 3 scenarios but only train.n_copies = 2 env copies"),
+    (["curriculum=[{until_step: 5}, {scenario: open_field}]"], r"curriculum\[0\] must be a mapping with a 'scenario' key"),
+])
+def test_a_value_just_outside_its_allowed_range_is_refused(sets, match):
+    """Each value is one step past the boundary its message names (a count of 0 where >= 1 is asked, a mass range
+    starting at 0 where 0 < low, 3 scenes for 2 copies, a stage without its scenario)."""
+    with pytest.raises(ConfigError, match=match):
+        T.resolve_config(sets=sets)
+
+
+def test_the_values_on_the_boundaries_are_accepted():
+    """eval_every 0 (no periodic evaluation), critic_warmup 0, path_margin 0 m, n_steps 2, eval_episodes 1, a
+    degenerate mass range [2.5, 2.5] (low = high) and 2 scenes on 2 copies are all allowed."""
+    cfg = T.resolve_config(sets=["train.eval_every=0", "train.critic_warmup=0", "observation.path_margin=0",
+                                 "ppo.n_steps=2", "train.eval_episodes=1", "randomize.load_mass=[2.5, 2.5]",
+                                 "env.mix=[open_field, cluttered]", "train.n_copies=2"])
+    assert cfg["train"]["eval_every"] == 0 and cfg["observation"]["path_margin"] == 0
+    assert cfg["randomize"]["load_mass"] == [2.5, 2.5] and cfg["env"]["mix"] == ["open_field", "cluttered"]
