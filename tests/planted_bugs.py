@@ -455,6 +455,52 @@ BUGS = {
     "training shield judges the unclipped action": (
         "agents/training_env.py", "np.clip(np.asarray(a, dtype=float), -1.0, 1.0) if k in self._last_obs",
         "np.asarray(a, dtype=float) if k in self._last_obs"),
+    # the training config's range checks (agents/train.py), the checkpoint copy command, more of the training env
+    "train.total_timesteps = 0 accepted": (
+        "agents/train.py", '>= (0 if key == "eval_every" else 1),',
+        '>= 0,'),
+    "randomized range starting at 0 accepted": (
+        "agents/train.py", '0 < rng[0] <= rng[1])),',
+        '0 <= rng[0] <= rng[1])),'),
+    "randomized range with low = high refused": (
+        "agents/train.py", '0 < rng[0] <= rng[1])),',
+        '0 < rng[0] < rng[1])),'),
+    "observation.waypoints = 0 accepted": (
+        "agents/train.py", 'need(o["waypoints"] >= 1,',
+        'need(o["waypoints"] >= 0,'),
+    "ppo.n_steps = 1 accepted": (
+        "agents/train.py", 'need(p["n_steps"] >= 2,',
+        'need(p["n_steps"] >= 1,'),
+    "train.eval_episodes = 0 accepted": (
+        "agents/train.py", 'need(t["eval_episodes"] >= 1,',
+        'need(t["eval_episodes"] >= 0,'),
+    "env.mix with as many scenes as copies refused": (
+        "agents/train.py", 'need(len(mix) <= t["n_copies"], f"env.mix has',
+        'need(len(mix) < t["n_copies"], f"env.mix has'),
+    "negative train.critic_warmup accepted": (
+        "agents/train.py", 'need(isinstance(t["critic_warmup"], int) and t["critic_warmup"] >= 0,',
+        'need(isinstance(t["critic_warmup"], int),'),
+    "observation.path_margin = 0 refused": (
+        "agents/train.py", 'need(o["path_margin"] >= 0,',
+        'need(o["path_margin"] > 0,'),
+    "empty ppo.net_arch accepted": (
+        "agents/train.py", 'need(isinstance(p["net_arch"], list) and p["net_arch"] and all(',
+        'need(isinstance(p["net_arch"], list) and all('),
+    "curriculum stage without a scenario accepted": (
+        "agents/train.py", '        need(isinstance(st, Mapping) and "scenario" in st,',
+        '        need(isinstance(st, Mapping),'),
+    "with_waypoints command copies DST onto SRC": (
+        "agents/with_waypoints.py", "print(copy_with_waypoints(a.src, a.dst, a.path_margin))",
+        "print(copy_with_waypoints(a.dst, a.src, a.path_margin))"),
+    "CTDE training space with the global state's lower bound +100": (
+        "agents/training_env.py", "np.concatenate([space.low, -big])", "np.concatenate([space.low, big])"),
+    "near cost without its floor at 0 (a bonus beyond the margin)": (
+        "agents/training_env.py", "return np.maximum(0.0, 1.0 - np.asarray(d, dtype=float) / float(margin))",
+        "return 1.0 - np.asarray(d, dtype=float) / float(margin)"),
+    "shield filters agents that have an observation but no action": (
+        "agents/shield.py", "agents = [k for k in actions if k in observations]", "agents = [k for k in observations]"),
+    "report tables of jobs with a dot in their name left unfilled": (
+        "cabletow_env/report.py", r"(?P<name>[\w.-]+)", r"(?P<name>[\w-]+)"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -499,6 +545,7 @@ FILE_TESTS["cabletow_env/backends.py"] = ["tests/test_backends.py"]
 FILE_TESTS["cabletow_env/rllib.py"] = ["tests/test_registration.py"]
 FILE_TESTS["cabletow_env/render.py"] = ["tests/test_render.py"]
 FILE_TESTS["agents/training_env.py"] = TESTS + ["tests/test_train.py"]
+FILE_TESTS["agents/with_waypoints.py"] = ["tests/test_path_margin.py"]
 
 
 def run(name: str) -> tuple[bool, list[str]]:

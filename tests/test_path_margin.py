@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -88,3 +90,17 @@ def test_fine_tuning_may_change_the_margin_but_not_the_layout():
     check_init_waypoints(src, "src.zip", {**DEFAULT_WAYPOINTS, "path_margin": 0.6})
     with pytest.raises(ConfigError, match="past_goal 'extend' != 'clamp'"):
         check_init_waypoints(src, "src.zip", {**DEFAULT_WAYPOINTS, "path_margin": 0.6, "past_goal": "clamp"})
+
+
+def test_the_with_waypoints_command_copies_src_to_dst(tmp_path, capsys):
+    """python -m agents.with_waypoints SRC DST --path-margin 0.5: DST is written with margin 0.5, SRC keeps its 0.3."""
+    from agents.ppo_policy import PPOPolicy
+    from agents.with_waypoints import main
+
+    src = tmp_path / "src.zip"
+    src.write_bytes(Path("agents/checkpoints/generalist_ctde_horizon.zip").read_bytes())
+    dst = tmp_path / "dst.zip"
+    assert main([str(src), str(dst), "--path-margin", "0.5"]) == 0
+    assert "'path_margin': 0.5" in capsys.readouterr().out
+    assert PPOPolicy.load(dst).waypoint_cfg["path_margin"] == 0.5
+    assert PPOPolicy.load(src).waypoint_cfg["path_margin"] == 0.3

@@ -119,3 +119,14 @@ def test_report_run_stops_at_the_first_failing_job_with_its_exit_code(tmp_path, 
     assert run(_report_args(tmp_path, "run", [drifted])) == 3
     assert calls == [["eval", "--json", "x.json"]]
     assert "old" in drifted.read_text()
+
+
+def test_a_table_whose_job_name_has_a_dot_is_filled(tmp_path):
+    """Job names may hold dots (configs/results.yaml keys such as 'expert.v2'): the block
+    <!-- table:expert.v2 --> is filled from results/expert.v2.json like any other."""
+    res = tmp_path / "results"
+    res.mkdir()
+    (res / "expert.v2.json").write_text(json.dumps({"runs": [{"episodes": [_episode(True, 8.0), _episode(False, None)]}]}))
+    new, missing = render_readme("<!-- table:expert.v2 -->\nold\n<!-- /table:expert.v2 -->\n", res)
+    assert missing == []
+    assert "| p | open_field | 3 | 2 | 50% [0%, 100%] | 8.0 [8.0, 8.0] | 1.00 |" in new and "old" not in new

@@ -356,3 +356,18 @@ def test_the_filtered_rate_restarts_with_each_episode():
     env.close()
     assert policy.shield.steps == 1
     assert policy.metrics()["shield_filtered_rate"] == 0.0
+
+
+def test_filter_dict_passes_only_the_agents_that_acted():
+    """Observations for robot_0 and robot_1, an action for robot_0 only (robot_1 is done): the result holds
+    robot_0's action (far from everything, unchanged) and no action for robot_1."""
+    from agents.shield import Shield
+
+    env = placed_env(n=2, lidar=True)
+    obs, _ = env.reset(seed=0)
+    shield = Shield()
+    shield.reset(env.unwrapped)
+    env.close()
+    out = shield.filter_dict({"robot_0": np.array([0.0, 0.0, 0.0])}, obs)
+    assert list(out) == ["robot_0"]
+    np.testing.assert_array_equal(out["robot_0"], [0.0, 0.0, 0.0])

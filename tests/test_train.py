@@ -553,3 +553,25 @@ def test_the_values_on_the_boundaries_are_accepted():
                                  "env.mix=[open_field, cluttered]", "train.n_copies=2"])
     assert cfg["train"]["eval_every"] == 0 and cfg["observation"]["path_margin"] == 0
     assert cfg["randomize"]["load_mass"] == [2.5, 2.5] and cfg["env"]["mix"] == ["open_field", "cluttered"]
+
+
+def test_near_cost_by_hand():
+    """max(0, 1 - d / m) with m = 0.3 m: 1 at contact (d = 0), 0.5 at 0.15 m, 0 at the margin and beyond
+    (0.6 m and no obstacle at all, d = inf): never a bonus for keeping far."""
+    from agents.training_env import near_cost
+
+    np.testing.assert_allclose(near_cost(np.array([0.0, 0.15, 0.3, 0.6, np.inf]), 0.3), [1.0, 0.5, 0.0, 0.0, 0.0])
+
+
+def test_the_ctde_training_space_bounds_the_global_state_by_plus_minus_100():
+    """With global_state the observation space is the robot's own box followed by GLOBAL_STATE_DIM entries in
+    [-100, 100], and the reset observations lie in it."""
+    from agents.ctde import GLOBAL_STATE_DIM
+
+    cfg = T.resolve_config()
+    env = TrainingEnv(cfg["env"], cfg["observation"], global_state=True)
+    obs, _ = env.reset(seed=0)
+    space = env.observation_space("robot_0")
+    assert np.all(space.low[-GLOBAL_STATE_DIM:] == -100.0) and np.all(space.high[-GLOBAL_STATE_DIM:] == 100.0)
+    assert all(space.contains(o) for o in obs.values())
+    env.close()
