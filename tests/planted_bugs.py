@@ -501,6 +501,19 @@ BUGS = {
         "agents/shield.py", "agents = [k for k in actions if k in observations]", "agents = [k for k in observations]"),
     "report tables of jobs with a dot in their name left unfilled": (
         "cabletow_env/report.py", r"(?P<name>[\w.-]+)", r"(?P<name>[\w-]+)"),
+    "results.yaml with no jobs accepted": (
+        "cabletow_env/report.py", "    if not isinstance(jobs, dict) or not jobs:", "    if not isinstance(jobs, dict):"),
+    "results.yaml job given as a list, not a command line, accepted": (
+        "cabletow_env/report.py", "        if not isinstance(cmd, str) or not cmd.split():", "        if not cmd:"),
+    "report run with an unknown job name not refused": (
+        "cabletow_env/report.py", '    if unknown:\n        print(f"error: unknown job(s)',
+        '    if False:\n        print(f"error: unknown job(s)'),
+    "report check of a missing page exits 0": (
+        "cabletow_env/report.py", '        print(f"error: no page {path}", file=sys.stderr)\n        return 2',
+        '        print(f"error: no page {path}", file=sys.stderr)\n        return 0'),
+    "robot colours stick at the last one after the twelfth robot": (
+        "cabletow_env/render.py", "return ROBOT_COLOURS[i % len(ROBOT_COLOURS)]",
+        "return ROBOT_COLOURS[min(i, len(ROBOT_COLOURS) - 1)]"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}

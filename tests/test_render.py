@@ -302,3 +302,10 @@ def test_the_goal_tolerance_circle_is_drawn_at_the_images_scale():
     row = img[105]
     goal_cols = [c for c in range(255, 300) if tuple(int(v) for v in row[c]) == R.GOAL]
     assert goal_cols and 8 <= max(goal_cols) - 255 <= 9, goal_cols
+
+
+def test_robot_colours_cycle_after_the_twelfth():
+    """12 colours: robot 12 gets robot 0's colour again and robot 13 robot 1's (i % 12), not the last one's."""
+    assert len(R.ROBOT_COLOURS) == 12
+    assert R.robot_colour(12) == R.ROBOT_COLOURS[0] and R.robot_colour(13) == R.ROBOT_COLOURS[1]
+    assert R.robot_colour(11) == R.ROBOT_COLOURS[11]

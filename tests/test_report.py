@@ -130,3 +130,28 @@ def test_a_table_whose_job_name_has_a_dot_is_filled(tmp_path):
     new, missing = render_readme("<!-- table:expert.v2 -->\nold\n<!-- /table:expert.v2 -->\n", res)
     assert missing == []
     assert "| p | open_field | 3 | 2 | 50% [0%, 100%] | 8.0 [8.0, 8.0] | 1.00 |" in new and "old" not in new
+
+
+@pytest.mark.parametrize("text, match", [
+    ("jobs: {}\n", "expected a mapping 'jobs: {name: \"cabletow arguments\"}'"),
+    ("jobs:\n  demo: [eval, --json, x.json]\n", "job 'demo' must be a command line string"),
+    ("jobs:\n  demo: '  '\n", "job 'demo' must be a command line string"),
+])
+def test_a_results_yaml_without_jobs_or_with_a_non_string_job_is_refused(tmp_path, text, match):
+    from cabletow_env.config import ConfigError
+
+    cfg = tmp_path / "results.yaml"
+    cfg.write_text(text)
+    with pytest.raises(ConfigError, match=match):
+        load_jobs(cfg)
+
+
+def test_report_refuses_unknown_jobs_and_missing_pages_with_status_2(tmp_path, monkeypatch, capsys):
+    """'run nope' names the unknown job and runs nothing (status 2); 'check' of a page that does not exist is 2."""
+    import cabletow_env.cli as cli
+    from cabletow_env.report import run
+
+    monkeypatch.setattr(cli, "main", lambda argv: pytest.fail(f"ran {argv}"))
+    assert run(_report_args(tmp_path, "run", [], jobs=["nope"])) == 2
+    assert "unknown job(s) nope" in capsys.readouterr().err
+    assert run(_report_args(tmp_path, "check", [tmp_path / "absent.md"])) == 2
