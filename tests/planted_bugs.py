@@ -514,6 +514,20 @@ BUGS = {
     "robot colours stick at the last one after the twelfth robot": (
         "cabletow_env/render.py", "return ROBOT_COLOURS[i % len(ROBOT_COLOURS)]",
         "return ROBOT_COLOURS[min(i, len(ROBOT_COLOURS) - 1)]"),
+    "heading triangle drawn at the robot's back": (
+        "cabletow_env/render.py",
+        "            tip = r.position + fwd * (0.45 * rp.length)\n            base = r.position + fwd * (0.2 * rp.length)",
+        "            tip = r.position - fwd * (0.45 * rp.length)\n            base = r.position - fwd * (0.2 * rp.length)"),
+    "vertical grid lines at whole metres of the image, not the world": (
+        "cabletow_env/render.py", "            c = int(math.floor((gx - xmin) * self.scale))",
+        "            c = int(math.floor(gx * self.scale))"),
+    "horizontal grid lines counted from the bottom of the image": (
+        "cabletow_env/render.py", "            r = int(math.floor((ymax - gy) * self.scale))",
+        "            r = int(math.floor((gy - ymin) * self.scale))"),
+    "goal disc a fixed 3 px whatever the scale": (
+        "cabletow_env/render.py",
+        "pg.draw.circle(surf, GOAL, (float(gc[0]), float(gc[1])), max(3, GOAL_MARKER_M * self.scale))",
+        "pg.draw.circle(surf, GOAL, (float(gc[0]), float(gc[1])), 3)"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}

@@ -309,3 +309,40 @@ def test_robot_colours_cycle_after_the_twelfth():
     assert len(R.ROBOT_COLOURS) == 12
     assert R.robot_colour(12) == R.ROBOT_COLOURS[0] and R.robot_colour(13) == R.ROBOT_COLOURS[1]
     assert R.robot_colour(11) == R.ROBOT_COLOURS[11]
+
+
+def test_the_heading_triangle_sits_at_the_robots_nose():
+    """The white triangle spans 0.2 L to 0.45 L ahead of the centre (L = 0.5 m: 0.1 to 0.225 m), 0.09 m either
+    side at its base: the point 0.15 m ahead on the robot's axis is HEADING, the point 0.15 m behind keeps the
+    robot's colour."""
+    snap = make_snapshot()
+    img = R.draw_to_array(snap, pixels_per_metre=60.0, hud=False)
+    for i, r in enumerate(snap.robots):
+        fwd = np.array([math.cos(r.theta), math.sin(r.theta)])
+        assert pixel(img, *(r.position + 0.15 * fwd), 60.0) == R.HEADING
+        assert pixel(img, *(r.position - 0.15 * fwd), 60.0) == R.robot_colour(i)
+
+
+def test_grid_lines_sit_at_whole_metres_of_the_world_not_of_the_image():
+    """Bounds (-2.5, -1.25, 7.5, 5.75) at 60 px/m: the line x = 0 is column 2.5 x 60 = 150 and the line y = 0 is
+    row 5.75 x 60 = 345; the image's column 120 (x = -0.5) and row 315 (y = 0.5) are between lines."""
+    bounds = (-2.5, -1.25, 7.5, 5.75)
+    img = R.draw_to_array(make_snapshot(bounds=bounds), pixels_per_metre=60.0, hud=False)
+    assert img.shape == (420, 600, 3)
+    assert pixel(img, 0.0, 4.5, 60.0, bounds) == R.GRID and tuple(img[75, 150]) == R.GRID
+    assert pixel(img, 4.5, 0.0, 60.0, bounds) == R.GRID and tuple(img[345, 420]) == R.GRID
+    assert tuple(img[75, 120]) == R.BACKGROUND and tuple(img[315, 420]) == R.BACKGROUND
+
+
+def test_the_goal_disc_is_8_cm_wide_at_the_images_scale():
+    """Bounds (6, 1, 11, 6), 5 m square capped at 900 px: 180 px/m; the goal (8.5, 3.5) is at column and row 450
+    and its disc has radius 0.08 x 180 = 14.4 px: the GOAL run from the centre along its row is at least 12
+    pixels long (a fixed 3 px disc would give 3 or 4), and ends before the tolerance ring at 0.3 x 180 = 54 px."""
+    bounds = (6.0, 1.0, 11.0, 6.0)
+    img = R.draw_to_array(make_snapshot(bounds=bounds), pixels_per_metre=200.0, hud=False)
+    assert img.shape == (900, 900, 3)
+    row = img[450]
+    run = 0
+    while tuple(int(v) for v in row[450 + run]) == R.GOAL:
+        run += 1
+    assert 12 <= run <= 16, run
