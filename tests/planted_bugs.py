@@ -528,6 +528,12 @@ BUGS = {
         "cabletow_env/render.py",
         "pg.draw.circle(surf, GOAL, (float(gc[0]), float(gc[1])), max(3, GOAL_MARKER_M * self.scale))",
         "pg.draw.circle(surf, GOAL, (float(gc[0]), float(gc[1])), 3)"),
+    "render bounds of zero width or height accepted": (
+        "cabletow_env/render.py", "and xmax > xmin and ymax > ymin):", "and xmax >= xmin and ymax >= ymin):"),
+    "render size cap below 16 px accepted": (
+        "cabletow_env/render.py", "max_size >= 16):", "max_size >= 1):"),
+    "report drops a table block whose JSON is missing": (
+        "cabletow_env/report.py", "            return m.group(0)\n", '            return ""\n'),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}

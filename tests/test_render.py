@@ -346,3 +346,13 @@ def test_the_goal_disc_is_8_cm_wide_at_the_images_scale():
     while tuple(int(v) for v in row[450 + run]) == R.GOAL:
         run += 1
     assert 12 <= run <= 16, run
+
+
+def test_bounds_of_zero_width_or_height_and_a_size_cap_below_16_px_are_refused():
+    with pytest.raises(ValueError, match="xmax > xmin and ymax > ymin"):
+        R.Renderer("rgb_array", (0, 0, 0, 5))
+    with pytest.raises(ValueError, match="xmax > xmin and ymax > ymin"):
+        R.Renderer("rgb_array", (0, 2, 5, 2))
+    with pytest.raises(ValueError, match="max_size must be an int >= 16, got 15"):
+        R.Renderer("rgb_array", BOUNDS, max_size=15)
+    assert R.Renderer("rgb_array", (0, 0, 1, 1), max_size=16).size == (16, 16)  # 1 m at min(60, 16) px/m

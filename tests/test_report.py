@@ -155,3 +155,9 @@ def test_report_refuses_unknown_jobs_and_missing_pages_with_status_2(tmp_path, m
     assert run(_report_args(tmp_path, "run", [], jobs=["nope"])) == 2
     assert "unknown job(s) nope" in capsys.readouterr().err
     assert run(_report_args(tmp_path, "check", [tmp_path / "absent.md"])) == 2
+
+
+def test_a_table_whose_json_is_missing_is_left_as_it_is(tmp_path):
+    """No results/nope.json: the block keeps its old body (and the text around it), and is reported missing."""
+    text = "a\n<!-- table:nope -->\nkept\n<!-- /table:nope -->\nb\n"
+    assert render_readme(text, tmp_path) == (text, ["nope"])
