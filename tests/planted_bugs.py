@@ -534,6 +534,11 @@ BUGS = {
         "cabletow_env/render.py", "max_size >= 16):", "max_size >= 1):"),
     "report drops a table block whose JSON is missing": (
         "cabletow_env/report.py", "            return m.group(0)\n", '            return ""\n'),
+    "report table from a JSON's stored summary instead of its episodes": (
+        "cabletow_env/report.py", 'return markdown_table([summarize(r["episodes"]) for r in runs])',
+        'return markdown_table([r["summary"] if "summary" in r else summarize(r["episodes"]) for r in runs])'),
+    "report table of an empty runs list accepted": (
+        "cabletow_env/report.py", "    if not isinstance(runs, list) or not runs:", "    if not isinstance(runs, list):"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}

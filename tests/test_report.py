@@ -161,3 +161,25 @@ def test_a_table_whose_json_is_missing_is_left_as_it_is(tmp_path):
     """No results/nope.json: the block keeps its old body (and the text around it), and is reported missing."""
     text = "a\n<!-- table:nope -->\nkept\n<!-- /table:nope -->\nb\n"
     assert render_readme(text, tmp_path) == (text, ["nope"])
+
+
+def test_a_table_is_recomputed_from_the_episodes_not_a_stored_summary(tmp_path):
+    """A JSON whose stored summary claims success 1.0 but whose episodes are one success and one failure: the
+    table shows 1 of 2 = 50%, the episodes' number, not the stale summary's."""
+    p = tmp_path / "demo.json"
+    from cabletow_env.evaluation import summarize
+
+    eps = [_episode(True, 8.0), _episode(False, None)]
+    stale = {**summarize(eps), "success_rate": 1.0}  # the layout of a summary, with a success rate the episodes deny
+    p.write_text(json.dumps({"runs": [{"summary": stale, "episodes": eps}]}))
+    assert "| p | open_field | 3 | 2 | 50% [0%, 100%] |" in table_for(p)
+
+
+def test_a_json_without_runs_is_not_an_evaluation_result(tmp_path):
+    from cabletow_env.config import ConfigError
+
+    for data in ({"runs": []}, {"episodes": []}):
+        p = tmp_path / "x.json"
+        p.write_text(json.dumps(data))
+        with pytest.raises(ConfigError, match="not an evaluation result \\(no 'runs' list\\)"):
+            table_for(p)
