@@ -7,6 +7,7 @@ import pymunk
 import pytest
 
 from cabletow_env import cabletow_v0
+from cabletow_env.geometry import box_polygon
 
 
 @pytest.mark.parametrize("rays", [64, 5])  # even: each line serves a ray and its opposite; odd: one ray per line
@@ -62,10 +63,6 @@ def test_lidar_opposite_rays_by_hand():
             assert abs(r[j] - v) < 1e-5, (rays, j, r[j], v)
 
 
-def _box_poly(x0, x1, y0, y1):
-    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
-
-
 def _one_robot_state(x):
     """Body rows [load, robot_0] (x, y, theta, vx, vy, omega): the load 6 m behind, the robot at (x, 0) facing +x."""
     return np.array([[x - 6.0, 0.0, 0.0, 0, 0, 0], [x, 0.0, 0.0, 0, 0, 0]], dtype=float)
@@ -77,7 +74,7 @@ def test_lidar_reused_near_set_still_sees_an_edge_that_came_into_range():
     face is now 4.5 - 0.8 = 3.7 m ahead, which the reused set must hold (it was gathered for range + margin)."""
     from cabletow_env.lidar import Lidar
 
-    lid = Lidar(1, 4, 4.0, [_box_poly(4.5, 5.5, -3.0, 3.0)], (0.25, 0.15), (0.5, 0.3))
+    lid = Lidar(1, 4, 4.0, [box_polygon(5.0, 0.0, 0.0, 1.0, 6.0)], (0.25, 0.15), (0.5, 0.3))
     assert lid.scan(_one_robot_state(0.0))[0, 0] == pytest.approx(4.0)
     assert lid.scan(_one_robot_state(0.8))[0, 0] == pytest.approx(3.7, abs=1e-5)
 
@@ -87,7 +84,7 @@ def test_lidar_gathers_again_after_the_team_moved_beyond_the_reuse_margin():
     After a 3 m move (beyond the 1 m reuse margin) the robot at x = 1 sees it 3.5 m ahead."""
     from cabletow_env.lidar import Lidar
 
-    lid = Lidar(1, 4, 4.0, [_box_poly(4.5, 5.5, -3.0, 3.0)], (0.25, 0.15), (0.5, 0.3))
+    lid = Lidar(1, 4, 4.0, [box_polygon(5.0, 0.0, 0.0, 1.0, 6.0)], (0.25, 0.15), (0.5, 0.3))
     assert lid.scan(_one_robot_state(-2.0))[0, 0] == pytest.approx(4.0)
     assert lid.scan(_one_robot_state(1.0))[0, 0] == pytest.approx(3.5, abs=1e-5)
 
