@@ -42,6 +42,10 @@ The defaults (``margin = 0.03`` m, ``horizon = 0.3`` s, ``activation = 0.3`` m) 
 the lenient end on purpose: with 0.08 m / 0.4 s / 0.6 m a policy trained without the filter got through
 ``narrow_gap`` in only 2 of 4 validation episodes (seeds 20000-20003), the robots kept too far apart to
 pass the gap together; with the defaults 4 of 4, with 1.0 contacts per episode instead of 60.5.
+The optional **detour** rule (``detour``, off by default; :mod:`agents.detour`) goes first: a robot
+whose LiDAR sees its own cable line blocked by an obstacle is commanded around the obstacle's near end,
+and that command then goes through the rules above.
+
 Needs an env with LiDAR (the default); without it the filter refuses, naming the setting.
 """
 
@@ -56,10 +60,10 @@ from cabletow_env.policy import Policy, make_policy
 
 __all__ = ["Shield", "ShieldedPolicy", "ShieldGeometry", "filter_velocity", "shield_actions", "own_extent", "own_extent_slope",
            "stopping_distance", "make_shield", "make_safe", "SAFE",
-           "check_shield_settings", "DEFAULTS"]
+           "check_shield_settings", "DEFAULTS", "make_detour"]
 
 #: The filter's settings (see the module docs for where the numbers come from).
-DEFAULTS = {"margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.0, "rotation": False}
+DEFAULTS = {"margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.0, "rotation": False, "detour": False}
 
 
 def own_extent(angles: np.ndarray, half_length: float, half_width: float) -> np.ndarray:
@@ -228,9 +232,10 @@ class ShieldGeometry:
 
 
 def check_shield_settings(margin: Any, horizon: Any, activation: Any, brake: Any = 0.0, rotation: Any = False,
-                          what: str = "shield") -> None:
-    if not isinstance(rotation, bool):
-        raise ValueError(f"{what} rotation must be true or false, got {rotation!r}")
+                          detour: Any = False, what: str = "shield") -> None:
+    for key, val in (("rotation", rotation), ("detour", detour)):
+        if not isinstance(val, bool):
+            raise ValueError(f"{what} {key} must be true or false, got {val!r}")
     for key, val in (("margin", margin), ("horizon", horizon), ("activation", activation), ("brake", brake)):
         if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val) or val < 0:
             raise ValueError(f"{what} {key} must be a finite number >= 0, got {val!r}")
@@ -245,20 +250,26 @@ def check_shield_settings(margin: Any, horizon: Any, activation: Any, brake: Any
 class Shield:
     """The filter with its settings, bound to an env's geometry by :meth:`reset`; every user of the
     filter (``ShieldedPolicy``, a shield-trained ``PPOPolicy``, both training paths) goes through it.
-    ``steps`` and ``filtered`` count the robot steps seen and changed."""
+    ``steps`` and ``filtered`` count the robot steps seen and changed, ``detoured`` those the detour rule
+    commanded."""
 
     def __init__(self, margin: float = DEFAULTS["margin"], horizon: float = DEFAULTS["horizon"],
                  activation: float = DEFAULTS["activation"], brake: float = DEFAULTS["brake"],
-                 rotation: bool = DEFAULTS["rotation"]):
-        check_shield_settings(margin, horizon, activation, brake, rotation)
+                 rotation: bool = DEFAULTS["rotation"], detour: bool = DEFAULTS["detour"]):
+        check_shield_settings(margin, horizon, activation, brake, rotation, detour)
         self.settings = {"margin": float(margin), "horizon": float(horizon), "activation": float(activation),
-                         "brake": float(brake), "rotation": rotation}
+                         "brake": float(brake), "rotation": rotation, "detour": detour}
         self.geometry: ShieldGeometry | None = None
-        self.steps = self.filtered = 0
+        self.detour_geometry = None
+        self.steps = self.filtered = self.detoured = 0
 
     def reset(self, raw: Any) -> None:
         """Read the geometry of ``raw`` (an unwrapped env); refuses an env without LiDAR."""
         self.geometry = ShieldGeometry(raw)
+        if self.settings["detour"]:
+            from .detour import DetourGeometry
+
+            self.detour_geometry = DetourGeometry(raw)
 
     def __call__(self, actions: np.ndarray, observations: np.ndarray) -> np.ndarray:
         """Filtered float32 copies of actions ``[..., 3]`` given the observations ``[..., D]`` they answer."""
@@ -267,9 +278,17 @@ class Shield:
         obs = np.asarray(observations, dtype=float)
         flat = a.reshape(-1, 3)
         rows = obs.reshape(len(flat), -1)
-        out, changed = shield_actions(flat, rows[:, g.slice], g, velocity=rows[:, g.velocity], **self.settings)
+        settings = dict(self.settings)
+        detour = settings.pop("detour")
+        detoured = np.zeros(len(flat), dtype=bool)
+        if detour:
+            from .detour import detour_actions
+
+            flat, detoured = detour_actions(flat, rows, self.detour_geometry)
+        out, changed = shield_actions(flat, rows[:, g.slice], g, velocity=rows[:, g.velocity], **settings)
         self.steps += len(out)
-        self.filtered += int(changed.sum())
+        self.filtered += int((changed | detoured).sum())
+        self.detoured += int(detoured.sum())
         return out.reshape(a.shape).astype(np.float32)
 
     def filter_dict(self, actions: Mapping[str, Any], observations: Mapping[str, np.ndarray]) -> dict[str, Any]:
@@ -287,8 +306,8 @@ class ShieldedPolicy(Policy):
 
     def __init__(self, inner: Policy, margin: float = DEFAULTS["margin"], horizon: float = DEFAULTS["horizon"],
                  activation: float = DEFAULTS["activation"], brake: float = DEFAULTS["brake"],
-                 rotation: bool = DEFAULTS["rotation"]):
-        self.shield = Shield(margin, horizon, activation, brake, rotation)
+                 rotation: bool = DEFAULTS["rotation"], detour: bool = DEFAULTS["detour"]):
+        self.shield = Shield(margin, horizon, activation, brake, rotation, detour)
         self.inner = inner
         self.name = f"shield:{inner.name}"
 
@@ -307,14 +326,17 @@ class ShieldedPolicy(Policy):
     def reset(self, env: Any, seed: int | None = None) -> None:
         self.env = env
         self.shield.reset(env.unwrapped)
-        self.shield.steps = self.shield.filtered = 0
+        self.shield.steps = self.shield.filtered = self.shield.detoured = 0
         self.inner.reset(env, seed)
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         return self.shield.filter_dict(self.inner.act(observations), observations)
 
     def metrics(self) -> dict[str, Any]:
-        return {**self.inner.metrics(), "shield_filtered_rate": self.shield.filtered / max(1, self.shield.steps)}
+        out = {**self.inner.metrics(), "shield_filtered_rate": self.shield.filtered / max(1, self.shield.steps)}
+        if self.shield.settings["detour"]:
+            out["detour_rate"] = self.shield.detoured / max(1, self.shield.steps)
+        return out
 
     def overlay(self):
         return self.inner.overlay()
@@ -331,7 +353,7 @@ class ShieldedPolicy(Policy):
 
 def make_shield(arg: str | None, **kwargs: Any) -> ShieldedPolicy:
     """``shield:SPEC``: the policy ``SPEC`` (any policy name) behind the LiDAR safety filter; keyword
-    arguments ``margin``, ``horizon``, ``activation``, ``brake``, ``rotation`` go to the filter."""
+    arguments ``margin``, ``horizon``, ``activation``, ``brake``, ``rotation``, ``detour`` go to the filter."""
     if not arg:
         raise ValueError("policy 'shield' needs the policy to filter: shield:SPEC, e.g. shield:ppo:PATH or "
                          "shield:scripted")
@@ -357,3 +379,27 @@ def make_safe(arg: str | None, **kwargs: Any) -> ShieldedPolicy:
 
 
 make_safe.forms = ("safe:SPEC",)
+
+
+def make_detour(arg: str | None, **kwargs: Any) -> Policy:
+    """``detour:SPEC``: ``SPEC`` with the detour rule (:mod:`agents.detour`) in its safety filter. A checkpoint
+    that filters by itself (trained with ``shield.enabled``) keeps its recorded filter settings and gains the
+    rule; any other policy goes behind ``shield:SPEC`` with the rule on. Keyword arguments are the filter's
+    settings (``shield:SPEC``'s) and override the recorded ones."""
+    if not arg:
+        raise ValueError("policy 'detour' needs the policy to filter: detour:SPEC, e.g. detour:ppo:PATH or "
+                         "detour:shield:scripted")
+    filt = {k: kwargs.pop(k) for k in DEFAULTS if k in kwargs}
+    inner = make_policy(arg, **kwargs)
+    own = getattr(inner, "shield", None)
+    if isinstance(own, Shield):  # filters by itself (a shield-trained checkpoint, or shield:SPEC / safe:SPEC)
+        settings = {**own.settings, **filt, "detour": True}
+        inner.shield = Shield(**settings)
+        inner.name = f"detour:{inner.name}"
+        return inner
+    policy = ShieldedPolicy(inner, **{**filt, "detour": True})
+    policy.name = f"detour:{inner.name}"
+    return policy
+
+
+make_detour.forms = ("detour:SPEC",)

@@ -539,6 +539,30 @@ BUGS = {
         'return markdown_table([r["summary"] if "summary" in r else summarize(r["episodes"]) for r in runs])'),
     "report table of an empty runs list accepted": (
         "cabletow_env/report.py", "    if not isinstance(runs, list) or not runs:", "    if not isinstance(runs, list):"),
+    # the detour rule of the safety filter (agents/detour.py)
+    "detour: a surface near the attachment end blocks": (
+        "agents/detour.py", "pair &= (cut > 0) & (cut < (d - SHORT)[:, None])", "pair &= (cut > 0) & (cut < d[:, None])"),
+    "detour: hits on one side of the cable line block": (
+        "agents/detour.py", "(side * side[:, nxt] <= 0) & (side != side[:, nxt])", "(np.abs(side) < 0.4)"),
+    "detour: hits on the load's own box block": (
+        "agents/detour.py", "    pair &= ~other & ~other[:, nxt]\n", ""),
+    "detour: teammates' hits block": (
+        "agents/detour.py", "        other |= near & (obs[:, jm] > 0.5)[:, None]\n", ""),
+    "detour: the load's box in the robot's frame unrotated": (
+        "agents/detour.py", "origin = np.stack([c * ox + s * oy, -s * ox + c * oy], axis=1)",
+        "origin = np.stack([ox, oy], axis=1)"),
+    "detour: clockwise searched first": (
+        "agents/detour.py", "        for sign in (1, -1):\n", "        for sign in (-1, 1):\n"),
+    "detour: walks along the first clear ray, not one beyond": (
+        "agents/detour.py", "return (j0 + sign * (k + 1)) % rays", "return (j0 + sign * k) % rays"),
+    "detour: speed the faster axis limit": (
+        "agents/detour.py", "self.speed = float(np.min(self.scale))", "self.speed = float(np.max(self.scale))"),
+    "detour: setting ignored by the filter": (
+        "agents/shield.py", "        if detour:\n            from .detour import detour_actions",
+        "        if False:\n            from .detour import detour_actions"),
+    "detour: detour:SPEC drops a checkpoint's recorded filter": (
+        "agents/shield.py", "settings = {**own.settings, **filt, \"detour\": True}",
+        "settings = {**DEFAULTS, **filt, \"detour\": True}"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -584,6 +608,8 @@ FILE_TESTS["cabletow_env/rllib.py"] = ["tests/test_registration.py"]
 FILE_TESTS["cabletow_env/render.py"] = ["tests/test_render.py"]
 FILE_TESTS["agents/training_env.py"] = TESTS + ["tests/test_train.py"]
 FILE_TESTS["agents/with_waypoints.py"] = ["tests/test_path_margin.py"]
+FILE_TESTS["agents/detour.py"] = ["tests/test_detour.py"]
+FILE_TESTS["agents/shield.py"] = TESTS + ["tests/test_detour.py"]
 
 
 def run(name: str) -> tuple[bool, list[str]]:

@@ -477,7 +477,7 @@ def test_a_module_trained_behind_the_shield_acts_through_it(tmp_path):
             "train": {**TINY["train"], "eval_every": 0}}
     R.train_rllib(T.resolve_config(data=data), tmp_path / "run", progress=False)
     meta = json.loads((tmp_path / "run" / "final" / R.META_FILE).read_text())
-    assert meta["shield"] == {"margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7, "rotation": True}
+    assert meta["shield"] == {"margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7, "rotation": True, "detour": False}
     pol = R.RLlibPolicy.load(tmp_path / "run" / "final")
     bare = R.RLlibPolicy(pol.module, obs_filter=pol.obs_filter)
     ref = Shield(**meta["shield"])

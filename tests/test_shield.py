@@ -89,7 +89,7 @@ def test_shield_specs_and_bad_settings():
         make_policy("shield")
     safe = make_policy("safe:scripted")
     assert safe.name == "safe:scripted" and safe.shield.settings == {
-        "margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7, "rotation": True}
+        "margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7, "rotation": True, "detour": False}
     assert make_policy("safe:scripted", brake=0.5).shield.settings["brake"] == 0.5
     with pytest.raises(ValueError, match="needs the policy to filter: safe:SPEC"):
         make_policy("safe")

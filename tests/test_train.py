@@ -420,7 +420,7 @@ def test_a_run_with_the_shield_saves_it_and_its_policy_acts_through_it(tmp_path)
     T.train(T.resolve_config(data=SHORT, sets=sets), tmp_path / "run", progress=False)
     pol = PPOPolicy.load(tmp_path / "run" / "final.zip")
     assert pol.meta["shield"] == {"margin": 0.6, "horizon": 0.3, "activation": 1.2, "brake": 0.0,
-                                  "rotation": False}
+                                  "rotation": False, "detour": False}
     env = make_env("open_field", n_robots=3, max_cycles=40)
     obs, _ = env.reset(seed=0)
     pol.reset(env, 0)
@@ -455,7 +455,7 @@ def test_a_run_with_the_shield_saves_it_and_its_policy_acts_through_it(tmp_path)
         T.resolve_config(data=SHORT, sets=["shield.enabled=true", "shield.rotation=1"])
     assert T.shield_settings(T.resolve_config(data=SHORT, sets=["shield.enabled=true", "shield.brake=0.7",
                                                                  "shield.rotation=true"])) == {
-        "margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7, "rotation": True}
+        "margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7, "rotation": True, "detour": False}
 
 
 def test_batched_worlds_charge_own_contact_to_the_robot_that_touched():

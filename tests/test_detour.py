@@ -1,0 +1,186 @@
+"""The safety filter's detour rule (agents/detour.py) against numbers worked out by hand.
+
+One robot, the load at the origin, the robot 0.25 + 0.98 = 1.23 m ahead of it facing away (``placed_env``),
+so its attachment point is 0.98 m straight behind it: ray 32 of 64 (180 degrees). A thin bar 0.72-0.76 m
+from the load's centre, |y| <= 0.3 m, crosses the cable 1.23 - 0.76 = 0.47 m behind the robot: rays
+32 +- k for k <= 5 see it at 0.47 / cos(k 5.625 deg) (their y = 0.47 tan(28.125 deg) = 0.251 m <= 0.3;
+k = 6: 0.47 tan(33.75 deg) = 0.314 m > 0.3, clear to the LiDAR's 6 m).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agents.detour import SHORT, DetourGeometry, blocked_cables, detour_actions, detour_direction
+from agents.shield import Shield, ShieldedPolicy, make_detour
+from cabletow_env.policy import Policy, make_policy
+from placed import box, placed_env
+
+RAYS = 64
+STEP = 2 * math.pi / RAYS
+
+
+def _bar_env(x=0.74, y=(-0.3, 0.3), n=1):
+    yc, h = 0.5 * (y[0] + y[1]), y[1] - y[0]
+    env = placed_env(n, lidar=True, obstacles=[box((x, yc), (0.04, h))])
+    obs, _ = env.reset(seed=0)
+    return env, obs
+
+
+def _row(raw, attach=(-0.98, 0.0), load=(-1.23, 0.0), ranges=None, mates=()):
+    """An observation row of ``raw``'s layout with the entries the rule reads set by hand (load heading
+    equal to the robot's)."""
+    L = raw.layout
+    o = np.zeros(L.size)
+    o[L.index("attach_dx")], o[L.index("attach_dy")] = attach
+    o[L.index("load_dx")], o[L.index("load_dy")] = load
+    o[L.index("load_cos")], o[L.index("load_sin")] = 1.0, 0.0
+    rng = float(raw.config["lidar"]["range"])
+    o[L.lidar_slice] = (np.full(RAYS, rng) if ranges is None else np.asarray(ranges)) / rng
+    for j, (mx, my) in enumerate(mates):
+        o[L.index(f"mate{j}_dx")], o[L.index(f"mate{j}_dy")], o[L.index(f"mate{j}_mask")] = mx, my, 1.0
+    return o[None]
+
+
+def _segment_ranges(x_face, y_lo, y_hi, far=6.0):
+    """Ranges of the 64 rays from the origin to a vertical face at x = x_face (< 0, behind) spanning y_lo..y_hi."""
+    r = np.full(RAYS, far)
+    for j in range(RAYS):
+        c, s = math.cos(j * STEP), math.sin(j * STEP)
+        if c * x_face <= 0:
+            continue
+        t = x_face / c
+        if y_lo <= t * s <= y_hi:
+            r[j] = t
+    return r
+
+
+def test_a_bar_across_the_cable_blocks_it_and_the_env_agrees():
+    env, obs = _bar_env()
+    raw = env.unwrapped
+    g = DetourGeometry(raw)
+    o = obs["robot_0"][None]
+    assert raw.cable_crossings().tolist() == [True]
+    np.testing.assert_allclose(o[0, g.attach], [-0.98, 0.0], atol=1e-6)
+    r = o[0, g.slice] * g.max_range
+    for k in range(6):  # rays 32 +- k see the bar's face 0.47 m behind the robot
+        np.testing.assert_allclose([r[32 + k], r[32 - k]], 0.47 / math.cos(k * STEP), rtol=1e-4)
+    assert r[26] == r[38] == pytest.approx(6.0)
+    assert blocked_cables(o, g).tolist() == [True]
+    # the same world without the bar: nothing blocks
+    env2 = placed_env(1, lidar=True)
+    obs2, _ = env2.reset(seed=0)
+    assert blocked_cables(obs2["robot_0"][None], DetourGeometry(env2.unwrapped)).tolist() == [False]
+
+
+def test_the_detour_goes_round_the_near_end_one_ray_beyond_the_first_clear_one():
+    """Symmetric bar: rays 27-37 blocked, 26 and 38 clear at k = 6; anticlockwise is searched first, so
+    ray 32 + 6 + 1 = 39 (219.375 deg). Ray 32 + k points to 180 + 5.625 k degrees, so at x = -0.47 it is
+    0.47 tan(5.625 k) below the cable line (ray 32 - k as far above)."""
+    env, obs = _bar_env()
+    g = DetourGeometry(env.unwrapped)
+    o = obs["robot_0"]
+    r = o[g.slice] * g.max_range
+    assert detour_direction(r, o[g.attach], RAYS) == 39
+    # a face spanning y in [-0.1, 0.3] blocks rays 32 + k for 0.47 tan(5.625 k) <= 0.1, k <= 2
+    # (k = 2: 0.0935; k = 3: 0.1427), and 32 - k up to k = 5: the clear side is k = 3 anticlockwise: 32 + 4 = 36
+    r2 = _segment_ranges(-0.47, -0.1, 0.3)
+    assert [j for j in range(26, 39) if r2[j] < 6.0] == list(range(27, 35))
+    assert detour_direction(r2, np.array([-0.98, 0.0]), RAYS) == 36
+    # mirrored (y in [-0.3, 0.1]): anticlockwise blocked to k = 5, clockwise clear at k = 3: 32 - 4 = 28
+    r3 = _segment_ranges(-0.47, -0.3, 0.1)
+    assert detour_direction(r3, np.array([-0.98, 0.0]), RAYS) == 28
+    # nothing reaches 0.98 m in any direction: no detour
+    assert detour_direction(np.full(RAYS, 0.5), np.array([-0.98, 0.0]), RAYS) is None
+
+
+def test_the_detour_command_is_the_slower_axis_limit_along_the_chosen_ray():
+    """Command limits (1.0, 0.5) m/s: speed 0.5 m/s along 219.375 deg = (-0.3866, -0.3170) m/s, i.e. the
+    normalized action (-0.3866, -0.6339); the yaw rate is the policy's; an unblocked robot is untouched."""
+    env, obs = _bar_env()
+    raw = env.unwrapped
+    g = DetourGeometry(raw)
+    np.testing.assert_allclose(g.scale, [1.0, 0.5])
+    blocked = obs["robot_0"]
+    free = _row(raw)  # same attachment, nothing seen
+    acts = np.array([[0.9, 0.1, 0.3], [0.9, 0.1, 0.3]])
+    out, done = detour_actions(acts, np.stack([blocked, free[0]]), g)
+    a = math.radians(219.375)
+    np.testing.assert_allclose(out[0], [0.5 * math.cos(a) / 1.0, 0.5 * math.sin(a) / 0.5, 0.3], atol=1e-9)
+    np.testing.assert_allclose(out[1], acts[1])
+    assert done.tolist() == [True, False]
+
+
+def test_a_bar_at_the_attachment_end_or_beside_the_line_does_not_block():
+    env, _ = _bar_env()
+    raw = env.unwrapped
+    g = DetourGeometry(raw)
+    # the face 0.90 m behind: it crosses the line at 0.90 > 0.98 - SHORT = 0.83 m (the load's own face region)
+    assert 0.98 - SHORT == pytest.approx(0.83)
+    assert blocked_cables(_row(raw, ranges=_segment_ranges(-0.90, -0.3, 0.3)), g).tolist() == [False]
+    assert blocked_cables(_row(raw, ranges=_segment_ranges(-0.80, -0.3, 0.3)), g).tolist() == [True]
+    # a face beside the line, y in [0.12, 0.5] (rays 32 - 3 .. 32 - 8 hit it, all on one side): not crossed
+    r = _segment_ranges(-0.47, 0.12, 0.5)
+    assert (r < 6).sum() > 0
+    assert blocked_cables(_row(raw, ranges=r), g).tolist() == [False]
+
+
+def test_the_load_and_a_teammate_across_the_line_do_not_count():
+    env, _ = _bar_env()
+    raw = env.unwrapped
+    g = DetourGeometry(raw)
+    # the load's box (0.5 m x 0.5 m) centred 0.75 m behind the robot: its near face 0.5 m behind spans
+    # |y| <= 0.25, the attachment on its far face (a cable over the load): rays hit the load, not an obstacle
+    r = _segment_ranges(-0.5, -0.25, 0.25)
+    assert blocked_cables(_row(raw, load=(-0.75, 0.0), ranges=r), g).tolist() == [False]
+    # the same hits with the load where placed_env has it (1.23 m behind): an obstacle
+    assert blocked_cables(_row(raw, ranges=r), g).tolist() == [True]
+    # a teammate centred 0.6 m behind: hits within its circumradius (0.2915 m) + 0.05 m of it do not count
+    assert g.mate_radius == pytest.approx(0.5 * math.hypot(0.5, 0.3))
+    r = _segment_ranges(-0.45, -0.15, 0.15)
+    assert blocked_cables(_row(raw, ranges=r, mates=[(-0.6, 0.0)]), g).tolist() == [False]
+    assert blocked_cables(_row(raw, ranges=r, mates=[(-0.6, 2.0)]), g).tolist() == [True]
+
+
+class Forward(Policy):
+    name = "forward"
+
+    def act(self, observations):
+        return {a: np.array([1.0, 0.0, 0.0], dtype=np.float32) for a in observations}
+
+
+def test_detour_specs_keep_the_recorded_filter_and_count_the_detoured_steps(tmp_path):
+    p = make_policy("detour:scripted")
+    assert isinstance(p, ShieldedPolicy) and p.name == "detour:scripted"
+    assert p.shield.settings["detour"] is True and p.shield.settings["margin"] == 0.03
+    safe = make_policy("detour:safe:scripted")
+    assert safe.shield.settings == {"margin": 0.03, "horizon": 0.3, "activation": 0.3, "brake": 0.7,
+                                    "rotation": True, "detour": True}
+    assert make_policy("detour:scripted", margin=0.05).shield.settings["margin"] == 0.05
+    with pytest.raises(ValueError, match="detour must be true or false"):
+        Shield(detour="yes")
+    with pytest.raises(ValueError, match="detour:SPEC"):
+        make_policy("detour")
+    env, obs = _bar_env()
+    policy = ShieldedPolicy(Forward(), detour=True)
+    policy.reset(env, seed=0)
+    out = policy.act(obs)
+    a = math.radians(219.375)
+    np.testing.assert_allclose(out["robot_0"][:2], [0.5 * math.cos(a), math.sin(a)], atol=1e-6)
+    assert policy.shield.detoured == 1 and policy.metrics()["detour_rate"] == 1.0
+    assert "detour_rate" not in ShieldedPolicy(Forward()).metrics()
+
+
+def test_the_train_config_takes_shield_detour():
+    from agents.train import resolve_config, shield_settings
+
+    cfg = resolve_config(sets=["shield.enabled=true", "shield.detour=true"])
+    assert shield_settings(cfg)["detour"] is True
+    assert shield_settings(resolve_config(sets=["shield.enabled=true"]))["detour"] is False
+    with pytest.raises(ValueError, match="shield.detour: expected true or false, got 2"):
+        resolve_config(sets=["shield.enabled=true", "shield.detour=2"])
+    with pytest.raises(ValueError, match="config.shield.detour: expected true or false, got 'yes'"):
+        resolve_config(data={"shield": {"enabled": True, "detour": "yes"}})
