@@ -30,14 +30,14 @@ def _bar_env(x=0.74, y=(-0.3, 0.3), n=1):
     return env, obs
 
 
-def _row(raw, attach=(-0.98, 0.0), load=(-1.23, 0.0), ranges=None, mates=()):
-    """An observation row of ``raw``'s layout with the entries the rule reads set by hand (load heading
-    equal to the robot's)."""
+def _row(raw, attach=(-0.98, 0.0), load=(-1.23, 0.0), ranges=None, mates=(), heading=0.0):
+    """An observation row of ``raw``'s layout with the entries the rule reads set by hand (``heading``: the
+    load's heading minus the robot's)."""
     L = raw.layout
     o = np.zeros(L.size)
     o[L.index("attach_dx")], o[L.index("attach_dy")] = attach
     o[L.index("load_dx")], o[L.index("load_dy")] = load
-    o[L.index("load_cos")], o[L.index("load_sin")] = 1.0, 0.0
+    o[L.index("load_cos")], o[L.index("load_sin")] = math.cos(heading), math.sin(heading)
     rng = float(raw.config["lidar"]["range"])
     o[L.lidar_slice] = (np.full(RAYS, rng) if ranges is None else np.asarray(ranges)) / rng
     for j, (mx, my) in enumerate(mates):
@@ -136,6 +136,9 @@ def test_the_load_and_a_teammate_across_the_line_do_not_count():
     # |y| <= 0.25, the attachment on its far face (a cable over the load): rays hit the load, not an obstacle
     r = _segment_ranges(-0.5, -0.25, 0.25)
     assert blocked_cables(_row(raw, load=(-0.75, 0.0), ranges=r), g).tolist() == [False]
+    # the load turned 90 deg against the robot: the robot sits at (0, -0.75) in the load's frame (not at
+    # (0.75, 0)), its backward rays point along the load's +y and still meet the same face 0.5 m away
+    assert blocked_cables(_row(raw, load=(-0.75, 0.0), ranges=r, heading=math.pi / 2), g).tolist() == [False]
     # the same hits with the load where placed_env has it (1.23 m behind): an obstacle
     assert blocked_cables(_row(raw, ranges=r), g).tolist() == [True]
     # a teammate centred 0.6 m behind: hits within its circumradius (0.2915 m) + 0.05 m of it do not count
