@@ -13,12 +13,14 @@ drive into it.
 The rule, per robot and from its own observation only (decentralized, like the rest of the filter):
 
 1. **Is the cable blocked?** The cable runs from the robot's centre to ``a = (attach_dx, attach_dy)``
-   (robot frame), length ``d = |a|``. A LiDAR ray ``j`` (direction ``u_j``, range ``r_j``) whose hit point
-   ``p_j = r_j u_j`` lies on that line (``|p_j x e| < lateral``, ``e = a / d``) before the attachment
-   (``0 < p_j . e < d - short``) hit something that the cable passes through, unless that something is
-   the load itself (``r_j`` within ``lateral`` of the ray's distance to the load's box, computed from
-   ``load_dx, load_dy, load_cos, load_sin`` and the load's size) or a teammate (``p_j`` within a robot's
-   circumradius of a teammate in the observation's teammate block). What remains is an obstacle or a wall.
+   (robot frame), length ``d = |a|``, direction ``e = a / d``. The hit points ``p_j = r_j u_j`` of two
+   neighbouring LiDAR rays ``j, j + 1`` (directions ``u_j``, ranges ``r_j`` below the LiDAR's range) that
+   lie on opposite sides of the cable line and less than ``SURFACE_GAP`` apart are one surface crossing the
+   line; it blocks the cable where it crosses the line before the attachment (``0 < along < d - SHORT``,
+   ``along`` measured along ``e``), unless either hit is on the load itself (``p_j``, taken into the load's
+   frame with ``load_dx, load_dy, load_cos, load_sin``, inside the load's box grown by ``LATERAL``) or on a
+   teammate (``p_j`` within a robot's circumradius + ``LATERAL`` of a teammate in the
+   observation's teammate block). What remains is an obstacle or a wall.
 2. **Which way around?** Starting at the ray nearest the cable's direction, the rays are searched
    outwards on both sides, alternately (anticlockwise first); the first one that reaches at least ``d``
    marks the near end of the obstacle as the robot sees it. The robot is commanded along the ray one
@@ -38,9 +40,8 @@ import numpy as np
 
 __all__ = ["DetourGeometry", "blocked_cables", "detour_direction", "detour_actions", "LATERAL", "SHORT", "SURFACE_GAP"]
 
-#: A hit point counts as on the cable line within this distance (m) of it. The rays are 2 pi / 64 apart,
-#: so at the 1 m cable length neighbouring rays are 0.1 m apart at the cable's end: 0.05 m lets one ray
-#: see a thin obstacle across the line while hits beside the line do not count.
+#: Tolerance (m) for a hit to count as the load's box or a teammate: the LiDAR's ranges are exact to the
+#: float32 observation, so 0.05 m only absorbs the robots' footprint corners and the observation rounding.
 LATERAL = 0.05
 #: Hits this close (m) to the attachment point do not block: the cable's end lies on the load's face.
 SHORT = 0.15
@@ -59,13 +60,18 @@ class DetourGeometry:
         ix = layout.index
         self.attach = [ix("attach_dx"), ix("attach_dy")]
         self.load = [ix("load_dx"), ix("load_dy"), ix("load_cos"), ix("load_sin")]
-        self.mates = [(ix(f"mate{j}_dx"), ix(f"mate{j}_dy"), ix(f"mate{j}_mask")) for j in range(layout.teammates)]
+        k = range(layout.teammates)
+        self.mate_x = np.array([ix(f"mate{j}_dx") for j in k], dtype=int)
+        self.mate_y = np.array([ix(f"mate{j}_dy") for j in k], dtype=int)
+        self.mate_mask = np.array([ix(f"mate{j}_mask") for j in k], dtype=int)
         self.slice = layout.lidar_slice
         self.rays = layout.lidar_rays
         self.max_range = float(raw.config["lidar"]["range"])
         ang = np.arange(self.rays) * (2 * np.pi / self.rays)
         self.angles = ang
         self.dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        self.step = 2 * np.pi / self.rays
+        self.hit_max = self.max_range * (1 - 1e-6)  # a range below this hit something
         lp, rp = raw.params.load, raw.params.robot
         self.load_half = (0.5 * float(lp.width), 0.5 * float(lp.height))
         self.mate_radius = 0.5 * math.hypot(rp.length, rp.width)
@@ -73,55 +79,46 @@ class DetourGeometry:
         self.speed = float(np.min(self.scale))
 
 
-def _ray_box(origin: np.ndarray, dirs: np.ndarray, half: tuple[float, float]) -> np.ndarray:
-    """Distance along each ray to a box ``|x| <= half[0], |y| <= half[1]`` (its frame), ``inf`` on a miss;
-    ``origin`` ``[N, 2]``, ``dirs`` ``[N, R, 2]`` (slab method)."""
-    o = origin[:, None, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / dirs
-        h = np.array(half)
-        t1, t2 = (-h - o) * inv, (h - o) * inv
-    lo = np.nanmax(np.minimum(t1, t2), axis=2)
-    hi = np.nanmin(np.maximum(t1, t2), axis=2)
-    return np.where((hi >= np.maximum(lo, 0.0)) & (hi > 0), np.maximum(lo, 0.0), np.inf)
-
-
 def blocked_cables(obs: np.ndarray, g: DetourGeometry) -> np.ndarray:
     """``[N]`` bool: whether each robot's LiDAR sees a surface cross its cable line that is neither the
-    load nor a teammate (module docs, step 1). ``obs`` is ``[N, D]`` raw observations."""
+    load nor a teammate (module docs, step 1). ``obs`` is ``[N, D]`` raw observations.
+
+    The segment between the hits of rays ``j`` and ``j + 1`` spans the polar angles ``[theta_j,
+    theta_j + 2 pi / rays]`` seen from the robot, so it can cross the cable ahead of the robot only if the
+    cable's direction lies in that sector: only the rays ``j0 - 1, j0, j0 + 1`` around the cable's direction
+    (``j0`` the ray at or just clockwise of it) are looked at, which makes the test O(robots) instead of
+    O(robots x rays) (in one run of 200 `cluttered` steps, medians: 85-122 us per call of `detour_actions` for 1-12 robots against 120-275 us looking at every ray)."""
     obs = np.asarray(obs, dtype=float)
+    n = len(obs)
     a = obs[:, g.attach]
     d = np.hypot(a[:, 0], a[:, 1])
     e = a / np.maximum(d, 1e-9)[:, None]
-    r = obs[:, g.slice] * g.max_range
-    p = r[:, :, None] * g.dirs[None]  # [N, R, 2] hit points, robot frame
-    along = p[:, :, 0] * e[:, None, 0] + p[:, :, 1] * e[:, None, 1]
-    side = p[:, :, 1] * e[:, None, 0] - p[:, :, 0] * e[:, None, 1]  # signed distance from the cable line
-    valid = r < g.max_range * (1 - 1e-6)
-    # neighbouring rays j, j + 1 whose hits lie on both sides of the line, close enough to be one surface
-    nxt = np.roll(np.arange(g.rays), -1)
-    pair = valid & valid[:, nxt] & (side * side[:, nxt] <= 0) & (side != side[:, nxt])
-    pair &= np.hypot(*(p - p[:, nxt]).transpose(2, 0, 1)) < SURFACE_GAP
-    if not pair.any():
-        return np.zeros(len(obs), dtype=bool)
+    j0 = np.floor(np.arctan2(a[:, 1], a[:, 0]) / g.step).astype(int)
+    ray = (j0[:, None] + np.arange(-1, 2)[None, :]) % g.rays  # [N, 3]: j0 - 1, j0, j0 + 1
+    r = obs[np.arange(n)[:, None], g.slice.start + ray] * g.max_range
+    p = r[:, :, None] * g.dirs[ray]  # [N, 3, 2] hit points, robot frame
+    along = p[:, :, 0] * e[:, 0, None] + p[:, :, 1] * e[:, 1, None]
+    side = p[:, :, 1] * e[:, 0, None] - p[:, :, 0] * e[:, 1, None]  # signed distance from the cable line
+    # the pairs (j0 - 1, j0) and (j0, j0 + 1): hits on both sides of the line, close enough to be one surface
+    s0, s1 = side[:, :2], side[:, 1:]
+    pair = (r[:, :2] < g.hit_max) & (r[:, 1:] < g.hit_max) & (s0 * s1 <= 0) & (s0 != s1)
+    pair &= np.hypot(*(p[:, :2] - p[:, 1:]).transpose(2, 0, 1)) < SURFACE_GAP
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = side / (side - side[:, nxt])
-    cut = along + t * (along[:, nxt] - along)  # where the surface crosses the line, along the cable
+        t = s0 / (s0 - s1)
+    cut = along[:, :2] + t * (along[:, 1:] - along[:, :2])  # where the surface crosses the line, along the cable
     pair &= (cut > 0) & (cut < (d - SHORT)[:, None])
     if not pair.any():
-        return np.zeros(len(obs), dtype=bool)
+        return np.zeros(n, dtype=bool)
     # hits on the load's own box (from the observed relative pose) or near a teammate do not count
-    ld = obs[:, g.load]
-    c, s = ld[:, 2], ld[:, 3]  # cos, sin of (load heading - robot heading)
-    ox, oy = -ld[:, 0], -ld[:, 1]  # robot - load, robot frame
-    origin = np.stack([c * ox + s * oy, -s * ox + c * oy], axis=1)
-    dx, dy = g.dirs[None, :, 0], g.dirs[None, :, 1]
-    dirs = np.stack([c[:, None] * dx + s[:, None] * dy, -s[:, None] * dx + c[:, None] * dy], axis=2)
-    other = np.abs(_ray_box(origin, dirs, g.load_half) - r) < LATERAL
-    for jx, jy, jm in g.mates:
-        near = np.hypot(p[:, :, 0] - obs[:, None, jx], p[:, :, 1] - obs[:, None, jy]) < g.mate_radius + LATERAL
-        other |= near & (obs[:, jm] > 0.5)[:, None]
-    pair &= ~other & ~other[:, nxt]
+    c, s = obs[:, g.load[2], None], obs[:, g.load[3], None]  # cos, sin of (load heading - robot heading)
+    qx, qy = p[:, :, 0] - obs[:, g.load[0], None], p[:, :, 1] - obs[:, g.load[1], None]  # hit - load, robot frame
+    lx, ly = c * qx + s * qy, -s * qx + c * qy  # the same in the load's frame
+    other = (np.abs(lx) <= g.load_half[0] + LATERAL) & (np.abs(ly) <= g.load_half[1] + LATERAL)
+    if g.mate_x.size:
+        mx, my = obs[:, None, g.mate_x], obs[:, None, g.mate_y]  # [N, 1, M]
+        near = np.hypot(p[:, :, 0, None] - mx, p[:, :, 1, None] - my) < g.mate_radius + LATERAL
+        other |= (near & (obs[:, None, g.mate_mask] > 0.5)).any(axis=2)
+    pair &= ~other[:, :2] & ~other[:, 1:]
     return pair.any(axis=1)
 
 

@@ -543,14 +543,15 @@ BUGS = {
     "detour: a surface near the attachment end blocks": (
         "agents/detour.py", "pair &= (cut > 0) & (cut < (d - SHORT)[:, None])", "pair &= (cut > 0) & (cut < d[:, None])"),
     "detour: hits on one side of the cable line block": (
-        "agents/detour.py", "(side * side[:, nxt] <= 0) & (side != side[:, nxt])", "(np.abs(side) < 0.4)"),
+        "agents/detour.py", "(s0 * s1 <= 0) & (s0 != s1)", "(np.abs(s0) < 0.4)"),
     "detour: hits on the load's own box block": (
-        "agents/detour.py", "    pair &= ~other & ~other[:, nxt]\n", ""),
+        "agents/detour.py", "    pair &= ~other[:, :2] & ~other[:, 1:]\n", ""),
     "detour: teammates' hits block": (
-        "agents/detour.py", "        other |= near & (obs[:, jm] > 0.5)[:, None]\n", ""),
+        "agents/detour.py", "        other |= (near & (obs[:, None, g.mate_mask] > 0.5)).any(axis=2)\n", ""),
     "detour: the load's box in the robot's frame unrotated": (
-        "agents/detour.py", "origin = np.stack([c * ox + s * oy, -s * ox + c * oy], axis=1)",
-        "origin = np.stack([ox, oy], axis=1)"),
+        "agents/detour.py", "lx, ly = c * qx + s * qy, -s * qx + c * qy", "lx, ly = qx, qy"),
+    "detour: the rays looked at miss the cable's direction": (
+        "agents/detour.py", "np.arange(-1, 2)[None, :]", "np.arange(1, 4)[None, :]"),
     "detour: clockwise searched first": (
         "agents/detour.py", "        for sign in (1, -1):\n", "        for sign in (-1, 1):\n"),
     "detour: walks along the first clear ray, not one beyond": (

@@ -76,6 +76,38 @@ def test_a_bar_across_the_cable_blocks_it_and_the_env_agrees():
     assert blocked_cables(obs2["robot_0"][None], DetourGeometry(env2.unwrapped)).tolist() == [False]
 
 
+def _wall_ranges(theta, dist, lat_lo, lat_hi, far=6.0):
+    """Ranges of the 64 rays to a wall perpendicular to the direction ``theta``, ``dist`` ahead along it,
+    spanning lateral offsets lat_lo..lat_hi (anticlockwise positive): ray j at delta = j STEP - theta meets
+    it at dist / cos(delta), dist tan(delta) to the side."""
+    r = np.full(RAYS, far)
+    for j in range(RAYS):
+        delta = j * STEP - theta
+        if math.cos(delta) > 0 and lat_lo <= dist * math.tan(delta) <= lat_hi:
+            r[j] = dist / math.cos(delta)
+    return r
+
+
+def test_a_cable_between_two_rays_is_checked_with_the_rays_either_side_of_it():
+    """Cable at 37 deg, between rays 6 (33.75 deg) and 7 (39.375 deg). A wall across it 0.47 m ahead,
+    |lateral| <= 0.3 m: rays 6 and 7 hit it at 0.47 / cos(3.25 deg) = 0.4708 m and 0.47 / cos(2.375 deg) =
+    0.4704 m, 0.0267 m clockwise and 0.0195 m anticlockwise of the line: blocked. The wall's part
+    anticlockwise of the line only (lateral 0.05-0.3 m: ray 7 at 0.0195 m misses it, rays 8 on hit it): not
+    crossed."""
+    env, _ = _bar_env()
+    raw = env.unwrapped
+    g = DetourGeometry(raw)
+    th = math.radians(37.0)
+    u = (math.cos(th), math.sin(th))
+    row = dict(attach=(0.98 * u[0], 0.98 * u[1]), load=(1.23 * u[0], 1.23 * u[1]), heading=th)
+    r = _wall_ranges(th, 0.47, -0.3, 0.3)
+    np.testing.assert_allclose(r[6:8], [0.47 / math.cos(math.radians(3.25)), 0.47 / math.cos(math.radians(2.375))])
+    assert blocked_cables(_row(raw, ranges=r, **row), g).tolist() == [True]
+    one_side = _wall_ranges(th, 0.47, 0.05, 0.3)
+    assert one_side[6] == one_side[7] == 6.0 and (one_side[8:11] < 1).all()
+    assert blocked_cables(_row(raw, ranges=one_side, **row), g).tolist() == [False]
+
+
 def test_the_detour_goes_round_the_near_end_one_ray_beyond_the_first_clear_one():
     """Symmetric bar: rays 27-37 blocked, 26 and 38 clear at k = 6; anticlockwise is searched first, so
     ray 32 + 6 + 1 = 39 (219.375 deg). Ray 32 + k points to 180 + 5.625 k degrees, so at x = -0.47 it is
