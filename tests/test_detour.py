@@ -92,8 +92,8 @@ def test_a_cable_between_two_rays_is_checked_with_the_rays_either_side_of_it():
     """Cable at 37 deg, between rays 6 (33.75 deg) and 7 (39.375 deg). A wall across it 0.47 m ahead,
     |lateral| <= 0.3 m: rays 6 and 7 hit it at 0.47 / cos(3.25 deg) = 0.4708 m and 0.47 / cos(2.375 deg) =
     0.4704 m, 0.0267 m clockwise and 0.0195 m anticlockwise of the line: blocked. The wall's part
-    anticlockwise of the line only (lateral 0.05-0.3 m: ray 7 at 0.0195 m misses it, rays 8 on hit it): not
-    crossed."""
+    anticlockwise of the line only (lateral 0.05-0.3 m: ray 7 at 0.0195 m misses it, rays 8 on hit it), or
+    its part clockwise of it: not crossed."""
     env, _ = _bar_env()
     raw = env.unwrapped
     g = DetourGeometry(raw)
@@ -106,6 +106,11 @@ def test_a_cable_between_two_rays_is_checked_with_the_rays_either_side_of_it():
     one_side = _wall_ranges(th, 0.47, 0.05, 0.3)
     assert one_side[6] == one_side[7] == 6.0 and (one_side[8:11] < 1).all()
     assert blocked_cables(_row(raw, ranges=one_side, **row), g).tolist() == [False]
+    # a wall ending just clockwise of the line (lateral -0.3..-0.01 m): rays 5 and 6 hit it at -0.0735 and
+    # -0.0267 m, ray 7 (+0.0195 m) misses it; both hits on one side, so the cable passes beside it
+    short = _wall_ranges(th, 0.47, -0.3, -0.01)
+    assert (short[5:7] < 1).all() and short[7] == 6.0
+    assert blocked_cables(_row(raw, ranges=short, **row), g).tolist() == [False]
 
 
 def test_the_detour_goes_round_the_near_end_one_ray_beyond_the_first_clear_one():
@@ -171,6 +176,18 @@ def test_the_load_and_a_teammate_across_the_line_do_not_count():
     # the load turned 90 deg against the robot: the robot sits at (0, -0.75) in the load's frame (not at
     # (0.75, 0)), its backward rays point along the load's +y and still meet the same face 0.5 m away
     assert blocked_cables(_row(raw, load=(-0.75, 0.0), ranges=r, heading=math.pi / 2), g).tolist() == [False]
+    # turned 45 deg, the load is a diamond whose near corner is 0.75 - 0.25 sqrt(2) = 0.3964 m behind the
+    # robot; its near faces x = -0.3964 - |y| meet the ray 32 +- k at 0.3964 / (cos(k STEP) - sin(k STEP))
+    # (0.4418 m for k = 1). Those hits are on the load, though 0.31-0.35 m behind its centre along the robot's
+    # x axis (outside the box as the robot is turned, inside it as the load is turned)
+    near = 0.75 - 0.25 * math.sqrt(2)
+    r = np.full(RAYS, 6.0)
+    for k in range(-4, 5):
+        rk = near / (math.cos(abs(k) * STEP) - math.sin(abs(k) * STEP))
+        if rk * math.sin(abs(k) * STEP) <= 0.25 * math.sqrt(2):
+            r[32 + k] = rk
+    assert r[33] == pytest.approx(0.4418, abs=1e-4)
+    assert blocked_cables(_row(raw, load=(-0.75, 0.0), ranges=r, heading=math.pi / 4), g).tolist() == [False]
     # the same hits with the load where placed_env has it (1.23 m behind): an obstacle
     assert blocked_cables(_row(raw, ranges=r), g).tolist() == [True]
     # a teammate centred 0.6 m behind: hits within its circumradius (0.2915 m) + 0.05 m of it do not count
