@@ -1,7 +1,7 @@
 """``cabletow bench act``: a policy's compute per env step, for each team size.
 
     cabletow bench act [--policy ppo:generalist expert] [--n 1 3 6 12] [--scenario cluttered]
-                       [--steps 200] [--expert-steps 40] [--json runs/bench/act.json]
+                       [--steps 200] [--expert-steps 40] [--rounds 1] [--json runs/bench/act.json]
 
 Each policy drives one episode of ``--steps`` steps (``--expert-steps`` for the expert, whose
 step costs ~0.1 s) from ``reset(seed=0)``; every ``act`` call is timed and the median and 90th
@@ -12,6 +12,11 @@ through SB3's ``model.predict`` (the torch path), so the speed-up of the numpy a
 measured in one run; the two paths' actions are compared too (they agree to float32 rounding).
 The time is what the team policy costs per step: the waypoint lookup, the network for all robots
 and, for the expert, its planners.  The env's own step is not included.
+
+``--rounds R`` repeats the whole sweep R times, round by round (every policy and team size once per
+round), and reports for each figure the median over the rounds of the per-round figures: a shared
+machine's slow spells then fall on every policy alike instead of on whichever ran during them (one
+sweep on this 2-core VM gave the same checkpoint 0.9 ms and, a minute later, 1.4 ms with 12 robots).
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["add_arguments", "run", "measure"]
+__all__ = ["add_arguments", "run", "measure", "combine_rounds"]
 
 
 def _episode(policy: Any, scenario: str, n: int, steps: int) -> tuple[list[float], list[float], list[np.ndarray]]:
@@ -67,12 +72,32 @@ def measure(spec: str, scenario: str, n: int, steps: int) -> dict[str, Any]:
     return row
 
 
+def combine_rounds(rounds: list[list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    """One row per (policy, team size) from the rows of several rounds (each round the same sweep, in the
+    same order): every numeric figure is the median over the rounds, ``rounds`` says how many; the
+    action check keeps its worst round."""
+    if len(rounds) == 1:
+        return rounds[0]
+    out = []
+    for rows in zip(*rounds):
+        row: dict[str, Any] = {"policy": rows[0]["policy"], "n_robots": rows[0]["n_robots"], "rounds": len(rows)}
+        for key, val in rows[0].items():
+            if key in row or not isinstance(val, (int, float)):
+                continue
+            vals = [r[key] for r in rows]
+            row[key] = max(vals) if key == "max_action_diff_vs_torch" else statistics.median(vals)
+        out.append(row)
+    return out
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", nargs="+", default=["ppo:generalist"], help="policies to time")
     parser.add_argument("--n", type=int, nargs="+", default=[1, 3, 6, 12], help="team sizes")
     parser.add_argument("--scenario", default="cluttered")
     parser.add_argument("--steps", type=int, default=200, help="timed steps per policy and team size")
     parser.add_argument("--expert-steps", type=int, default=40, help="timed steps for the expert")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="repeat the sweep this many times and report medians over the rounds")
     parser.add_argument("--json", help="also write the results to this JSON file")
 
 
@@ -84,18 +109,24 @@ def run(args: argparse.Namespace) -> int:
     if args.steps < 1 or args.expert_steps < 1:
         print("error: --steps and --expert-steps must be >= 1", file=sys.stderr)
         return 2
-    print(f"act time per env step: {args.scenario}, median (p90) over the timed steps, us")
+    if args.rounds < 1:
+        print(f"error: --rounds must be >= 1, got {args.rounds}", file=sys.stderr)
+        return 2
+    rounds = []
+    for k in range(args.rounds):
+        if args.rounds > 1:
+            print(f"round {k + 1}/{args.rounds}", file=sys.stderr, flush=True)
+        rounds.append([measure(spec, args.scenario, n, args.expert_steps if spec.split(":")[0] == "expert" else args.steps)
+                       for spec in args.policy for n in args.n])
+    rows = combine_rounds(rounds)
+    what = f"median over {args.rounds} rounds of the medians" if args.rounds > 1 else "median (p90) over the timed steps"
+    print(f"act time per env step: {args.scenario}, {what}, us")
     print(f"{'policy':>22} {'n':>3} {'act us':>10} {'p90 us':>10} {'cpu us':>10} {'torch us':>10} {'ratio':>7}")
-    rows = []
-    for spec in args.policy:
-        steps = args.expert_steps if spec.split(":")[0] == "expert" else args.steps
-        for n in args.n:
-            r = measure(spec, args.scenario, n, steps)
-            rows.append(r)
-            torch_us = f"{r['torch_act_us_median']:10.0f}" if "torch_act_us_median" in r else f"{'-':>10}"
-            ratio = f"{r['speedup_vs_torch']:7.1f}" if "speedup_vs_torch" in r else f"{'-':>7}"
-            print(f"{r['policy']:>22} {n:>3d} {r['act_us_median']:10.0f} {r['act_us_p90']:10.0f} "
-                  f"{r['act_cpu_us_median']:10.0f} {torch_us} {ratio}", flush=True)
+    for r in rows:
+        torch_us = f"{r['torch_act_us_median']:10.0f}" if "torch_act_us_median" in r else f"{'-':>10}"
+        ratio = f"{r['speedup_vs_torch']:7.1f}" if "speedup_vs_torch" in r else f"{'-':>7}"
+        print(f"{r['policy']:>22} {r['n_robots']:>3d} {r['act_us_median']:10.0f} {r['act_us_p90']:10.0f} "
+              f"{r['act_cpu_us_median']:10.0f} {torch_us} {ratio}", flush=True)
     from cabletow_env.bench import finish_bench
 
     finish_bench(args.json, {"benchmark": "act", "scenario": args.scenario, "rows": rows})
