@@ -133,10 +133,22 @@ jobs:
   learned_sizes_one_scaling: >-
     eval --policy ppo:agents/checkpoints/generalist_ctde_sizes_one.zip --scenario scaling_gap
     --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --backend ray --json docs/results/learned_sizes_one_scaling.json
+  learned_ctde_detour: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_detour.zip --scenario open_field cluttered diagonal_gap
+    narrow_gap random --n-robots 3 --episodes 20 --seed 0 --backend ray --json docs/results/learned_ctde_detour.json
+  learned_ctde_detour_team_size: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_detour.zip --scenario open_field cluttered
+    --n-robots 1 2 4 6 --episodes 20 --seed 0 --backend ray --json docs/results/learned_ctde_detour_team_size.json
+  learned_detour_scaling: >-
+    eval --policy ppo:agents/checkpoints/generalist_ctde_detour.zip --scenario scaling_gap
+    --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 5 --seed 0 --backend ray --json docs/results/learned_detour_scaling.json
   bench_act_shield: >-
     bench act --policy ppo:agents/checkpoints/generalist_ctde_sizes.zip ppo:agents/checkpoints/generalist_ctde_sizes_one.zip ppo:agents/checkpoints/generalist_ctde_horizon.zip ppo:agents/checkpoints/generalist_ctde_rotation.zip ppo:agents/checkpoints/generalist_ctde_brake.zip
     ppo:agents/checkpoints/generalist_ctde_contact_shield.zip ppo:agents/checkpoints/generalist_ctde_contact.zip
     --n 1 3 6 12 --scenario cluttered --steps 200 --json docs/results/bench_act_shield.json
+  bench_act_detour: >-
+    bench act --policy ppo:agents/checkpoints/generalist_ctde_detour.zip ppo:agents/checkpoints/generalist_ctde_sizes.zip
+    --n 1 3 6 12 --scenario cluttered --steps 200 --rounds 5 --json docs/results/bench_act_detour.json
   bench_env: bench env --json docs/results/bench_env.json
   bench_env_batched: >-
     bench env --batch 1 8 32 128 --n 3 --lidar both --steps 2000 --rounds 5 --json docs/results/bench_env_batched.json
