@@ -402,7 +402,7 @@ BUGS = {
     "shield accepts an activation equal to the margin": (
         "agents/shield.py", "activation <= margin:", "activation < margin:"),
     "shield's filtered rate carried into the next episode": (
-        "agents/shield.py", "        self.shield.steps = self.shield.filtered = 0\n", ""),
+        "agents/shield.py", "        self.shield.steps = self.shield.filtered = self.shield.detoured = 0\n", ""),
     "shield's braking reach without the margin": (
         "agents/shield.py", "float(margin + np.interp(fastest", "float(np.interp(fastest"),
     "shield's command box clips the lateral speed at the sagittal limit": (

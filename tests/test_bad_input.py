@@ -155,7 +155,7 @@ def test_scenario_yaml_path_loads(tmp_path):
 
 
 def test_unknown_policy_name():
-    with pytest.raises(ValueError, match="unknown policy 'greedy'; allowed: best, expert, expert:PATH, ppo:PATH, random, rllib:PATH, "
+    with pytest.raises(ValueError, match="unknown policy 'greedy'; allowed: best, detour:SPEC, expert, expert:PATH, ppo:PATH, random, rllib:PATH, "
                                          "safe:SPEC, scripted, shield:SPEC, "):
         make_policy("greedy")
 
