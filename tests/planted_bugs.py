@@ -552,6 +552,9 @@ BUGS = {
         "agents/detour.py", "lx, ly = c * qx + s * qy, -s * qx + c * qy", "lx, ly = qx, qy"),
     "detour: the rays looked at miss the cable's direction": (
         "agents/detour.py", "np.arange(-1, 2)[None, :]", "np.arange(1, 4)[None, :]"),
+    "detour: batched training worlds drop the rule": (
+        "agents/batched_training.py", "self.shield = Shield(**first.shield.settings)",
+        "self.shield = Shield(**{**first.shield.settings, \"detour\": False})"),
     "detour: clockwise searched first": (
         "agents/detour.py", "        for sign in (1, -1):\n", "        for sign in (-1, 1):\n"),
     "detour: walks along the first clear ray, not one beyond": (
@@ -610,6 +613,7 @@ FILE_TESTS["cabletow_env/render.py"] = ["tests/test_render.py"]
 FILE_TESTS["agents/training_env.py"] = TESTS + ["tests/test_train.py"]
 FILE_TESTS["agents/with_waypoints.py"] = ["tests/test_path_margin.py"]
 FILE_TESTS["agents/detour.py"] = ["tests/test_detour.py"]
+FILE_TESTS["agents/batched_training.py"] = FILE_TESTS["agents/batched_training.py"] + ["tests/test_detour.py"]
 FILE_TESTS["agents/shield.py"] = TESTS + ["tests/test_detour.py"]
 
 

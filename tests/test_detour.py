@@ -236,3 +236,39 @@ def test_the_train_config_takes_shield_detour():
         resolve_config(sets=["shield.enabled=true", "shield.detour=2"])
     with pytest.raises(ValueError, match="config.shield.detour: expected true or false, got 'yes'"):
         resolve_config(data={"shield": {"enabled": True, "detour": "yes"}})
+
+
+def test_both_training_paths_apply_the_detour_rule_alike(tmp_path):
+    """A wall across robot 0's cable at the start (the scene of test_crossing_input): with shield.detour the
+    one-by-one training env and the batched worlds both send robot 0 round it in every step; without it neither
+    does."""
+    import yaml
+
+    from agents.batched_training import BatchedTrainingEnv
+    from agents.train import _EnvFactory, resolve_config
+    from test_crossing_input import WALL
+
+    scene = tmp_path / "wall.yaml"
+    scene.write_text(yaml.safe_dump({
+        "name": "wall", "bounds": [-5.0, -5.0, 10.0, 5.0], "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+        "goal": {"x": 6.0, "y": 0.0, "tolerance": 0.3}, "max_cycles": 40, "obstacles": WALL}))
+    counts = {}
+    for detour in (True, False):
+        cfg = resolve_config(data={"shield": {"enabled": True, "detour": detour},
+                                   "env": {"scenario": str(scene), "n_robots": 3, "max_cycles": 40, "lidar": True}})
+        one = _EnvFactory(cfg, str(scene))()
+        obs, _ = one.reset(seed=0)
+        batch = BatchedTrainingEnv([_EnvFactory(cfg, str(scene))()])
+        batch.reset(seed=0)
+        forward = np.tile([0.5, 0.0, 0.0], (3, 1)).astype(np.float32)
+        for _ in range(10):
+            one.step({a: forward[i] for i, a in enumerate(one.agents)})
+            batch.step(forward[None])
+        assert one.shield.settings["detour"] is detour and batch.shield.settings["detour"] is detour
+        counts[detour] = (one.shield.detoured, batch.shield.detoured)
+        first = blocked_cables(np.stack([obs[a] for a in one.possible_agents]), DetourGeometry(one.unwrapped))
+        assert first.tolist() == [True, False, False]
+    # 10 policy steps of 0.05 s at the detour speed (the slower axis limit, 0.5 m/s) walk robot 0 at most
+    # 0.25 m along the 1.2 m wall: its cable stays blocked, so the rule acts in every step of both paths
+    assert counts[True] == (10, 10)
+    assert counts[False] == (0, 0)
