@@ -67,10 +67,9 @@ class DetourGeometry:
         self.slice = layout.lidar_slice
         self.rays = layout.lidar_rays
         self.max_range = float(raw.config["lidar"]["range"])
-        ang = np.arange(self.rays) * (2 * np.pi / self.rays)
-        self.angles = ang
-        self.dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
         self.step = 2 * np.pi / self.rays
+        ang = np.arange(self.rays) * self.step
+        self.dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
         self.hit_max = self.max_range * (1 - 1e-6)  # a range below this hit something
         lp, rp = raw.params.load, raw.params.robot
         self.load_half = (0.5 * float(lp.width), 0.5 * float(lp.height))
@@ -87,7 +86,8 @@ def blocked_cables(obs: np.ndarray, g: DetourGeometry) -> np.ndarray:
     theta_j + 2 pi / rays]`` seen from the robot, so it can cross the cable ahead of the robot only if the
     cable's direction lies in that sector: only the rays ``j0 - 1, j0, j0 + 1`` around the cable's direction
     (``j0`` the ray at or just clockwise of it) are looked at, which makes the test O(robots) instead of
-    O(robots x rays) (in one run of 200 `cluttered` steps, medians: 85-122 us per call of `detour_actions` for 1-12 robots against 120-275 us looking at every ray)."""
+    O(robots x rays) (in one run of 200 ``cluttered`` steps, medians: 85-122 us per call of
+    ``detour_actions`` for 1-12 robots, against 120-275 us looking at every ray)."""
     obs = np.asarray(obs, dtype=float)
     n = len(obs)
     a = obs[:, g.attach]

@@ -259,6 +259,8 @@ class Shield:
         check_shield_settings(margin, horizon, activation, brake, rotation, detour)
         self.settings = {"margin": float(margin), "horizon": float(horizon), "activation": float(activation),
                          "brake": float(brake), "rotation": rotation, "detour": detour}
+        # what shield_actions takes (the detour rule runs before it)
+        self._rules = {k: v for k, v in self.settings.items() if k != "detour"}
         self.geometry: ShieldGeometry | None = None
         self.detour_geometry = None
         self.steps = self.filtered = self.detoured = 0
@@ -278,14 +280,12 @@ class Shield:
         obs = np.asarray(observations, dtype=float)
         flat = a.reshape(-1, 3)
         rows = obs.reshape(len(flat), -1)
-        settings = dict(self.settings)
-        detour = settings.pop("detour")
         detoured = np.zeros(len(flat), dtype=bool)
-        if detour:
+        if self.settings["detour"]:
             from .detour import detour_actions
 
             flat, detoured = detour_actions(flat, rows, self.detour_geometry)
-        out, changed = shield_actions(flat, rows[:, g.slice], g, velocity=rows[:, g.velocity], **settings)
+        out, changed = shield_actions(flat, rows[:, g.slice], g, velocity=rows[:, g.velocity], **self._rules)
         self.steps += len(out)
         self.filtered += int((changed | detoured).sum())
         self.detoured += int(detoured.sum())

@@ -562,7 +562,7 @@ BUGS = {
     "detour: speed the faster axis limit": (
         "agents/detour.py", "self.speed = float(np.min(self.scale))", "self.speed = float(np.max(self.scale))"),
     "detour: setting ignored by the filter": (
-        "agents/shield.py", "        if detour:\n            from .detour import detour_actions",
+        "agents/shield.py", "        if self.settings[\"detour\"]:\n            from .detour import detour_actions",
         "        if False:\n            from .detour import detour_actions"),
     "detour: detour:SPEC drops a checkpoint's recorded filter": (
         "agents/shield.py", "settings = {**own.settings, **filt, \"detour\": True}",

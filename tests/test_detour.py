@@ -46,16 +46,9 @@ def _row(raw, attach=(-0.98, 0.0), load=(-1.23, 0.0), ranges=None, mates=(), hea
 
 
 def _segment_ranges(x_face, y_lo, y_hi, far=6.0):
-    """Ranges of the 64 rays from the origin to a vertical face at x = x_face (< 0, behind) spanning y_lo..y_hi."""
-    r = np.full(RAYS, far)
-    for j in range(RAYS):
-        c, s = math.cos(j * STEP), math.sin(j * STEP)
-        if c * x_face <= 0:
-            continue
-        t = x_face / c
-        if y_lo <= t * s <= y_hi:
-            r[j] = t
-    return r
+    """Ranges of the 64 rays from the origin to a vertical face at x = x_face (< 0, behind) spanning y_lo..y_hi:
+    the wall of :func:`_wall_ranges` seen along -x (its lateral offset, anticlockwise of -x, is -y)."""
+    return _wall_ranges(math.pi, -x_face, -y_hi, -y_lo, far)
 
 
 def test_a_bar_across_the_cable_blocks_it_and_the_env_agrees():
