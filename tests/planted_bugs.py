@@ -320,6 +320,9 @@ BUGS = {
         "agents/learning_curve.py",
         "    pts = sorted(points, key=lambda p: p[\"env_steps\"])",
         "    pts = list(points)"),
+    "learning curve's contacts averaged over the episodes with a contact only": (
+        "agents/learning_curve.py", 'v = [float(e["collisions"]) for e in eps]',
+        'v = [float(e["collisions"]) for e in eps if e["collisions"]]'),
     # the core env's modules: summaries, seeding, snapshots, config merging, batched infos, content checks
     "summary's contact time averaged over the episodes with contact only": (
         "cabletow_env/evaluation.py", '"contact_time_mean_s": _mean(r.get("contact_time_s") for r in rows),',
@@ -407,6 +410,17 @@ BUGS = {
         "agents/shield.py", "float(margin + np.interp(fastest", "float(np.interp(fastest"),
     "shield's command box clips the lateral speed at the sagittal limit": (
         "agents/shield.py", "min(max(y, -by), by)", "min(max(y, -bx), bx)"),
+    # the compiled projection loop (agents.shield._kernel)
+    "shield projection without the division by the row's squared norm": (
+        "agents/shield.py", "excess = (x * dx + y * dy + w * dw - bound[i, j]) / d2[j]",
+        "excess = x * dx + y * dy + w * dw - bound[i, j]"),
+    "shield projection stops after its first sweep": (
+        "agents/shield.py", "                    if not moved:\n                        break\n",
+        "                    break\n"),
+    "shield projection leaves the yaw rate unwritten": (
+        "agents/shield.py", "                if not planar:\n                    out[i, 2] = w\n", ""),
+    "shield changed-row test without its absolute tolerance": (
+        "agents/shield.py", "np.abs(w - v) <= 1e-9 + 1e-5 * np.abs(v)", "np.abs(w - v) <= 1e-5 * np.abs(v)"),
     "shield reads the own velocity with vx and vy swapped": (
         "agents/shield.py", 'self.velocity = [raw.layout.index("vx"), raw.layout.index("vy")]',
         'self.velocity = [raw.layout.index("vy"), raw.layout.index("vx")]'),

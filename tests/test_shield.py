@@ -371,3 +371,33 @@ def test_filter_dict_passes_only_the_agents_that_acted():
     out = shield.filter_dict({"robot_0": np.array([0.0, 0.0, 0.0])}, obs)
     assert list(out) == ["robot_0"]
     np.testing.assert_array_equal(out["robot_0"], [0.0, 0.0, 0.0])
+
+
+def test_each_sweep_of_the_sequential_projection_halves_the_excess_of_two_rays_at_135_degrees():
+    """Rays 0 (u = (1, 0)) and 1 (u = (-1, 1) / sqrt 2), both at the margin (bound 0): v_x <= 0 and v_y <= v_x.
+    From v = (0, 1) a sweep leaves ray 0 alone (v_x = 0) and projects onto ray 1: v . u = 1 / sqrt 2, so v =
+    (0, 1) - (1 / sqrt 2) u = (0.5, 0.5), which breaks ray 0 again; each later sweep maps (a, a) to (0, a)
+    and then to (a / 2, a / 2). After the filter's 4 sweeps v = (0.0625, 0.0625) (one sweep would leave
+    (0.5, 0.5)); the exact projection onto the intersection, (0, 0), is only approached."""
+    dirs = np.array([[1.0, 0.0], [-math.sqrt(0.5), math.sqrt(0.5)]])
+    big = np.array([2.0, 2.0])
+    v = filter_velocity(np.array([0.0, 1.0]), dirs, np.array([0.03, 0.03]), big, 0.03, 1.0, 0.3)
+    np.testing.assert_allclose(v, [0.0625, 0.0625], atol=1e-12)
+    v = filter_velocity(np.array([0.0, 1.0]), dirs, np.array([0.03, 0.03]), big, 0.03, 1.0, 0.3, sweeps=1)
+    np.testing.assert_allclose(v, [0.5, 0.5], atol=1e-12)
+
+
+def test_a_command_moved_by_float_noise_is_not_counted_as_filtered():
+    """Ray 0 (straight ahead) at 0.03 m - 3e-11 m with margin 0.03 m and horizon 0.3 s: bound -1e-10 m/s.
+    A robot commanded to stand still is moved to v_x = -1e-10, below the 1e-9 m/s tolerance: unchanged. One
+    commanded forward at 0.5 m/s is cut to -1e-10: changed."""
+    from types import SimpleNamespace
+
+    from agents.shield import shield_actions
+
+    dirs = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    geometry = SimpleNamespace(max_range=1.0, own=np.zeros(4), dirs=dirs, scale3=np.ones(3))
+    lidar = np.array([[0.03 - 3e-11, 1.0, 1.0, 1.0]] * 2)
+    out, changed = shield_actions(np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]]), lidar, geometry, 0.03, 0.3, 0.3)
+    np.testing.assert_allclose(out[:, 0], [-1e-10, -1e-10], rtol=1e-5)
+    assert changed.tolist() == [False, True]
