@@ -8,7 +8,9 @@ drove while the expert labelled them (DAgger), then PPO's environment steps (age
 * :func:`evaluate_point` evaluates one checkpoint on the shared evaluation path and appends a point;
 * :func:`ppo_points` turns a ``cabletow train`` run's ``eval.jsonl`` into points;
 * :func:`plot_learning_curve` draws mean success over the evaluated scenes with a 95 % bootstrap band,
-  one marker style per phase and the phase boundaries marked.
+  one marker style per phase and the phase boundaries marked; when the points hold the episodes' contact
+  events (``cabletow eval --json`` files do), a second panel draws the mean contact events per episode
+  with their 95 % bootstrap interval.
 """
 
 from __future__ import annotations
@@ -79,6 +81,16 @@ def _mean_success(point: Mapping[str, Any]) -> tuple[float, tuple[float, float] 
     return float(np.mean(rates)), None
 
 
+def _mean_contacts(point: Mapping[str, Any]) -> tuple[float, tuple[float, float]] | None:
+    """Mean contact events per episode over all of the point's episodes and its 95 % bootstrap interval, or
+    None when not every episode records them (a PPO run's own evaluations do not)."""
+    eps = point.get("episodes") or []
+    if not eps or any("collisions" not in e for e in eps):
+        return None
+    v = [float(e["collisions"]) for e in eps]
+    return float(np.mean(v)), bootstrap_ci(v)
+
+
 def plot_learning_curve(points: Sequence[Mapping[str, Any]], path: str | Path, title: str = "",
                         expert: float | None = None) -> Path:
     """Mean success over the evaluated scenes vs environment steps, phases coloured and separated."""
@@ -86,13 +98,36 @@ def plot_learning_curve(points: Sequence[Mapping[str, Any]], path: str | Path, t
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig = Figure(figsize=(7.0, 4.0), dpi=120)
-    ax = fig.add_subplot(1, 1, 1)
     pts = sorted(points, key=lambda p: p["env_steps"])
+    contacts = [_mean_contacts(p) for p in pts]
+    with_contacts = [k for k, c in enumerate(contacts) if c is not None]
+    fig = Figure(figsize=(7.0, 6.0 if with_contacts else 4.0), dpi=120)
+    ax = fig.add_subplot(2 if with_contacts else 1, 1, 1)
     xs = np.array([max(1, p["env_steps"]) for p in pts], float)
     ms = [_mean_success(p) for p in pts]
     ys = np.array([m[0] for m in ms])
     ax.plot(xs, ys, color="#444444", lw=1, zorder=1)
+    axes = [ax]
+    if with_contacts:
+        cx = fig.add_subplot(2, 1, 2, sharex=ax)
+        axes.append(cx)
+        cy = np.array([contacts[k][0] for k in with_contacts])
+        cx.plot(xs[with_contacts], cy, color="#444444", lw=1, zorder=1)
+        for m, (k, y) in enumerate(zip(with_contacts, cy)):
+            lo, hi = contacts[k][1]
+            colour = PHASE_COLOURS.get(pts[k]["phase"], "#444444")
+            cx.errorbar(xs[k], y, yerr=[[y - lo], [hi - y]], color=colour, capsize=3, lw=1, marker="o", ms=5, ls="none")
+            # numbered, with a key: the late fine-tunings sit too close together for their names
+            cx.annotate(str(m + 1), (xs[k], y), textcoords="offset points", fontsize=7,
+                        xytext=(4, 4) if m % 2 == 0 else (4, -11))
+        key = "\n".join(f"{m + 1} {pts[k]['label']}" for m, k in enumerate(with_contacts))
+        cx.text(0.01, 0.03, key, transform=cx.transAxes, ha="left", va="bottom", fontsize=6,
+                bbox={"facecolor": "white", "alpha": 0.8, "lw": 0.5})
+        # symmetric log: the contacts fall by two orders of magnitude and may reach 0
+        cx.set_yscale("symlog", linthresh=1.0)
+        cx.set_ylim(bottom=0)
+        cx.set_ylabel("contact events per episode\n(mean, 95% CI)")
+        cx.grid(alpha=0.3)
     for phase, colour in PHASE_COLOURS.items():
         idx = [k for k, p in enumerate(pts) if p["phase"] == phase]
         if not idx:
@@ -104,12 +139,13 @@ def plot_learning_curve(points: Sequence[Mapping[str, Any]], path: str | Path, t
                 ax.errorbar(xs[k], ys[k], yerr=[[ys[k] - ci[0]], [ci[1] - ys[k]]], color=colour, capsize=3, lw=1)
     for a, b in zip(pts[:-1], pts[1:]):  # phase boundaries
         if a["phase"] != b["phase"]:
-            ax.axvline(np.sqrt(max(1, a["env_steps"]) * max(1, b["env_steps"])), color="#999999", ls=":", lw=1)
+            for axis in axes:
+                axis.axvline(np.sqrt(max(1, a["env_steps"]) * max(1, b["env_steps"])), color="#999999", ls=":", lw=1)
     if expert is not None:
         ax.axhline(expert, color="#d62728", ls="--", lw=1, label="expert")
     ax.set_xscale("log")
     ax.set_ylim(-0.03, 1.03)
-    ax.set_xlabel("environment steps used for training (log)")
+    axes[-1].set_xlabel("environment steps used for training (log)")
     ax.set_ylabel("success rate (mean over scenes, 95% CI)")
     scen = sorted({s for p in pts for s in p["scenarios"]})
     ax.set_title(title or f"learned policy on {', '.join(scen)}", fontsize=9)
@@ -128,7 +164,8 @@ def point_from_eval(path: str | Path, phase: str, label: str, env_steps: int) ->
         raise ValueError(f"{path}: not a 'cabletow eval --json' result (no 'runs' list)")
     return {"phase": phase, "label": label, "env_steps": int(env_steps), "checkpoint": str(path),
             "scenarios": {r["summary"]["scenario"]: r["summary"] for r in runs},
-            "episodes": [{"scenario": e["scenario"], "seed": e["seed"], "success": bool(e["success"])}
+            "episodes": [{"scenario": e["scenario"], "seed": e["seed"], "success": bool(e["success"]),
+                          **({"collisions": int(e["collisions"])} if "collisions" in e else {})}
                          for r in runs for e in r["episodes"]]}
 
 

@@ -68,7 +68,14 @@ jobs:
   curve: >-
     curve --point bc:BC:20730:docs/results/learned.json --ppo-eval docs/results/generalist_ctde_train_eval.jsonl
     --ppo-offset 20730 --ppo-eval docs/results/generalist_ctde_stage2_train_eval.jsonl --ppo-offset 271610
-    --n-robots 3 --point ppo:PPO-978k:346610:docs/results/learned_ctde.json --expert 1.0
+    --n-robots 3 --point ppo:generalist_ctde:346610:docs/results/learned_ctde.json
+    --point ppo:contact:2149418:docs/results/learned_ctde_contact.json
+    --point ppo:contact_shield:2751530:docs/results/learned_ctde_contact_shield.json
+    --point ppo:brake:3464130:docs/results/learned_ctde_brake.json
+    --point ppo:rotation:3539138:docs/results/learned_ctde_rotation.json
+    --point ppo:horizon:3694786:docs/results/learned_ctde_horizon.json
+    --point ppo:sizes:4219074:docs/results/learned_ctde_sizes.json
+    --point ppo:detour:4647874:docs/results/learned_ctde_detour.json --expert 1.0
     --out docs/learning_curve.png
   expert: >-
     eval --policy expert --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3

@@ -84,3 +84,37 @@ def test_the_curve_runs_in_env_step_order_with_the_phase_boundaries_between_the_
     np.testing.assert_allclose(curve[0].get_ydata(), [0.2, 0.6, 0.9])
     bounds = sorted(float(ln.get_xdata()[0]) for ln in ax.lines if ln.get_linestyle() == ":")
     np.testing.assert_allclose(bounds, [6708.2039, 9486.833], rtol=1e-6)
+
+
+def test_the_contact_panel_draws_the_mean_contact_events_of_every_episode(tmp_path, monkeypatch):
+    """Two eval files: the first's episodes had 0, 2, 4 and 6 contact events (mean 3.0, over all four, also
+    those without a contact), the second's 1 and 0 (mean 0.5). The second panel's line is (100, 3.0), (400,
+    0.5); a PPO run's own evaluation (no episodes) gets no contact point, and without any episode's contacts
+    there is no second panel."""
+    from matplotlib.figure import Figure
+
+    from agents.learning_curve import _mean_contacts, plot_learning_curve
+
+    def eval_file(path, contacts):
+        eps = [{"scenario": "a", "seed": k, "success": True, "collisions": c} for k, c in enumerate(contacts)]
+        path.write_text(json.dumps({"runs": [{"summary": {"scenario": "a", "success_rate": 1.0}, "episodes": eps}]}))
+        return path
+
+    first = point_from_eval(eval_file(tmp_path / "a.json", [0, 2, 4, 6]), "bc", "BC", 100)
+    second = point_from_eval(eval_file(tmp_path / "b.json", [1, 0]), "ppo", "late", 400)
+    mean, (lo, hi) = _mean_contacts(first)
+    assert mean == 3.0 and 0.0 <= lo <= 3.0 <= hi <= 6.0
+    run_eval = {"phase": "ppo", "label": "run", "env_steps": 200, "scenarios": {"a": {"success_rate": 0.5}},
+                "episodes": []}
+    assert _mean_contacts(run_eval) is None
+    figs = []
+    real = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (figs.append(self), real(self, *a, **k))[1])
+    plot_learning_curve([second, run_eval, first], tmp_path / "c.png")
+    assert len(figs[0].axes) == 2
+    line = [ln for ln in figs[0].axes[1].lines if ln.get_linestyle() == "-"]
+    assert len(line) == 1
+    np.testing.assert_allclose(line[0].get_xdata(), [100, 400])
+    np.testing.assert_allclose(line[0].get_ydata(), [3.0, 0.5])
+    plot_learning_curve([run_eval], tmp_path / "d.png")
+    assert len(figs[1].axes) == 1
