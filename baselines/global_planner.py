@@ -102,6 +102,10 @@ class GlobalPlanner:
         self._soft: np.ndarray | None = None  # (T, W, H) bool: grown footprint collides
         self._h2d_cache: dict[Any, np.ndarray] = {}  # A* heuristic per goal cell, for the current grid
         self._origin = np.zeros(2)
+        self._origin_xy = (0.0, 0.0)  # the same as plain floats, for cell_of
+        # the grids flattened to bytes (index (t * nx + i) * ny + j): the search loops read one cell at a time,
+        # and a bytes lookup costs a fraction of a numpy element access
+        self._hard_bytes = self._soft_bytes = b""
         self._path_key: Any = None
         self._path: np.ndarray | None = None
         #: Figures of the last call: plan time (s), expansions, whether cached.
@@ -126,6 +130,7 @@ class GlobalPlanner:
         nx = max(1, int(math.floor((xmax - xmin) / r)))
         ny = max(1, int(math.floor((ymax - ymin) / r)))
         self._origin = np.array([xmin + 0.5 * r, ymin + 0.5 * r])
+        self._origin_xy = (float(self._origin[0]), float(self._origin[1]))
         xs = self._origin[0] + r * np.arange(nx)
         ys = self._origin[1] + r * np.arange(ny)
         gx, gy = np.meshgrid(xs, ys, indexing="ij")  # (nx, ny)
@@ -144,6 +149,7 @@ class GlobalPlanner:
                     cs = convex_hull((np.asarray(obs, float)[:, None, :] + foot[None, :, :]).reshape(-1, 2))
                     self._rasterize(cs, xs, ys, out)
         self._hard, self._soft = hard, soft
+        self._hard_bytes, self._soft_bytes = hard.tobytes(), soft.tobytes()
         self._h2d_cache = {}
 
     def _rasterize(self, poly: np.ndarray, xs: np.ndarray, ys: np.ndarray, out: np.ndarray) -> None:
@@ -161,9 +167,17 @@ class GlobalPlanner:
         out[i0:i1, j0:j1] |= inside
 
     def cell_of(self, xy: np.ndarray) -> tuple[int, int]:
+        """The grid cell ``(i, j)`` nearest to ``xy``, clamped to the grid."""
+        return self._cell(float(xy[0]), float(xy[1]))
+
+    def _cell(self, x: float, y: float) -> tuple[int, int]:
+        # plain floats: Python's round() rounds half to even as np.round does, so the cell is numpy's, at a
+        # tenth of the cost (this runs for every sample of every line-of-sight check)
         assert self._hard is not None
-        ij = np.round((np.asarray(xy, float) - self._origin) / self.resolution).astype(int)
-        return (int(np.clip(ij[0], 0, self._hard.shape[1] - 1)), int(np.clip(ij[1], 0, self._hard.shape[2] - 1)))
+        _, nx, ny = self._hard.shape
+        ox, oy = self._origin_xy
+        i, j = round((x - ox) / self.resolution), round((y - oy) / self.resolution)
+        return min(max(i, 0), nx - 1), min(max(j, 0), ny - 1)
 
     def cell_center(self, i: int, j: int) -> np.ndarray:
         return self._origin + self.resolution * np.array([i, j], dtype=float)
@@ -253,8 +267,11 @@ class GlobalPlanner:
                 f"({goal[0]:.2f}, {goal[1]:.2f}): they are not connected for any heading"
             )
 
+        hb, sb = self._hard_bytes, self._soft_bytes
+        hl = h2d.ravel().tolist()
+
         def h(i: int, j: int) -> float:
-            return float(h2d[i, j])
+            return hl[i * ny + j]
 
         start_s = (st, si, sj)
         g_cost = {start_s: 0.0}
@@ -279,9 +296,10 @@ class GlobalPlanner:
             for t2, i2, j2, c in moves:
                 if not (0 <= i2 < nx and 0 <= j2 < ny):
                     continue
-                if hard[t2, i2, j2] and not (start_hard and hard[t, i, j]):
+                k2 = (t2 * nx + i2) * ny + j2
+                if hb[k2] and not (start_hard and hb[(t * nx + i) * ny + j]):
                     continue
-                if soft[t2, i2, j2]:
+                if sb[k2]:
                     c *= mc
                 s2 = (t2, i2, j2)
                 if s2 in closed:
@@ -325,14 +343,18 @@ class GlobalPlanner:
         db = (tb - ta + T // 2) % T - T // 2 if T > 1 else 0
         a_soft, b_soft = self._soft_at(a, ta), self._soft_at(b, tb)
         near = self.margin + self.resolution
+        _, nx, ny = hard.shape
+        hb, sb = self._hard_bytes, self._soft_bytes
+        ax, ay, bx, by = float(a[0]), float(a[1]), float(b[0]), float(b[1])
         for k in range(n):
             f = k / (n - 1)
-            p = a[:2] + f * (b[:2] - a[:2])
-            i, j = self.cell_of(p)
+            # a + f (b - a) per coordinate, as numpy computes it on the pair
+            i, j = self._cell(ax + f * (bx - ax), ay + f * (by - ay))
             t = int(round(ta + f * db)) % T
-            if hard[t, i, j]:
+            cell = (t * nx + i) * ny + j
+            if hb[cell]:
                 return False
-            if soft[t, i, j]:
+            if sb[cell]:
                 # margin cells are tolerated only next to an endpoint that is itself in the margin
                 if not ((a_soft and f * d <= near) or (b_soft and (1 - f) * d <= near)):
                     return False
@@ -362,30 +384,53 @@ def _grid_distance(free: np.ndarray, gi: int, gj: int, r: float, weight: np.ndar
 
     The search runs from the goal, so the cost of the move a -> b (the A* step into b, times
     ``weight[b]``) is charged when relaxing b -> a as ``weight[b]``.
+
+    The loop runs compiled by numba (:func:`_dijkstra_kernel`), with the arithmetic and the heap order of
+    the same loop in Python, so the same costs to the bit: on 20 random worlds (150 x 100 cells) 2.7 ms per
+    grid against 59 ms in Python (medians, one run), which was a quarter of a path plan's time, paid at
+    every episode reset of training.
     """
-    nx, ny = free.shape
-    dist = np.full(free.shape, np.inf)
+    free = np.ascontiguousarray(free, dtype=np.bool_)
     if not free[gi, gj]:
         free = free.copy()
         free[gi, gj] = True
-    dist[gi, gj] = 0.0
-    heap = [(0.0, gi, gj)]
-    steps = [(dx, dy, r * math.hypot(dx, dy)) for dx, dy in _NEIGHBOURS_XY]
-    done = np.zeros(free.shape, dtype=bool)
-    while heap:
-        d, i, j = heapq.heappop(heap)
-        if done[i, j]:
-            continue
-        done[i, j] = True
-        wij = weight[i, j]
-        for dx, dy, c in steps:
-            i2, j2 = i + dx, j + dy
-            if 0 <= i2 < nx and 0 <= j2 < ny and free[i2, j2] and not done[i2, j2]:
-                d2 = d + c * wij
-                if d2 < dist[i2, j2]:
-                    dist[i2, j2] = d2
-                    heapq.heappush(heap, (d2, i2, j2))
-    return dist
+    steps = np.array([(dx, dy, r * math.hypot(dx, dy)) for dx, dy in _NEIGHBOURS_XY], dtype=float)
+    return _dijkstra_kernel()(free, int(gi), int(gj), np.ascontiguousarray(weight, dtype=float), steps)
+
+
+_DIJKSTRA = None
+
+
+def _dijkstra_kernel():
+    """The compiled loop of :func:`_grid_distance`, built on first use (numba caches it on disk)."""
+    global _DIJKSTRA
+    if _DIJKSTRA is None:
+        import numba
+
+        @numba.njit(cache=True)
+        def dijkstra(free, gi, gj, weight, steps):  # pragma: no cover - compiled
+            nx, ny = free.shape
+            dist = np.full((nx, ny), np.inf)
+            done = np.zeros((nx, ny), dtype=np.bool_)
+            dist[gi, gj] = 0.0
+            heap = [(0.0, gi, gj)]
+            while len(heap) > 0:
+                d, i, j = heapq.heappop(heap)
+                if done[i, j]:
+                    continue
+                done[i, j] = True
+                wij = weight[i, j]
+                for s in range(steps.shape[0]):
+                    i2, j2 = i + int(steps[s, 0]), j + int(steps[s, 1])
+                    if 0 <= i2 < nx and 0 <= j2 < ny and free[i2, j2] and not done[i2, j2]:
+                        d2 = d + steps[s, 2] * wij
+                        if d2 < dist[i2, j2]:
+                            dist[i2, j2] = d2
+                            heapq.heappush(heap, (d2, i2, j2))
+            return dist
+
+        _DIJKSTRA = dijkstra
+    return _DIJKSTRA
 
 
 def _dedupe(pts: np.ndarray) -> np.ndarray:

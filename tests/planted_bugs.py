@@ -410,6 +410,12 @@ BUGS = {
         "agents/shield.py", "float(margin + np.interp(fastest", "float(np.interp(fastest"),
     "shield's command box clips the lateral speed at the sagittal limit": (
         "agents/shield.py", "min(max(y, -by), by)", "min(max(y, -bx), bx)"),
+    # the global planner's cell lookup and compiled Dijkstra (tests/test_global_planner.py)
+    "planner's cell lookup clamps y with the x size": (
+        "baselines/global_planner.py", "return min(max(i, 0), nx - 1), min(max(j, 0), ny - 1)",
+        "return min(max(i, 0), nx - 1), min(max(j, 0), nx - 1)"),
+    "planner's Dijkstra charges the weight of the cell farther from the goal": (
+        "baselines/global_planner.py", "d2 = d + steps[s, 2] * wij", "d2 = d + steps[s, 2] * weight[i2, j2]"),
     # the compiled projection loop (agents.shield._kernel)
     "shield projection without the division by the row's squared norm": (
         "agents/shield.py", "excess = (x * dx + y * dy + w * dw - bound[i, j]) / d2[j]",

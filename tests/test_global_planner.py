@@ -165,3 +165,35 @@ def test_a_new_goal_is_planned_for_not_served_from_the_cache():
     assert not gp.last_info["cached"]
     np.testing.assert_allclose(path[-1, :2], [9.0, 3.0], atol=1e-12)
     assert gp.plan(make_snap(obstacles, goal=(9.0, 3.0))) is path and gp.last_info["cached"]
+
+
+def test_grid_distance_charges_each_step_the_weight_of_the_cell_nearer_the_goal_by_hand():
+    """One row of 5 cells (r = 0.1 m), goal in cell 0, weights 1, 1, 4, 1, 1 and cell 4 blocked. The search
+    runs from the goal and charges the A* step a -> b as r x weight[b] (b nearer the goal): cell 1 costs
+    0.1, cell 2 0.1 + 0.1 = 0.2, cell 3 0.2 + 0.1 x 4 = 0.6, cell 4 inf. In a 3 x 3 free grid of weight 1
+    around a goal in its centre the corners cost 0.1 sqrt 2 and the edges 0.1."""
+    from baselines.global_planner import _grid_distance
+
+    free = np.array([[True], [True], [True], [True], [False]])
+    weight = np.array([[1.0], [1.0], [4.0], [1.0], [1.0]])
+    d = _grid_distance(free, 0, 0, 0.1, weight)
+    np.testing.assert_allclose(d[:4, 0], [0.0, 0.1, 0.2, 0.6], rtol=1e-12)
+    assert d[4, 0] == np.inf
+    d = _grid_distance(np.ones((3, 3), bool), 1, 1, 0.1, np.ones((3, 3)))
+    s = 0.1 * np.sqrt(2)
+    np.testing.assert_allclose(d, [[s, 0.1, s], [0.1, 0.0, 0.1], [s, 0.1, s]], rtol=1e-12)
+    # a blocked goal cell is searched from all the same
+    d = _grid_distance(np.array([[False, True]]), 0, 0, 0.5, np.ones((1, 2)))
+    np.testing.assert_allclose(d, [[0.0, 0.5]])
+
+
+def test_cell_of_rounds_to_the_nearest_cell_and_clamps_each_axis_to_its_own_size():
+    """Bounds x in [0, 3], y in [0, 1] with 0.5 m cells: 6 x 2 cells, the first centred at (0.25, 0.25).
+    (1.2, 0.7) lies 1.9 and 0.9 cells from it: cell (2, 1). Points outside clamp to x 0..5 and y 0..1 (a
+    clamp of y to the x size would give 5)."""
+    gp = GlobalPlanner(resolution=0.5, theta_bins=1, margin=0.0)
+    gp.build_grid(make_snap([], bounds=(0.0, 0.0, 3.0, 1.0)), [])
+    assert gp.occupancy().shape == (6, 2)
+    assert gp.cell_of(np.array([1.2, 0.7])) == (2, 1)
+    assert gp.cell_of(np.array([-4.0, 9.0])) == (0, 1)
+    assert gp.cell_of(np.array([9.0, -4.0])) == (5, 0)
