@@ -60,10 +60,11 @@ class DetourGeometry:
         ix = layout.index
         self.attach = [ix("attach_dx"), ix("attach_dy")]
         self.load = [ix("load_dx"), ix("load_dy"), ix("load_cos"), ix("load_sin")]
+        self.attach_ix, self.load_ix = np.array(self.attach, dtype=np.int64), np.array(self.load, dtype=np.int64)
         k = range(layout.teammates)
-        self.mate_x = np.array([ix(f"mate{j}_dx") for j in k], dtype=int)
-        self.mate_y = np.array([ix(f"mate{j}_dy") for j in k], dtype=int)
-        self.mate_mask = np.array([ix(f"mate{j}_mask") for j in k], dtype=int)
+        self.mate_x = np.array([ix(f"mate{j}_dx") for j in k], dtype=np.int64)
+        self.mate_y = np.array([ix(f"mate{j}_dy") for j in k], dtype=np.int64)
+        self.mate_mask = np.array([ix(f"mate{j}_mask") for j in k], dtype=np.int64)
         self.slice = layout.lidar_slice
         self.rays = layout.lidar_rays
         self.max_range = float(raw.config["lidar"]["range"])
@@ -86,40 +87,66 @@ def blocked_cables(obs: np.ndarray, g: DetourGeometry) -> np.ndarray:
     theta_j + 2 pi / rays]`` seen from the robot, so it can cross the cable ahead of the robot only if the
     cable's direction lies in that sector: only the rays ``j0 - 1, j0, j0 + 1`` around the cable's direction
     (``j0`` the ray at or just clockwise of it) are looked at, which makes the test O(robots) instead of
-    O(robots x rays) (in one run of 200 ``cluttered`` steps, medians: 85-122 us per call of
-    ``detour_actions`` for 1-12 robots, against 120-275 us looking at every ray)."""
-    obs = np.asarray(obs, dtype=float)
-    n = len(obs)
-    a = obs[:, g.attach]
-    d = np.hypot(a[:, 0], a[:, 1])
-    e = a / np.maximum(d, 1e-9)[:, None]
-    j0 = np.floor(np.arctan2(a[:, 1], a[:, 0]) / g.step).astype(int)
-    ray = (j0[:, None] + np.arange(-1, 2)[None, :]) % g.rays  # [N, 3]: j0 - 1, j0, j0 + 1
-    r = obs[np.arange(n)[:, None], g.slice.start + ray] * g.max_range
-    p = r[:, :, None] * g.dirs[ray]  # [N, 3, 2] hit points, robot frame
-    along = p[:, :, 0] * e[:, 0, None] + p[:, :, 1] * e[:, 1, None]
-    side = p[:, :, 1] * e[:, 0, None] - p[:, :, 0] * e[:, 1, None]  # signed distance from the cable line
-    # the pairs (j0 - 1, j0) and (j0, j0 + 1): hits on both sides of the line, close enough to be one surface
-    s0, s1 = side[:, :2], side[:, 1:]
-    pair = (r[:, :2] < g.hit_max) & (r[:, 1:] < g.hit_max) & (s0 * s1 <= 0) & (s0 != s1)
-    pair &= np.hypot(*(p[:, :2] - p[:, 1:]).transpose(2, 0, 1)) < SURFACE_GAP
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = s0 / (s0 - s1)
-    cut = along[:, :2] + t * (along[:, 1:] - along[:, :2])  # where the surface crosses the line, along the cable
-    pair &= (cut > 0) & (cut < (d - SHORT)[:, None])
-    if not pair.any():
-        return np.zeros(n, dtype=bool)
-    # hits on the load's own box (from the observed relative pose) or near a teammate do not count
-    c, s = obs[:, g.load[2], None], obs[:, g.load[3], None]  # cos, sin of (load heading - robot heading)
-    qx, qy = p[:, :, 0] - obs[:, g.load[0], None], p[:, :, 1] - obs[:, g.load[1], None]  # hit - load, robot frame
-    lx, ly = c * qx + s * qy, -s * qx + c * qy  # the same in the load's frame
-    other = (np.abs(lx) <= g.load_half[0] + LATERAL) & (np.abs(ly) <= g.load_half[1] + LATERAL)
-    if g.mate_x.size:
-        mx, my = obs[:, None, g.mate_x], obs[:, None, g.mate_y]  # [N, 1, M]
-        near = np.hypot(p[:, :, 0, None] - mx, p[:, :, 1, None] - my) < g.mate_radius + LATERAL
-        other |= (near & (obs[:, None, g.mate_mask] > 0.5)).any(axis=2)
-    pair &= ~other[:, :2] & ~other[:, 1:]
-    return pair.any(axis=1)
+    O(robots x rays). The per-robot loop runs compiled by numba (:func:`_kernel`): the same test written
+    with numpy arrays over the robots cost 92-150 us per call for 1-12 robots, about forty small numpy calls
+    (200 ``cluttered`` steps, medians, this machine)."""
+    obs = np.ascontiguousarray(obs, dtype=np.float64)
+    return _kernel()(obs, g.attach_ix, g.load_ix, g.slice.start, g.rays, g.step, g.max_range, g.hit_max, g.dirs,
+                     g.load_half[0] + LATERAL, g.load_half[1] + LATERAL, g.mate_x, g.mate_y, g.mate_mask,
+                     g.mate_radius + LATERAL)
+
+
+_KERNEL = None
+
+
+def _kernel():
+    """:func:`blocked_cables`' loop, compiled on first use (numba caches it on disk)."""
+    global _KERNEL
+    if _KERNEL is None:
+        import numba
+
+        @numba.njit(cache=True, error_model="numpy")
+        def blocked_rows(obs, attach, load, lidar0, rays, step, max_range, hit_max, dirs, load_x, load_y,
+                         mate_x, mate_y, mate_mask, mate_reach):  # pragma: no cover - compiled
+            n = obs.shape[0]
+            out = np.zeros(n, dtype=np.bool_)
+            px, py, r = np.empty(3), np.empty(3), np.empty(3)
+            along, side = np.empty(3), np.empty(3)
+            other = np.zeros(3, dtype=np.bool_)
+            for i in range(n):
+                ax, ay = obs[i, attach[0]], obs[i, attach[1]]
+                d = math.hypot(ax, ay)
+                ex, ey = ax / max(d, 1e-9), ay / max(d, 1e-9)
+                j0 = math.floor(math.atan2(ay, ax) / step)
+                for k in range(3):  # rays j0 - 1, j0, j0 + 1: hit points in the robot frame
+                    ray = (j0 - 1 + k) % rays
+                    r[k] = obs[i, lidar0 + ray] * max_range
+                    px[k], py[k] = r[k] * dirs[ray, 0], r[k] * dirs[ray, 1]
+                    along[k] = px[k] * ex + py[k] * ey
+                    side[k] = py[k] * ex - px[k] * ey  # signed distance from the cable line
+                    # on the load's own box (the observed relative pose, in the load's frame) or near a teammate
+                    c, s = obs[i, load[2]], obs[i, load[3]]
+                    qx, qy = px[k] - obs[i, load[0]], py[k] - obs[i, load[1]]
+                    other[k] = abs(c * qx + s * qy) <= load_x and abs(-s * qx + c * qy) <= load_y
+                    for m in range(mate_x.shape[0]):
+                        if obs[i, mate_mask[m]] > 0.5 and math.hypot(px[k] - obs[i, mate_x[m]],
+                                                                      py[k] - obs[i, mate_y[m]]) < mate_reach:
+                            other[k] = True
+                for a in range(2):  # the pairs (j0 - 1, j0) and (j0, j0 + 1)
+                    b = a + 1
+                    # hits on both sides of the line, close enough to be one surface, neither the load nor a mate
+                    if not (r[a] < hit_max and r[b] < hit_max and side[a] * side[b] <= 0 and side[a] != side[b]):
+                        continue
+                    if not math.hypot(px[a] - px[b], py[a] - py[b]) < SURFACE_GAP or other[a] or other[b]:
+                        continue
+                    t = side[a] / (side[a] - side[b])
+                    cut = along[a] + t * (along[b] - along[a])  # where the surface crosses the line
+                    if cut > 0 and cut < d - SHORT:
+                        out[i] = True
+            return out
+
+        _KERNEL = blocked_rows
+    return _KERNEL
 
 
 def detour_direction(ranges: np.ndarray, attach: np.ndarray, rays: int) -> int | None:

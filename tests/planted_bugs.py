@@ -561,17 +561,18 @@ BUGS = {
         "cabletow_env/report.py", "    if not isinstance(runs, list) or not runs:", "    if not isinstance(runs, list):"),
     # the detour rule of the safety filter (agents/detour.py)
     "detour: a surface near the attachment end blocks": (
-        "agents/detour.py", "pair &= (cut > 0) & (cut < (d - SHORT)[:, None])", "pair &= (cut > 0) & (cut < d[:, None])"),
+        "agents/detour.py", "if cut > 0 and cut < d - SHORT:", "if cut > 0 and cut < d:"),
     "detour: hits on one side of the cable line block": (
-        "agents/detour.py", "(s0 * s1 <= 0) & (s0 != s1)", "(np.abs(s0) < 0.4)"),
+        "agents/detour.py", "side[a] * side[b] <= 0 and side[a] != side[b]", "abs(side[a]) < 0.4"),
     "detour: hits on the load's own box block": (
-        "agents/detour.py", "    pair &= ~other[:, :2] & ~other[:, 1:]\n", ""),
+        "agents/detour.py", " < SURFACE_GAP or other[a] or other[b]:", " < SURFACE_GAP:"),
     "detour: teammates' hits block": (
-        "agents/detour.py", "        other |= (near & (obs[:, None, g.mate_mask] > 0.5)).any(axis=2)\n", ""),
+        "agents/detour.py", "                            other[k] = True\n", "                            pass\n"),
     "detour: the load's box in the robot's frame unrotated": (
-        "agents/detour.py", "lx, ly = c * qx + s * qy, -s * qx + c * qy", "lx, ly = qx, qy"),
+        "agents/detour.py", "abs(c * qx + s * qy) <= load_x and abs(-s * qx + c * qy) <= load_y",
+        "abs(qx) <= load_x and abs(qy) <= load_y"),
     "detour: the rays looked at miss the cable's direction": (
-        "agents/detour.py", "np.arange(-1, 2)[None, :]", "np.arange(1, 4)[None, :]"),
+        "agents/detour.py", "ray = (j0 - 1 + k) % rays", "ray = (j0 + 1 + k) % rays"),
     "detour: batched training worlds drop the rule": (
         "agents/batched_training.py", "self.shield = Shield(**first.shield.settings)",
         "self.shield = Shield(**{**first.shield.settings, \"detour\": False})"),
