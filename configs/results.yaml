@@ -155,7 +155,7 @@ jobs:
   bench_act_shield: >-
     bench act --policy ppo:agents/checkpoints/generalist_ctde_sizes.zip ppo:agents/checkpoints/generalist_ctde_sizes_one.zip ppo:agents/checkpoints/generalist_ctde_horizon.zip ppo:agents/checkpoints/generalist_ctde_rotation.zip ppo:agents/checkpoints/generalist_ctde_brake.zip
     ppo:agents/checkpoints/generalist_ctde_contact_shield.zip ppo:agents/checkpoints/generalist_ctde_contact.zip
-    --n 1 3 6 12 --scenario cluttered --steps 200 --json docs/results/bench_act_shield.json
+    --n 1 3 6 12 --scenario cluttered --steps 200 --rounds 3 --json docs/results/bench_act_shield.json
   bench_act_detour: >-
     bench act --policy ppo:agents/checkpoints/generalist_ctde_detour.zip ppo:agents/checkpoints/generalist_ctde_sizes.zip
     --n 1 3 6 12 --scenario cluttered --steps 200 --rounds 5 --json docs/results/bench_act_detour.json
