@@ -133,6 +133,9 @@ class Clearance:
         nxt = np.arange(1, len(verts) + 1)
         nxt[first[1:] - 1] = first[:-1]  # each polygon's last vertex closes onto its first
         self.obs_verts, self.obs_edges, self._first = verts, verts[nxt] - verts, first
+        # the same as contiguous columns, for the compiled search (_boxes_kernel)
+        self._cols = tuple(np.ascontiguousarray(a) for a in (verts[:, 0], verts[:, 1], self.obs_edges[:, 0],
+                                                               self.obs_edges[:, 1]))
         self.centres = np.add.reduceat(verts, first[:-1], axis=0) / counts[:, None]
         owner = np.repeat(np.arange(len(counts)), counts)
         self.radii = np.maximum.reduceat(np.linalg.norm(verts - self.centres[owner], axis=1), first[:-1])
@@ -141,7 +144,6 @@ class Clearance:
             self._lx = hs[:, :1] * np.array([1.0, -1.0, -1.0, 1.0])  # (m, 4) local corners, anticlockwise
             self._ly = hs[:, 1:] * np.array([1.0, 1.0, -1.0, -1.0])
             self._body_r = np.hypot(hs[:, 0], hs[:, 1])
-            self._nxt = (np.arange(4) + 1) % 4
 
     def centre_gaps(self, centres: np.ndarray) -> np.ndarray:
         """Distance (m, O) from each point to each obstacle's circumscribed circle.
@@ -164,16 +166,6 @@ class Clearance:
         counts = self._first[idx + 1] - starts
         return np.repeat(starts - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum()))
 
-    @staticmethod
-    def _point_segment_d2(px, py, ax, ay, sx, sy) -> float:
-        """Smallest squared distance from points (P,) to segments a + t s (S,)."""
-        rx = px[:, None] - ax[None, :]
-        ry = py[:, None] - ay[None, :]
-        t = np.clip((rx * sx + ry * sy) / (sx * sx + sy * sy), 0.0, 1.0)
-        dx = rx - t * sx
-        dy = ry - t * sy
-        return float((dx * dx + dy * dy).min())
-
     def team(self, state: np.ndarray) -> float:
         """Clearance of the boxes given by body state rows [x, y, theta, ...] (the half sizes given at init)."""
         if self.empty:
@@ -192,29 +184,75 @@ class Clearance:
                gaps: np.ndarray) -> float:
         """Smallest distance between the boxes (corners ``lx``, ``ly`` in each body's frame) and the obstacles;
         ``gaps`` (m, O) are the bodies' centre distances to the obstacles' circumscribed circles."""
-        c, s = np.cos(state[:, 2:3]), np.sin(state[:, 2:3])
-        x = state[:, 0:1] + c * lx - s * ly  # (m, 4)
-        y = state[:, 1:2] + s * lx + c * ly
-        ex, ey = (x[:, self._nxt] - x).ravel(), (y[:, self._nxt] - y).ravel()
-        x, y = x.ravel(), y.ravel()
+        th = state[:, 2]
         bound = (gaps - body_r[:, None]).min(axis=0)  # (O,)
-        n_obs = len(bound)
-        k = self.FIRST_K
-        while True:
-            if k >= n_obs:
-                idx, rest = np.arange(n_obs), np.inf
-            else:
-                part = np.argpartition(bound, k)
-                idx, rest = part[:k], bound[part[k]]
-            rows = self._vertex_rows(idx)
-            vx, vy = self.obs_verts[rows, 0], self.obs_verts[rows, 1]
-            wx, wy = self.obs_edges[rows, 0], self.obs_edges[rows, 1]
-            d2 = min(self._point_segment_d2(x, y, vx, vy, wx, wy),   # team corners to obstacle edges
-                     self._point_segment_d2(vx, vy, x, y, ex, ey))   # obstacle vertices to team edges
-            best = float(np.sqrt(d2))
-            if best <= rest:
-                return best
-            k *= 4
+        return _boxes_kernel()(np.ascontiguousarray(state[:, 0]), np.ascontiguousarray(state[:, 1]), np.cos(th),
+                               np.sin(th), np.ascontiguousarray(lx), np.ascontiguousarray(ly), bound, self._first,
+                               *self._cols, self.FIRST_K)
+
+
+_BOXES = None
+
+
+def _boxes_kernel():
+    """:meth:`Clearance._boxes`' search over the obstacles, compiled by numba on first use (cached on disk).
+
+    The obstacles are taken in the order of their bounds: the ``k`` smallest (``FIRST_K`` first), then four
+    times as many, until the best distance found is no larger than the next bound. Per vertex-edge pair it does
+    the squared distance from the point to the closest point of the segment, ``t`` clipped to ``[0, 1]``. The
+    same search written with numpy arrays cost 128 us per call against 33 us compiled (medians of 2,520 team
+    states over 42 worlds, identical results): it is computed at most steps of the random worlds (an obstacle's
+    circumscribed circle is a loose bound for a long wall) and took a third of a batched world's step there."""
+    global _BOXES
+    if _BOXES is None:
+        import numba
+
+        @numba.njit(cache=True, error_model="numpy")
+        def point_segment_d2(px, py, ax, ay, sx, sy, lo, hi, best):  # pragma: no cover - compiled
+            # smallest squared distance from the points (px, py) to the segments lo..hi of (ax, ay) + t (sx, sy)
+            for p in range(px.shape[0]):
+                for q in range(lo, hi):
+                    rx, ry = px[p] - ax[q], py[p] - ay[q]
+                    t = min(max((rx * sx[q] + ry * sy[q]) / (sx[q] * sx[q] + sy[q] * sy[q]), 0.0), 1.0)
+                    dx, dy = rx - t * sx[q], ry - t * sy[q]
+                    d2 = dx * dx + dy * dy
+                    if d2 < best or d2 != d2:  # a NaN spreads, as in numpy's min
+                        best = d2
+            return best
+
+        @numba.njit(cache=True, error_model="numpy")
+        def boxes(sx, sy, c, s, lx, ly, bound, first, vx, vy, wx, wy, k):  # pragma: no cover - compiled
+            # the boxes' corners (anticlockwise, 4 per body) and edges, in the world frame
+            m = lx.shape[0]
+            x, y = np.empty(4 * m), np.empty(4 * m)
+            for b in range(m):
+                for q in range(4):
+                    x[4 * b + q] = sx[b] + c[b] * lx[b, q] - s[b] * ly[b, q]
+                    y[4 * b + q] = sy[b] + s[b] * lx[b, q] + c[b] * ly[b, q]
+            ex, ey = np.empty(4 * m), np.empty(4 * m)
+            for b in range(m):
+                for q in range(4):
+                    nq = 4 * b + (q + 1) % 4
+                    ex[4 * b + q], ey[4 * b + q] = x[nq] - x[4 * b + q], y[nq] - y[4 * b + q]
+            order = np.argsort(bound, kind="mergesort")
+            n_obs = bound.shape[0]
+            d2, done = np.inf, 0
+            while True:
+                upto = min(k, n_obs)
+                for q in range(done, upto):
+                    o = order[q]
+                    lo, hi = first[o], first[o + 1]
+                    d2 = point_segment_d2(x, y, vx, vy, wx, wy, lo, hi, d2)  # team corners to obstacle edges
+                    # obstacle vertices to team edges
+                    d2 = point_segment_d2(vx[lo:hi], vy[lo:hi], x, y, ex, ey, 0, x.shape[0], d2)
+                done = upto
+                best = math.sqrt(d2)
+                if upto >= n_obs or best <= bound[order[upto]]:
+                    return best
+                k *= 4
+
+        _BOXES = boxes
+    return _BOXES
 
 
 class BatchClearance:

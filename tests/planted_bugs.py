@@ -410,6 +410,15 @@ BUGS = {
         "agents/shield.py", "float(margin + np.interp(fastest", "float(np.interp(fastest"),
     "shield's command box clips the lateral speed at the sagittal limit": (
         "agents/shield.py", "min(max(y, -by), by)", "min(max(y, -bx), bx)"),
+    # the clearance metric's compiled search (cabletow_env.geometry._boxes_kernel, tests/test_clearance.py)
+    "clearance without the obstacle vertices to the team's edges": (
+        "cabletow_env/geometry.py", "                    d2 = point_segment_d2(vx[lo:hi], vy[lo:hi], x, y, ex, ey, 0, x.shape[0], d2)\n",
+        ""),
+    "clearance stops after the first k obstacles by bound": (
+        "cabletow_env/geometry.py", "if upto >= n_obs or best <= bound[order[upto]]:", "if True:"),
+    "clearance corners rotated with the lateral offset's sign flipped": (
+        "cabletow_env/geometry.py", "x[4 * b + q] = sx[b] + c[b] * lx[b, q] - s[b] * ly[b, q]",
+        "x[4 * b + q] = sx[b] + c[b] * lx[b, q] + s[b] * ly[b, q]"),
     # the global planner's cell lookup and compiled Dijkstra (tests/test_global_planner.py)
     "planner's cell lookup clamps y with the x size": (
         "baselines/global_planner.py", "return min(max(i, 0), nx - 1), min(max(j, 0), ny - 1)",
