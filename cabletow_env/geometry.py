@@ -51,24 +51,32 @@ def box_polygon(cx: float, cy: float, theta: float, length: float, width: float)
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Convex hull (Andrew's monotone chain), anticlockwise, no repeated vertex, collinear points dropped.
     Shape (k, 2); two or fewer distinct points are returned as they are (sorted)."""
-    pts = np.unique(np.asarray(points, dtype=float).reshape(-1, 2), axis=0)
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    # the distinct points in lexicographic (x, y) order: what np.unique(pts, axis=0) returns, without its
+    # structured-array machinery, which cost about 100 us per call here (two-thirds of a small hull)
+    pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
+    if len(pts) > 1:
+        pts = pts[np.concatenate(([True], (pts[1:] != pts[:-1]).any(axis=1)))]
     if len(pts) <= 2:
         return pts
 
-    def cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    # plain Python floats (the same IEEE arithmetic as numpy's float64 scalars, at a fraction of the cost per
+    # element: the global planner builds a hull per obstacle and heading at every grid)
+    def cross(o: list[float], a: list[float], b: list[float]) -> float:
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
-    lower: list[np.ndarray] = []
-    for p in pts:
+    rows = pts.tolist()
+    lower: list[list[float]] = []
+    for p in rows:
         while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-12:
             lower.pop()
         lower.append(p)
-    upper: list[np.ndarray] = []
-    for p in pts[::-1]:
+    upper: list[list[float]] = []
+    for p in reversed(rows):
         while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-12:
             upper.pop()
         upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=float)
 
 
 def polygon_halfplanes(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -410,6 +410,12 @@ BUGS = {
         "agents/shield.py", "float(margin + np.interp(fastest", "float(np.interp(fastest"),
     "shield's command box clips the lateral speed at the sagittal limit": (
         "agents/shield.py", "min(max(y, -by), by)", "min(max(y, -bx), bx)"),
+    # the convex hull's sort (tests/test_geometry.py)
+    "convex hull's points sorted by y first": (
+        "cabletow_env/geometry.py", "pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]", "pts = pts[np.lexsort((pts[:, 0], pts[:, 1]))]"),
+    "convex hull keeps repeated points": (
+        "cabletow_env/geometry.py", "pts = pts[np.concatenate(([True], (pts[1:] != pts[:-1]).any(axis=1)))]",
+        "pts = pts[np.concatenate(([True], np.ones(len(pts) - 1, dtype=bool)))]"),
     # the clearance metric's compiled search (cabletow_env.geometry._boxes_kernel, tests/test_clearance.py)
     "clearance without the obstacle vertices to the team's edges": (
         "cabletow_env/geometry.py", "                    d2 = point_segment_d2(vx[lo:hi], vy[lo:hi], x, y, ex, ey, 0, x.shape[0], d2)\n",

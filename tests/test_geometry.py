@@ -163,3 +163,14 @@ def test_snapshot_corners_of_a_long_load_and_a_robot_turned_a_quarter_turn():
     np.testing.assert_allclose(snap.load_corners(), [[-0.2, 0.4], [-0.2, -0.4], [0.2, -0.4], [0.2, 0.4]], atol=1e-9)
     np.testing.assert_allclose(snap.robot_corners(0), [[-0.15, 1.63], [-0.15, 1.13], [0.15, 1.13], [0.15, 1.63]],
                                atol=1e-9)
+
+
+def test_convex_hull_by_hand_sorted_distinct_anticlockwise():
+    """The square (0, 0), (2, 0), (2, 2), (0, 2) given with a repeated corner, the midpoint (1, 0) of an edge
+    and the interior point (1, 1): the hull is the four corners, anticlockwise from the lowest x (then y).
+    Two distinct points (one of them given twice) come back as they are, sorted and without the repeat; one
+    point given twice comes back once."""
+    pts = np.array([[2, 2], [1, 1], [0, 2], [2, 0], [1, 0], [2, 2], [0, 0]], float)
+    np.testing.assert_array_equal(convex_hull(pts), [[0, 0], [2, 0], [2, 2], [0, 2]])
+    np.testing.assert_array_equal(convex_hull(np.array([[1, 1], [0, 3], [1, 1]], float)), [[0, 3], [1, 1]])
+    np.testing.assert_array_equal(convex_hull(np.array([[1, 1], [1, 1]], float)), [[1, 1]])
