@@ -103,9 +103,9 @@ def _kernel():
     """:func:`blocked_cables`' loop, compiled on first use (numba caches it on disk)."""
     global _KERNEL
     if _KERNEL is None:
-        import numba
+        from cabletow_env.jit import njit
 
-        @numba.njit(cache=True, error_model="numpy")
+        @njit(error_model="numpy")
         def blocked_rows(obs, attach, load, lidar0, rays, step, max_range, hit_max, dirs, load_x, load_y,
                          mate_x, mate_y, mate_mask, mate_reach):  # pragma: no cover - compiled
             n = obs.shape[0]

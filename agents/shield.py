@@ -103,9 +103,9 @@ def _kernel():
     on-disk cache) so that importing the package does not pay for numba."""
     global _KERNEL
     if _KERNEL is None:
-        import numba
+        from cabletow_env.jit import njit
 
-        @numba.njit(cache=True)
+        @njit()
         def project_rows(out, rows, d2, bound, active, vmax, sweeps):  # pragma: no cover - compiled
             planar = out.shape[1] == 2
             bx, by = vmax[0], vmax[1]

@@ -405,9 +405,9 @@ def _dijkstra_kernel():
     """The compiled loop of :func:`_grid_distance`, built on first use (numba caches it on disk)."""
     global _DIJKSTRA
     if _DIJKSTRA is None:
-        import numba
+        from cabletow_env.jit import njit
 
-        @numba.njit(cache=True)
+        @njit()
         def dijkstra(free, gi, gj, weight, steps):  # pragma: no cover - compiled
             nx, ny = free.shape
             dist = np.full((nx, ny), np.inf)

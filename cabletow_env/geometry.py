@@ -213,9 +213,9 @@ def _boxes_kernel():
     circumscribed circle is a loose bound for a long wall) and took a third of a batched world's step there."""
     global _BOXES
     if _BOXES is None:
-        import numba
+        from .jit import njit
 
-        @numba.njit(cache=True, error_model="numpy")
+        @njit(error_model="numpy")
         def point_segment_d2(px, py, ax, ay, sx, sy, lo, hi, best):  # pragma: no cover - compiled
             # smallest squared distance from the points (px, py) to the segments lo..hi of (ax, ay) + t (sx, sy)
             for p in range(px.shape[0]):
@@ -228,7 +228,7 @@ def _boxes_kernel():
                         best = d2
             return best
 
-        @numba.njit(cache=True, error_model="numpy")
+        @njit(error_model="numpy")
         def boxes(sx, sy, c, s, lx, ly, bound, first, vx, vy, wx, wy, k):  # pragma: no cover - compiled
             # the boxes' corners (anticlockwise, 4 per body) and edges, in the world frame
             m = lx.shape[0]
