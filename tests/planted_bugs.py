@@ -410,6 +410,9 @@ BUGS = {
         "agents/shield.py", "float(margin + np.interp(fastest", "float(np.interp(fastest"),
     "shield's command box clips the lateral speed at the sagittal limit": (
         "agents/shield.py", "min(max(y, -by), by)", "min(max(y, -bx), bx)"),
+    # the compiled loops' cache fallback (tests/test_jit.py)
+    "compiled loops fail where numba cannot keep a cache": (
+        "cabletow_env/jit.py", "            return numba.njit(**options)(fn)\n", "            raise\n"),
     # the convex hull's sort (tests/test_geometry.py)
     "convex hull's points sorted by y first": (
         "cabletow_env/geometry.py", "pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]", "pts = pts[np.lexsort((pts[:, 0], pts[:, 1]))]"),
@@ -649,6 +652,7 @@ FILE_TESTS["cabletow_env/render.py"] = ["tests/test_render.py"]
 FILE_TESTS["agents/training_env.py"] = TESTS + ["tests/test_train.py"]
 FILE_TESTS["agents/with_waypoints.py"] = ["tests/test_path_margin.py"]
 FILE_TESTS["agents/detour.py"] = ["tests/test_detour.py"]
+FILE_TESTS["cabletow_env/jit.py"] = ["tests/test_jit.py"]
 FILE_TESTS["agents/batched_training.py"] = FILE_TESTS["agents/batched_training.py"] + ["tests/test_detour.py"]
 FILE_TESTS["agents/shield.py"] = TESTS + ["tests/test_detour.py"]
 
