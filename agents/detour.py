@@ -34,6 +34,7 @@ clears it, and the policy drives again. It needs no memory and no map.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -96,57 +97,53 @@ def blocked_cables(obs: np.ndarray, g: DetourGeometry) -> np.ndarray:
                      g.mate_radius + LATERAL)
 
 
-_KERNEL = None
-
-
+@functools.cache
 def _kernel():
     """:func:`blocked_cables`' loop, compiled on first use (numba caches it on disk)."""
-    global _KERNEL
-    if _KERNEL is None:
-        from cabletow_env.jit import njit
+    from cabletow_env.jit import njit
 
-        @njit(error_model="numpy")
-        def blocked_rows(obs, attach, load, lidar0, rays, step, max_range, hit_max, dirs, load_x, load_y,
-                         mate_x, mate_y, mate_mask, mate_reach):  # pragma: no cover - compiled
-            n = obs.shape[0]
-            out = np.zeros(n, dtype=np.bool_)
-            px, py, r = np.empty(3), np.empty(3), np.empty(3)
-            along, side = np.empty(3), np.empty(3)
-            other = np.zeros(3, dtype=np.bool_)
-            for i in range(n):
-                ax, ay = obs[i, attach[0]], obs[i, attach[1]]
-                d = math.hypot(ax, ay)
-                ex, ey = ax / max(d, 1e-9), ay / max(d, 1e-9)
-                j0 = math.floor(math.atan2(ay, ax) / step)
-                for k in range(3):  # rays j0 - 1, j0, j0 + 1: hit points in the robot frame
-                    ray = (j0 - 1 + k) % rays
-                    r[k] = obs[i, lidar0 + ray] * max_range
-                    px[k], py[k] = r[k] * dirs[ray, 0], r[k] * dirs[ray, 1]
-                    along[k] = px[k] * ex + py[k] * ey
-                    side[k] = py[k] * ex - px[k] * ey  # signed distance from the cable line
-                    # on the load's own box (the observed relative pose, in the load's frame) or near a teammate
-                    c, s = obs[i, load[2]], obs[i, load[3]]
-                    qx, qy = px[k] - obs[i, load[0]], py[k] - obs[i, load[1]]
-                    other[k] = abs(c * qx + s * qy) <= load_x and abs(-s * qx + c * qy) <= load_y
-                    for m in range(mate_x.shape[0]):
-                        if obs[i, mate_mask[m]] > 0.5 and math.hypot(px[k] - obs[i, mate_x[m]],
-                                                                      py[k] - obs[i, mate_y[m]]) < mate_reach:
-                            other[k] = True
-                for a in range(2):  # the pairs (j0 - 1, j0) and (j0, j0 + 1)
-                    b = a + 1
-                    # hits on both sides of the line, close enough to be one surface, neither the load nor a mate
-                    if not (r[a] < hit_max and r[b] < hit_max and side[a] * side[b] <= 0 and side[a] != side[b]):
-                        continue
-                    if not math.hypot(px[a] - px[b], py[a] - py[b]) < SURFACE_GAP or other[a] or other[b]:
-                        continue
-                    t = side[a] / (side[a] - side[b])
-                    cut = along[a] + t * (along[b] - along[a])  # where the surface crosses the line
-                    if cut > 0 and cut < d - SHORT:
-                        out[i] = True
-            return out
+    @njit(error_model="numpy")
+    def blocked_rows(obs, attach, load, lidar0, rays, step, max_range, hit_max, dirs, load_x, load_y,
+                     mate_x, mate_y, mate_mask, mate_reach):  # pragma: no cover - compiled
+        n = obs.shape[0]
+        out = np.zeros(n, dtype=np.bool_)
+        px, py, r = np.empty(3), np.empty(3), np.empty(3)
+        along, side = np.empty(3), np.empty(3)
+        other = np.zeros(3, dtype=np.bool_)
+        for i in range(n):
+            ax, ay = obs[i, attach[0]], obs[i, attach[1]]
+            d = math.hypot(ax, ay)
+            ex, ey = ax / max(d, 1e-9), ay / max(d, 1e-9)
+            j0 = math.floor(math.atan2(ay, ax) / step)
+            # the load's relative pose: centre, and cos, sin of (load heading - robot heading)
+            lcx, lcy, c, s = obs[i, load[0]], obs[i, load[1]], obs[i, load[2]], obs[i, load[3]]
+            for k in range(3):  # rays j0 - 1, j0, j0 + 1: hit points in the robot frame
+                ray = (j0 - 1 + k) % rays
+                r[k] = obs[i, lidar0 + ray] * max_range
+                px[k], py[k] = r[k] * dirs[ray, 0], r[k] * dirs[ray, 1]
+                along[k] = px[k] * ex + py[k] * ey
+                side[k] = py[k] * ex - px[k] * ey  # signed distance from the cable line
+                # on the load's own box (the observed relative pose, in the load's frame) or near a teammate
+                qx, qy = px[k] - lcx, py[k] - lcy
+                other[k] = abs(c * qx + s * qy) <= load_x and abs(-s * qx + c * qy) <= load_y
+                for m in range(mate_x.shape[0]):
+                    if obs[i, mate_mask[m]] > 0.5 and math.hypot(px[k] - obs[i, mate_x[m]],
+                                                                  py[k] - obs[i, mate_y[m]]) < mate_reach:
+                        other[k] = True
+            for a in range(2):  # the pairs (j0 - 1, j0) and (j0, j0 + 1)
+                b = a + 1
+                # hits on both sides of the line, close enough to be one surface, neither the load nor a mate
+                if not (r[a] < hit_max and r[b] < hit_max and side[a] * side[b] <= 0 and side[a] != side[b]):
+                    continue
+                if not math.hypot(px[a] - px[b], py[a] - py[b]) < SURFACE_GAP or other[a] or other[b]:
+                    continue
+                t = side[a] / (side[a] - side[b])
+                cut = along[a] + t * (along[b] - along[a])  # where the surface crosses the line
+                if cut > 0 and cut < d - SHORT:
+                    out[i] = True
+        return out
 
-        _KERNEL = blocked_rows
-    return _KERNEL
+    return blocked_rows
 
 
 def detour_direction(ranges: np.ndarray, attach: np.ndarray, rays: int) -> int | None:

@@ -51,6 +51,7 @@ Needs an env with LiDAR (the default); without it the filter refuses, naming the
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Mapping
 
@@ -95,46 +96,41 @@ def stopping_distance(speeds: np.ndarray, robot: Any, brake: float, latency: flo
     return np.interp(speeds, grid, cum) + np.asarray(speeds, dtype=float) * latency
 
 
-_KERNEL = None
-
-
+@functools.cache
 def _kernel():
     """The numba-compiled loop of :func:`_project`, compiled on first use (about 1.9 s, or 0.7 s from numba's
     on-disk cache) so that importing the package does not pay for numba."""
-    global _KERNEL
-    if _KERNEL is None:
-        from cabletow_env.jit import njit
+    from cabletow_env.jit import njit
 
-        @njit()
-        def project_rows(out, rows, d2, bound, active, vmax, sweeps):  # pragma: no cover - compiled
-            planar = out.shape[1] == 2
-            bx, by = vmax[0], vmax[1]
-            bw = math.inf if planar else vmax[2]
-            for i in range(out.shape[0]):
-                x, y = out[i, 0], out[i, 1]
-                w = 0.0 if planar else out[i, 2]
-                for _ in range(sweeps):
-                    moved = False
-                    for j in range(rows.shape[0]):
-                        if not active[i, j]:
-                            continue
-                        dx, dy, dw = rows[j, 0], rows[j, 1], rows[j, 2]
-                        excess = (x * dx + y * dy + w * dw - bound[i, j]) / d2[j]
-                        if excess > 1e-12:
-                            x -= excess * dx
-                            y -= excess * dy
-                            w -= excess * dw
-                            moved = True
-                    x, y, w = min(max(x, -bx), bx), min(max(y, -by), by), min(max(w, -bw), bw)
-                    if not moved:
-                        break
-                out[i, 0] = x
-                out[i, 1] = y
-                if not planar:
-                    out[i, 2] = w
+    @njit()
+    def project_rows(out, rows, d2, bound, active, vmax, sweeps):  # pragma: no cover - compiled
+        planar = out.shape[1] == 2
+        bx, by = vmax[0], vmax[1]
+        bw = math.inf if planar else vmax[2]
+        for i in range(out.shape[0]):
+            x, y = out[i, 0], out[i, 1]
+            w = 0.0 if planar else out[i, 2]
+            for _ in range(sweeps):
+                moved = False
+                for j in range(rows.shape[0]):
+                    if not active[i, j]:
+                        continue
+                    dx, dy, dw = rows[j, 0], rows[j, 1], rows[j, 2]
+                    excess = (x * dx + y * dy + w * dw - bound[i, j]) / d2[j]
+                    if excess > 1e-12:
+                        x -= excess * dx
+                        y -= excess * dy
+                        w -= excess * dw
+                        moved = True
+                x, y, w = min(max(x, -bx), bx), min(max(y, -by), by), min(max(w, -bw), bw)
+                if not moved:
+                    break
+            out[i, 0] = x
+            out[i, 1] = y
+            if not planar:
+                out[i, 2] = w
 
-        _KERNEL = project_rows
-    return _KERNEL
+    return project_rows
 
 
 def _project(v: np.ndarray, dirs: np.ndarray, bound: np.ndarray, active: np.ndarray, vmax: np.ndarray,

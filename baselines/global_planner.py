@@ -23,6 +23,7 @@ the shipped scenarios (``python -m baselines.global_planner`` prints timings).
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 import time
@@ -398,39 +399,34 @@ def _grid_distance(free: np.ndarray, gi: int, gj: int, r: float, weight: np.ndar
     return _dijkstra_kernel()(free, int(gi), int(gj), np.ascontiguousarray(weight, dtype=float), steps)
 
 
-_DIJKSTRA = None
-
-
+@functools.cache
 def _dijkstra_kernel():
     """The compiled loop of :func:`_grid_distance`, built on first use (numba caches it on disk)."""
-    global _DIJKSTRA
-    if _DIJKSTRA is None:
-        from cabletow_env.jit import njit
+    from cabletow_env.jit import njit
 
-        @njit()
-        def dijkstra(free, gi, gj, weight, steps):  # pragma: no cover - compiled
-            nx, ny = free.shape
-            dist = np.full((nx, ny), np.inf)
-            done = np.zeros((nx, ny), dtype=np.bool_)
-            dist[gi, gj] = 0.0
-            heap = [(0.0, gi, gj)]
-            while len(heap) > 0:
-                d, i, j = heapq.heappop(heap)
-                if done[i, j]:
-                    continue
-                done[i, j] = True
-                wij = weight[i, j]
-                for s in range(steps.shape[0]):
-                    i2, j2 = i + int(steps[s, 0]), j + int(steps[s, 1])
-                    if 0 <= i2 < nx and 0 <= j2 < ny and free[i2, j2] and not done[i2, j2]:
-                        d2 = d + steps[s, 2] * wij
-                        if d2 < dist[i2, j2]:
-                            dist[i2, j2] = d2
-                            heapq.heappush(heap, (d2, i2, j2))
-            return dist
+    @njit()
+    def dijkstra(free, gi, gj, weight, steps):  # pragma: no cover - compiled
+        nx, ny = free.shape
+        dist = np.full((nx, ny), np.inf)
+        done = np.zeros((nx, ny), dtype=np.bool_)
+        dist[gi, gj] = 0.0
+        heap = [(0.0, gi, gj)]
+        while len(heap) > 0:
+            d, i, j = heapq.heappop(heap)
+            if done[i, j]:
+                continue
+            done[i, j] = True
+            wij = weight[i, j]
+            for s in range(steps.shape[0]):
+                i2, j2 = i + int(steps[s, 0]), j + int(steps[s, 1])
+                if 0 <= i2 < nx and 0 <= j2 < ny and free[i2, j2] and not done[i2, j2]:
+                    d2 = d + steps[s, 2] * wij
+                    if d2 < dist[i2, j2]:
+                        dist[i2, j2] = d2
+                        heapq.heappush(heap, (d2, i2, j2))
+        return dist
 
-        _DIJKSTRA = dijkstra
-    return _DIJKSTRA
+    return dijkstra
 
 
 def _dedupe(pts: np.ndarray) -> np.ndarray:

@@ -7,6 +7,7 @@ at its front-left corner (+length/2, +width/2 in its own frame) and run anticloc
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -168,12 +169,6 @@ class Clearance:
         self._last_gaps = (np.array(centres, dtype=float), gaps)
         return gaps
 
-    def _vertex_rows(self, idx: np.ndarray) -> np.ndarray:
-        """Rows of ``obs_verts`` of the obstacles ``idx``, in one vectorized gather."""
-        starts = self._first[idx]
-        counts = self._first[idx + 1] - starts
-        return np.repeat(starts - np.cumsum(counts) + counts, counts) + np.arange(int(counts.sum()))
-
     def team(self, state: np.ndarray) -> float:
         """Clearance of the boxes given by body state rows [x, y, theta, ...] (the half sizes given at init)."""
         if self.empty:
@@ -199,9 +194,7 @@ class Clearance:
                                *self._cols, self.FIRST_K)
 
 
-_BOXES = None
-
-
+@functools.cache
 def _boxes_kernel():
     """:meth:`Clearance._boxes`' search over the obstacles, compiled by numba on first use (cached on disk).
 
@@ -211,56 +204,53 @@ def _boxes_kernel():
     same search written with numpy arrays cost 128 us per call against 33 us compiled (medians of 2,520 team
     states over 42 worlds, identical results): it is computed at most steps of the random worlds (an obstacle's
     circumscribed circle is a loose bound for a long wall) and took a third of a batched world's step there."""
-    global _BOXES
-    if _BOXES is None:
-        from .jit import njit
+    from .jit import njit
 
-        @njit(error_model="numpy")
-        def point_segment_d2(px, py, ax, ay, sx, sy, lo, hi, best):  # pragma: no cover - compiled
-            # smallest squared distance from the points (px, py) to the segments lo..hi of (ax, ay) + t (sx, sy)
-            for p in range(px.shape[0]):
-                for q in range(lo, hi):
-                    rx, ry = px[p] - ax[q], py[p] - ay[q]
-                    t = min(max((rx * sx[q] + ry * sy[q]) / (sx[q] * sx[q] + sy[q] * sy[q]), 0.0), 1.0)
-                    dx, dy = rx - t * sx[q], ry - t * sy[q]
-                    d2 = dx * dx + dy * dy
-                    if d2 < best or d2 != d2:  # a NaN spreads, as in numpy's min
-                        best = d2
-            return best
+    @njit(error_model="numpy")
+    def point_segment_d2(px, py, ax, ay, sx, sy, lo, hi, best):  # pragma: no cover - compiled
+        # smallest squared distance from the points (px, py) to the segments lo..hi of (ax, ay) + t (sx, sy)
+        for p in range(px.shape[0]):
+            for q in range(lo, hi):
+                rx, ry = px[p] - ax[q], py[p] - ay[q]
+                t = min(max((rx * sx[q] + ry * sy[q]) / (sx[q] * sx[q] + sy[q] * sy[q]), 0.0), 1.0)
+                dx, dy = rx - t * sx[q], ry - t * sy[q]
+                d2 = dx * dx + dy * dy
+                if d2 < best or d2 != d2:  # a NaN spreads, as in numpy's min
+                    best = d2
+        return best
 
-        @njit(error_model="numpy")
-        def boxes(sx, sy, c, s, lx, ly, bound, first, vx, vy, wx, wy, k):  # pragma: no cover - compiled
-            # the boxes' corners (anticlockwise, 4 per body) and edges, in the world frame
-            m = lx.shape[0]
-            x, y = np.empty(4 * m), np.empty(4 * m)
-            for b in range(m):
-                for q in range(4):
-                    x[4 * b + q] = sx[b] + c[b] * lx[b, q] - s[b] * ly[b, q]
-                    y[4 * b + q] = sy[b] + s[b] * lx[b, q] + c[b] * ly[b, q]
-            ex, ey = np.empty(4 * m), np.empty(4 * m)
-            for b in range(m):
-                for q in range(4):
-                    nq = 4 * b + (q + 1) % 4
-                    ex[4 * b + q], ey[4 * b + q] = x[nq] - x[4 * b + q], y[nq] - y[4 * b + q]
-            order = np.argsort(bound, kind="mergesort")
-            n_obs = bound.shape[0]
-            d2, done = np.inf, 0
-            while True:
-                upto = min(k, n_obs)
-                for q in range(done, upto):
-                    o = order[q]
-                    lo, hi = first[o], first[o + 1]
-                    d2 = point_segment_d2(x, y, vx, vy, wx, wy, lo, hi, d2)  # team corners to obstacle edges
-                    # obstacle vertices to team edges
-                    d2 = point_segment_d2(vx[lo:hi], vy[lo:hi], x, y, ex, ey, 0, x.shape[0], d2)
-                done = upto
-                best = math.sqrt(d2)
-                if upto >= n_obs or best <= bound[order[upto]]:
-                    return best
-                k *= 4
+    @njit(error_model="numpy")
+    def boxes(sx, sy, c, s, lx, ly, bound, first, vx, vy, wx, wy, k):  # pragma: no cover - compiled
+        # the boxes' corners (anticlockwise, 4 per body) and edges, in the world frame
+        m = lx.shape[0]
+        x, y = np.empty(4 * m), np.empty(4 * m)
+        for b in range(m):
+            for q in range(4):
+                x[4 * b + q] = sx[b] + c[b] * lx[b, q] - s[b] * ly[b, q]
+                y[4 * b + q] = sy[b] + s[b] * lx[b, q] + c[b] * ly[b, q]
+        ex, ey = np.empty(4 * m), np.empty(4 * m)
+        for b in range(m):
+            for q in range(4):
+                nq = 4 * b + (q + 1) % 4
+                ex[4 * b + q], ey[4 * b + q] = x[nq] - x[4 * b + q], y[nq] - y[4 * b + q]
+        order = np.argsort(bound, kind="mergesort")
+        n_obs = bound.shape[0]
+        d2, done = np.inf, 0
+        while True:
+            upto = min(k, n_obs)
+            for q in range(done, upto):
+                o = order[q]
+                lo, hi = first[o], first[o + 1]
+                d2 = point_segment_d2(x, y, vx, vy, wx, wy, lo, hi, d2)  # team corners to obstacle edges
+                # obstacle vertices to team edges
+                d2 = point_segment_d2(vx[lo:hi], vy[lo:hi], x, y, ex, ey, 0, x.shape[0], d2)
+            done = upto
+            best = math.sqrt(d2)
+            if upto >= n_obs or best <= bound[order[upto]]:
+                return best
+            k *= 4
 
-        _BOXES = boxes
-    return _BOXES
+    return boxes
 
 
 class BatchClearance:

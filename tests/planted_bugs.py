@@ -421,7 +421,7 @@ BUGS = {
         "pts = pts[np.concatenate(([True], np.ones(len(pts) - 1, dtype=bool)))]"),
     # the clearance metric's compiled search (cabletow_env.geometry._boxes_kernel, tests/test_clearance.py)
     "clearance without the obstacle vertices to the team's edges": (
-        "cabletow_env/geometry.py", "                    d2 = point_segment_d2(vx[lo:hi], vy[lo:hi], x, y, ex, ey, 0, x.shape[0], d2)\n",
+        "cabletow_env/geometry.py", "                d2 = point_segment_d2(vx[lo:hi], vy[lo:hi], x, y, ex, ey, 0, x.shape[0], d2)\n",
         ""),
     "clearance stops after the first k obstacles by bound": (
         "cabletow_env/geometry.py", "if upto >= n_obs or best <= bound[order[upto]]:", "if True:"),
@@ -439,10 +439,10 @@ BUGS = {
         "agents/shield.py", "excess = (x * dx + y * dy + w * dw - bound[i, j]) / d2[j]",
         "excess = x * dx + y * dy + w * dw - bound[i, j]"),
     "shield projection stops after its first sweep": (
-        "agents/shield.py", "                    if not moved:\n                        break\n",
-        "                    break\n"),
+        "agents/shield.py", "                if not moved:\n                    break\n",
+        "                break\n"),
     "shield projection leaves the yaw rate unwritten": (
-        "agents/shield.py", "                if not planar:\n                    out[i, 2] = w\n", ""),
+        "agents/shield.py", "            if not planar:\n                out[i, 2] = w\n", ""),
     "shield changed-row test without its absolute tolerance": (
         "agents/shield.py", "np.abs(w - v) <= 1e-9 + 1e-5 * np.abs(v)", "np.abs(w - v) <= 1e-5 * np.abs(v)"),
     "shield reads the own velocity with vx and vy swapped": (
@@ -585,7 +585,7 @@ BUGS = {
     "detour: hits on the load's own box block": (
         "agents/detour.py", " < SURFACE_GAP or other[a] or other[b]:", " < SURFACE_GAP:"),
     "detour: teammates' hits block": (
-        "agents/detour.py", "                            other[k] = True\n", "                            pass\n"),
+        "agents/detour.py", "                        other[k] = True\n", "                        pass\n"),
     "detour: the load's box in the robot's frame unrotated": (
         "agents/detour.py", "abs(c * qx + s * qy) <= load_x and abs(-s * qx + c * qy) <= load_y",
         "abs(qx) <= load_x and abs(qy) <= load_y"),
