@@ -1,8 +1,8 @@
 """Numba compilation of the package's few hot loops, cached on disk where numba can write.
 
 The safety filter's projection and detour test (``agents.shield``, ``agents.detour``), the global planner's
-Dijkstra heuristic (``baselines.global_planner``) and the clearance metric's search
-(``cabletow_env.geometry``) are plain loops compiled with :func:`njit` on first use: a second or two per
+Dijkstra heuristic (``baselines.global_planner``), the clearance metric's search (``cabletow_env.geometry``)
+and the LiDAR's ray casting (``cabletow_env.lidar``) are plain loops compiled with :func:`njit` on first use: a second or two per
 loop, then read from numba's on-disk cache in later processes (``__pycache__`` beside the source, else
 numba's user-wide cache directory). Where neither can be written (a read-only install without a writable
 home), numba refuses ``cache=True`` when the function is decorated; the loop is then compiled in every

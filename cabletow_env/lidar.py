@@ -1,8 +1,8 @@
 """2D LiDAR: ray casting from each robot's centre against all edges in the world.
 
 The rays of all robots are intersected with all segments (obstacle and wall
-edges, the load's edges, the other robots' edges) in one vectorized numpy
-computation per policy step.  It is several times faster than the equivalent
+edges, the load's edges, the other robots' edges) in one loop compiled by
+numba per policy step.  It is several times faster than the equivalent
 loop of ``Space.segment_query_first`` calls (192 per step for 3 robots x 64
 rays), which is why pymunk's query is not used here: ``cabletow bench env``
 prints both timings, and ``tests/test_lidar.py`` checks that both give the
@@ -19,6 +19,8 @@ not all of them (2,000 boxes, 8,000 edges: see ``cabletow bench env
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = ["Lidar", "BatchLidar", "pad_static", "scan_batch"]
@@ -28,10 +30,8 @@ class Lidar:
     """Ranges (n, rays) in metres, clipped at ``max_range``; rays start at each robot's heading.
 
     The ranges come from :func:`scan_batch` (one world: ``B = 1`` with the static edges near the team).
-    Its arrays are laid out (segments, robots, rays) so that the closest hit is a reduction over the
-    segments axis (numpy reduces a short trailing axis several times slower).  Segments are the static edges
-    (obstacles, walls), then the load's 4 edges, then each robot's 4 edges; a robot's rays ignore
-    its own edges.
+    Segments are the static edges (obstacles, walls), then the load's 4 edges, then each robot's 4 edges; a
+    robot's rays ignore its own edges.
     """
 
     def __init__(self, n_robots: int, rays: int, max_range: float, static_polys: list[np.ndarray],
@@ -167,45 +167,93 @@ def scan_batch(states: np.ndarray, sax: np.ndarray, say: np.ndarray, sex: np.nda
     and edge vector (sex, sey); ``team`` gives the body sizes, ray offsets and range (the same in every world).
 
     Ray ``o + t d`` meets segment ``a + s e`` at ``t = cross(a - o, e) / cross(d, e)`` with
-    ``s = cross(a - o, d) / cross(d, e)`` in [0, 1].  Two facts halve the work, with the same float32
-    operations on the same operands as the direct (segments x rays) form, so the ranges are bit for bit
-    the same (checked on the paper's scenes):
+    ``s = cross(a - o, d) / cross(d, e)`` in [0, 1]; the range is the smallest ``t >= 0`` clipped at the range.
+    Two facts halve the work:
 
     * ``cross(a - o, e)`` does not depend on the ray's direction: it is computed once per (segment, robot);
     * with an even number of rays, ray ``k + rays/2`` is ray ``k`` turned by pi, i.e. ``-d``: it has the same
       ``s`` and the opposite ``t``, so one pass over ``rays/2`` lines gives both rays (``t >= 0`` forward,
       ``t <= 0`` backward).
 
-    Measured with 32 worlds of 3 robots and 64 rays (``cabletow bench env --lidar on``): 2.1-2.6x faster
-    than the direct form on ``open_field``, ``cluttered`` and random worlds (44 -> 18, 79 -> 38,
-    129 -> 49 us per world).  The arithmetic runs in float32: three times faster than float64 here
-    (measured), and its ~1e-6 m rounding is far below what a float32 observation keeps anyway."""
+    The loop runs compiled (:func:`_kernel`), in float32: three times faster than float64 in the numpy form it
+    replaced (measured), and its ~1e-6 m rounding is far below what a float32 observation keeps anyway.  On
+    1,435 recorded scans (random worlds, ``cluttered``, ``narrow_gap``, ``open_field``; 1-12 robots; single
+    envs and batches of 4-16 worlds) it gives the numpy form's ranges bit for bit at 3.3x its speed (61 against
+    203 us per single-env scan, 283 against 1,017 us per batch; ad hoc comparison in one process)."""
     B = states.shape[0]
     n, rays = team.n, team.rays
-    c, s = np.cos(states[:, :, 2:3]), np.sin(states[:, :, 2:3])
-    bx = states[:, :, 0:1] + c * team._lx - s * team._ly  # (B, n+1, 4) corners
-    by = states[:, :, 1:2] + s * team._lx + c * team._ly
-    f4 = np.float32
-    nxt = team._nxt
-    # segments (B, S, 1, 1): the static edges, then the load's 4 edges, then each robot's 4
-    ax = np.concatenate((sax, bx.reshape(B, -1)), axis=1).astype(f4)[:, :, None]
-    ay = np.concatenate((say, by.reshape(B, -1)), axis=1).astype(f4)[:, :, None]
-    ex = np.concatenate((sex, (bx[:, :, nxt] - bx).reshape(B, -1)), axis=1).astype(f4)[:, :, None, None]
-    ey = np.concatenate((sey, (by[:, :, nxt] - by).reshape(B, -1)), axis=1).astype(f4)[:, :, None, None]
     n_dir = rays // 2 if rays % 2 == 0 else rays
     ang = states[:, 1:, 2:3] + team.offsets[None, None, :n_dir]  # (B, n, n_dir)
-    dx, dy = np.cos(ang).astype(f4)[:, None], np.sin(ang).astype(f4)[:, None]  # (B, 1, n, n_dir)
-    aox = (ax - states[:, 1:, 0].astype(f4)[:, None, :])[..., None]  # (B, S, n, 1)
-    aoy = (ay - states[:, 1:, 1].astype(f4)[:, None, :])[..., None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / (dx * ey - dy * ex)  # (B, S, n, n_dir)
-        t = (aox * ey - aoy * ex) * inv
-        sp = (aox * dy - aoy * dx) * inv
-    n_team = 4 * (n + 1)
-    hit = (sp >= 0.0) & (sp <= 1.0)
-    hit[:, -n_team:] &= team._not_own[:, :, None]  # a robot's rays ignore its own edges
-    inf = f4(np.inf)
-    rng = np.where(hit & (t >= 0.0), t, inf).min(axis=1)  # (B, n, n_dir)
-    if n_dir != rays:
-        rng = np.concatenate((rng, np.where(hit & (t <= 0.0), -t, inf).min(axis=1)), axis=2)
-    return np.minimum(rng, f4(team.max_range)).astype(np.float64)
+    rng = np.empty((B, n, rays), dtype=np.float32)
+    _kernel()(states, np.cos(states[:, :, 2]), np.sin(states[:, :, 2]), sax, say, sex, sey, team._lx, team._ly,
+              team._nxt, np.cos(ang), np.sin(ang), team._not_own, np.float32(team.max_range), rng)
+    return rng.astype(np.float64)
+
+
+@functools.cache
+def _kernel():
+    """:func:`scan_batch`'s arithmetic, compiled by numba: the team's edges from the body poses (float64), then
+    the (segments x robots x rays) loop (float32) with a running minimum instead of (B, S, n, rays / 2) arrays.
+
+    The trigonometric functions stay in numpy (the caller passes cos and sin), and every other operation is
+    the one of the vectorized numpy form this replaced, in the same precision, on the same operands, in the same
+    order (numba does not contract ``a * b - c * d`` into fused multiply-adds unless ``fastmath`` is on), so
+    the ranges are the same bit for bit (:func:`scan_batch`)."""
+    from .jit import njit
+
+    @njit(error_model="numpy")  # a ray parallel to an edge divides by zero: inf/NaN, no hit, as in numpy
+    def scan(states, cth, sth, sax, say, sex, sey, lx, ly, nxt, cang, sang, not_own, max_range, out):
+        B, s_static = sax.shape
+        n, n_dir = cang.shape[1], cang.shape[2]
+        n_team = not_own.shape[0]  # 4 edges each of the load and the n robots
+        S = s_static + n_team
+        ax = np.empty(S, np.float32)
+        ay = np.empty(S, np.float32)
+        ex = np.empty(S, np.float32)
+        ey = np.empty(S, np.float32)
+        aox = np.empty(S, np.float32)
+        aoy = np.empty(S, np.float32)
+        cae = np.empty(S, np.float32)
+        bx = np.empty(4)
+        by = np.empty(4)
+        one, zero, inf = np.float32(1.0), np.float32(0.0), np.float32(np.inf)
+        both = out.shape[2] != n_dir  # an even ray count: ray k + rays / 2 is ray k reversed
+        for b in range(B):
+            # segments: the static edges, then the load's 4 edges, then each robot's 4 (corners anticlockwise)
+            for j in range(s_static):
+                ax[j], ay[j] = np.float32(sax[b, j]), np.float32(say[b, j])
+                ex[j], ey[j] = np.float32(sex[b, j]), np.float32(sey[b, j])
+            for m in range(n + 1):
+                x, y, c, s = states[b, m, 0], states[b, m, 1], cth[b, m], sth[b, m]
+                for q in range(4):
+                    bx[q] = x + c * lx[m, q] - s * ly[m, q]
+                    by[q] = y + s * lx[m, q] + c * ly[m, q]
+                for q in range(4):
+                    j = s_static + 4 * m + q
+                    ax[j], ay[j] = np.float32(bx[q]), np.float32(by[q])
+                    ex[j], ey[j] = np.float32(bx[nxt[q]] - bx[q]), np.float32(by[nxt[q]] - by[q])
+            for i in range(n):
+                ox, oy = np.float32(states[b, i + 1, 0]), np.float32(states[b, i + 1, 1])
+                for j in range(S):  # a - o and cross(a - o, e) do not depend on the ray
+                    aox[j] = ax[j] - ox
+                    aoy[j] = ay[j] - oy
+                    cae[j] = aox[j] * ey[j] - aoy[j] * ex[j]
+                for k in range(n_dir):
+                    dxk, dyk = np.float32(cang[b, i, k]), np.float32(sang[b, i, k])
+                    fwd, bwd = inf, inf
+                    for j in range(S):
+                        if j >= s_static and not not_own[j - s_static, i]:
+                            continue  # a robot's rays ignore its own edges
+                        inv = one / (dxk * ey[j] - dyk * ex[j])
+                        sp = (aox[j] * dyk - aoy[j] * dxk) * inv
+                        if sp >= zero and sp <= one:
+                            t = cae[j] * inv
+                            if t >= zero and t < fwd:
+                                fwd = t
+                            if t <= zero and -t < bwd:
+                                bwd = -t
+                    out[b, i, k] = min(fwd, max_range)
+                    if both:
+                        out[b, i, k + n_dir] = min(bwd, max_range)
+
+    return scan

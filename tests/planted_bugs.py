@@ -76,10 +76,21 @@ BUGS = {
         "length, ang = cable_length_angle(d[..., 0], d[..., 1], 0.0, 0.0)"),
     "LiDAR's opposite rays read the forward hits": (
         "cabletow_env/lidar.py",
-        "np.where(hit & (t <= 0.0), -t, inf)", "np.where(hit & (t >= 0.0), t, inf)"),
+        "if t <= zero and -t < bwd:\n                                bwd = -t",
+        "if t >= zero and t < bwd:\n                                bwd = t"),
     "LiDAR rays see their own robot": (
         "cabletow_env/lidar.py",
-        "    hit[:, -n_team:] &= team._not_own[:, :, None]  # a robot's rays ignore its own edges\n", ""),
+        "                        if j >= s_static and not not_own[j - s_static, i]:\n"
+        "                            continue  # a robot's rays ignore its own edges\n", ""),
+    "LiDAR's hit test without the far end of the edge": (
+        "cabletow_env/lidar.py", "if sp >= zero and sp <= one:", "if sp >= zero:"),
+    "LiDAR's team corners turned the wrong way": (
+        "cabletow_env/lidar.py", "bx[q] = x + c * lx[m, q] - s * ly[m, q]", "bx[q] = x + c * lx[m, q] + s * ly[m, q]"),
+    "LiDAR ranges not clipped at the maximum range": (
+        "cabletow_env/lidar.py", "out[b, i, k] = min(fwd, max_range)", "out[b, i, k] = fwd"),
+    "LiDAR's batched scan reads world 0's edges for every world": (
+        "cabletow_env/lidar.py", "ax[j], ay[j] = np.float32(sax[b, j]), np.float32(say[b, j])",
+        "ax[j], ay[j] = np.float32(sax[0, j]), np.float32(say[0, j])"),
     "shield's closing speed with the sign flipped": (
         "agents/shield.py",
         "closing = np.asarray(velocity, dtype=float).reshape(-1, 2) @ geometry.dirs.T",

@@ -98,3 +98,18 @@ def test_lidar_hit_points_turn_with_the_robot_heading():
     state = np.array([[-5.0, 0.0, 0.0, 0, 0, 0], [1.0, 2.0, math.pi / 2, 0, 0, 0]])
     pts = lid.hit_points(state, np.array([[1.0, 2.0, 3.0, 4.0]]))
     np.testing.assert_allclose(pts[0], [[1, 3], [-1, 2], [1, -1], [5, 2]], atol=1e-12)
+
+
+def test_batched_lidar_scans_each_world_against_its_own_edges():
+    """Two worlds scanned in one batched call (padded static edges): range 4 m, 4 rays, the robot at (1, 0)
+    facing +x, the load 6 m behind it.  World 0 has one box whose face is at x = 3.5: ray 0 reads 2.5, ray 1
+    (+y) sees nothing (4.0, the range).  World 1 has a box with its face at x = 4.5 and a second one above
+    the robot whose lower face is at y = 1.5: ray 0 reads 3.5, ray 1 1.5.  Ray 2 (-x) meets the load's front
+    face at x = -4.5, 5.5 m away: clipped to 4.0 in both; ray 3 (-y) sees nothing."""
+    from cabletow_env.lidar import BatchLidar, Lidar
+
+    size = ((0.25, 0.15), (0.5, 0.3))
+    worlds = [Lidar(1, 4, 4.0, [box_polygon(4.0, 0.0, 0.0, 1.0, 4.0)], *size),
+              Lidar(1, 4, 4.0, [box_polygon(5.0, 0.0, 0.0, 1.0, 4.0), box_polygon(1.0, 2.0, 0.0, 1.0, 1.0)], *size)]
+    ranges = BatchLidar(worlds).scan(np.stack([_one_robot_state(1.0)] * 2))
+    np.testing.assert_allclose(ranges[:, 0], [[2.5, 4.0, 4.0, 4.0], [3.5, 1.5, 4.0, 4.0]], atol=1e-5)
