@@ -538,9 +538,15 @@ BUGS = {
     "curriculum stage without a scenario accepted": (
         "agents/train.py", '        need(isinstance(st, Mapping) and "scenario" in st,',
         '        need(isinstance(st, Mapping),'),
+    "with_waypoints copies without the new replan distance": (
+        "agents/with_waypoints.py", 'new["replan_distance"] = check_replan_distance(replan_distance)',
+        "check_replan_distance(replan_distance)"),
+    "global planner keeps its path however far the load is from it": (
+        "baselines/global_planner.py", "if _distance_to_path(self._path, start[:2]) <= self.replan_distance:",
+        "if _distance_to_path(self._path, start[:2]) <= max(self.replan_distance, 1.0):"),
     "with_waypoints command copies DST onto SRC": (
-        "agents/with_waypoints.py", "print(copy_with_waypoints(a.src, a.dst, a.path_margin))",
-        "print(copy_with_waypoints(a.dst, a.src, a.path_margin))"),
+        "agents/with_waypoints.py", "print(copy_with_waypoints(a.src, a.dst, a.path_margin, a.replan_distance))",
+        "print(copy_with_waypoints(a.dst, a.src, a.path_margin, a.replan_distance))"),
     "CTDE training space with the global state's lower bound +100": (
         "agents/training_env.py", "np.concatenate([space.low, -big])", "np.concatenate([space.low, big])"),
     "near cost without its floor at 0 (a bonus beyond the margin)": (

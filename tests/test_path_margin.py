@@ -104,3 +104,68 @@ def test_the_with_waypoints_command_copies_src_to_dst(tmp_path, capsys):
     assert "'path_margin': 0.5" in capsys.readouterr().out
     assert PPOPolicy.load(dst).waypoint_cfg["path_margin"] == 0.5
     assert PPOPolicy.load(src).waypoint_cfg["path_margin"] == 0.3
+
+
+def test_a_checkpoint_copy_that_replans_sooner_keeps_everything_else(tmp_path):
+    """--replan-distance 0.3: the copy's waypoint planner plans again once the load is 0.3 m off its path (1.0 m
+    in the source); the margin, the rest of the metadata and the actor's outputs are the source's."""
+    from agents.ppo_policy import PPOPolicy
+    from agents.with_waypoints import copy_with_waypoints, main
+
+    src = "agents/checkpoints/generalist_ctde_horizon.zip"
+    dst = tmp_path / "r.zip"
+    assert copy_with_waypoints(src, dst, replan_distance=0.3)["replan_distance"] == 0.3
+    a, b = PPOPolicy.load(src), PPOPolicy.load(dst)
+    assert a.waypoint_cfg["replan_distance"] == 1.0 and {**a.waypoint_cfg, "replan_distance": 0.3} == b.waypoint_cfg
+    assert {k: v for k, v in a.meta.items() if k != "waypoints"} == {k: v for k, v in b.meta.items() if k != "waypoints"}
+    x = np.random.default_rng(0).normal(size=(5, a.actor_dim)).astype(np.float32)
+    np.testing.assert_array_equal(a.actor.mean(x), b.actor.mean(x))
+    env = placed_env(3, obstacles=BOX, lidar=True)
+    env.reset(seed=0)
+    b.reset(env)
+    assert b.input.features.items[0].planner.replan_distance == 0.3
+    both = tmp_path / "both.zip"
+    assert main([src, str(both), "--replan-distance", "0.5", "--path-margin", "0.4"]) == 0
+    assert {k: PPOPolicy.load(both).waypoint_cfg[k] for k in ("replan_distance", "path_margin")} == {
+        "replan_distance": 0.5, "path_margin": 0.4}
+
+
+@pytest.mark.parametrize("bad", [0, -1.0, float("inf"), float("nan"), True, "0.3"])
+def test_a_bad_replan_distance_is_refused_and_writes_nothing(tmp_path, bad):
+    from agents.with_waypoints import copy_with_waypoints
+
+    dst = tmp_path / "r.zip"
+    with pytest.raises(ValueError, match="replan_distance must be a finite number > 0 m, got"):
+        copy_with_waypoints("agents/checkpoints/generalist_ctde_horizon.zip", dst, replan_distance=bad)
+    assert not dst.exists()
+
+
+def test_a_copy_with_nothing_to_change_is_refused(tmp_path):
+    from agents.with_waypoints import copy_with_waypoints, main
+
+    with pytest.raises(ValueError, match="nothing to change"):
+        copy_with_waypoints("agents/checkpoints/generalist_ctde_horizon.zip", tmp_path / "r.zip")
+    with pytest.raises(SystemExit):
+        main(["agents/checkpoints/generalist_ctde_horizon.zip", str(tmp_path / "r.zip")])
+    assert not (tmp_path / "r.zip").exists()
+
+
+@pytest.mark.parametrize("replan_distance, cached", [(1.0, True), (0.3, False)])
+def test_the_path_is_planned_again_once_the_load_is_the_replan_distance_off_it(replan_distance, cached):
+    """An open world: the A* path from the load at the origin to the goal at (6, 0) is one straight segment (line
+    of sight).  The load moved 0.4 m across it, to (3, 0.4): the path is kept with a replan distance of 1.0 m and
+    planned again from the new pose with 0.3 m."""
+    import dataclasses
+
+    from baselines.global_planner import GlobalPlanner
+
+    env = placed_env(1)
+    env.reset(seed=0)
+    snap = env.unwrapped.snapshot()
+    gp = GlobalPlanner(replan_distance=replan_distance)
+    path = gp.plan(snap)
+    assert len(path) == 2 and not gp.last_info["cached"]
+    moved = dataclasses.replace(snap, load=dataclasses.replace(snap.load, x=3.0, y=0.4))
+    again = gp.plan(moved)
+    assert gp.last_info["cached"] is cached
+    assert np.allclose(again[0, :2], [0.0, 0.0] if cached else [3.0, 0.4], atol=0.06)
