@@ -326,6 +326,20 @@ BUGS = {
         "agents/dataset.py",
         "if expected_obs_dim is not None and D != expected_obs_dim:",
         "if expected_obs_dim is not None and D < expected_obs_dim:"),
+    "transitions' returns not discounted": (
+        "agents/dataset.py", 'acc = rew[t] + 0.99 * acc * (not ep["terminations"][t])',
+        'acc = rew[t] + acc * (not ep["terminations"][t])'),
+    "transitions pair each action with the next observation": (
+        "agents/dataset.py", 'o = ep["observations"][:-1]  # [T, n, D]', 'o = ep["observations"][1:]  # [T, n, D]'),
+    "transitions pair each step with the next step's waypoints": (
+        "agents/dataset.py", "o = np.concatenate([o, wp[:-1]], axis=2)", "o = np.concatenate([o, wp[1:]], axis=2)"),
+    "transitions keep failed demonstrations when asked for successful ones": (
+        "agents/dataset.py", "if successful_only and not use_labels and not ep.attrs", "if False and not use_labels and not ep.attrs"),
+    "transitions ignore the expert labels under labels='auto'": (
+        "agents/dataset.py", 'use_labels = labels == "expert" or (labels == "auto" and "expert_actions" in ep)',
+        'use_labels = labels == "expert"'),
+    "episode check accepts arrays with extra rows": (
+        "agents/dataset.py", "if g[a].shape[0] != T + extra:", "if g[a].shape[0] < T + extra:"),
     # the learning curve's drawing (tests/test_learning_curve_cli.py)
     "learning curve drawn in the order the points were given": (
         "agents/learning_curve.py",
@@ -538,6 +552,20 @@ BUGS = {
     "curriculum stage without a scenario accepted": (
         "agents/train.py", '        need(isinstance(st, Mapping) and "scenario" in st,',
         '        need(isinstance(st, Mapping),'),
+    # the physics/observation fingerprint of checkpoints and datasets (tests/test_fingerprint.py)
+    "fingerprint leaves out the cables' taut/slack thresholds": (
+        "cabletow_env/fingerprint.py",
+        '        "cables": {"taut_on": float(cfg["cables"]["taut_on"]), "slack_off": float(cfg["cables"]["slack_off"])},\n', ""),
+    "fingerprint leaves out the load's friction": (
+        "cabletow_env/fingerprint.py", 'for k in ("width", "height", "mu_tan", "mu_tor")}', 'for k in ("width", "height")}'),
+    "fingerprint leaves out the LiDAR's range": (
+        "cabletow_env/fingerprint.py", '"lidar_range": float(cfg["lidar"]["range"]),\n', "\n"),
+    "fingerprint diff names only the first differing rule": (
+        "cabletow_env/fingerprint.py", "        if va == vb:\n            continue", "        if va == vb or lines:\n            continue"),
+    "fingerprint diff names the first equal index of a list": (
+        "cabletow_env/fingerprint.py", "enumerate(zip(va, vb)) if x != y)", "enumerate(zip(va, vb)) if x == y)"),
+    "fingerprint diff misses a rule present on one side only": (
+        "cabletow_env/fingerprint.py", "for key in sorted(set(a) | set(b)):", "for key in sorted(set(a) & set(b)):"),
     "with_waypoints copies without the new replan distance": (
         "agents/with_waypoints.py", 'new["replan_distance"] = check_replan_distance(replan_distance)',
         "check_replan_distance(replan_distance)"),
@@ -670,6 +698,8 @@ FILE_TESTS["agents/training_env.py"] = TESTS + ["tests/test_train.py"]
 FILE_TESTS["agents/with_waypoints.py"] = ["tests/test_path_margin.py"]
 FILE_TESTS["agents/detour.py"] = ["tests/test_detour.py"]
 FILE_TESTS["cabletow_env/jit.py"] = ["tests/test_jit.py"]
+FILE_TESTS["cabletow_env/fingerprint.py"] = ["tests/test_fingerprint.py", "tests/test_ppo_policy.py", "tests/test_dataset.py",
+                                             "tests/test_ctde.py"]
 FILE_TESTS["agents/batched_training.py"] = FILE_TESTS["agents/batched_training.py"] + ["tests/test_detour.py"]
 FILE_TESTS["agents/shield.py"] = TESTS + ["tests/test_detour.py"]
 

@@ -289,3 +289,17 @@ def test_a_recorder_called_without_infos_reads_each_cables_tension_and_taut_flag
     np.testing.assert_allclose(np.array(without.buf.tension), np.array(with_infos.buf.tension), rtol=1e-5, atol=1e-4)
     np.testing.assert_array_equal(np.array(without.buf.taut), np.array(with_infos.buf.taut))
     assert np.array(without.buf.taut).any()
+
+
+@pytest.mark.parametrize("extra", [1, -1])
+def test_an_array_with_more_or_fewer_rows_than_the_episode_has_steps_is_refused(tmp_path, extra):
+    """An episode of T steps has T rewards; one with T + 1 (or T - 1) is named with both counts."""
+    path = tmp_path / "d.h5"
+    _collect(path, episodes=1)
+    with h5py.File(path, "a") as f:
+        T = f["episode_0/actions"].shape[0]
+        r = f["episode_0/rewards"][()]
+        del f["episode_0/rewards"]
+        f["episode_0/rewards"] = np.concatenate([r, r[:1]]) if extra > 0 else r[:-1]
+    with pytest.raises(DatasetError, match=f"episode_0/rewards has {T + extra} rows, expected {T}"):
+        load_transitions(path)
