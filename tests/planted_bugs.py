@@ -208,6 +208,18 @@ BUGS = {
     # behaviour cloning (tests/test_imitation.py)
     "clone keeps its last epoch's network, not its best validation epoch's": (
         "agents/imitation.py", "    policy.load_state_dict(best[1])\n", "    pass\n"),
+    "BC validation rows drawn row by row, not by whole episodes": (
+        "agents/imitation.py", "val = _episode_split(episode if episode is not None else np.arange(len(x)), val_fraction, rng)",
+        "val = _episode_split(np.arange(len(x)), val_fraction, rng)"),
+    "BC without the floor on the log standard deviation": (
+        "agents/imitation.py", "                    policy.log_std.clamp_(min=min_log_std)\n", "                    pass\n"),
+    "BC inputs scaled by the variance instead of the standard deviation": (
+        "agents/imitation.py", 'std = np.sqrt(np.asarray(normalize["var"], np.float64) + float(normalize["epsilon"]))',
+        'std = np.asarray(normalize["var"], np.float64) + float(normalize["epsilon"])'),
+    "DAgger's beta stays at one half in every round": (
+        "agents/imitation.py", "else 0.5 ** k", "else 0.5"),
+    "DAgger rounds reuse the first round's seeds": (
+        "agents/imitation.py", "seed=seed + 1000 * k,", "seed=seed,"),
     "own_touching paid as a bonus": (
         "agents/training_env.py", 'r - (self.own_touching if infos.get(a, {}).get("touching")',
         'r + (self.own_touching if infos.get(a, {}).get("touching")'),

@@ -30,6 +30,21 @@ def test_behaviour_clone_fits_a_known_linear_map():
     np.testing.assert_allclose(res["normalize"]["mean"], x.mean(0), atol=1e-6)
 
 
+def test_the_clone_keeps_its_log_std_at_the_floor():
+    """Actions a = 0.5 x_0 exactly: the likelihood keeps rising as the Gaussian narrows, so its log standard
+    deviation falls until the floor holds it; with min_log_std -1 and a learning rate of 0.05 (a step of about
+    0.05 per batch from SB3's initial 0) the first action's reaches -1 within the 80 batches and stays there, and
+    none goes below."""
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(2000, 2)).astype(np.float32)
+    a = np.zeros((2000, 3), np.float32)
+    a[:, 0] = 0.5 * x[:, 0]
+    model = make_learner(2, seed=0)
+    behaviour_clone(model, x, a, epochs=10, batch_size=256, learning_rate=0.05, min_log_std=-1.0, val_fraction=0.0)
+    log_std = model.policy.log_std.detach().numpy()
+    assert log_std[0] == -1.0 and log_std.min() == -1.0
+
+
 def test_the_clone_is_the_network_of_its_best_validation_epoch_not_its_last():
     """The validation episodes are labelled -W x where the training ones are W x, so the more the clone fits the
     training rows the worse it does on the validation rows: the best validation epoch comes before the last, and
@@ -162,6 +177,9 @@ def test_dagger_rounds_aggregate_and_retrain(tmp_path):
     with EpisodeReader(data) as r:
         tags = sorted(ep.attrs["tag"] for ep in r.episodes())
     assert tags == ["", "", "dagger=1", "dagger=2"]
+    with EpisodeReader(data) as r:  # round k's episode j has seed 50,000 (dagger's default) + 1000 k + j
+        seeds = {ep.attrs["tag"]: ep.attrs["seed"] for ep in r.episodes() if ep.attrs["tag"]}
+    assert seeds == {"dagger=1": 51000, "dagger=2": 52000}
     assert records[1]["transitions"] > records[0]["transitions"]
     assert (tmp_path / "dagger" / "round_2.zip").is_file()
 
