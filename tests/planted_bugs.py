@@ -220,6 +220,19 @@ BUGS = {
         "agents/imitation.py", "else 0.5 ** k", "else 0.5"),
     "DAgger rounds reuse the first round's seeds": (
         "agents/imitation.py", "seed=seed + 1000 * k,", "seed=seed,"),
+    "deployed policy ignores a fingerprint mismatch": (
+        "agents/ppo_policy.py", "        if not allow_mismatch:\n            raise ValueError(", "        if False:\n            raise ValueError("),
+    "deployed policy's observations not clipped after normalization": (
+        "agents/ppo_policy.py", "obs = np.clip((obs - self._mean) / self._std, -self._clip, self._clip)",
+        "obs = (obs - self._mean) / self._std"),
+    "deployed policy's actions not clipped to [-1, 1]": (
+        "agents/ppo_policy.py", "actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)",
+        "actions = np.asarray(actions, dtype=np.float32)"),
+    "deployed policy samples with an unseeded generator": (
+        "agents/ppo_policy.py", "self._rng = np.random.default_rng(seed)", "self._rng = np.random.default_rng()"),
+    "deployed CTDE policy feeds the critic's part with ones": (
+        "agents/ppo_policy.py", "np.zeros((len(obs), self.obs_dim - self.actor_dim), np.float32)",
+        "np.ones((len(obs), self.obs_dim - self.actor_dim), np.float32)"),
     "own_touching paid as a bonus": (
         "agents/training_env.py", 'r - (self.own_touching if infos.get(a, {}).get("touching")',
         'r + (self.own_touching if infos.get(a, {}).get("touching")'),
@@ -673,7 +686,7 @@ FILE_TESTS["agents/ctde.py"] = ["tests/test_ctde.py"]
 FILE_TESTS["agents/imitation.py"] = ["tests/test_imitation.py"]
 FILE_TESTS["cabletow_env/scenarios.py"] = TESTS + ["tests/test_scenarios.py"]
 FILE_TESTS["cabletow_env/joint_action.py"] = ["tests/test_env_api.py"]
-FILE_TESTS["agents/ppo_policy.py"] = ["tests/test_ppo_policy.py"]
+FILE_TESTS["agents/ppo_policy.py"] = ["tests/test_ppo_policy.py", "tests/test_ctde.py"]
 FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/test_path_margin.py", "tests/test_batched_training.py",
                                        "tests/test_ppo_policy.py"]
 FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]

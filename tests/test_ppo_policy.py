@@ -297,3 +297,17 @@ def test_the_network_sees_the_observation_scaled_by_the_recorded_mean_and_standa
     want = np.clip((raw - 1.0) / 2.0, -3.0, 3.0)
     assert (np.abs(want) == 3.0).any() and (np.abs(want) < 3.0).any()
     np.testing.assert_allclose(seen, want, rtol=1e-6, atol=1e-6)
+
+
+def test_actions_beyond_the_unit_box_are_clipped_to_it(checkpoint):
+    """An actor whose mean is (5, -5, 0.25) whatever it sees (output weights 0, biases set): every robot gets
+    (1, -1, 0.25), the action space's bounds on the first two."""
+    pol = PPOPolicy.load(checkpoint)
+    pol.actor.w_out[:] = 0.0
+    pol.actor.b_out[:] = [5.0, -5.0, 0.25]
+    env = cabletow_v0.parallel_env(scenario="open_field")
+    obs, _ = env.reset(seed=0)
+    pol.reset(env, seed=0)
+    acts = pol.act(obs)
+    for a in env.agents:
+        np.testing.assert_array_equal(acts[a], np.array([1.0, -1.0, 0.25], np.float32))
