@@ -59,15 +59,6 @@ class BatchMetrics:
         self.end_reason = np.full(self.B, "running", dtype=object)
         self.collisions = np.zeros((self.B, len(COLLISION_KINDS)), dtype=np.int64)
 
-    def reset_row(self, b: int) -> None:
-        for f in _FLOAT_FIELDS + _INT_FIELDS:
-            getattr(self, f)[b] = 0
-        self.min_clearance[b] = np.inf
-        self.success[b] = False
-        self.time_to_goal[b] = np.nan
-        self.end_reason[b] = "running"
-        self.collisions[b] = 0
-
     def copy_row(self, b: int, other: "BatchMetrics", ob: int = 0) -> None:
         """Row ``b`` := row ``ob`` of ``other``."""
         for f in _FLOAT_FIELDS + _INT_FIELDS + ("success", "time_to_goal", "end_reason", "collisions"):

@@ -233,6 +233,13 @@ BUGS = {
     "deployed CTDE policy feeds the critic's part with ones": (
         "agents/ppo_policy.py", "np.zeros((len(obs), self.obs_dim - self.actor_dim), np.float32)",
         "np.ones((len(obs), self.obs_dim - self.actor_dim), np.float32)"),
+    "batched worlds keep the last episode's smallest clearance after a reset": (
+        "cabletow_env/metrics.py", "for f in _FLOAT_FIELDS + _INT_FIELDS + (",
+        "for f in tuple(x for x in _FLOAT_FIELDS if x != \"min_clearance\") + _INT_FIELDS + ("),
+    "metrics report the robot-obstacle events as all the events": (
+        "cabletow_env/metrics.py", '"collisions": int(self.collisions[b].sum()),', '"collisions": int(self.collisions[b][0]),'),
+    "metrics name the contact kinds in reverse order": (
+        "cabletow_env/metrics.py", "zip(COLLISION_KINDS, self.collisions[b])", "zip(COLLISION_KINDS[::-1], self.collisions[b])"),
     "own_touching paid as a bonus": (
         "agents/training_env.py", 'r - (self.own_touching if infos.get(a, {}).get("touching")',
         'r + (self.own_touching if infos.get(a, {}).get("touching")'),
@@ -723,6 +730,7 @@ FILE_TESTS["agents/training_env.py"] = TESTS + ["tests/test_train.py"]
 FILE_TESTS["agents/with_waypoints.py"] = ["tests/test_path_margin.py"]
 FILE_TESTS["agents/detour.py"] = ["tests/test_detour.py"]
 FILE_TESTS["cabletow_env/jit.py"] = ["tests/test_jit.py"]
+FILE_TESTS["cabletow_env/metrics.py"] = TESTS + ["tests/test_batched.py", "tests/test_env_api.py"]
 FILE_TESTS["cabletow_env/fingerprint.py"] = ["tests/test_fingerprint.py", "tests/test_ppo_policy.py", "tests/test_dataset.py",
                                              "tests/test_ctde.py"]
 FILE_TESTS["agents/batched_training.py"] = FILE_TESTS["agents/batched_training.py"] + ["tests/test_detour.py"]
