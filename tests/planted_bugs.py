@@ -160,6 +160,12 @@ BUGS = {
     "critic's global state with the robots relative to the goal, not the load": (
         "agents/ctde.py", "rows[:, :n, 0:2] = robots[:, :, :2] - load[:, None, :2]",
         "rows[:, :n, 0:2] = robots[:, :, :2] - goal[:, None, :]"),
+    "critic's global state without the load's velocity": (
+        "agents/ctde.py", "out[:, 2:7] = load[:, 2:7]", "out[:, 2:4] = load[:, 2:4]"),
+    "critic's global state without the robots' velocities": (
+        "agents/ctde.py", "rows[:, :n, 2:7] = robots[:, :, 2:7]", "rows[:, :n, 2:4] = robots[:, :, 2:4]"),
+    "critic's global state without the elapsed fraction": (
+        "agents/ctde.py", "out[:, -1] = s[:, -1]", "out[:, -1] = 0.0"),
     "waypoints' lateral coordinate with the rotation's sign flipped": (
         "agents/observation.py", "local[..., 1] = c * dy - sn * dx", "local[..., 1] = c * dy + sn * dx"),
     "deployed policy scales its inputs by the variance instead of the standard deviation": (

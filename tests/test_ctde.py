@@ -80,6 +80,24 @@ def test_global_state_layout_by_hand():
     assert g[-1] == 0.0  # no step taken yet
 
 
+def test_global_state_carries_the_velocities_and_the_elapsed_fraction():
+    """One robot drives forward while turning (command (1, 0, 0.1)) for 20 of 100 steps: its cable is taut and the
+    1 kg load slides (about 0.5 m/s).  The load's and the robot's world velocity (vx, vy, omega) sit in their
+    slots, the robot's heading as cos and sin, and the last entry is 20 / 100 = 0.2."""
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=1, max_cycles=100)
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step({a: np.array([1.0, 0.0, 0.1], np.float32) for a in env.agents})
+    snap = env.unwrapped.snapshot()
+    g = global_state(env)
+    assert snap.load.vx > 0.3 and abs(snap.robots[0].omega) > 0.1  # moving, so zeros in the slots would not pass
+    np.testing.assert_allclose(g[4:7], [snap.load.vx, snap.load.vy, snap.load.omega], atol=1e-5)
+    r = snap.robots[0]
+    rows = g[7:7 + 12 * MAX_ROBOTS].reshape(MAX_ROBOTS, 12)
+    np.testing.assert_allclose(rows[0, 2:7], [np.cos(r.theta), np.sin(r.theta), r.vx, r.vy, r.omega], atol=1e-5)
+    assert g[-1] == pytest.approx(0.2)
+
+
 def test_fingerprint_diff_names_each_rule():
     a = {"physics": {"robot": {"f_stall": 14.0, "v_free": 1.2}}, "observation": {"names": ["x", "y", "z"]}}
     b = {"physics": {"robot": {"f_stall": 10.0, "v_free": 1.2}}, "observation": {"names": ["x", "q", "z"]}}
