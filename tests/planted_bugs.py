@@ -125,6 +125,14 @@ BUGS = {
         "agents/batched_training.py", "- self.own_contact * out.collided", "+ self.own_contact * out.collided"),
     "per-robot rewards in world-major slots transposed": (
         "agents/vec_env.py", "r.astype(np.float32).reshape(-1)", "r.astype(np.float32).T.reshape(-1)"),
+    "batched VecEnv marks every ending as a time-limit truncation": (
+        "agents/vec_env.py", 'info["TimeLimit.truncated"] = bool(trunc[b] and not term[b])', 'info["TimeLimit.truncated"] = True'),
+    "batched VecEnv never marks a time-limit truncation": (
+        "agents/vec_env.py", 'info["TimeLimit.truncated"] = bool(trunc[b] and not term[b])', 'info["TimeLimit.truncated"] = False'),
+    "batched VecEnv's terminal observation is the next episode's first": (
+        "agents/vec_env.py", 'info["terminal_observation"] = infos["final_obs"][b, k]', 'info["terminal_observation"] = obs[b, k]'),
+    "batched VecEnv carries the episode return into the next episode": (
+        "agents/vec_env.py", "                self._ret[b] = 0.0\n", ""),
     # the expert's exact-friction escape (tests/test_expert.py)
     "exact escape at every stall, creep or not": (
         "baselines/expert.py", 'if creep or self.cfg["escape_exact_when"] == "stall":', "if True:"),

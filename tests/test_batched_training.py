@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import yaml
 
 from agents.batched_training import BatchedTrainingEnv
 from agents.observation import BatchWaypointFeatures, WaypointFeatures, pad_paths, waypoint_features_batch
@@ -240,3 +241,25 @@ def test_batched_vec_env_gives_team_rewards_to_every_slot_and_per_robot_rewards_
     _, r, done, infos = v.step(actions)
     assert r.tolist() == [10.0, 20.0, 30.0, 40.0] and done.tolist() == [True, True, False, False]
     assert [infos[k]["episode"]["r"] for k in (0, 1)] == [5.0 + 1.0 + 10.0, 5.0 + 2.0 + 20.0]
+
+
+@pytest.mark.parametrize("max_cycles", [1, 5])
+def test_an_episode_that_ends_at_the_goal_is_not_a_time_limit_truncation(max_cycles, tmp_path):
+    """The load starts 0.1 m from the goal (tolerance 0.3 m): the first step ends the episode with success, a
+    termination.  With max_cycles 1 the same step also reaches the time limit; the episode still terminated,
+    so PPO must not bootstrap it: TimeLimit.truncated is False for every robot slot, on both VecEnv paths."""
+    sc = {"name": "at_goal", "bounds": [-5.0, -5.0, 10.0, 5.0], "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+          "goal": {"x": 0.1, "y": 0.0, "tolerance": 0.3}, "start_noise": {"xy": 0, "theta": 0, "cable": [0.98, 0.98]},
+          "obstacles": []}
+    path = tmp_path / "at_goal.yaml"
+    path.write_text(yaml.safe_dump(sc))
+    cfg = _cfg(scenario=str(path), max_cycles=max_cycles)
+    make = [_EnvFactory(cfg, str(path)) for _ in range(2)]
+    for vec in (ParallelVecEnv([make[0]]), BatchedVecEnv(BatchedTrainingEnv([make[1]()]))):
+        vec.seed(0)
+        vec.reset()
+        _, _, done, infos = vec.step(np.zeros((vec.num_envs, 3), np.float32))
+        assert done.all() and len(infos) == 3
+        for info in infos:
+            assert info["is_success"] is True and info["TimeLimit.truncated"] is False
+        vec.close()
