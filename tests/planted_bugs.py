@@ -133,6 +133,14 @@ BUGS = {
         "agents/vec_env.py", 'info["terminal_observation"] = infos["final_obs"][b, k]', 'info["terminal_observation"] = obs[b, k]'),
     "batched VecEnv carries the episode return into the next episode": (
         "agents/vec_env.py", "                self._ret[b] = 0.0\n", ""),
+    "checkpoint ranking by the worst scene under the mean criterion": (
+        "agents/checkpoint_select.py", 'return float(np.mean(succ)) if criterion == "mean" else float(min(succ))',
+        "return float(min(succ))"),
+    "checkpoint ranking breaks ties by more contacts first": (
+        "agents/checkpoint_select.py", 'key=lambda r: (-r["score"], r["contacts_mean"],', 'key=lambda r: (-r["score"], -r["contacts_mean"],'),
+    "checkpoint ranking breaks ties by the slower time to goal": (
+        "agents/checkpoint_select.py", 'r["time_to_goal_mean_s"] if r["time_to_goal_mean_s"] is not None else float("inf")))',
+        '-r["time_to_goal_mean_s"] if r["time_to_goal_mean_s"] is not None else float("inf")))'),
     # the expert's exact-friction escape (tests/test_expert.py)
     "exact escape at every stall, creep or not": (
         "baselines/expert.py", 'if creep or self.cfg["escape_exact_when"] == "stall":', "if True:"),
