@@ -141,6 +141,16 @@ BUGS = {
     "checkpoint ranking breaks ties by the slower time to goal": (
         "agents/checkpoint_select.py", 'r["time_to_goal_mean_s"] if r["time_to_goal_mean_s"] is not None else float("inf")))',
         '-r["time_to_goal_mean_s"] if r["time_to_goal_mean_s"] is not None else float("inf")))'),
+    "BC steps also move PPO's log standard deviation": (
+        "agents/bc_regularizer.py", 'if name.startswith(("mlp_extractor.policy_net", "action_net"))]',
+        'if name.startswith(("mlp_extractor.policy_net", "action_net", "log_std"))]'),
+    "BC steps run while the actor is frozen": (
+        "agents/bc_regularizer.py", "if not reg.steps or not all(p.requires_grad for p in self.params):",
+        "if not reg.steps:"),
+    "BC demonstrations reach the actor unnormalized": (
+        "agents/bc_regularizer.py", 'if venv is not None and getattr(venv, "norm_obs", False):', "if False:"),
+    "BC steps leave their gradients for PPO's step": (
+        "agents/bc_regularizer.py", "                policy.zero_grad(set_to_none=True)  # log_std got a gradient too; PPO's step must not see it\n", ""),
     # the expert's exact-friction escape (tests/test_expert.py)
     "exact escape at every stall, creep or not": (
         "baselines/expert.py", 'if creep or self.cfg["escape_exact_when"] == "stall":', "if True:"),

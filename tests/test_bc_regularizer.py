@@ -47,6 +47,9 @@ def test_bc_steps_pull_the_actor_mean_to_the_expert_and_leave_log_std_and_critic
         if k in critic0:
             assert torch.equal(v, critic0[k]), k
     assert all(p.grad is None for p in pol.parameters())  # nothing left for PPO's own step
+    # the steps ran and logged their mean NLL: with log_std kept at 0 (std 1) in 3 dimensions it is
+    # 1.5 ln(2 pi) + |mu - a|^2 / 2 per row, at least 2.757, and near it once the mean has converged
+    assert 1.5 * np.log(2 * np.pi) <= model.logger.name_to_value["train/bc_nll"] < 1.5 * np.log(2 * np.pi) + 0.1
 
 
 def test_no_bc_step_while_the_actor_is_frozen():
@@ -57,6 +60,7 @@ def test_no_bc_step_while_the_actor_is_frozen():
     obs = np.ones((8, 5), np.float32)
     _rollout_end(model, BCRegularizer(obs, np.tile(TARGET, (8, 1)), steps=50, learning_rate=1e-2))
     assert all(torch.equal(a, p) for a, p in zip(before, bc_parameters(model.policy)))
+    assert "train/bc_nll" not in model.logger.name_to_value  # no BC step ran, so none was logged
 
 
 def test_demonstrations_are_scaled_like_the_rollouts():
