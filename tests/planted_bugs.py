@@ -151,6 +151,15 @@ BUGS = {
         "agents/bc_regularizer.py", 'if venv is not None and getattr(venv, "norm_obs", False):', "if False:"),
     "BC steps leave their gradients for PPO's step": (
         "agents/bc_regularizer.py", "                policy.zero_grad(set_to_none=True)  # log_std got a gradient too; PPO's step must not see it\n", ""),
+    "joint-action env hands robot 0's action to every robot": (
+        "cabletow_env/joint_action.py", "acts = {ag: a[3 * i: 3 * i + 3] for i, ag in enumerate(self._agents)}",
+        "acts = {ag: a[0:3] for i, ag in enumerate(self._agents)}"),
+    "joint-action env's observation in reverse robot order": (
+        "cabletow_env/joint_action.py", "return np.concatenate([obs[a] for a in self._agents]).astype(np.float32)",
+        "return np.concatenate([obs[a] for a in self._agents[::-1]]).astype(np.float32)"),
+    "joint-action env reports termination as truncation": (
+        "cabletow_env/joint_action.py", "bool(term[self._agents[0]]), \\\n            bool(trunc[self._agents[0]]), info",
+        "bool(trunc[self._agents[0]]), \\\n            bool(term[self._agents[0]]), info"),
     # the expert's exact-friction escape (tests/test_expert.py)
     "exact escape at every stall, creep or not": (
         "baselines/expert.py", 'if creep or self.cfg["escape_exact_when"] == "stall":', "if True:"),

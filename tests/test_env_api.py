@@ -188,6 +188,26 @@ def test_the_joint_action_goes_to_the_robots_three_values_each_in_agent_order():
         assert r_j == r_p["robot_0"]
 
 
+@pytest.mark.parametrize("goal_x, max_cycles, terminated, truncated", [(0.1, 50, True, False), (6.0, 3, False, True)])
+def test_the_joint_action_env_reports_success_as_termination_and_the_time_limit_as_truncation(
+        goal_x, max_cycles, terminated, truncated):
+    """The load starts 0.1 m from the goal (tolerance 0.3 m): the first step ends the episode at the goal,
+    terminated and not truncated.  With the goal 6 m away and max_cycles 3, the third step is truncated, not
+    terminated."""
+    from cabletow_env.joint_action import JointActionEnv
+
+    sc = {"name": "t", "bounds": [-5, -5, 10, 5], "start": {"x": 0, "y": 0, "theta": 0},
+          "goal": {"x": goal_x, "y": 0.0, "tolerance": 0.3}, "start_noise": {"xy": 0, "theta": 0, "cable": [0.98, 0.98]},
+          "obstacles": []}
+    joint = JointActionEnv(scenario=sc, n_robots=2, max_cycles=max_cycles)
+    joint.reset(seed=0)
+    steps = 1 if terminated else max_cycles
+    for k in range(steps):
+        _, _, term, trunc, info = joint.step(np.zeros(6, np.float32))
+        assert (term, trunc) == ((terminated, truncated) if k == steps - 1 else (False, False))
+    assert info["episode_metrics"]["success"] is terminated
+
+
 def test_reset_with_a_seed_seeds_robot_i_spaces_with_the_seed_plus_i():
     """reset(seed=7) seeds robot_i's action and observation spaces with 7 + i: a sampled action of robot_i is
     the first sample of a fresh Box(-1, 1, (3,)) seeded with 7 + i, so robots sampling their own spaces do not
