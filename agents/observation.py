@@ -28,6 +28,7 @@ are the same numbers (``tests/test_batched_training.py``).
 
 from __future__ import annotations
 
+import math
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -36,7 +37,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from baselines.global_planner import GlobalPlanner, NoPathError, path_waypoints
 
-__all__ = ["check_path_margin", "WaypointFeatures", "WaypointObservation", "BatchWaypointFeatures", "PolicyInput", "DEFAULT_WAYPOINTS", "PAST_GOAL", "waypoint_settings", "robot_index", "pad_paths",
+__all__ = ["check_path_margin", "check_replan_distance", "WaypointFeatures", "WaypointObservation", "BatchWaypointFeatures", "PolicyInput", "DEFAULT_WAYPOINTS", "PAST_GOAL", "waypoint_settings", "robot_index", "pad_paths",
            "path_geometry", "project_batch", "waypoint_features_batch", "to_go_batch"]
 
 
@@ -103,6 +104,13 @@ def check_path_margin(value: Any) -> float:
     """``value`` as a path margin (m): a number >= 0, else ``ValueError`` naming it."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
         raise ValueError(f"waypoint path_margin must be a number >= 0 m, got {value!r}")
+    return float(value)
+
+
+def check_replan_distance(value: Any) -> float:
+    """``value`` as a replan distance (m): a finite number > 0, else ``ValueError`` naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < math.inf:
+        raise ValueError(f"waypoint replan_distance must be a finite number > 0 m, got {value!r}")
     return float(value)
 
 

@@ -16,22 +16,14 @@ from __future__ import annotations
 import argparse
 import copy
 from pathlib import Path
-from typing import Any
 
-__all__ = ["copy_with_waypoints", "check_replan_distance", "main"]
-
-
-def check_replan_distance(value: Any) -> float:
-    """``value`` as a replan distance (m): a number > 0, else ``ValueError`` naming it."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 or value == float("inf"):
-        raise ValueError(f"waypoint replan_distance must be a finite number > 0 m, got {value!r}")
-    return float(value)
+__all__ = ["copy_with_waypoints", "main"]
 
 
 def copy_with_waypoints(src: str | Path, dst: str | Path, path_margin: float | None = None,
                         replan_distance: float | None = None) -> dict:
     """Write ``dst``: ``src`` with the given waypoint settings changed (at least one); returns the new settings."""
-    from .observation import check_path_margin, waypoint_settings
+    from .observation import check_path_margin, check_replan_distance, waypoint_settings
     from .ppo_policy import META_KEY, PPOPolicy
 
     if path_margin is None and replan_distance is None:

@@ -2,10 +2,10 @@
 
 The safety filter's projection and detour test (``agents.shield``, ``agents.detour``), the global planner's
 Dijkstra heuristic (``baselines.global_planner``), the clearance metric's search (``cabletow_env.geometry``)
-and the LiDAR's ray casting (``cabletow_env.lidar``) are plain loops compiled with :func:`njit` on first use: a second or two per
-loop, then read from numba's on-disk cache in later processes (``__pycache__`` beside the source, else
-numba's user-wide cache directory). Where neither can be written (a read-only install without a writable
-home), numba refuses ``cache=True`` when the function is decorated; the loop is then compiled in every
+and the LiDAR's ray casting (``cabletow_env.lidar``) are plain loops compiled with :func:`njit` on first use:
+a second or two per loop, then read from numba's on-disk cache in later processes (``__pycache__`` beside the
+source, else numba's user-wide cache directory). Where neither can be written (a read-only install without a
+writable home), numba refuses ``cache=True`` when the function is decorated; the loop is then compiled in every
 process instead, with the same results. ``NUMBA_DISABLE_JIT=1`` runs the loops as the plain Python they are
 written in (slow, for debugging).
 """
