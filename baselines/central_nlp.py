@@ -198,6 +198,7 @@ from cabletow_env.params import PhysicalParams
 from .central_config import CentralizedConfig
 from .duality import halfspaces_from_vertices, separation_hform, separation_vertices, signed_area
 from .parallel import CONVERGED
+from .nlp_compile import ipopt_solver
 from .solver_threads import single_threaded_blas
 
 __all__ = ["CentralNLP", "team_shapes", "neighbour_pairs"]
@@ -565,7 +566,7 @@ class CentralNLP:
         self.ipopt_options = dict(ipopt)
         opts = {"print_time": False, "error_on_fail": False}
         single_threaded_blas()  # an episode must not depend on the BLAS threads (baselines.solver_threads)
-        self.solver = ca.nlpsol("central", "ipopt", nlp, dict(opts, ipopt=ipopt))
+        self.solver = ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=cfg.jit)
         if self.coulomb:  # cold starts from the towing guess, then from rest (see "Friction")
             self.solver = _ColdRetrySolver(self, self.solver)
 

@@ -60,6 +60,7 @@ import numpy as np
 
 from baselines.duality import polygon_distance, separation_vertices
 from baselines.perception import bounding_box
+from baselines.nlp_compile import ipopt_solver
 from baselines.solver_threads import single_threaded_blas
 
 __all__ = ["DecentralizedConfig", "DecentralizedPlanner", "DecentralizedResult", "select_obstacles", "swept_box",
@@ -91,6 +92,7 @@ class DecentralizedConfig:
     max_iter: int = 60
     tol: float = 1.0e-4
     feasibility_tol: float = 1.0e-3  # a max-iterations iterate this feasible is used
+    jit: bool = True  # the NLP's functions as compiled C (baselines.nlp_compile; the same iterates to the last bit)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any] | None) -> "DecentralizedConfig":
@@ -264,7 +266,7 @@ class DecentralizedPlanner:
             "ipopt.mu_init": 1e-2,
         }
         single_threaded_blas()  # an episode must not depend on the BLAS threads (baselines.solver_threads)
-        self.solver = ca.nlpsol("decentralized", "ipopt", nlp, opts)
+        self.solver = ipopt_solver("decentralized", nlp, opts, jit=cfg.jit)
         self.lbg, self.ubg = np.array(lbg), np.array(ubg)
         nx = w.shape[0]
         lbx, ubx = -np.inf * np.ones(nx), np.inf * np.ones(nx)

@@ -724,6 +724,21 @@ BUGS = {
     "detour: detour:SPEC drops a checkpoint's recorded filter": (
         "agents/shield.py", "settings = {**own.settings, **filt, \"detour\": True}",
         "settings = {**DEFAULTS, **filt, \"detour\": True}"),
+    "nlp jit: CABLETOW_NLP_JIT=0 ignored": (
+        "baselines/nlp_compile.py", 'return bool(requested) and flag not in ("0", "false", "off", "no")',
+        "return bool(requested)"),
+    "nlp jit: library keyed on the solver's name only": (
+        "baselines/nlp_compile.py", 'lib = out_dir / f"{name}_{key[:32]}.so"', 'lib = out_dir / f"{name}.so"'),
+    "nlp jit: compiler flags left out of the key": (
+        "baselines/nlp_compile.py", 'key = hashlib.sha256(code + "\\0".join([*cmd[1:], ca.__version__',
+        'key = hashlib.sha256(code + "\\0".join([ca.__version__'),
+    "nlp jit: a cached library compiled again": (
+        "baselines/nlp_compile.py", "        if lib.exists():\n            return lib\n", ""),
+    "nlp jit: a failing compiler raises": (
+        "baselines/nlp_compile.py", "except (OSError, subprocess.SubprocessError) as err:", "except OSError as err:"),
+    "nlp jit: the central planner ignores its jit setting": (
+        "baselines/central_nlp.py", 'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=cfg.jit)',
+        'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=False)'),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -740,7 +755,8 @@ FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/te
 FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]
 FILE_TESTS["baselines/decentralized.py"] = ["tests/test_decentralized.py", "tests/test_centralized.py"]
 FILE_TESTS["baselines/central_config.py"] = TESTS + ["tests/test_centralized.py"]
-FILE_TESTS["baselines/central_nlp.py"] = ["tests/test_centralized.py"]
+FILE_TESTS["baselines/central_nlp.py"] = ["tests/test_centralized.py", "tests/test_nlp_compile.py"]
+FILE_TESTS["baselines/nlp_compile.py"] = ["tests/test_nlp_compile.py"]
 # the expert's planner helpers and perception, the baselines, the learned agents' data and selection
 FILE_TESTS["baselines/global_planner.py"] = ["tests/test_global_planner.py", "tests/test_path_margin.py"]
 FILE_TESTS["baselines/duality.py"] = ["tests/test_duality.py"]
