@@ -106,23 +106,27 @@ def _compiled(solver: Any, name: str, cc: str) -> Path:
         cmd = [cc, *COMPILE_FLAGS]
         key = hashlib.sha256(code + "\0".join([*cmd[1:], ca.__version__, _cc_version(cc)]).encode()).hexdigest()
         out_dir = cache_dir()
+        lib = out_dir / f"{name}_{key[:32]}.so"
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
-        except OSError:
-            out_dir = Path(tmp)  # nowhere to keep it: compile for this process only
-        lib = out_dir / f"{name}_{key[:32]}.so"
-        if lib.exists():
-            return lib
-        with open(out_dir / f".{lib.name}.lock", "w") as lock:
+            lock = open(out_dir / f".{lib.name}.lock", "w")
+        except OSError:  # a cache that cannot be written: its library if it has one, else one for this process
+            if lib.exists():
+                return lib
+            out_dir = Path(tmp)
+            lib = out_dir / lib.name
+            lock = open(out_dir / f".{lib.name}.lock", "w")
+        with lock:
             fcntl.flock(lock, fcntl.LOCK_EX)  # another process compiling the same library: wait for it
+            part = out_dir / f".{lib.name}.{os.getpid()}.part"
             try:
                 if lib.exists():
                     return lib
-                part = out_dir / f".{lib.name}.{os.getpid()}.part"
                 subprocess.run([*cmd, str(src), "-o", str(part), "-lm"], check=True, capture_output=True,
                                timeout=1800)
                 os.replace(part, lib)
             finally:
+                part.unlink(missing_ok=True)
                 fcntl.flock(lock, fcntl.LOCK_UN)
         if out_dir == Path(tmp):  # the temporary directory goes away: keep the library beside it
             keep = Path(tempfile.mkdtemp(prefix="cabletow_nlp_lib_")) / lib.name
