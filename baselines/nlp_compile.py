@@ -22,17 +22,20 @@ lock file, so processes that build the same problem at once (Ray workers) compil
 C compiler, the compiler fails or nothing can be written, the solver runs the virtual machine, with the same
 results, and :func:`ipopt_solver` warns once per process. ``CABLETOW_NLP_JIT=0`` turns compilation off for
 every solver of the process (the test suite does, to spare the compile times; ``tests/test_nlp_compile.py``
-checks the compiled path).
+checks the compiled path). A compile is announced on the ``cabletow.nlp_compile`` logger (INFO), which the
+``cabletow`` command line shows.
 """
 
 from __future__ import annotations
 
 import fcntl
 import hashlib
+import logging
 import os
 import shutil
 import subprocess
 import tempfile
+import time
 import warnings
 from pathlib import Path
 from typing import Any
@@ -46,6 +49,7 @@ __all__ = ["ipopt_solver", "cache_dir", "jit_enabled", "COMPILE_FLAGS"]
 COMPILE_FLAGS = ("-O1", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 
 _WARNED: set[str] = set()
+_LOG = logging.getLogger("cabletow.nlp_compile")
 
 
 def cache_dir() -> Path:
@@ -122,9 +126,13 @@ def _compiled(solver: Any, name: str, cc: str) -> Path:
             try:
                 if lib.exists():
                     return lib
+                _LOG.info("compiling the %s NLP's functions (%.1f MB of C, %s %s), once per machine and problem",
+                          name, len(code) / 1e6, Path(cc).name, " ".join(COMPILE_FLAGS[:1]))
+                t0 = time.monotonic()
                 subprocess.run([*cmd, str(src), "-o", str(part), "-lm"], check=True, capture_output=True,
                                timeout=1800)
                 os.replace(part, lib)
+                _LOG.info("compiled %s in %.0f s", lib, time.monotonic() - t0)
             finally:
                 part.unlink(missing_ok=True)
                 fcntl.flock(lock, fcntl.LOCK_UN)

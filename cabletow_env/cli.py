@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import re
 import sys
 from pathlib import Path
@@ -320,7 +321,20 @@ def _unavailable(module: str, ex: Exception) -> int:
     return 2
 
 
+def _show_info_logs() -> None:
+    """The package's INFO messages (e.g. a planner compiling its NLP once per machine) on stderr, for the command
+    line only: a library user's logging configuration is left alone."""
+    log = logging.getLogger("cabletow")
+    if not any(getattr(h, "_cabletow_cli", False) for h in log.handlers):
+        h = logging.StreamHandler(sys.stderr)
+        h.setFormatter(logging.Formatter("%(message)s"))
+        h._cabletow_cli = True
+        log.addHandler(h)
+        log.setLevel(logging.INFO)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    _show_info_logs()
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:

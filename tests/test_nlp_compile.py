@@ -119,3 +119,28 @@ def test_the_compiled_central_nlp_solves_to_the_same_bits(cache):
     assert list(cache.glob("central_*.so"))
     assert out[0][1] == out[1][1] > 0
     assert np.array_equal(out[0][0], out[1][0])
+
+
+def test_a_compile_is_announced_once_and_the_command_line_shows_it(cache, caplog):
+    import logging
+
+    from cabletow_env import cli
+
+    with caplog.at_level(logging.INFO, logger="cabletow.nlp_compile"):
+        ipopt_solver("qp_f", _qp(2.0, -1.0), OPTS)
+        ipopt_solver("qp_f", _qp(2.0, -1.0), OPTS)
+    msgs = [r.getMessage() for r in caplog.records if r.name == "cabletow.nlp_compile"]
+    assert len([m for m in msgs if m.startswith("compiling the qp_f NLP's functions")]) == 1
+    assert len([m for m in msgs if m.startswith("compiled ")]) == 1
+    log = logging.getLogger("cabletow")
+    before = list(log.handlers)
+    try:
+        cli._show_info_logs()
+        cli._show_info_logs()
+        added = [h for h in log.handlers if h not in before]
+        assert len(added) == 1 and log.level == logging.INFO
+    finally:
+        for h in log.handlers[:]:
+            if h not in before:
+                log.removeHandler(h)
+        log.setLevel(logging.NOTSET)
