@@ -87,21 +87,28 @@ def ipopt_solver(name: str, nlp: dict, opts: dict, jit: bool = True) -> Any:
         _warn_once("cc", "no C compiler (cc, gcc or $CC) found: the NLP functions run in CasADi's virtual machine "
                          "(same results, about 15 % slower solves); set CABLETOW_NLP_JIT=0 to silence this")
         return solver
-    try:
-        lib = _compiled(solver, name, cc)
-    except (OSError, subprocess.SubprocessError) as err:
-        _warn_once("compile", f"compiling the NLP functions failed ({err}): they run in CasADi's virtual "
-                              "machine (same results, slower solves)")
-        return solver
-    return ca.nlpsol(name, "ipopt", str(lib), opts)
+    for rebuild in (False, True):  # a library that does not load (a damaged file) is compiled once more
+        try:
+            lib = _compiled(solver, name, cc, rebuild=rebuild)
+        except (OSError, subprocess.SubprocessError) as err:
+            _warn_once("compile", f"compiling the NLP functions failed ({err}): they run in CasADi's virtual "
+                                  "machine (same results, slower solves)")
+            return solver
+        try:
+            return ca.nlpsol(name, "ipopt", str(lib), opts)
+        except RuntimeError as err:
+            failure = err
+    _warn_once("load", f"loading the compiled NLP functions {lib} failed ({failure}): they run in CasADi's "
+                       "virtual machine (same results, slower solves)")
+    return solver
 
 
-def _compiled(solver: Any, name: str, cc: str) -> Path:
-    """The library of ``solver``'s functions, compiled now unless the cache has it."""
+def _compiled(solver: Any, name: str, cc: str, rebuild: bool = False) -> Path:
+    """The library of ``solver``'s functions, compiled now unless the cache has it (or ``rebuild``)."""
     with tempfile.TemporaryDirectory(prefix="cabletow_nlp_") as tmp:
         src = Path(tmp) / f"{name}.c"
         cwd = os.getcwd()
-        os.chdir(tmp)  # generate_dependencies writes into the working directory
+        os.chdir(tmp)  # generate_dependencies writes into the working directory (it refuses a path)
         try:
             solver.generate_dependencies(src.name)
         finally:
@@ -115,7 +122,7 @@ def _compiled(solver: Any, name: str, cc: str) -> Path:
             out_dir.mkdir(parents=True, exist_ok=True)
             lock = open(out_dir / f".{lib.name}.lock", "w")
         except OSError:  # a cache that cannot be written: its library if it has one, else one for this process
-            if lib.exists():
+            if lib.exists() and not rebuild:
                 return lib
             out_dir = Path(tmp)
             lib = out_dir / lib.name
@@ -124,7 +131,7 @@ def _compiled(solver: Any, name: str, cc: str) -> Path:
             fcntl.flock(lock, fcntl.LOCK_EX)  # another process compiling the same library: wait for it
             part = out_dir / f".{lib.name}.{os.getpid()}.part"
             try:
-                if lib.exists():
+                if lib.exists() and not rebuild:
                     return lib
                 _LOG.info("compiling the %s NLP's functions (%.1f MB of C, %s %s), once per machine and problem",
                           name, len(code) / 1e6, Path(cc).name, " ".join(COMPILE_FLAGS[:1]))

@@ -733,7 +733,7 @@ BUGS = {
         "baselines/nlp_compile.py", 'key = hashlib.sha256(code + "\\0".join([*cmd[1:], ca.__version__',
         'key = hashlib.sha256(code + "\\0".join([ca.__version__'),
     "nlp jit: a cached library compiled again": (
-        "baselines/nlp_compile.py", "                if lib.exists():\n                    return lib\n", ""),
+        "baselines/nlp_compile.py", "                if lib.exists() and not rebuild:\n                    return lib\n", ""),
     "nlp jit: a failing compiler raises": (
         "baselines/nlp_compile.py", "except (OSError, subprocess.SubprocessError) as err:", "except OSError as err:"),
     "nlp jit: the central planner ignores its jit setting": (

@@ -144,3 +144,25 @@ def test_a_compile_is_announced_once_and_the_command_line_shows_it(cache, caplog
             if h not in before:
                 log.removeHandler(h)
         log.setLevel(logging.NOTSET)
+
+
+def test_a_damaged_library_in_the_cache_is_compiled_again(cache, monkeypatch):
+    ipopt_solver("qp_g", _qp(2.0, -1.0), OPTS)
+    (lib,) = cache.glob("qp_g_*.so")
+    lib.write_bytes(b"not a shared library")
+    s = ipopt_solver("qp_g", _qp(2.0, -1.0), OPTS)
+    np.testing.assert_allclose(_solve(s, 3.0), [3.0, 0.0], atol=1e-8)
+    assert lib.read_bytes()[:4] == b"\x7fELF"  # replaced by a working library
+    # a library that never loads: the virtual machine, with a warning
+    monkeypatch.setattr(nlp_compile, "_WARNED", set())
+    real = nlp_compile.ca.nlpsol
+
+    def refuse_files(name, plugin, problem, opts):
+        if isinstance(problem, str):
+            raise RuntimeError("cannot load")
+        return real(name, plugin, problem, opts)
+
+    monkeypatch.setattr(nlp_compile.ca, "nlpsol", refuse_files)
+    with pytest.warns(RuntimeWarning, match="loading the compiled NLP functions"):
+        s = ipopt_solver("qp_g", _qp(2.0, -1.0), OPTS)
+    np.testing.assert_allclose(_solve(s, 3.0), [3.0, 0.0], atol=1e-8)
