@@ -10,8 +10,9 @@ the same iterates to the last bit: the expert's plans do not depend on whether t
 
 Measured (``cabletow bench planner --n 3 --variants sequential parallel --decentralized-steps 0``, the 10
 replans through ``scaling_gap``, the 2-core development machine): the same IPOPT iterations, the same plans,
-and 15-20 % less CPU per replan (the function evaluations were 16 % of IPOPT's time, its MUMPS factorizations
-most of the rest). Compiling takes the C compiler 10 s (1 robot), 14 s (3) and 38 s (6) at ``-O1``, once per
+and 14-21 % less CPU per replan in three back-to-back pairs (the function evaluations were 16 % of IPOPT's time,
+its MUMPS factorizations most of the rest). Compiling takes the C compiler 10 s (1 robot), 14 s (3), 38 s (6) and
+106 s (12) at ``-O1``, once per
 machine and problem: the library's name is the SHA-256 of the C source, the compiler command and the CasADi
 version, so any change of the problem, its parameters or the tools gives a new library, and an unchanged one
 is loaded in a few milliseconds.
