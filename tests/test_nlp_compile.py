@@ -133,17 +133,20 @@ def test_a_compile_is_announced_once_and_the_command_line_shows_it(cache, caplog
     assert len([m for m in msgs if m.startswith("compiling the qp_f NLP's functions")]) == 1
     assert len([m for m in msgs if m.startswith("compiled ")]) == 1
     log = logging.getLogger("cabletow")
-    before = list(log.handlers)
+    before, level = list(log.handlers), log.level
+    for h in before:  # an earlier cli.main() in this process (test_cli.py) installed one already
+        log.removeHandler(h)
+    log.setLevel(logging.NOTSET)
     try:
         cli._show_info_logs()
         cli._show_info_logs()
-        added = [h for h in log.handlers if h not in before]
-        assert len(added) == 1 and log.level == logging.INFO
+        assert len(log.handlers) == 1 and log.level == logging.INFO
     finally:
         for h in log.handlers[:]:
-            if h not in before:
-                log.removeHandler(h)
-        log.setLevel(logging.NOTSET)
+            log.removeHandler(h)
+        for h in before:
+            log.addHandler(h)
+        log.setLevel(level)
 
 
 def test_a_damaged_library_in_the_cache_is_compiled_again(cache, monkeypatch):
