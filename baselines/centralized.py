@@ -364,8 +364,10 @@ class CentralizedPlanner:
         nlp = self.nlp
         tasks = [self._task(snap, goal, m, p, A, b) for m in mode_list]
         if self._pool is not None and len(tasks) > 1:
-            # longest (by last replan's iterations) first: a better makespan on the workers
-            order = sorted(range(len(tasks)), key=lambda j: -self._last_iters.get(tasks[j].mode, 0))
+            # cold starts first, then the longest by last replan's iterations: a better makespan on the workers.
+            # Cold solves took 3-107 IPOPT iterations, warm ones 3-42 (n = 3, bench planner), so the cold ones
+            # are the long and unpredictable ones.  The order changes no result: each solve is independent.
+            order = sorted(range(len(tasks)), key=lambda j: (tasks[j].warm, -self._last_iters.get(tasks[j].mode, 0)))
             done = self._pool.map([tasks[j] for j in order])
             outs = [None] * len(tasks)
             for j, o in zip(order, done):

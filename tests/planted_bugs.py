@@ -739,6 +739,15 @@ BUGS = {
     "nlp jit: the central planner ignores its jit setting": (
         "baselines/central_nlp.py", 'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=cfg.jit)',
         'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=False)'),
+    "mode pool: cold starts not scheduled first": (
+        "baselines/centralized.py", "key=lambda j: (tasks[j].warm, -self._last_iters.get(tasks[j].mode, 0)))",
+        "key=lambda j: -self._last_iters.get(tasks[j].mode, 0))"),
+    "mode pool: warm starts scheduled first": (
+        "baselines/centralized.py", "key=lambda j: (tasks[j].warm, -self._last_iters.get(tasks[j].mode, 0)))",
+        "key=lambda j: (not tasks[j].warm, -self._last_iters.get(tasks[j].mode, 0)))"),
+    "mode pool: results left in the scheduling order": (
+        "baselines/centralized.py", "            for j, o in zip(order, done):\n                outs[j] = o",
+        "            for j, o in enumerate(done):\n                outs[j] = o"),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -755,6 +764,7 @@ FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/te
 FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]
 FILE_TESTS["baselines/decentralized.py"] = ["tests/test_decentralized.py", "tests/test_centralized.py"]
 FILE_TESTS["baselines/central_config.py"] = TESTS + ["tests/test_centralized.py"]
+FILE_TESTS["baselines/centralized.py"] = TESTS + ["tests/test_centralized.py"]
 FILE_TESTS["baselines/central_nlp.py"] = ["tests/test_centralized.py", "tests/test_nlp_compile.py"]
 FILE_TESTS["baselines/nlp_compile.py"] = ["tests/test_nlp_compile.py"]
 # the expert's planner helpers and perception, the baselines, the learned agents' data and selection

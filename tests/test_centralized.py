@@ -539,3 +539,29 @@ def test_the_planners_run_the_solvers_blas_on_one_thread(planner):
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     before, after = out.stdout.split()
     assert after == "1", out.stdout  # (before: the library's default, one per core; the pin is what this checks)
+
+
+def test_the_pool_gets_the_cold_starts_first_then_the_longest_by_last_iterations():
+    """Scheduling order of one replan's modes on the pool (results do not depend on it): cold starts (the long,
+    unpredictable solves) first, each group by the last replan's iteration count, longest first."""
+    from baselines.parallel import SolveTask
+
+    pl = CentralizedPlanner(PhysicalParams(n_robots=2), CentralizedConfig(parallel=False, horizon=3))
+    warm = {(1, 1): True, (1, 0): False, (0, 1): True, (0, 0): False}
+    pl._last_iters = {(1, 1): 40, (1, 0): 5, (0, 1): 9, (0, 0): 30}
+    z = np.zeros(1)
+    pl._task = lambda snap, goal, m, p, A, b: SolveTask(tuple(m), z, None, None, z, z, z, z, z, warm=warm[tuple(m)])
+    seen = []
+
+    class Pool:
+        def map(self, tasks):
+            seen.extend(t.mode for t in tasks)
+            return [{"iters": 1, "mode": t.mode} for t in tasks]
+
+    pl._pool = Pool()
+    out = pl._solve_modes(None, None, list(warm), z, None, None)
+    assert seen == [(0, 0), (1, 0), (1, 1), (0, 1)]  # cold 30, cold 5, warm 40, warm 9
+    assert [m for m, o, _ in out] == list(warm) and [o["mode"] for _, o, _ in out] == list(warm)  # back in order
+    assert pl._last_iters == {m: 1 for m in warm}
+    pl._pool = None
+    pl.close()
