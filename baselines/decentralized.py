@@ -101,6 +101,17 @@ class DecentralizedConfig:
         unknown = sorted(set(d) - set(allowed))
         if unknown:
             raise ValueError(f"unknown decentralized planner key(s) {unknown}; allowed: {', '.join(allowed)}")
+        for f in fields(cls):  # the type of every given value (a string "no" is not false, 2.5 slots are not a count)
+            if f.name not in d:
+                continue
+            v = d[f.name]
+            if f.type == "bool" and not isinstance(v, bool):
+                raise ValueError(f"decentralized planner key {f.name}={v!r} must be true or false")
+            if f.type == "int" and (isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v):
+                raise ValueError(f"decentralized planner key {f.name}={v!r} must be an integer")
+            if f.type == "float" and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+                raise ValueError(f"decentralized planner key {f.name}={v!r} must be a finite number")
+            d[f.name] = int(v) if f.type == "int" else float(v) if f.type == "float" else v
         cfg = cls(**d)
         if cfg.horizon < 2 or cfg.dt <= 0 or cfg.lookahead <= 0:
             raise ValueError("decentralized: horizon must be >= 2, dt > 0 and lookahead > 0")

@@ -748,6 +748,10 @@ BUGS = {
     "mode pool: results left in the scheduling order": (
         "baselines/centralized.py", "            for j, o in zip(order, done):\n                outs[j] = o",
         "            for j, o in enumerate(done):\n                outs[j] = o"),
+    "decentralized config: a string taken as a bool": (
+        "baselines/decentralized.py", 'if f.type == "bool" and not isinstance(v, bool):', 'if False:'),
+    "decentralized config: a fractional count accepted": (
+        "baselines/decentralized.py", 'not isinstance(v, (int, float)) or int(v) != v):', 'not isinstance(v, (int, float))):'),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}

@@ -94,6 +94,20 @@ def test_config_rejects_unknown_key():
         DecentralizedConfig.from_dict({"horizn": 5})
 
 
+@pytest.mark.parametrize("key, value, allowed", [("jit", "no", "true or false"), ("shared_duals", 1, "true or false"),
+                                                 ("horizon", 2.5, "an integer"), ("n_robots", True, "an integer"),
+                                                 ("dt", float("nan"), "a finite number"), ("w_goal", "20", "a finite number")])
+def test_config_rejects_a_value_of_the_wrong_type(key, value, allowed):
+    with pytest.raises(ValueError, match=rf"{key}=.*must be {allowed}"):
+        DecentralizedConfig.from_dict({key: value})
+
+
+def test_config_takes_whole_floats_as_counts_and_ints_as_numbers():
+    cfg = DecentralizedConfig.from_dict({"horizon": 5.0, "dt": 1, "jit": False})
+    assert cfg.horizon == 5 and isinstance(cfg.horizon, int) and cfg.dt == 1.0 and isinstance(cfg.dt, float)
+    assert cfg.jit is False
+
+
 def test_swept_box_hand_numbers():
     # robot at (1, 2) heading +90 deg moving at 0.5 m/s along its heading (world +y) for 0.6 s:
     # 0.5 m x 0.3 m footprint stretched 0.3 m forward -> x in [0.85, 1.15], y in [1.75, 2.55]
