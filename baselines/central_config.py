@@ -86,7 +86,7 @@ class CentralizedConfig:
     mu_init, bound_push: IPOPT's mu_init and warm_start_*_bound_push (the solver always uses warm_start_init_point).
     ipopt: extra IPOPT options {name: value} passed as they are (an unknown one makes every solve fail with status Invalid_Option).
     jit: run the NLP's functions as C compiled once per machine and problem (baselines.nlp_compile: the same iterates
-        to the last bit, 15-20 % less CPU per replan for n = 3; CABLETOW_NLP_JIT=0 turns it off process-wide).
+        to the last bit, 14-21 % less CPU per replan for n = 3; CABLETOW_NLP_JIT=0 turns it off process-wide).
     """
 
     horizon: int = 12

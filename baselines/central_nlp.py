@@ -197,8 +197,8 @@ from cabletow_env.params import PhysicalParams
 
 from .central_config import CentralizedConfig
 from .duality import halfspaces_from_vertices, separation_hform, separation_vertices, signed_area
-from .parallel import CONVERGED
 from .nlp_compile import ipopt_solver
+from .parallel import CONVERGED
 from .solver_threads import single_threaded_blas
 
 __all__ = ["CentralNLP", "team_shapes", "neighbour_pairs"]

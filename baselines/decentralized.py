@@ -59,8 +59,8 @@ import casadi as ca
 import numpy as np
 
 from baselines.duality import polygon_distance, separation_vertices
-from baselines.perception import bounding_box
 from baselines.nlp_compile import ipopt_solver
+from baselines.perception import bounding_box
 from baselines.solver_threads import single_threaded_blas
 
 __all__ = ["DecentralizedConfig", "DecentralizedPlanner", "DecentralizedResult", "select_obstacles", "swept_box",
