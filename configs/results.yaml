@@ -83,6 +83,9 @@ jobs:
   expert_narrow: >-
     eval --policy expert --scenario narrow_gap --n-robots 3 --episodes 20 --seed 0 --backend ray --task-cpus expert=1
     --json docs/results/expert_narrow.json
+  expert_gaps: >-
+    eval --policy expert --scenario diagonal_gap cluttered --n-robots 3 --episodes 20 --seed 0 --backend ray
+    --task-cpus expert=1 --json docs/results/expert_gaps.json
   expert_random: >-
     eval --policy expert --scenario random --n-robots 3 --episodes 20 --seed 0 --backend ray --task-cpus expert=1
     --json docs/results/expert_random.json
