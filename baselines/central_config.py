@@ -19,6 +19,23 @@ __all__ = ["CentralizedConfig", "CentralPlan"]
 # ----------------------------------------------------------------------------- config
 
 
+def typed_value(label: str, type_name: str, v: Any, infinite: bool = False) -> Any:
+    """``v`` as a settings field of type ``type_name``: "int" (a whole number, also 5.0), "float" (a finite number,
+    or infinite with ``infinite``), "bool" (true or false only); other types pass as they are.  A wrong value is a
+    ``ValueError`` naming ``label`` and what is allowed.  The planners' settings share it."""
+    if type_name == "int":
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v:
+            raise ValueError(f"{label}={v!r} must be an integer")
+        return int(v)
+    if type_name == "float":
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or (math.isinf(v) and not infinite):
+            raise ValueError(f"{label}={v!r} must be a finite number")
+        return float(v)
+    if type_name == "bool" and not isinstance(v, bool):
+        raise ValueError(f"{label}={v!r} must be true or false")
+    return v
+
+
 @dataclass
 class CentralizedConfig:
     """Settings of the centralized planner (all keys; ``from_dict`` rejects unknown ones).
@@ -149,18 +166,9 @@ class CentralizedConfig:
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if f.type == "int":
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v:
-                    raise ValueError(f"CentralizedConfig.{f.name}={v!r} must be an integer")
-                setattr(self, f.name, int(v))
-            elif f.type == "float":
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or (
-                        math.isinf(v) and f.name != "warm_max_mismatch"):
-                    raise ValueError(f"CentralizedConfig.{f.name}={v!r} must be a finite number")
-                setattr(self, f.name, float(v))
-            elif f.type == "bool" and not isinstance(v, bool):
-                raise ValueError(f"CentralizedConfig.{f.name}={v!r} must be true or false")
+            v = typed_value(f"CentralizedConfig.{f.name}", f.type, getattr(self, f.name),
+                            infinite=f.name == "warm_max_mismatch")
+            setattr(self, f.name, v)
         self.scholtes = tuple(float(s) for s in self.scholtes)
         if not isinstance(self.ipopt, Mapping) or not all(isinstance(k, str) for k in self.ipopt):
             raise ValueError(f"CentralizedConfig.ipopt must be a mapping of IPOPT option names to values, got {self.ipopt!r}")

@@ -58,6 +58,7 @@ from typing import Any, Mapping, Sequence
 import casadi as ca
 import numpy as np
 
+from baselines.central_config import typed_value
 from baselines.duality import polygon_distance, separation_vertices
 from baselines.nlp_compile import ipopt_solver
 from baselines.perception import bounding_box
@@ -102,16 +103,8 @@ class DecentralizedConfig:
         if unknown:
             raise ValueError(f"unknown decentralized planner key(s) {unknown}; allowed: {', '.join(allowed)}")
         for f in fields(cls):  # the type of every given value (a string "no" is not false, 2.5 slots are not a count)
-            if f.name not in d:
-                continue
-            v = d[f.name]
-            if f.type == "bool" and not isinstance(v, bool):
-                raise ValueError(f"decentralized planner key {f.name}={v!r} must be true or false")
-            if f.type == "int" and (isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v):
-                raise ValueError(f"decentralized planner key {f.name}={v!r} must be an integer")
-            if f.type == "float" and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
-                raise ValueError(f"decentralized planner key {f.name}={v!r} must be a finite number")
-            d[f.name] = int(v) if f.type == "int" else float(v) if f.type == "float" else v
+            if f.name in d:
+                d[f.name] = typed_value(f"decentralized planner key {f.name}", f.type, d[f.name])
         cfg = cls(**d)
         if cfg.horizon < 2 or cfg.dt <= 0 or cfg.lookahead <= 0:
             raise ValueError("decentralized: horizon must be >= 2, dt > 0 and lookahead > 0")

@@ -748,10 +748,10 @@ BUGS = {
     "mode pool: results left in the scheduling order": (
         "baselines/centralized.py", "            for j, o in zip(order, done):\n                outs[j] = o",
         "            for j, o in enumerate(done):\n                outs[j] = o"),
-    "decentralized config: a string taken as a bool": (
-        "baselines/decentralized.py", 'if f.type == "bool" and not isinstance(v, bool):', 'if False:'),
-    "decentralized config: a fractional count accepted": (
-        "baselines/decentralized.py", 'not isinstance(v, (int, float)) or int(v) != v):', 'not isinstance(v, (int, float))):'),
+    "planner settings: a string taken as a bool": (
+        "baselines/central_config.py", 'if type_name == "bool" and not isinstance(v, bool):', 'if False:'),
+    "planner settings: a fractional count accepted": (
+        "baselines/central_config.py", 'not isinstance(v, (int, float)) or int(v) != v:', 'not isinstance(v, (int, float)):'),
 }
 #: the tests a bug's file is checked with, where TESTS do not cover it
 FILE_TESTS = {f"agents/{m}.py": ["tests/test_rllib_train.py"] for m in ("rllib_train", "rllib_filter", "rllib_ctde")}
@@ -767,7 +767,7 @@ FILE_TESTS["agents/observation.py"] = ["tests/test_crossing_input.py", "tests/te
                                        "tests/test_ppo_policy.py"]
 FILE_TESTS["baselines/expert.py"] = TESTS + ["tests/test_expert.py"]
 FILE_TESTS["baselines/decentralized.py"] = ["tests/test_decentralized.py", "tests/test_centralized.py"]
-FILE_TESTS["baselines/central_config.py"] = TESTS + ["tests/test_centralized.py"]
+FILE_TESTS["baselines/central_config.py"] = TESTS + ["tests/test_centralized.py", "tests/test_decentralized.py"]
 FILE_TESTS["baselines/centralized.py"] = TESTS + ["tests/test_centralized.py"]
 FILE_TESTS["baselines/central_nlp.py"] = ["tests/test_centralized.py", "tests/test_nlp_compile.py"]
 FILE_TESTS["baselines/nlp_compile.py"] = ["tests/test_nlp_compile.py"]
