@@ -14,8 +14,10 @@ and 14-21 % less CPU per replan in three back-to-back pairs (the function evalua
 its MUMPS factorizations most of the rest). Compiling takes the C compiler 10 s (1 robot), 14 s (3), 38 s (6) and
 106 s (12) at ``-O1``, once per
 machine and problem: the library's name is the SHA-256 of the C source, the compiler command and the CasADi
-version, so any change of the problem, its parameters or the tools gives a new library, and an unchanged one
-is loaded in a few milliseconds.
+version, so any change of the problem, its parameters or the tools gives a new library. Beside it, a small
+``.ref`` file keyed on the SHA-256 of the serialized NLP expressions, the options and the tools names that
+library, so building an unchanged problem again loads it in a few milliseconds without building the
+uncompiled solver or writing its C (0.35 s of a 0.5 s ``CentralNLP`` build for 3 robots, 1.8 of 2.3 s for 12).
 
 The cache directory is ``$CABLETOW_CACHE_DIR/casadi``, else ``$XDG_CACHE_HOME/cabletow/casadi``, else
 ``~/.cache/cabletow/casadi``. A library is compiled into a temporary file and renamed into place, under a
@@ -30,7 +32,9 @@ checks the compiled path). A compile is announced on the ``cabletow.nlp_compile`
 from __future__ import annotations
 
 import fcntl
+import functools
 import hashlib
+import json
 import logging
 import os
 import shutil
@@ -80,14 +84,21 @@ def _warn_once(key: str, msg: str) -> None:
 def ipopt_solver(name: str, nlp: dict, opts: dict, jit: bool = True) -> Any:
     """``casadi.nlpsol(name, "ipopt", nlp, opts)``, its functions compiled (module docs) when ``jit`` is true
     and ``CABLETOW_NLP_JIT`` does not say 0; the virtual machine otherwise or when compiling is impossible."""
-    solver = ca.nlpsol(name, "ipopt", nlp, opts)
     if not jit_enabled(jit):
-        return solver
+        return ca.nlpsol(name, "ipopt", nlp, opts)
     cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
     if cc is None:
         _warn_once("cc", "no C compiler (cc, gcc or $CC) found: the NLP functions run in CasADi's virtual machine "
                          "(same results, about 15 % slower solves); set CABLETOW_NLP_JIT=0 to silence this")
-        return solver
+        return ca.nlpsol(name, "ipopt", nlp, opts)
+    ref = _reference(name, nlp, opts, cc)
+    known = _known(ref)
+    if known is not None:  # the problem was compiled before: load its library, no expression solver, no C
+        try:
+            return ca.nlpsol(name, "ipopt", str(known), opts)
+        except RuntimeError:
+            pass  # damaged: the C is written again below, and the library rebuilt if it still does not load
+    solver = ca.nlpsol(name, "ipopt", nlp, opts)
     for rebuild in (False, True):  # a library that does not load (a damaged file) is compiled once more
         try:
             lib = _compiled(solver, name, cc, rebuild=rebuild)
@@ -96,12 +107,48 @@ def ipopt_solver(name: str, nlp: dict, opts: dict, jit: bool = True) -> Any:
                                   "machine (same results, slower solves)")
             return solver
         try:
-            return ca.nlpsol(name, "ipopt", str(lib), opts)
+            compiled = ca.nlpsol(name, "ipopt", str(lib), opts)
         except RuntimeError as err:
             failure = err
+            continue
+        _remember(ref, lib)
+        return compiled
     _warn_once("load", f"loading the compiled NLP functions {lib} failed ({failure}): they run in CasADi's "
                        "virtual machine (same results, slower solves)")
     return solver
+
+
+def _reference(name: str, nlp: dict, opts: dict, cc: str) -> Path:
+    """The file that names the library of this problem (expressions, options, flags, tools), so that a second
+    build skips the expression solver and the C generation: 0.35 s of a 0.5 s build for 3 robots, 1.8 of 2.3 s
+    for 12 (``CentralNLP``, measured). The library itself stays named by its C source (module docs)."""
+    ins = [nlp["x"]] + ([nlp["p"]] if "p" in nlp else [])
+    outs = [nlp.get("f", 0)] + ([nlp["g"]] if "g" in nlp else [])
+    graph = ca.Function("nlp", ins, outs).serialize()  # deterministic for the same expression graph
+    meta = json.dumps([opts, COMPILE_FLAGS, ca.__version__, _cc_version(cc)], sort_keys=True, default=str)
+    key = hashlib.sha256((graph + "\0" + meta).encode()).hexdigest()
+    return cache_dir() / f"{name}_{key[:32]}.ref"
+
+
+def _known(ref: Path) -> Path | None:
+    """The library ``ref`` names, if both exist."""
+    try:
+        lib = ref.parent / ref.read_text().strip()
+    except OSError:
+        return None
+    return lib if lib.name and lib.suffix == ".so" and lib.exists() else None
+
+
+def _remember(ref: Path, lib: Path) -> None:
+    """Write ``ref`` (atomically); a cache that cannot be written only costs the next build its C generation."""
+    if lib.parent != ref.parent:
+        return  # a library for this process only
+    part = ref.parent / f".{ref.name}.{os.getpid()}.part"
+    try:
+        part.write_text(lib.name + "\n")
+        os.replace(part, ref)
+    except OSError:
+        part.unlink(missing_ok=True)
 
 
 def _compiled(solver: Any, name: str, cc: str, rebuild: bool = False) -> Path:
@@ -151,6 +198,7 @@ def _compiled(solver: Any, name: str, cc: str, rebuild: bool = False) -> Path:
         return lib
 
 
+@functools.lru_cache(maxsize=None)
 def _cc_version(cc: str) -> str:
     try:
         return subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout.split("\n")[0]

@@ -736,6 +736,11 @@ BUGS = {
         "baselines/nlp_compile.py", "                if lib.exists() and not rebuild:\n                    return lib\n", ""),
     "nlp jit: a failing compiler raises": (
         "baselines/nlp_compile.py", "except (OSError, subprocess.SubprocessError) as err:", "except OSError as err:"),
+    "nlp jit: the .ref file keyed without the expressions": (
+        "baselines/nlp_compile.py", 'key = hashlib.sha256((graph + "\\0" + meta).encode()).hexdigest()',
+        'key = hashlib.sha256(meta.encode()).hexdigest()'),
+    "nlp jit: no .ref file written": (
+        "baselines/nlp_compile.py", "        _remember(ref, lib)\n", ""),
     "nlp jit: the central planner ignores its jit setting": (
         "baselines/central_nlp.py", 'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=cfg.jit)',
         'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=False)'),

@@ -40,6 +40,11 @@ def test_compiled_solver_finds_the_hand_solution_and_is_cached(cache):
     s2 = ipopt_solver("qp_a", _qp(2.0, -1.0), OPTS)  # the same problem: loaded, not compiled again
     assert sorted(cache.glob("qp_a_*.so")) == libs and libs[0].stat().st_mtime_ns == stamp
     np.testing.assert_allclose(_solve(s2, 3.0), [3.0, 0.0], atol=1e-8)
+    # another tolerance: another .ref file (the options are in its key), but the same C, so the same library
+    s3 = ipopt_solver("qp_a", _qp(2.0, -1.0), {**OPTS, "ipopt": {**OPTS["ipopt"], "tol": 1e-9}})
+    assert sorted(cache.glob("qp_a_*.so")) == libs and libs[0].stat().st_mtime_ns == stamp
+    assert len(list(cache.glob("qp_a_*.ref"))) == 2
+    np.testing.assert_allclose(_solve(s3, 3.0), [3.0, 0.0], atol=1e-8)
 
 
 def test_another_problem_or_other_flags_get_another_library(cache, monkeypatch):
@@ -169,3 +174,31 @@ def test_a_damaged_library_in_the_cache_is_compiled_again(cache, monkeypatch):
     with pytest.warns(RuntimeWarning, match="loading the compiled NLP functions"):
         s = ipopt_solver("qp_g", _qp(2.0, -1.0), OPTS)
     np.testing.assert_allclose(_solve(s, 3.0), [3.0, 0.0], atol=1e-8)
+
+
+def test_a_second_build_of_the_same_problem_loads_its_library_without_writing_c(cache, monkeypatch):
+    s1 = ipopt_solver("qp_h", _qp(2.0, -1.0), OPTS)
+    calls = []
+    real = nlp_compile.ca.nlpsol
+
+    def record(name, plugin, problem, opts):
+        calls.append("library" if isinstance(problem, str) else "expressions")
+        return real(name, plugin, problem, opts)
+
+    monkeypatch.setattr(nlp_compile.ca, "nlpsol", record)
+    s2 = ipopt_solver("qp_h", _qp(2.0, -1.0), OPTS)
+    assert calls == ["library"]  # no uncompiled solver built, so no C written
+    np.testing.assert_allclose(_solve(s2, 3.0), _solve(s1, 3.0), atol=0)
+    calls.clear()  # other expressions (x = (3.5, -0.5)) do not reuse it
+    s3 = ipopt_solver("qp_h", _qp(4.0, 0.0), OPTS)
+    assert calls[0] == "expressions"
+    np.testing.assert_allclose(_solve(s3, 3.0), [3.5, -0.5], atol=1e-8)
+
+
+def test_a_library_deleted_behind_its_ref_file_is_compiled_again(cache):
+    ipopt_solver("qp_i", _qp(2.0, -1.0), OPTS)
+    (lib,) = cache.glob("qp_i_*.so")
+    lib.unlink()
+    s = ipopt_solver("qp_i", _qp(2.0, -1.0), OPTS)
+    np.testing.assert_allclose(_solve(s, 3.0), [3.0, 0.0], atol=1e-8)
+    assert lib.exists()
