@@ -38,6 +38,23 @@ Formulation (``N`` intervals of ``dt``; node 0 is the current state)
   has to absorb node 1's violation, so it relaxes every later node by as much, and the plan
   does not restore the distance.  With one ``eps`` per node only node 1 pays; the later
   nodes must still keep the distance or pay for their own violation.
+* ``signed_distance``: ``||A^T lam|| = 1`` instead of ``<= 1``.  With ``<= 1``, ``lam = 0`` satisfies a
+  margin row with ``eps = d`` whenever the boxes overlap, however deep: every overlapping position costs the
+  same slack, nothing in the cost points out of the overlap, and a robot that a teammate's swept box covers
+  stands still or moves on into it (``scaling_gap``, 9 robots, seed 1: two robots stayed in contact for
+  0.65 s, 14 robot-robot contact events).  With a unit ``A^T lam`` the best margin is the signed distance
+  along ``A^T lam``, negative inside, so the slack grows with the depth and its gradient points out.  A
+  separated pair's optimum is the same (a positive margin is largest at unit norm).  The cold guess then
+  puts a unit ``A^T lam`` towards each slot's centroid (0.5 on all four faces gives ``A^T lam = 0``, where
+  the equality's gradient vanishes).
+* ``moving_slots``: the load and the other robots enter at their present pose and velocity, and at node
+  ``k`` the slot's vertices are moved on by ``k dt`` times its velocity (the velocity is an NLP parameter).
+  Without it each is the box it sweeps over the whole horizon (:func:`swept_box`), held at every node: a
+  teammate that follows at the robot's own speed then covers the robot's footprint, and with
+  ``signed_distance`` the robot is pushed sideways out of a box it can never leave, into its other
+  neighbours (``scaling_gap``, 12 robots, seed 0: 70 robot-robot contact events, against 0 with both).
+  One ``lam`` per slot still serves every node: a feasible point certifies the clearance at each node from
+  the slot's predicted pose there.
 
 The NLP is built once with CasADi SX and ``nlpsol('ipopt')``; everything that
 changes per step (initial state, goal, obstacle vertices) is a parameter, and
@@ -93,6 +110,8 @@ class DecentralizedConfig:
     max_iter: int = 60
     tol: float = 1.0e-4
     feasibility_tol: float = 1.0e-3  # a max-iterations iterate this feasible is used
+    signed_distance: bool = True  # ||A^T lam|| = 1: the slack grows with a penetration (see module docs)
+    moving_slots: bool = True  # the load and the robots at their predicted pose at each node (see module docs)
     jit: bool = True  # the NLP's functions as compiled C (baselines.nlp_compile; the same iterates to the last bit)
 
     @classmethod
@@ -157,12 +176,16 @@ def swept_box(x: float, y: float, heading: float, vx: float, vy: float, length: 
 
 def select_obstacles(position: np.ndarray, polygons: Sequence[np.ndarray], n: int, radius: float) -> list[np.ndarray]:
     """The ``n`` polygons nearest to ``position`` (exact point-polygon distance) within ``radius``."""
-    if n <= 0 or not polygons:
+    return [np.asarray(polygons[i], float) for i in _nearest(position, polygons, n, radius)]
+
+
+def _nearest(position: np.ndarray, polygons: Sequence[np.ndarray], n: int, radius: float) -> list[int]:
+    """The indices of :func:`select_obstacles`'s polygons, nearest first."""
+    if n <= 0 or not len(polygons):
         return []
     p = np.asarray(position, float).reshape(1, 2)
     d = [polygon_distance(p, np.asarray(q, float)) for q in polygons]
-    order = [i for i in np.argsort(d) if d[i] <= radius][:n]
-    return [np.asarray(polygons[i], float) for i in order]
+    return [int(i) for i in np.argsort(d) if d[i] <= radius][:n]
 
 
 class DecentralizedPlanner:
@@ -206,8 +229,9 @@ class DecentralizedPlanner:
         x0 = ca.SX.sym("x0", 6)
         goal = ca.SX.sym("goal", 3)
         OB = ca.SX.sym("ob", 2 * K, P)  # column j: slot j's vertices (x1, y1, x2, y2, ...)
+        VEL = ca.SX.sym("vel", 2, P)  # column j: slot j's velocity (moving_slots)
         w = ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(LAM), EPS)
-        p = ca.vertcat(x0, goal, ca.vec(OB))
+        p = ca.vertcat(x0, goal, ca.vec(OB), *([ca.vec(VEL)] if cfg.moving_slots else []))
         g, lbg, ubg = [], [], []
 
         def add(expr, lo, hi):
@@ -239,11 +263,13 @@ class DecentralizedPlanner:
             b = ca.DM(half) + ca.mtimes(A, X[:2, k])
             for j in range(P):
                 V = ca.reshape(OB[:, j], 2, K).T  # (K, 2)
+                if cfg.moving_slots:  # where the slot will be at node k, at its present velocity
+                    V = V + ca.repmat((k * dt * VEL[:, j]).T, K, 1)
                 col = j if cfg.shared_duals else (k - 1) * P + j
                 ecol = (k - 1) * P + j if n_eps > P else col
                 d = (cfg.safety_distance if j < cfg.n_obstacles
                      else cfg.load_distance if j == cfg.n_obstacles else cfg.robot_distance)
-                rows = separation_vertices(V, A, b, LAM[:, col], EPS[ecol], d)
+                rows = separation_vertices(V, A, b, LAM[:, col], EPS[ecol], d, signed=cfg.signed_distance)
                 if cfg.shared_duals and k > 1:
                     # ||A(phi)^T lam|| does not depend on phi (A's rows are a rotated orthonormal
                     # frame), so the norm row is the same at every node: keep the margins only
@@ -301,7 +327,7 @@ class DecentralizedPlanner:
         self.n_cold_retries = 0
         self.solve_times: list[float] = []
 
-    def _initial_guess(self, x0: np.ndarray) -> np.ndarray:
+    def _initial_guess(self, x0: np.ndarray, slots: Sequence[np.ndarray] | None = None) -> np.ndarray:
         w = np.zeros(self.nx)
         N = self.N
         for k in range(N + 1):
@@ -309,38 +335,65 @@ class DecentralizedPlanner:
             st[:3] = x0[:3] + k * self.cfg.dt * x0[3:]
             w[6 * k:6 * k + 6] = st
         w[self._iL:self._iE] = 0.5
+        if self.cfg.signed_distance and slots is not None:
+            # a unit separating direction towards each slot's centroid (0.5 on all four faces has A^T lam = 0,
+            # where the gradient of ||A^T lam||^2 = 1 vanishes)
+            c, s = math.cos(x0[2]), math.sin(x0[2])
+            L = np.zeros((len(slots), 4))
+            for j, q in enumerate(slots):
+                u = np.mean(np.asarray(q, float), axis=0) - x0[:2]
+                u = u / max(float(np.hypot(*u)), 1e-9)
+                a1, a2 = c * u[0] + s * u[1], -s * u[0] + c * u[1]  # in the robot frame: faces +x, +y, -x, -y
+                L[j] = [max(a1, 0.0), max(a2, 0.0), max(-a1, 0.0), max(-a2, 0.0)]
+            w[self._iL:self._iE] = np.tile(L.reshape(-1), 1 if self.cfg.shared_duals else self.N)  # column (k-1) P + j
         return w
 
     def slot_polygons(self, robot_xy: np.ndarray, obstacles: Sequence[np.ndarray], load_poly: np.ndarray | None,
-                      other_robots: Sequence[np.ndarray]) -> list[np.ndarray]:
-        """The P polygons (env obstacles, the load, other robots; dummies where missing) in slot order."""
+                      other_robots: Sequence[np.ndarray], load_velocity: np.ndarray | None = None,
+                      robot_velocities: Sequence[np.ndarray] | None = None) -> list[np.ndarray]:
+        """The P polygons (env obstacles, the load, other robots; dummies where missing) in slot order; their
+        velocities (zero for obstacles, dummies and where none are given) in ``self.slot_velocities``."""
         cfg = self.cfg
         far = np.asarray(robot_xy, float) + np.array([100.0, 100.0])
         env = select_obstacles(robot_xy, obstacles, cfg.n_obstacles, cfg.obstacle_radius)
-        rob = select_obstacles(robot_xy, other_robots, cfg.n_robots, cfg.obstacle_radius)
+        near = _nearest(robot_xy, other_robots, cfg.n_robots, cfg.obstacle_radius)
+        rob = [np.asarray(other_robots[i], float) for i in near]
         slots = env + [_dummy_box(far)] * (cfg.n_obstacles - len(env))
         slots.append(np.asarray(load_poly, float) if load_poly is not None else _dummy_box(far))
         slots += rob + [_dummy_box(far)] * (cfg.n_robots - len(rob))
+        vel = np.zeros((len(slots), 2))
+        if load_velocity is not None and load_poly is not None:
+            vel[cfg.n_obstacles] = load_velocity
+        if robot_velocities is not None:
+            for k, i in enumerate(near):
+                vel[cfg.n_obstacles + 1 + k] = robot_velocities[i]
+        self.slot_velocities = vel
         return slots
 
     def solve(self, state: np.ndarray, goal: np.ndarray, obstacles: Sequence[np.ndarray] = (),
-              load_poly: np.ndarray | None = None, other_robots: Sequence[np.ndarray] = ()) -> DecentralizedResult:
-        """Plan from ``state`` (x, y, phi, vx, vy, omega; world) to ``goal`` (x, y, phi). Never raises on solver failure."""
+              load_poly: np.ndarray | None = None, other_robots: Sequence[np.ndarray] = (),
+              load_velocity: np.ndarray | None = None,
+              robot_velocities: Sequence[np.ndarray] | None = None) -> DecentralizedResult:
+        """Plan from ``state`` (x, y, phi, vx, vy, omega; world) to ``goal`` (x, y, phi). Never raises on solver failure.
+
+        With ``moving_slots``, ``load_velocity`` (2,) and ``robot_velocities`` (one (2,) per other robot, world
+        frame) move the load's and the robots' polygons on at each node; without it they are ignored."""
         x0 = np.asarray(state, dtype=float).reshape(6)
         goal = np.asarray(goal, dtype=float).reshape(3)
-        slots = self.slot_polygons(x0[:2], obstacles, load_poly, other_robots)
+        slots = self.slot_polygons(x0[:2], obstacles, load_poly, other_robots, load_velocity, robot_velocities)
         K = 4 if all(len(q) <= 4 for q in slots) else self.cfg.max_vertices
         if K != self.K:
             self._use(K)
             self._x = None  # the warm start belongs to the other NLP
         ob = np.stack([_pad_vertices(q, self.K).reshape(-1) for q in slots], axis=1)
-        p = np.concatenate([x0, goal, ob.reshape(-1, order="F")])
+        p = np.concatenate([x0, goal, ob.reshape(-1, order="F")]
+                           + ([self.slot_velocities.reshape(-1)] if self.cfg.moving_slots else []))
         warm = self._x is not None
         t0 = time.perf_counter()
-        ok, status, sol, w = self._run(x0, p, warm)
+        ok, status, sol, w = self._run(x0, p, warm, slots)
         if not ok and warm:  # a warm start can stall; one retry from the cold guess
             self.n_cold_retries += 1
-            ok, status, sol, w = self._run(x0, p, False)
+            ok, status, sol, w = self._run(x0, p, False, slots)
         dt_solve = time.perf_counter() - t0
         self.solve_times.append(dt_solve)
         self.n_solves += 1
@@ -362,13 +415,14 @@ class DecentralizedPlanner:
         self.last_action = action
         return DecentralizedResult(action, cmd, X[:, :2].copy(), True, status, dt_solve)
 
-    def _run(self, x0: np.ndarray, p: np.ndarray, warm: bool) -> tuple[bool, str, Any, np.ndarray | None]:
+    def _run(self, x0: np.ndarray, p: np.ndarray, warm: bool,
+             slots: Sequence[np.ndarray] | None = None) -> tuple[bool, str, Any, np.ndarray | None]:
         """One IPOPT call; (ok, status, solution, primal vector)."""
         if warm:
             x_init, lam_x, lam_g = self._x.copy(), self._lam_x, self._lam_g
             x_init[:6] = x0
         else:
-            x_init, lam_x, lam_g = self._initial_guess(x0), np.zeros(self.nx), np.zeros(self.ng)
+            x_init, lam_x, lam_g = self._initial_guess(x0, slots), np.zeros(self.nx), np.zeros(self.ng)
         try:
             sol = self.solver(x0=x_init, p=p, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg,
                               lam_x0=lam_x, lam_g0=lam_g)

@@ -262,8 +262,9 @@ def separation_hform(G, g, A, b, lam, nu, eps, d) -> list[tuple[Any, float, floa
     ]
 
 
-def separation_vertices(V, A, b, lam, eps, d) -> list[tuple[Any, float, float]]:
-    """Rows ``(expr, lb, ub)`` of the vertex form: ``(A v_j - b)^T lam + eps - d >= 0`` per vertex, ``||A^T lam||^2 <= 1``.
+def separation_vertices(V, A, b, lam, eps, d, signed: bool = False) -> list[tuple[Any, float, float]]:
+    """Rows ``(expr, lb, ub)`` of the vertex form: ``(A v_j - b)^T lam + eps - d >= 0`` per vertex, ``||A^T lam||^2 <= 1``
+    (``== 1`` when ``signed``).
 
     ``V`` is (k, 2) (CasADi or numpy, one vertex per row); ``A`` (m, 2), ``b`` (m,) numeric or CasADi.
     """
@@ -274,7 +275,7 @@ def separation_vertices(V, A, b, lam, eps, d) -> list[tuple[Any, float, float]]:
     margins = ca.mtimes(V_, At_lam) - ca.dot(b_, lam)  # (k,1): (A v_j)^T lam - b^T lam
     return [
         (margins + eps - d, 0.0, ca.inf),
-        (ca.sumsqr(At_lam) - 1.0, -ca.inf, 0.0),
+        (ca.sumsqr(At_lam) - 1.0, 0.0 if signed else -ca.inf, 0.0),
     ]
 
 

@@ -16,9 +16,10 @@ Cascade (paper Fig. 2 and Algorithm 1):
    ahead of the robot on its centralized trajectory, or the plan's own
    position for the end of the decentralized horizon when that is farther
    along (so a robot that lags behind the schedule catches up).  Each robot
-   avoids the obstacles, the world's walls, and the boxes that the load and
-   its nearest teammates sweep over the planning horizon at their current
-   velocities; it faces along its planned motion, forwards or backwards.
+   avoids the obstacles, the world's walls, the load and its nearest
+   teammates, each moved on at its current velocity to every node of the
+   plan (``decentralized.moving_slots``); it faces along its planned motion,
+   forwards or backwards.
 
 Stalls: a replan at which the load did not follow the last plan, or stood
 still for ``stall_standstill_s`` whatever the plans said, is a stall
@@ -264,9 +265,12 @@ class ExpertPolicy(Policy):
         # the load and the other robots move: each robot avoids the box they sweep over its horizon
         horizon = self.dec_cfg.horizon * self.dec_cfg.dt
         lp, rp = snap.params.load, snap.params.robot
+        sweep = 0.0 if self.dec_cfg.moving_slots else horizon  # moving slots: the poses now, moved on in the NLP
         load_poly = swept_box(snap.load.x, snap.load.y, snap.load.theta, snap.load.vx, snap.load.vy,
-                              lp.width, lp.height, horizon)
-        robots_poly = [swept_box(r.x, r.y, r.theta, r.vx, r.vy, rp.length, rp.width, horizon) for r in snap.robots]
+                              lp.width, lp.height, sweep)
+        robots_poly = [swept_box(r.x, r.y, r.theta, r.vx, r.vy, rp.length, rp.width, sweep) for r in snap.robots]
+        load_vel = np.array([snap.load.vx, snap.load.vy])
+        robots_vel = [np.array([r.vx, r.vy]) for r in snap.robots]
         tau_now = snap.time - self.plan.start_time
         actions: dict[str, np.ndarray] = {}
         goals = np.zeros((n, 3))
@@ -275,7 +279,8 @@ class ExpertPolicy(Policy):
             goal = self._robot_goal(i, np.array([r.x, r.y, r.theta]), tau_now, horizon)
             goals[i] = goal
             others = [robots_poly[j] for j in range(n) if j != i]
-            res = self.decentralized[i].solve(r.as_array(), goal, obstacles, load_poly, others)
+            res = self.decentralized[i].solve(r.as_array(), goal, obstacles, load_poly, others, load_vel,
+                                              [robots_vel[j] for j in range(n) if j != i])
             self.m["decentralized_time_s"].append(res.solve_time)
             if not res.success:
                 self.m["decentralized_failures"] += 1

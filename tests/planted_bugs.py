@@ -741,6 +741,20 @@ BUGS = {
         'key = hashlib.sha256(meta.encode()).hexdigest()'),
     "nlp jit: no .ref file written": (
         "baselines/nlp_compile.py", "        _remember(ref, lib)\n", ""),
+    "decentralized: moving slots moved the wrong way": (
+        "baselines/decentralized.py", "V = V + ca.repmat((k * dt * VEL[:, j]).T, K, 1)",
+        "V = V - ca.repmat((k * dt * VEL[:, j]).T, K, 1)"),
+    "decentralized: velocities in the given order, not the slots'": (
+        "baselines/decentralized.py", "vel[cfg.n_obstacles + 1 + k] = robot_velocities[i]",
+        "vel[cfg.n_obstacles + 1 + k] = robot_velocities[k]"),
+    "decentralized: signed distance left a norm bound": (
+        "baselines/duality.py", "(ca.sumsqr(At_lam) - 1.0, 0.0 if signed else -ca.inf, 0.0),",
+        "(ca.sumsqr(At_lam) - 1.0, -ca.inf, 0.0),"),
+    "decentralized: signed distance's cold duals sum to zero": (
+        "baselines/decentralized.py", "L[j] = [max(a1, 0.0), max(a2, 0.0), max(-a1, 0.0), max(-a2, 0.0)]",
+        "L[j] = 0.5"),
+    "decentralized: expert passes swept boxes to moving slots": (
+        "baselines/expert.py", "sweep = 0.0 if self.dec_cfg.moving_slots else horizon", "sweep = horizon"),
     "nlp jit: the central planner ignores its jit setting": (
         "baselines/central_nlp.py", 'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=cfg.jit)',
         'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=False)'),

@@ -142,3 +142,76 @@ def test_slack_per_node_restores_the_robot_distance(per_node):
         assert res.command[1] > 0.0  # moving away (+y, the robot's left)
     else:
         assert d_end < 0.1
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_signed_distance_moves_a_robot_out_of_an_overlap(signed):
+    """A teammate's box overlapping the robot by 0.03 m (its top edge at y = -0.12, the robot's bottom edge at
+    -0.15); the goal is where the robot stands.
+
+    With ``signed_distance`` the slack of the robot distance is 0.1 m plus the depth of the overlap, so it
+    falls as the robot moves away: the plan backs off sideways (+y) and ends at least 0.1 m away (from rest,
+    0.13 m in 0.6 s is within the 0.5 m/s lateral limit and 2 m/s^2). Without it, lam = 0 makes every
+    overlapping position cost the same slack of 0.1 m: nothing pulls the robot out, and it stands still."""
+    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(n_robots=1, signed_distance=signed))
+    other = box_polygon(0.0, -0.27, 0.0, 0.5, 0.3)
+    assert polygon_distance(box_polygon(0.0, 0.0, 0.0, 0.5, 0.3), other) == 0.0
+    res = p.solve(np.zeros(6), np.zeros(3), [], None, [other])
+    end = res.positions[-1]
+    d_end = polygon_distance(box_polygon(end[0], end[1], 0.0, 0.5, 0.3), other)
+    if signed:
+        assert res.success
+        assert res.command[1] > 0.1 and abs(res.command[0]) < 0.02, res.command
+        assert d_end >= 0.1, f"plan ends {d_end:.3f} m from the teammate"
+    else:
+        assert np.all(np.abs(res.command) < 0.02) and d_end == 0.0
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_moving_slots_let_a_teammate_follow_at_its_distance(moving):
+    """The robot drives along +x at 0.4 m/s towards a goal 0.3 m ahead of where constant speed takes it in the
+    0.6 s horizon; a teammate follows 0.15 m behind at the same 0.4 m/s (its front edge at x = -0.40, the
+    robot's back edge at -0.25).
+
+    With ``moving_slots`` the teammate is at -0.40 + 0.4 t at node time t, as the robot is at -0.25 + 0.4 t:
+    the gap stays 0.15 m > 0.1, so no slack is needed. Its box swept over the horizon (without) reaches
+    -0.40 + 0.24 = -0.16, inside the robot's footprint now: node 1 cannot keep 0.1 m from it."""
+    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(n_robots=1, moving_slots=moving))
+    from baselines.decentralized import swept_box
+
+    state = np.array([0.0, 0.0, 0.0, 0.4, 0.0, 0.0])
+    goal = np.array([0.4 * 0.6 + 0.3, 0.0, 0.0])
+    sweep = 0.0 if moving else 0.6
+    other = swept_box(-0.65, 0.0, 0.0, 0.4, 0.0, 0.5, 0.3, sweep)
+    res = p.solve(state, goal, [], None, [other], None, [np.array([0.4, 0.0])])
+    assert res.success
+    eps = float(np.max(p._x[p._iE:]))
+    if moving:
+        assert eps < 1e-3, eps
+        assert res.command[0] > 0.3 and abs(res.command[1]) < 0.05, res.command  # on along +x
+    else:
+        assert eps > 0.05, eps
+
+
+def test_moving_slots_back_off_from_a_teammate_coming_at_the_robot():
+    """The robot stands with its goal where it is; a teammate 0.4 m ahead (back edge at x = 0.65, the robot's
+    front edge at 0.25) comes at it at 0.8 m/s. At node time 0.6 s its back edge is at 0.65 - 0.48 = 0.17, so
+    keeping 0.1 m the robot's centre must be at x <= 0.17 - 0.1 - 0.25 = -0.18 by then (from rest, 2 m/s^2
+    allow 0.36 m): the plan backs off along -x."""
+    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(n_robots=1, moving_slots=True))
+    other = box_polygon(0.9, 0.0, 0.0, 0.5, 0.3)
+    res = p.solve(np.zeros(6), np.zeros(3), [], None, [other], None, [np.array([-0.8, 0.0])])
+    assert res.success
+    assert res.command[0] < -0.05, res.command
+    assert res.positions[-1][0] <= -0.18 + 0.01, res.positions[-1]
+
+
+def test_moving_slots_keep_each_teammate_with_its_own_velocity():
+    """As above, with a second teammate, standing 2 m to the side, given first: the nearest-first slot order is
+    not the given one, and the coming teammate's velocity must follow it to its slot."""
+    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(n_robots=2, moving_slots=True))
+    far, coming = box_polygon(0.0, 2.0, 0.0, 0.5, 0.3), box_polygon(0.9, 0.0, 0.0, 0.5, 0.3)
+    res = p.solve(np.zeros(6), np.zeros(3), [], None, [far, coming], None,
+                  [np.array([0.0, 0.0]), np.array([-0.8, 0.0])])
+    assert res.success
+    assert res.positions[-1][0] <= -0.18 + 0.01, res.positions[-1]

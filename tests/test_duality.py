@@ -165,3 +165,26 @@ def test_hform_from_vertices_by_hand_numeric_and_casadi():
     Gc, gc = hform_from_vertices(ca.DM(box(0, 0, 2, 4)))
     np.testing.assert_allclose(np.array(Gc), [[0, 2], [-4, 0], [0, -2], [4, 0]], atol=1e-12)
     np.testing.assert_allclose(np.array(gc).ravel(), [4, 4, 4, 4], atol=1e-12)
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_the_signed_vertex_form_measures_a_penetration(signed):
+    """Robot box x in [-0.25, 0.25], y in [-0.15, 0.15] (faces +x, +y, -x, -y); margin d = 0.1.
+
+    Obstacle x in [0.20, 0.60], y in [-0.1, 0.1]: it overlaps the robot by 0.05 m along x (0.25 along y), so
+    its signed distance is -0.05 and the least slack is d + 0.05 = 0.15 with ||A^T lam|| = 1. With
+    ||A^T lam|| <= 1, lam = 0 gives 0 >= d - eps for any overlap: the least slack is d = 0.1, whatever the
+    depth. Separated by 0.2 m (x in [0.45, 0.8]), both forms need no slack."""
+    A = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+    b = np.array([0.25, 0.15, 0.25, 0.15])
+    for (x0, x1), want in (((0.20, 0.60), 0.15 if signed else 0.10), ((0.45, 0.80), 0.0)):
+        V = box((x0 + x1) / 2, 0.0, x1 - x0, 0.2)
+        lam, eps = ca.SX.sym("lam", 4), ca.SX.sym("eps")
+        rows = separation_vertices(V, A, b, lam, eps, 0.1, signed=signed)
+        g = ca.vertcat(*[r[0] for r in rows])
+        lbg = np.concatenate([np.full(r[0].shape[0], r[1]) for r in rows])
+        ubg = np.concatenate([np.full(r[0].shape[0], r[2]) for r in rows])
+        s = ca.nlpsol("s", "ipopt", {"x": ca.vertcat(lam, eps), "f": eps, "g": g}, {**IPOPT[0], "ipopt": IPOPT[1]})
+        sol = s(x0=[1.0, 0.0, 0.0, 0.0, 0.5], lbx=0.0, ubx=ca.inf, lbg=lbg, ubg=ubg)
+        assert s.stats()["success"]
+        assert float(sol["x"][4]) == pytest.approx(want, abs=1e-6)

@@ -620,3 +620,37 @@ def test_episode_does_not_depend_on_the_one_before():
     finally:
         first.close(), second.close(), env.close()
     np.testing.assert_array_equal(after, fresh)
+
+
+def test_the_decentralized_planners_get_the_teammates_where_they_are_and_their_velocities():
+    """With ``moving_slots`` (the default) each robot's planner gets the load's and the teammates' footprints
+    at their present poses (not the boxes they sweep) and their present velocities, which the NLP moves on."""
+    from cabletow_env.geometry import box_polygon
+
+    pol = _StubExpert(_TranslatingPlanner(speed=0.3), replan_period=1.0)
+    seen = []
+    env = cabletow_v0.parallel_env(scenario="open_field", n_robots=3, max_cycles=40)
+    obs, _ = env.reset(seed=0)
+    pol.reset(env, seed=0)
+    for _ in range(30):  # 1.5 s: the team is moving
+        obs, *_ = env.step(pol.act(obs))
+    planner = pol.decentralized[0]
+    real = planner.solve
+
+    def spy(state, goal, obstacles, load_poly, others, load_vel=None, robots_vel=None):
+        seen.append((env.unwrapped.snapshot(), load_poly, others, load_vel, robots_vel))
+        return real(state, goal, obstacles, load_poly, others, load_vel, robots_vel)
+
+    planner.solve = spy
+    pol.act(obs)
+    (snap, load_poly, others, load_vel, robots_vel), = seen
+    rp, lp = snap.params.robot, snap.params.load
+    key = lambda q: sorted(map(tuple, np.round(np.asarray(q), 9)))  # noqa: E731
+    for j, q, v in zip((1, 2), others, robots_vel):
+        r = snap.robots[j]
+        assert key(q) == key(box_polygon(r.x, r.y, r.theta, rp.length, rp.width))
+        np.testing.assert_allclose(v, [r.vx, r.vy])
+    assert key(load_poly) == key(box_polygon(snap.load.x, snap.load.y, snap.load.theta, lp.width, lp.height))
+    np.testing.assert_allclose(load_vel, [snap.load.vx, snap.load.vy])
+    assert max(float(np.hypot(r.vx, r.vy)) for r in snap.robots[1:]) > 0.05  # a sweep would have differed
+    env.close()
