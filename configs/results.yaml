@@ -92,9 +92,6 @@ jobs:
   expert_scaling: >-
     eval --policy expert --scenario scaling_gap --n-robots 1 2 3 4 5 6 7 8 9 10 11 12 --episodes 3 --seed 0
     --backend ray --task-cpus expert=1 --json docs/results/expert_scaling.json
-  safe_expert_scaling: >-
-    eval --policy safe:expert --scenario scaling_gap --n-robots 8 9 10 11 12 --episodes 1 --seed 0
-    --backend ray --json docs/results/safe_expert_scaling.json
   baselines: >-
     eval --policy random scripted --scenario open_field cluttered diagonal_gap narrow_gap random --n-robots 3
     --episodes 20 --seed 0 --json docs/results/baselines.json
