@@ -589,8 +589,8 @@ def test_random_success_rate_three_robots(random_worlds_summary):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (docs/results.md, expert_random): 17 of 20 episodes without a "
-                                       "contact, seeds 2, 18 and 19 with 1-2 each")
+@pytest.mark.xfail(strict=True, reason="measured (docs/results.md, expert_random): 16 of 20 episodes without a "
+                                       "contact, seeds 0, 8, 17 and 18 with 1-3 each")
 def test_random_contact_free_rate_three_robots(random_worlds_summary):
     """As many of the same episodes without a contact (strict: passing means the xfail must go)."""
     assert random_worlds_summary["collision_free_rate"] >= RANDOM_SUCCESS_MIN, random_worlds_summary
