@@ -229,9 +229,11 @@ class DecentralizedPlanner:
         x0 = ca.SX.sym("x0", 6)
         goal = ca.SX.sym("goal", 3)
         OB = ca.SX.sym("ob", 2 * K, P)  # column j: slot j's vertices (x1, y1, x2, y2, ...)
-        VEL = ca.SX.sym("vel", 2, P)  # column j: slot j's velocity (moving_slots)
         w = ca.vertcat(ca.vec(X), ca.vec(U), ca.vec(LAM), EPS)
-        p = ca.vertcat(x0, goal, ca.vec(OB), *([ca.vec(VEL)] if cfg.moving_slots else []))
+        p = ca.vertcat(x0, goal, ca.vec(OB))
+        if cfg.moving_slots:
+            VEL = ca.SX.sym("vel", 2, P)  # column j: slot j's velocity
+            p = ca.vertcat(p, ca.vec(VEL))
         g, lbg, ubg = [], [], []
 
         def add(expr, lo, hi):
@@ -327,7 +329,7 @@ class DecentralizedPlanner:
         self.n_cold_retries = 0
         self.solve_times: list[float] = []
 
-    def _initial_guess(self, x0: np.ndarray, slots: Sequence[np.ndarray] | None = None) -> np.ndarray:
+    def _initial_guess(self, x0: np.ndarray, slots: Sequence[np.ndarray]) -> np.ndarray:
         w = np.zeros(self.nx)
         N = self.N
         for k in range(N + 1):
@@ -335,7 +337,7 @@ class DecentralizedPlanner:
             st[:3] = x0[:3] + k * self.cfg.dt * x0[3:]
             w[6 * k:6 * k + 6] = st
         w[self._iL:self._iE] = 0.5
-        if self.cfg.signed_distance and slots is not None:
+        if self.cfg.signed_distance:
             # a unit separating direction towards each slot's centroid (0.5 on all four faces has A^T lam = 0,
             # where the gradient of ||A^T lam||^2 = 1 vanishes)
             c, s = math.cos(x0[2]), math.sin(x0[2])
@@ -350,9 +352,9 @@ class DecentralizedPlanner:
 
     def slot_polygons(self, robot_xy: np.ndarray, obstacles: Sequence[np.ndarray], load_poly: np.ndarray | None,
                       other_robots: Sequence[np.ndarray], load_velocity: np.ndarray | None = None,
-                      robot_velocities: Sequence[np.ndarray] | None = None) -> list[np.ndarray]:
-        """The P polygons (env obstacles, the load, other robots; dummies where missing) in slot order; their
-        velocities (zero for obstacles, dummies and where none are given) in ``self.slot_velocities``."""
+                      robot_velocities: Sequence[np.ndarray] | None = None) -> tuple[list[np.ndarray], np.ndarray]:
+        """The P polygons (env obstacles, the load, other robots; dummies where missing) in slot order, and their
+        velocities (P, 2): zero for obstacles, dummies and where none are given."""
         cfg = self.cfg
         far = np.asarray(robot_xy, float) + np.array([100.0, 100.0])
         env = select_obstacles(robot_xy, obstacles, cfg.n_obstacles, cfg.obstacle_radius)
@@ -367,8 +369,7 @@ class DecentralizedPlanner:
         if robot_velocities is not None:
             for k, i in enumerate(near):
                 vel[cfg.n_obstacles + 1 + k] = robot_velocities[i]
-        self.slot_velocities = vel
-        return slots
+        return slots, vel
 
     def solve(self, state: np.ndarray, goal: np.ndarray, obstacles: Sequence[np.ndarray] = (),
               load_poly: np.ndarray | None = None, other_robots: Sequence[np.ndarray] = (),
@@ -380,14 +381,14 @@ class DecentralizedPlanner:
         frame) move the load's and the robots' polygons on at each node; without it they are ignored."""
         x0 = np.asarray(state, dtype=float).reshape(6)
         goal = np.asarray(goal, dtype=float).reshape(3)
-        slots = self.slot_polygons(x0[:2], obstacles, load_poly, other_robots, load_velocity, robot_velocities)
+        slots, vel = self.slot_polygons(x0[:2], obstacles, load_poly, other_robots, load_velocity, robot_velocities)
         K = 4 if all(len(q) <= 4 for q in slots) else self.cfg.max_vertices
         if K != self.K:
             self._use(K)
             self._x = None  # the warm start belongs to the other NLP
         ob = np.stack([_pad_vertices(q, self.K).reshape(-1) for q in slots], axis=1)
         p = np.concatenate([x0, goal, ob.reshape(-1, order="F")]
-                           + ([self.slot_velocities.reshape(-1)] if self.cfg.moving_slots else []))
+                           + ([vel.reshape(-1)] if self.cfg.moving_slots else []))
         warm = self._x is not None
         t0 = time.perf_counter()
         ok, status, sol, w = self._run(x0, p, warm, slots)
@@ -416,7 +417,7 @@ class DecentralizedPlanner:
         return DecentralizedResult(action, cmd, X[:, :2].copy(), True, status, dt_solve)
 
     def _run(self, x0: np.ndarray, p: np.ndarray, warm: bool,
-             slots: Sequence[np.ndarray] | None = None) -> tuple[bool, str, Any, np.ndarray | None]:
+             slots: Sequence[np.ndarray]) -> tuple[bool, str, Any, np.ndarray | None]:
         """One IPOPT call; (ok, status, solution, primal vector)."""
         if warm:
             x_init, lam_x, lam_g = self._x.copy(), self._lam_x, self._lam_g

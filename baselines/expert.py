@@ -262,7 +262,8 @@ class ExpertPolicy(Policy):
             self.m["stop_commands"] += 1
             return zero
         obstacles = list(snap.obstacles) + wall_boxes(snap.bounds)
-        # the load and the other robots move: each robot avoids the box they sweep over its horizon
+        # the load and the other robots move: each robot avoids them at their predicted pose at each node
+        # (moving_slots), or the boxes they sweep over its horizon
         horizon = self.dec_cfg.horizon * self.dec_cfg.dt
         lp, rp = snap.params.load, snap.params.robot
         sweep = 0.0 if self.dec_cfg.moving_slots else horizon  # moving slots: the poses now, moved on in the NLP
