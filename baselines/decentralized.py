@@ -19,7 +19,7 @@ Formulation (``N`` intervals of ``dt``; node 0 is the current state)
   ``|omega| <= yaw_rate_max`` for k >= 1 (all from ``params.robot``); input boxes
   ``|a| <= accel_max``, ``|alpha| <= alpha_max``;
 * cost ``w_goal |p_N - g|^2 + w_heading (1 - cos(phi_N - phi_g)) + w_v sum |v_k|^2
-  + w_u sum |U_k|^2 + K sum eps^2``;
+  + w_u sum |U_k|^2 + K sum eps^2`` (each ``eps`` scaled by its margin, ``slack_per_margin`` below);
 * avoidance in the *vertex form* of :mod:`baselines.duality` with the obstacle
   as the vertex set and the robot's box as the half-plane set:
   ``(A(phi) o_j - b(phi, p))^T lam >= d - eps`` for every obstacle vertex ``o_j``,
@@ -55,6 +55,14 @@ Formulation (``N`` intervals of ``dt``; node 0 is the current state)
   neighbours (``scaling_gap``, 12 robots, seed 0: 70 robot-robot contact events, against 0 with both).
   One ``lam`` per slot still serves every node: a feasible point certifies the clearance at each node from
   the slot's predicted pose there.
+* ``slack_per_margin``: with one ``eps`` per slot and node, a slot's slack costs
+  ``slack_penalty (eps d_robot / d_j)^2``, i.e. in fractions of its own margin ``d_j``: a robot-robot slack
+  costs ``slack_penalty`` per m^2, a load slack (``d`` = 0.03 m) 11x as much per metre and an obstacle's
+  (0.05 m) 4x.  When the margins cannot all be kept (a robot squeezed between the load and a teammate that
+  comes on, expecting it to go on at its present speed), a plain ``eps^2`` spreads equal slacks in metres,
+  which uses up the load's 0.03 m before a tenth of the 0.1 m to the teammate: ``scaling_gap``, 7 robots,
+  seed 0 had a robot touch the load with 0.034 m of slack on both.  Per margin, the load keeps most of its
+  margin and the teammate's larger margin gives way first.
 
 The NLP is built once with CasADi SX and ``nlpsol('ipopt')``; everything that
 changes per step (initial state, goal, obstacle vertices) is a parameter, and
@@ -112,6 +120,7 @@ class DecentralizedConfig:
     feasibility_tol: float = 1.0e-3  # a max-iterations iterate this feasible is used
     signed_distance: bool = True  # ||A^T lam|| = 1: the slack grows with a penetration (see module docs)
     moving_slots: bool = True  # the load and the robots at their predicted pose at each node (see module docs)
+    slack_per_margin: bool = True  # a slack costs in fractions of its own margin (see module docs)
     jit: bool = True  # the NLP's functions as compiled C (baselines.nlp_compile; the same iterates to the last bit)
 
     @classmethod
@@ -282,7 +291,15 @@ class DecentralizedPlanner:
         cost += cfg.w_input * ca.sumsqr(U)
         cost += cfg.w_goal * ca.sumsqr(X[:2, N] - goal[:2])
         cost += cfg.w_heading * (1 - ca.cos(X[2, N] - goal[2]))
-        cost += cfg.slack_penalty * ca.sumsqr(EPS)
+        if cfg.slack_per_margin and n_eps == P * N:
+            # eps_j d_robot / d_j: a robot-robot slack costs slack_penalty per m^2, the load's and an obstacle's
+            # as much per fraction of their (smaller) margins
+            dj = np.array([cfg.safety_distance] * cfg.n_obstacles + [cfg.load_distance]
+                          + [cfg.robot_distance] * (P - cfg.n_obstacles - 1))
+            scale = np.tile(cfg.robot_distance / dj, N)  # EPS[(k-1) P + j]
+            cost += cfg.slack_penalty * ca.sumsqr(EPS * ca.DM(scale))
+        else:
+            cost += cfg.slack_penalty * ca.sumsqr(EPS)
         nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(*g)}
         opts = {
             "ipopt.print_level": 0,

@@ -755,6 +755,12 @@ BUGS = {
         "L[j] = 0.5"),
     "decentralized: expert passes swept boxes to moving slots": (
         "baselines/expert.py", "sweep = 0.0 if self.dec_cfg.moving_slots else horizon", "sweep = horizon"),
+    "decentralized: slack per margin inverted": (
+        "baselines/decentralized.py", "scale = np.tile(cfg.robot_distance / dj, N)",
+        "scale = np.tile(dj / cfg.robot_distance, N)"),
+    "decentralized: slack per margin with the slots shifted by one": (
+        "baselines/decentralized.py", "scale = np.tile(cfg.robot_distance / dj, N)",
+        "scale = np.tile(np.roll(cfg.robot_distance / dj, 1), N)"),
     "nlp jit: the central planner ignores its jit setting": (
         "baselines/central_nlp.py", 'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=cfg.jit)',
         'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=False)'),

@@ -152,8 +152,12 @@ def test_signed_distance_moves_a_robot_out_of_an_overlap(signed):
     With ``signed_distance`` the slack of the robot distance is 0.1 m plus the depth of the overlap, so it
     falls as the robot moves away: the plan backs off sideways (+y) and ends at least 0.1 m away (from rest,
     0.13 m in 0.6 s is within the 0.5 m/s lateral limit and 2 m/s^2). Without it, lam = 0 makes every
-    overlapping position cost the same slack of 0.1 m: nothing pulls the robot out, and it stands still."""
-    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(n_robots=1, signed_distance=signed))
+    overlapping position cost the same slack of 0.1 m: nothing pulls the robot out, and it stands still (IPOPT
+    stops at its iteration limit on the flat cost, and the planner falls back to the decayed last command, zero).
+    ``slack_per_margin`` is off: it scales only the empty slots here, but it changes IPOPT's path over the flat
+    region, where an iterate may then wander out."""
+    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(n_robots=1, signed_distance=signed,
+                                                                   slack_per_margin=False))
     other = box_polygon(0.0, -0.27, 0.0, 0.5, 0.3)
     assert polygon_distance(box_polygon(0.0, 0.0, 0.0, 0.5, 0.3), other) == 0.0
     res = p.solve(np.zeros(6), np.zeros(3), [], None, [other])
@@ -204,6 +208,29 @@ def test_moving_slots_back_off_from_a_teammate_coming_at_the_robot():
     assert res.success
     assert res.command[0] < -0.05, res.command
     assert res.positions[-1][0] <= -0.18 + 0.01, res.positions[-1]
+
+
+@pytest.mark.parametrize("per_margin", [False, True])
+def test_a_squeezed_robot_gives_way_in_fractions_of_each_margin(per_margin):
+    """The robot (0.5 m long) stands between the load (left edge at x = 0.29) and a standing teammate (right
+    edge at -0.29), with its goal where it stands: 0.08 m of room, less than the 0.03 + 0.1 m the two margins
+    want. At a centre x the load gap is 0.04 - x and the teammate's 0.04 + x, so the slacks are x - 0.01 and
+    0.06 - x.
+
+    Plain eps^2 equalizes them: x = 0.035, load gap 0.005 m. Per margin the load's slack costs
+    (0.1 / 0.03)^2 = 11.1x as much: 11.1 (x - 0.01) = 0.06 - x gives x = 0.0141, load gap 0.0259 m and
+    teammate gap 0.0541 m (the goal's pull, 20 x^2, moves these by under 1 mm)."""
+    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(n_robots=1, slack_per_margin=per_margin))
+    load = box_polygon(0.29 + 0.25, 0.0, 0.0, 0.5, 0.5)
+    mate = box_polygon(-0.29 - 0.25, 0.0, 0.0, 0.5, 0.3)
+    res = p.solve(np.zeros(6), np.zeros(3), [], load, [mate], np.zeros(2), [np.zeros(2)])
+    assert res.success
+    end = p.planned_states()[-1]
+    me = box_polygon(end[0], end[1], end[2], 0.5, 0.3)
+    x_hand = 0.0141 if per_margin else 0.035
+    assert end[0] == pytest.approx(x_hand, abs=0.002)
+    assert polygon_distance(me, load) == pytest.approx(0.04 - x_hand, abs=0.002)
+    assert polygon_distance(me, mate) == pytest.approx(0.04 + x_hand, abs=0.002)
 
 
 def test_moving_slots_keep_each_teammate_with_its_own_velocity():
