@@ -19,7 +19,14 @@ Formulation (``N`` intervals of ``dt``; node 0 is the current state)
   ``|omega| <= yaw_rate_max`` for k >= 1 (all from ``params.robot``); input boxes
   ``|a| <= accel_max``, ``|alpha| <= alpha_max``;
 * cost ``w_goal |p_N - g|^2 + w_heading (1 - cos(phi_N - phi_g)) + w_v sum |v_k|^2
-  + w_u sum |U_k|^2 + K sum eps^2`` (each ``eps`` scaled by its margin, ``slack_per_margin`` below);
+  + w_u sum |U_k|^2 + K sum eps^2`` (with ``slack_per_margin``, each ``eps`` scaled by its margin);
+* ``traction_envelope`` (off by default; in closed loop it did not lower the contacts, docs/expert.md):
+  ``|a_k| <= traction(|v_k|) / m`` at every node, the force-speed envelope of
+  ``params.robot`` that caps the simulated drive (:meth:`cabletow_env.physics.World.command`): 1.17 m/s^2 at
+  rest, 0.68 at 0.5 m/s.  Without it only ``accel_max`` (2 m/s^2) bounds the plan, and a robot at 0.5 m/s
+  plans to stop in 0.25 s and 0.06 m where the drive needs 0.55 s and 0.15 m: ``scaling_gap``, 12 robots,
+  seed 2, a slack robot backing towards the load at 0.49 m/s, 0.19 m from it, planned to stop short of it
+  and hit it (5 robot-load contact events);
 * avoidance in the *vertex form* of :mod:`baselines.duality` with the obstacle
   as the vertex set and the robot's box as the half-plane set:
   ``(A(phi) o_j - b(phi, p))^T lam >= d - eps`` for every obstacle vertex ``o_j``,
@@ -33,7 +40,7 @@ Formulation (``N`` intervals of ``dt``; node 0 is the current state)
   rotated orthonormal frame), so its row is added once.
 * the slack ``eps`` softens the margin.  With ``slack_per_node`` each node has its own
   ``eps`` (the dual ``lam`` stays shared).  This matters when a margin is already violated
-  at node 1, which the robot cannot move out of (from rest ``dt^2/2 accel_max`` = 0.01 m):
+  at node 1, which the robot cannot move out of (from rest ``dt^2/2`` x 1.17 m/s^2 = 6 mm):
   a teammate's swept box can cover the robot's current footprint.  One shared ``eps`` then
   has to absorb node 1's violation, so it relaxes every later node by as much, and the plan
   does not restore the distance.  With one ``eps`` per node only node 1 pays; the later
@@ -55,14 +62,15 @@ Formulation (``N`` intervals of ``dt``; node 0 is the current state)
   neighbours (``scaling_gap``, 12 robots, seed 0: 70 robot-robot contact events, against 0 with both).
   One ``lam`` per slot still serves every node: a feasible point certifies the clearance at each node from
   the slot's predicted pose there.
-* ``slack_per_margin``: with one ``eps`` per slot and node, a slot's slack costs
+* ``slack_per_margin`` (off by default; in closed loop it did not lower the contacts, docs/expert.md): with
+  one ``eps`` per slot and node, a slot's slack costs
   ``slack_penalty (eps d_robot / d_j)^2``, i.e. in fractions of its own margin ``d_j``: a robot-robot slack
   costs ``slack_penalty`` per m^2, a load slack (``d`` = 0.03 m) 11x as much per metre and an obstacle's
   (0.05 m) 4x.  When the margins cannot all be kept (a robot squeezed between the load and a teammate that
   comes on, expecting it to go on at its present speed), a plain ``eps^2`` spreads equal slacks in metres,
-  which uses up the load's 0.03 m before a tenth of the 0.1 m to the teammate: ``scaling_gap``, 7 robots,
+  which uses up the load's 0.03 m before a third of the 0.1 m to the teammate: ``scaling_gap``, 7 robots,
   seed 0 had a robot touch the load with 0.034 m of slack on both.  Per margin, the load keeps most of its
-  margin and the teammate's larger margin gives way first.
+  margin and the teammate's larger margin gives way first (replayed solves of that episode).
 
 The NLP is built once with CasADi SX and ``nlpsol('ipopt')``; everything that
 changes per step (initial state, goal, obstacle vertices) is a parameter, and
@@ -106,7 +114,8 @@ class DecentralizedConfig:
     safety_distance: float = 0.05  # m, between the robot's box and obstacles
     load_distance: float = 0.03  # m, between the robot's box and the load
     robot_distance: float = 0.1  # m, between the robot's box and the other robots' (swept) boxes
-    accel_max: float = 2.0  # m/s^2 (planning bound; the controller's traction limit acts in the sim)
+    accel_max: float = 2.0  # m/s^2, per world axis (with traction_envelope the envelope binds first)
+    traction_envelope: bool = False  # |a_k| <= params.robot.traction(|v_k|) / mass (see module docs; measured, not default)
     alpha_max: float = 10.0  # rad/s^2
     n_obstacles: int = 3  # environment obstacle slots (nearest)
     n_robots: int = 4  # other-robot slots (nearest; the expert uses min(this, n - 1))
@@ -120,7 +129,7 @@ class DecentralizedConfig:
     feasibility_tol: float = 1.0e-3  # a max-iterations iterate this feasible is used
     signed_distance: bool = True  # ||A^T lam|| = 1: the slack grows with a penetration (see module docs)
     moving_slots: bool = True  # the load and the robots at their predicted pose at each node (see module docs)
-    slack_per_margin: bool = True  # a slack costs in fractions of its own margin (see module docs)
+    slack_per_margin: bool = False  # a slack costs in fractions of its own margin (see module docs; measured, not default)
     jit: bool = True  # the NLP's functions as compiled C (baselines.nlp_compile; the same iterates to the last bit)
 
     @classmethod
@@ -257,6 +266,15 @@ class DecentralizedPlanner:
             pk1, vk1, ak1 = X[:3, k + 1], X[3:, k + 1], U[:, k + 1]
             add(pk1 - pk - dt / 2 * (vk + vk1), 0.0, 0.0)
             add(vk1 - vk - dt / 2 * (ak + ak1), 0.0, 0.0)
+        if cfg.traction_envelope:  # the acceleration the drive's force cap allows at the node's speed
+            for k in range(N + 1):
+                # |a| <= traction(|v|) / m with smooth norms (sqrt(x^2 + d^2) - d, within d = 0.01 of |x|):
+                # below the envelope's floor (0.96 m/s) it reads |a| + (f_stall / m v_free) |v| <= f_stall / m,
+                # a convex set, where |a|^2 <= cap(|v|)^2 is not (IPOPT needed 301 iterations against 33 without
+                # an envelope for a cold start out of an overlap, test_signed_distance_moves_a_robot_out_...)
+                na = ca.sqrt(U[0, k] ** 2 + U[1, k] ** 2 + 1e-4) - 1e-2
+                speed = ca.sqrt(X[3, k] ** 2 + X[4, k] ** 2 + 1e-4) - 1e-2
+                add(na - rp.traction(speed) / rp.mass, -ca.inf, 0.0)
         half = np.array([rp.length / 2, rp.width / 2, rp.length / 2, rp.width / 2])
         cost = 0
         for k in range(1, N + 1):

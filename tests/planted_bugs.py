@@ -761,6 +761,12 @@ BUGS = {
     "decentralized: slack per margin with the slots shifted by one": (
         "baselines/decentralized.py", "scale = np.tile(cfg.robot_distance / dj, N)",
         "scale = np.tile(np.roll(cfg.robot_distance / dj, 1), N)"),
+    "decentralized: traction envelope at the speed of the first node for all": (
+        "baselines/decentralized.py", "speed = ca.sqrt(X[3, k] ** 2 + X[4, k] ** 2 + 1e-4) - 1e-2",
+        "speed = ca.sqrt(X[3, 0] ** 2 + X[4, 0] ** 2 + 1e-4) - 1e-2"),
+    "decentralized: traction envelope without the robot's mass": (
+        "baselines/decentralized.py", "add(na - rp.traction(speed) / rp.mass, -ca.inf, 0.0)",
+        "add(na - rp.traction(speed) / 6.0, -ca.inf, 0.0)"),
     "nlp jit: the central planner ignores its jit setting": (
         "baselines/central_nlp.py", 'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=cfg.jit)',
         'ipopt_solver("central", nlp, dict(opts, ipopt=ipopt), jit=False)'),

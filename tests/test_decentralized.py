@@ -70,6 +70,16 @@ def test_velocity_limits_in_robot_frame(planner):
     assert res.command[1] > 0.05  # it does move sideways towards the goal
 
 
+def test_with_the_envelope_a_fast_robot_turns_aside_as_slowly_as_its_drive_allows():
+    """At 0.9 m/s the drive's force cap is 14 N x max(0.2, 1 - 0.9 / 1.2) = 3.5 N on 12 kg, 0.29 m/s^2, so
+    node 1 (0.1 s) gains at most 0.029 m/s of lateral speed towards a goal far to the side."""
+    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(traction_envelope=True))
+    state = np.array([0, 0, 0.4, math.cos(0.4) * 0.9, math.sin(0.4) * 0.9, 0.0])
+    res = p.solve(state, np.array([-10 * math.sin(0.4), 10 * math.cos(0.4), 0.4]))
+    assert res.success
+    assert 0.015 < res.command[1] <= 0.1 * 3.5 / 12 + 1e-3
+
+
 def test_failure_returns_decayed_previous_command(planner):
     planner.reset()
     ok = planner.solve(np.zeros(6), np.array([0.3, 0.0, 0.0]))
@@ -151,13 +161,13 @@ def test_signed_distance_moves_a_robot_out_of_an_overlap(signed):
 
     With ``signed_distance`` the slack of the robot distance is 0.1 m plus the depth of the overlap, so it
     falls as the robot moves away: the plan backs off sideways (+y) and ends at least 0.1 m away (from rest,
-    0.13 m in 0.6 s is within the 0.5 m/s lateral limit and 2 m/s^2). Without it, lam = 0 makes every
+    0.13 m in 0.6 s is within the 0.5 m/s lateral limit and the drive's 1.17 m/s^2 at rest). Without it, lam = 0 makes every
     overlapping position cost the same slack of 0.1 m: nothing pulls the robot out, and it stands still (IPOPT
     stops at its iteration limit on the flat cost, and the planner falls back to the decayed last command, zero).
-    ``slack_per_margin`` is off: it scales only the empty slots here, but it changes IPOPT's path over the flat
-    region, where an iterate may then wander out."""
-    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(n_robots=1, signed_distance=signed,
-                                                                   slack_per_margin=False))
+    ``slack_per_margin`` and ``traction_envelope`` (both off by default) are off here: with the bound they change
+    IPOPT's path over the flat region, and an iterate at the iteration limit may then have wandered out."""
+    cfg = DecentralizedConfig(n_robots=1, signed_distance=signed, slack_per_margin=False, traction_envelope=False)
+    p = DecentralizedPlanner(PhysicalParams(), cfg)
     other = box_polygon(0.0, -0.27, 0.0, 0.5, 0.3)
     assert polygon_distance(box_polygon(0.0, 0.0, 0.0, 0.5, 0.3), other) == 0.0
     res = p.solve(np.zeros(6), np.zeros(3), [], None, [other])
@@ -231,6 +241,26 @@ def test_a_squeezed_robot_gives_way_in_fractions_of_each_margin(per_margin):
     assert end[0] == pytest.approx(x_hand, abs=0.002)
     assert polygon_distance(me, load) == pytest.approx(0.04 - x_hand, abs=0.002)
     assert polygon_distance(me, mate) == pytest.approx(0.04 + x_hand, abs=0.002)
+
+
+@pytest.mark.parametrize("envelope", [False, True])
+def test_a_plan_brakes_no_harder_than_the_drive_can(envelope):
+    """A robot at 0.5 m/s along +x with its goal where it is brakes as hard as its plan allows.
+
+    The drive's force cap is f_stall (1 - v / v_free) = 14 (1 - v / 1.2) N on 12 kg, so braking follows
+    dv/dt = -(7/6)(1 - v/1.2): with u = 1 - v/1.2, u(t) = u0 e^{(7/6) t / 1.2}, u0 = 7/12, so v(0.3 s) =
+    1.2 (1 - (7/12) e^{0.2917}) = 0.263 m/s, the robot stops at t = (1.2 / (7/6)) ln(12/7) = 0.554 s after
+    1.2 t - 1.2 u0 (1.2 / (7/6)) (1/u0 - 1) = 0.150 m. With only accel_max (2 m/s^2) it could stop in 0.25 s
+    after 0.0625 m."""
+    p = DecentralizedPlanner(PhysicalParams(), DecentralizedConfig(n_robots=1, traction_envelope=envelope))
+    res = p.solve(np.array([0.0, 0.0, 0.0, 0.5, 0.0, 0.0]), np.zeros(3), [], None, [])
+    assert res.success
+    X = p.planned_states()
+    if envelope:
+        assert X[3, 3] == pytest.approx(0.263, abs=0.01)
+        assert X[:, 0].max() == pytest.approx(0.150, abs=0.005)
+    else:
+        assert X[3, 3] < 0.05 and X[:, 0].max() < 0.09
 
 
 def test_moving_slots_keep_each_teammate_with_its_own_velocity():
