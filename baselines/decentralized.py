@@ -62,8 +62,8 @@ Formulation (``N`` intervals of ``dt``; node 0 is the current state)
   neighbours (``scaling_gap``, 12 robots, seed 0: 70 robot-robot contact events, against 0 with both).
   One ``lam`` per slot still serves every node: a feasible point certifies the clearance at each node from
   the slot's predicted pose there.
-* ``slack_per_margin`` (off by default; in closed loop it did not lower the contacts, docs/expert.md): with
-  one ``eps`` per slot and node, a slot's slack costs
+* ``slack_per_margin`` (off by default; in closed loop it did not lower the contacts, docs/expert.md): a
+  slot's slack costs
   ``slack_penalty (eps d_robot / d_j)^2``, i.e. in fractions of its own margin ``d_j``: a robot-robot slack
   costs ``slack_penalty`` per m^2, a load slack (``d`` = 0.03 m) 11x as much per metre and an obstacle's
   (0.05 m) 4x.  When the margins cannot all be kept (a robot squeezed between the load and a teammate that
@@ -270,8 +270,9 @@ class DecentralizedPlanner:
             for k in range(N + 1):
                 # |a| <= traction(|v|) / m with smooth norms (sqrt(x^2 + d^2) - d, within d = 0.01 of |x|):
                 # below the envelope's floor (0.96 m/s) it reads |a| + (f_stall / m v_free) |v| <= f_stall / m,
-                # a convex set, where |a|^2 <= cap(|v|)^2 is not (IPOPT needed 301 iterations against 33 without
-                # an envelope for a cold start out of an overlap, test_signed_distance_moves_a_robot_out_...)
+                # a convex set, where |a|^2 <= cap(|v|)^2 is not: from a cold start out of a 0.03 m overlap, with
+                # slack_per_margin too, IPOPT needed 301 iterations with the squared form and 135 with this one
+                # (33 without the envelope)
                 na = ca.sqrt(U[0, k] ** 2 + U[1, k] ** 2 + 1e-4) - 1e-2
                 speed = ca.sqrt(X[3, k] ** 2 + X[4, k] ** 2 + 1e-4) - 1e-2
                 add(na - rp.traction(speed) / rp.mass, -ca.inf, 0.0)
@@ -309,12 +310,12 @@ class DecentralizedPlanner:
         cost += cfg.w_input * ca.sumsqr(U)
         cost += cfg.w_goal * ca.sumsqr(X[:2, N] - goal[:2])
         cost += cfg.w_heading * (1 - ca.cos(X[2, N] - goal[2]))
-        if cfg.slack_per_margin and n_eps == P * N:
+        if cfg.slack_per_margin:
             # eps_j d_robot / d_j: a robot-robot slack costs slack_penalty per m^2, the load's and an obstacle's
             # as much per fraction of their (smaller) margins
             dj = np.array([cfg.safety_distance] * cfg.n_obstacles + [cfg.load_distance]
                           + [cfg.robot_distance] * (P - cfg.n_obstacles - 1))
-            scale = np.tile(cfg.robot_distance / dj, N)  # EPS[(k-1) P + j]
+            scale = np.tile(cfg.robot_distance / dj, n_eps // P)  # EPS[(k-1) P + j], or EPS[j] for a shared one
             cost += cfg.slack_penalty * ca.sumsqr(EPS * ca.DM(scale))
         else:
             cost += cfg.slack_penalty * ca.sumsqr(EPS)

@@ -756,11 +756,11 @@ BUGS = {
     "decentralized: expert passes swept boxes to moving slots": (
         "baselines/expert.py", "sweep = 0.0 if self.dec_cfg.moving_slots else horizon", "sweep = horizon"),
     "decentralized: slack per margin inverted": (
-        "baselines/decentralized.py", "scale = np.tile(cfg.robot_distance / dj, N)",
-        "scale = np.tile(dj / cfg.robot_distance, N)"),
+        "baselines/decentralized.py", "scale = np.tile(cfg.robot_distance / dj, n_eps // P)",
+        "scale = np.tile(dj / cfg.robot_distance, n_eps // P)"),
     "decentralized: slack per margin with the slots shifted by one": (
-        "baselines/decentralized.py", "scale = np.tile(cfg.robot_distance / dj, N)",
-        "scale = np.tile(np.roll(cfg.robot_distance / dj, 1), N)"),
+        "baselines/decentralized.py", "scale = np.tile(cfg.robot_distance / dj, n_eps // P)",
+        "scale = np.tile(np.roll(cfg.robot_distance / dj, 1), n_eps // P)"),
     "decentralized: traction envelope at the speed of the first node for all": (
         "baselines/decentralized.py", "speed = ca.sqrt(X[3, k] ** 2 + X[4, k] ** 2 + 1e-4) - 1e-2",
         "speed = ca.sqrt(X[3, 0] ** 2 + X[4, 0] ** 2 + 1e-4) - 1e-2"),
