@@ -277,6 +277,9 @@ class DecentralizedPlanner:
                 speed = ca.sqrt(X[3, k] ** 2 + X[4, k] ** 2 + 1e-4) - 1e-2
                 add(na - rp.traction(speed) / rp.mass, -ca.inf, 0.0)
         half = np.array([rp.length / 2, rp.width / 2, rp.length / 2, rp.width / 2])
+        # each slot's margin: env obstacles, the load, the other robots
+        dj = np.array([cfg.safety_distance] * cfg.n_obstacles + [cfg.load_distance]
+                      + [cfg.robot_distance] * (P - cfg.n_obstacles - 1))
         cost = 0
         for k in range(1, N + 1):
             phi = X[2, k]
@@ -297,9 +300,7 @@ class DecentralizedPlanner:
                     V = V + ca.repmat((k * dt * VEL[:, j]).T, K, 1)
                 col = j if cfg.shared_duals else (k - 1) * P + j
                 ecol = (k - 1) * P + j if n_eps > P else col
-                d = (cfg.safety_distance if j < cfg.n_obstacles
-                     else cfg.load_distance if j == cfg.n_obstacles else cfg.robot_distance)
-                rows = separation_vertices(V, A, b, LAM[:, col], EPS[ecol], d, signed=cfg.signed_distance)
+                rows = separation_vertices(V, A, b, LAM[:, col], EPS[ecol], float(dj[j]), signed=cfg.signed_distance)
                 if cfg.shared_duals and k > 1:
                     # ||A(phi)^T lam|| does not depend on phi (A's rows are a rotated orthonormal
                     # frame), so the norm row is the same at every node: keep the margins only
@@ -313,8 +314,6 @@ class DecentralizedPlanner:
         if cfg.slack_per_margin:
             # eps_j d_robot / d_j: a robot-robot slack costs slack_penalty per m^2, the load's and an obstacle's
             # as much per fraction of their (smaller) margins
-            dj = np.array([cfg.safety_distance] * cfg.n_obstacles + [cfg.load_distance]
-                          + [cfg.robot_distance] * (P - cfg.n_obstacles - 1))
             scale = np.tile(cfg.robot_distance / dj, n_eps // P)  # EPS[(k-1) P + j], or EPS[j] for a shared one
             cost += cfg.slack_penalty * ca.sumsqr(EPS * ca.DM(scale))
         else:
